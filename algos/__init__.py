@@ -1,0 +1,1 @@
+"""capbench agents: CLAC, SAC and MIRL as stable-baselines3 algorithms (built in the agents issue)."""

@@ -1,0 +1,1 @@
+"""capbench harness: suites, jobs, results, scores, reports, leaderboards, traces."""

@@ -1,0 +1,108 @@
+"""The wrapper that puts a domain's parameters into force, episode by episode."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from domains.domain import Domain, Draw
+from domains.parameters import as_json_value, validate_params
+from domains.splits import Split, stream_seed
+
+# Draws come from their own stream of the reset seed, so they never shift the task's own noise.
+_DRAW_STREAM = "capbench/draws"
+
+
+class ParametrisedEnv(gym.Wrapper):
+    """Applies one parameter draw per episode and reports it in ``info``.
+
+    Each ``reset`` restores every parameter to its nominal, applies the episode's draw
+    (from ``options["params"]``, else the fixed ``params``, else a new draw from the
+    ``split``), reads the engine back and raises if a value did not take effect.
+    ``info["params"]`` holds the factors in force, ``info["physics"]`` the absolute
+    values read from the engine. Steps pass straight through.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        domain: Domain,
+        split: Split | None = None,
+        params: Mapping[str, Any] | None = None,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__(env)
+        self.domain = domain
+        self.split = split
+        self.fixed = validate_params(domain.id, domain.parameters, params)
+        self._pending_seed = seed
+        self._draw_rng = np.random.default_rng(None if seed is None else stream_seed(seed, _DRAW_STREAM))
+        self._nominal: dict[str, np.ndarray] | None = None
+        self.params: dict[str, Any] = {}
+        self.physics: dict[str, Any] = {}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
+        options = dict(options or {})
+        override = validate_params(self.domain.id, self.domain.parameters, options.pop("params", None))
+        if seed is None and self._pending_seed is not None:
+            seed = self._pending_seed
+        self._pending_seed = None
+        if seed is not None:
+            self._draw_rng = np.random.default_rng(stream_seed(seed, _DRAW_STREAM))
+        draw = self._next_draw(override)
+        if self.domain.apply_after_reset:
+            obs, info = self.env.reset(seed=seed, options=options or None)
+            self._apply(draw)
+        else:
+            self._apply(draw)
+            obs, info = self.env.reset(seed=seed, options=options or None)
+        info = dict(info)
+        info["params"] = dict(self.params)
+        info["physics"] = dict(self.physics)
+        return obs, info
+
+    def _next_draw(self, override: Draw) -> Draw:
+        if override:
+            draw = {**self.fixed, **override}
+        elif self.split is not None:
+            draw = {**self.split.sample(self._draw_rng), **self.fixed}
+        else:
+            draw = dict(self.fixed)
+        return self.domain.complete_draw(draw, self._draw_rng)
+
+    def _apply(self, draw: Draw) -> None:
+        u = self.env.unwrapped
+        if self._nominal is None:
+            self._nominal = {p.name: np.array(p.read(u), dtype=float) for p in self.domain.parameters}
+        targets: dict[str, np.ndarray] = {}
+        params: dict[str, Any] = {}
+        for p in self.domain.parameters:
+            if p.kind == "factor":
+                factor = float(draw.get(p.name, 1.0))
+                targets[p.name] = self._nominal[p.name] * factor
+                params[p.name] = factor
+            else:
+                if p.name in draw:
+                    value = draw[p.name]
+                else:
+                    value = p.nominal(u) if p.nominal is not None else self._nominal[p.name]
+                targets[p.name] = np.array(value, dtype=float)
+                params[p.name] = as_json_value(targets[p.name])
+            p.write(u, targets[p.name])
+        if self.domain.settle is not None:
+            self.domain.settle(u)
+        physics: dict[str, Any] = {}
+        for p in self.domain.parameters:
+            got = np.asarray(p.read(u), dtype=float)
+            if got.shape != targets[p.name].shape or not np.allclose(
+                got, targets[p.name], rtol=1e-6, atol=1e-9
+            ):
+                raise RuntimeError(
+                    f"parameter {p.name!r} of {self.domain.id!r} did not take effect: wrote "
+                    f"{as_json_value(targets[p.name])} to {p.field}, the engine reads {as_json_value(got)}"
+                )
+            physics[p.name] = as_json_value(got)
+        self.params, self.physics = params, physics
