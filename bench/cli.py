@@ -25,9 +25,7 @@ def _fmt(value: float | list[float]) -> str:
         value = value[0]
     if isinstance(value, list):
         distinct = sorted(set(round(v, 6) for v in value))
-        return f"{len(value)} values, {'/'.join(f'{v:g}' for v in distinct[:4])}" + (
-            "..." if len(distinct) > 4 else ""
-        )
+        return f"{len(value)} values, {'/'.join(f'{v:g}' for v in distinct[:4])}" + ("..." if len(distinct) > 4 else "")
     return f"{value:g}"
 
 
@@ -51,9 +49,7 @@ def domains_command(
     if as_json:
         out = {
             d: {
-                "params": {
-                    n: {"nominal": p["nominal"], "field": p["field"]} for n, p in desc["params"].items()
-                },
+                "params": {n: {"nominal": p["nominal"], "field": p["field"]} for n, p in desc["params"].items()},
                 "splits": desc["splits"],
             }
             for d, desc in described.items()
@@ -73,10 +69,7 @@ def domains_command(
                 name,
                 _fmt(p["nominal"]),
                 p["field"],
-                *(
-                    _intervals(desc["splits"][s][name]) if name in desc["splits"][s] else "-"
-                    for s in desc["splits"]
-                ),
+                *(_intervals(desc["splits"][s][name]) if name in desc["splits"][s] else "-" for s in desc["splits"]),
             )
         console.print(table)
     console.print("Split values are factors of each engine's nominal (1.0 = as shipped).")

@@ -46,9 +46,7 @@ class Domain:
 
     def split(self, name: str) -> Split:
         if name not in self.splits:
-            raise ValueError(
-                f"unknown split {name!r} for domain {self.id!r}; known: {', '.join(self.splits)}"
-            )
+            raise ValueError(f"unknown split {name!r} for domain {self.id!r}; known: {', '.join(self.splits)}")
         return self.splits[name]
 
     def draw(self, split: str | Split, rng: np.random.Generator) -> Draw:

@@ -16,7 +16,7 @@ from domains.splits import Split, stream_seed
 _DRAW_STREAM = "capbench/draws"
 
 
-class ParametrisedEnv(gym.Wrapper):
+class ParametrisedEnv(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Applies one parameter draw per episode and reports it in ``info``.
 
     Each ``reset`` restores every parameter to its nominal, applies the episode's draw
@@ -29,15 +29,23 @@ class ParametrisedEnv(gym.Wrapper):
     def __init__(
         self,
         env: gym.Env,
-        domain: Domain,
-        split: Split | None = None,
+        domain: Domain | str,
+        split: Split | str | None = None,
         params: Mapping[str, Any] | None = None,
         seed: int | None = None,
     ) -> None:
-        super().__init__(env)
+        from domains.registry import get  # the registry builds these wrappers
+
+        domain = get(domain) if isinstance(domain, str) else domain
+        split = domain.split(split) if isinstance(split, str) else split
+        # Recorded so that gymnasium can rebuild the env from its spec (check_env does).
+        gym.utils.RecordConstructorArgs.__init__(
+            self, domain=domain.id, split=None if split is None else split.name, params=params, seed=seed
+        )
+        gym.Wrapper.__init__(self, env)
         self.domain = domain
         self.split = split
-        self.fixed = validate_params(domain.id, domain.parameters, params)
+        self.fixed = validate_params(domain.id, domain.parameters, params, env.unwrapped)
         self._pending_seed = seed
         self._draw_rng = np.random.default_rng(None if seed is None else stream_seed(seed, _DRAW_STREAM))
         self._nominal: dict[str, np.ndarray] | None = None
@@ -46,7 +54,9 @@ class ParametrisedEnv(gym.Wrapper):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
         options = dict(options or {})
-        override = validate_params(self.domain.id, self.domain.parameters, options.pop("params", None))
+        override = validate_params(
+            self.domain.id, self.domain.parameters, options.pop("params", None), self.env.unwrapped
+        )
         if seed is None and self._pending_seed is not None:
             seed = self._pending_seed
         self._pending_seed = None
@@ -96,13 +106,12 @@ class ParametrisedEnv(gym.Wrapper):
             self.domain.settle(u)
         physics: dict[str, Any] = {}
         for p in self.domain.parameters:
-            got = np.asarray(p.read(u), dtype=float)
-            if got.shape != targets[p.name].shape or not np.allclose(
-                got, targets[p.name], rtol=1e-6, atol=1e-9
-            ):
+            got, target = np.asarray(p.read(u), dtype=float), targets[p.name]
+            # The engines store doubles: a written value reads back equal up to rounding.
+            if got.shape != target.shape or not (np.abs(got - target) <= 1e-9 + 1e-6 * np.abs(target)).all():
                 raise RuntimeError(
                     f"parameter {p.name!r} of {self.domain.id!r} did not take effect: wrote "
-                    f"{as_json_value(targets[p.name])} to {p.field}, the engine reads {as_json_value(got)}"
+                    f"{as_json_value(target)} to {p.field}, the engine reads {as_json_value(got)}"
                 )
             physics[p.name] = as_json_value(got)
         self.params, self.physics = params, physics

@@ -79,9 +79,7 @@ class NChainEnv(gym.Env):
         obs[min(self.state, self.n_states - 1)] = 1.0
         return obs
 
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         if options and options.get("resample"):
             self.resample()
@@ -134,6 +132,10 @@ def _write_hidden(u: NChainEnv, value: np.ndarray) -> None:
     u.hidden_values = check_hidden_values("hidden_values", value, u.n_states)
 
 
+def _check_param(name: str, value: Any, env: NChainEnv | None) -> np.ndarray:
+    return check_hidden_values(name, value, N_STATES if env is None else env.n_states)
+
+
 def _build(**kwargs: Any) -> gym.Env:
     return TimeLimit(NChainEnv(**kwargs), max_episode_steps=MAX_STEPS)
 
@@ -155,7 +157,7 @@ def nchain() -> Domain:
                 write=_write_hidden,
                 kind="value",
                 nominal=lambda u: u.base_hidden_values,
-                check=check_hidden_values,
+                check=_check_param,
             ),
             _attr("beta_a"),
             _attr("beta_b"),

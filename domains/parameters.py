@@ -35,7 +35,7 @@ class Parameter:
     write: Callable[[Any, np.ndarray], None]
     kind: Literal["factor", "value"] = "factor"
     nominal: Callable[[Any], np.ndarray] | None = None
-    check: Callable[[str, Any], np.ndarray] | None = None
+    check: Callable[[str, Any, Any], np.ndarray] | None = None
 
 
 def check_factor(name: str, value: Any) -> float:
@@ -54,28 +54,28 @@ def check_factor(name: str, value: Any) -> float:
 
 
 def validate_params(
-    domain_id: str, parameters: Sequence[Parameter], params: Mapping[str, Any] | None
+    domain_id: str, parameters: Sequence[Parameter], params: Mapping[str, Any] | None, env: Any = None
 ) -> dict[str, Any]:
-    """Check names and values of user-given parameters; return them normalised (floats, arrays)."""
+    """Check names and values of user-given parameters; return them normalised (floats, arrays).
+
+    ``env`` (the unwrapped environment, when there is one) lets a value parameter check
+    its shape against the task, e.g. one hidden value per N-chain state.
+    """
     if params is None:
         return {}
     if not isinstance(params, Mapping):
-        raise ValueError(
-            f"params for {domain_id!r} must be a mapping of parameter name to value; got {params!r}"
-        )
+        raise ValueError(f"params for {domain_id!r} must be a mapping of parameter name to value; got {params!r}")
     by_name = {p.name: p for p in parameters}
     out: dict[str, Any] = {}
     for name, value in params.items():
         if name not in by_name:
-            raise ValueError(
-                f"unknown parameter {name!r} for domain {domain_id!r}; known: {', '.join(by_name)}"
-            )
+            raise ValueError(f"unknown parameter {name!r} for domain {domain_id!r}; known: {', '.join(by_name)}")
         p = by_name[name]
         if p.kind == "factor":
             out[name] = check_factor(name, value)
         else:
             assert p.check is not None, f"value parameter {name!r} declares no check"
-            out[name] = p.check(name, value)
+            out[name] = p.check(name, value, env)
     return out
 
 

@@ -77,8 +77,13 @@ def make(
     """
     domain = get(domain_id)
     chosen = domain.split(split) if split is not None else None
-    validate_params(domain.id, domain.parameters, params)  # before an engine is started
-    env = ParametrisedEnv(domain.build(**env_kwargs), domain, split=chosen, params=params, seed=seed)
+    validate_params(domain.id, domain.parameters, params)  # names and factors, before an engine starts
+    raw = domain.build(**env_kwargs)
+    try:
+        env = ParametrisedEnv(raw, domain, split=chosen, params=params, seed=seed)
+    except ValueError:
+        raw.close()
+        raise
     if seed is not None:
         env.action_space.seed(seed)
         env.observation_space.seed(seed)

@@ -39,23 +39,30 @@ class Split:
         """One factor per parameter; an interval is chosen with probability proportional to its width."""
         draw: dict[str, float] = {}
         for param, union in self.intervals.items():
-            widths = np.array([hi - lo for lo, hi in union])
-            if widths.sum() > 0:
-                k = int(rng.choice(len(union), p=widths / widths.sum()))
-            else:  # only points: each equally likely
-                k = int(rng.integers(len(union)))
-            lo, hi = union[k]
+            lo, hi = union[0] if len(union) == 1 else union[_pick(union, rng)]
             draw[param] = float(rng.uniform(lo, hi)) if hi > lo else float(lo)
         return draw
 
     def contains(self, factors: Mapping[str, float]) -> bool:
         """Whether every factor this split constrains lies in one of its intervals."""
-        return all(
-            any(lo <= factors[param] <= hi for lo, hi in union) for param, union in self.intervals.items()
-        )
+        return all(any(lo <= factors[param] <= hi for lo, hi in union) for param, union in self.intervals.items())
 
     def to_json(self) -> dict[str, list[list[float]]]:
         return {param: [[lo, hi] for lo, hi in union] for param, union in self.intervals.items()}
+
+
+def _pick(union: tuple[Interval, ...], rng: np.random.Generator) -> int:
+    """Index of an interval, with probability proportional to its width (equal odds among points)."""
+    widths = [hi - lo for lo, hi in union]
+    total = sum(widths)
+    if total == 0:
+        return int(rng.integers(len(union)))
+    r = rng.random() * total
+    for k, w in enumerate(widths):
+        r -= w
+        if r < 0:
+            return k
+    return len(union) - 1
 
 
 def band_splits(
