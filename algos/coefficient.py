@@ -1,0 +1,63 @@
+"""One coefficient object for SAC's alpha and CLAC's beta: fixed, or tuned to a budget.
+
+The regularised objective is ``E[sum r - coef * cost]``, where SAC's cost is ``log pi(a|s)``
+(its budget is ``-target_entropy``) and CLAC's is the information ``I(s, a)`` (its budget is
+the target capacity ``C``). The automatic form minimises ``-log(coef) * (cost - budget)``:
+the coefficient grows while the measured cost exceeds the budget and shrinks below it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch as th
+
+
+class Coefficient:
+    """A fixed coefficient (``spec`` a float) or an automatic one (``"auto"`` / ``"auto_<init>"``)."""
+
+    def __init__(self, spec: float | str, budget: float | None, lr: float, device: th.device | str = "cpu") -> None:
+        self.spec = spec
+        self.budget = budget
+        if isinstance(spec, str):
+            if not spec.startswith("auto"):
+                raise ValueError(f"coefficient must be a number, 'auto' or 'auto_<initial value>'; got {spec!r}")
+            init = float(spec.split("_", 1)[1]) if "_" in spec else 1.0
+            if not (math.isfinite(init) and init > 0):
+                raise ValueError(f"the initial value of an automatic coefficient must be positive; got {spec!r}")
+            if budget is None:
+                raise ValueError(f"coefficient {spec!r} is automatic and needs a target (capacity or entropy)")
+            self.log_value = th.full((1,), math.log(init), device=device, requires_grad=True)
+            self.optimizer: th.optim.Adam | None = th.optim.Adam([self.log_value], lr=lr)
+        else:
+            value = float(spec)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"a fixed coefficient must be a finite number >= 0; got {spec!r}")
+            self.log_value = th.full((1,), math.log(value) if value > 0 else -math.inf, device=device)
+            self.optimizer = None
+
+    @property
+    def automatic(self) -> bool:
+        return self.optimizer is not None
+
+    @property
+    def value(self) -> th.Tensor:
+        """The coefficient, detached: what multiplies the cost in the target and the actor loss."""
+        return th.exp(self.log_value.detach())
+
+    def loss(self, cost: th.Tensor) -> th.Tensor | None:
+        """``-log(coef) * (cost - budget)``, averaged; ``None`` for a fixed coefficient."""
+        if self.optimizer is None:
+            return None
+        return -(self.log_value * (cost - self.budget).detach()).mean()
+
+    def step(self, loss: th.Tensor) -> None:
+        assert self.optimizer is not None
+        self.optimizer.zero_grad()
+        loss.backward()
+        self.optimizer.step()
+
+    def scale(self, factor: float) -> None:
+        """Multiply the coefficient by ``factor`` (MIRL's decay), fixed or automatic alike."""
+        with th.no_grad():
+            self.log_value += math.log(factor)

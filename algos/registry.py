@@ -1,0 +1,68 @@
+"""Agents by name: the built-ins, ``module:callable`` paths and the ``capbench.agents`` entry points."""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from importlib.metadata import entry_points
+from typing import Any
+
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from algos.clac import CLAC
+from algos.mirl import MIRL
+from algos.sac import SAC
+
+ENTRY_POINT_GROUP = "capbench.agents"
+
+AgentFactory = Callable[..., BaseAlgorithm]
+
+BUILTIN: dict[str, type[BaseAlgorithm]] = {"clac": CLAC, "sac": SAC, "mirl": MIRL}
+
+
+def _plugins() -> dict[str, Any]:
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name not in BUILTIN}
+
+
+def list_agents() -> list[str]:
+    """The built-in agents, then those installed through the ``capbench.agents`` entry-point group."""
+    return [*BUILTIN, *sorted(_plugins())]
+
+
+def _load_path(path: str) -> AgentFactory:
+    module_name, _, attr = path.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as err:
+        raise ValueError(f"agent {path!r}: cannot import module {module_name!r} ({err})") from err
+    try:
+        factory = getattr(module, attr)
+    except AttributeError:
+        raise ValueError(f"agent {path!r}: module {module_name!r} has no attribute {attr!r}") from None
+    if not callable(factory):
+        raise ValueError(f"agent {path!r} is not callable; it must have the signature of algos.make")
+    return factory
+
+
+def resolve(name: str) -> AgentFactory:
+    """The factory behind an agent name: ``factory(env, seed=..., **overrides)`` returns an SB3 algorithm."""
+    if name in BUILTIN:
+        cls = BUILTIN[name]
+        return lambda env, seed=0, **overrides: cls("MlpPolicy", env, seed=seed, **overrides)
+    if ":" in name:
+        return _load_path(name)
+    plugins = _plugins()
+    if name in plugins:
+        return plugins[name].load()
+    raise ValueError(
+        f"unknown agent {name!r}; known: {', '.join(list_agents())} "
+        "(or a 'package.module:callable' path, or a package declaring the 'capbench.agents' entry point)"
+    )
+
+
+def make(name: str, env: Any, seed: int = 0, **overrides: Any) -> BaseAlgorithm:
+    """Build agent ``name`` on ``env`` with ``seed``; ``overrides`` go to its constructor."""
+    agent = resolve(name)(env, seed=seed, **overrides)
+    if not isinstance(agent, BaseAlgorithm):
+        raise ValueError(f"agent {name!r} returned {type(agent).__name__}, not a stable-baselines3 BaseAlgorithm")
+    return agent
