@@ -19,7 +19,8 @@ Draw = dict[str, Any]
 class Domain:
     """Everything capbench knows about one task.
 
-    ``build(**env_kwargs)`` returns the environment as it ships (with its time limit).
+    ``build(seed=..., **env_kwargs)`` returns the environment as it ships (with its time limit);
+    ``seed`` is make()'s, for a task whose construction is random (the N-chain's hidden values).
     ``apply_after_reset`` says when parameters are written: PyBullet loads the robot and
     resets gravity inside its own ``reset``, so they go after it; MuJoCo's model fields
     survive a reset and derived constants must be recomputed before it, so they go before.

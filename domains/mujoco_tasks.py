@@ -79,7 +79,7 @@ GRAVITY = Parameter(
 
 
 def _builder(raw_id: str) -> Any:
-    def build(**kwargs: Any) -> gym.Env:
+    def build(seed: int | None = None, **kwargs: Any) -> gym.Env:
         return gym.make(raw_id, **kwargs)
 
     return build

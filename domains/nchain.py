@@ -18,7 +18,7 @@ from gymnasium.wrappers import TimeLimit
 from domains.domain import Domain, Draw
 from domains.parameters import Parameter
 from domains.registry import register
-from domains.splits import Split
+from domains.splits import Split, stream_seed
 
 N_STATES = 5
 BETA_A = 10.0
@@ -49,7 +49,7 @@ class NChainEnv(gym.Env):
         beta_a: float = BETA_A,
         beta_b: float = BETA_B,
         hidden_values: Any = None,
-        hidden_seed: int | None = None,
+        hidden_seed: int | np.random.SeedSequence | None = None,
     ) -> None:
         if n_states < 1:
             raise ValueError(f"n_states must be at least 1; got {n_states}")
@@ -136,7 +136,9 @@ def _check_param(name: str, value: Any, env: NChainEnv | None) -> np.ndarray:
     return check_hidden_values(name, value, N_STATES if env is None else env.n_states)
 
 
-def _build(**kwargs: Any) -> gym.Env:
+def _build(seed: int | None = None, **kwargs: Any) -> gym.Env:
+    # The chain's hidden values follow from make()'s seed unless given: the same seed, the same chain.
+    kwargs.setdefault("hidden_seed", None if seed is None else stream_seed(seed, "capbench/nchain-hidden"))
     return TimeLimit(NChainEnv(**kwargs), max_episode_steps=MAX_STEPS)
 
 

@@ -87,11 +87,11 @@ def _connected(env: gym.Env) -> gym.Env:
     return env
 
 
-def _build_ant(**kwargs: Any) -> gym.Env:
+def _build_ant(seed: int | None = None, **kwargs: Any) -> gym.Env:
     return _connected(gym.make("AntBulletEnv-v0", **kwargs))
 
 
-def _build_double_pendulum(**kwargs: Any) -> gym.Env:
+def _build_double_pendulum(seed: int | None = None, **kwargs: Any) -> gym.Env:
     spec = dataclasses.replace(
         gym.spec("InvertedDoublePendulumBulletEnv-v0"), entry_point=ScalableForceDoublePendulumBulletEnv
     )

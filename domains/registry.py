@@ -78,7 +78,7 @@ def make(
     domain = get(domain_id)
     chosen = domain.split(split) if split is not None else None
     validate_params(domain.id, domain.parameters, params)  # names and factors, before an engine starts
-    raw = domain.build(**env_kwargs)
+    raw = domain.build(seed=seed, **env_kwargs)
     try:
         env = ParametrisedEnv(raw, domain, split=chosen, params=params, seed=seed)
     except ValueError:

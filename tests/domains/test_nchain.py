@@ -115,3 +115,10 @@ def test_bad_nchain_params(params, match):
 def test_check_env(split):
     check_env(domains.make("nchain", split=split, seed=0).unwrapped)
     check_env(domains.make("nchain", split=split, seed=0), skip_render_check=True)
+
+
+def test_same_seed_same_chain():
+    def hidden(seed):
+        return domains.make("nchain", seed=seed).reset()[1]["params"]["hidden_values"]
+
+    assert hidden(0) == hidden(0) != hidden(1)
