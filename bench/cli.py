@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -73,6 +74,101 @@ def domains_command(
             )
         console.print(table)
     console.print("Split values are factors of each engine's nominal (1.0 = as shipped).")
+
+
+def _split_list(value: str | None) -> list[str] | None:
+    return [v.strip() for v in value.split(",") if v.strip()] if value else None
+
+
+@app.command("suites")
+def suites_command(
+    as_json: Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")] = False,
+) -> None:
+    """The suites shipped with capbench: their domains, agents, budgets and seeds."""
+    from bench.suite import list_suites, load_suite
+
+    described = {}
+    for name in list_suites():
+        suite = load_suite(name)
+        described[name] = {
+            "description": suite.description,
+            "agents": list(suite.agents),
+            "domains": {
+                d: {
+                    "steps": p.steps,
+                    "seeds": p.seeds or suite.seeds,
+                    "eval_episodes": p.eval_episodes,
+                    "splits": p.splits,
+                }
+                for d, p in suite.domains.items()
+            },
+        }
+    if as_json:
+        typer.echo(json.dumps(described, indent=2))
+        return
+    table = Table(title="suites (bench run --suite NAME, or a path to your own TOML)", title_justify="left")
+    for column in ("suite", "domains: steps x seeds", "agents", "description"):
+        table.add_column(column)
+    for name, d in described.items():
+        plan = "\n".join(f"{dom}: {p['steps']:,} x {p['seeds']}" for dom, p in d["domains"].items())
+        table.add_row(name, plan, ", ".join(d["agents"]), d["description"])
+    Console().print(table)
+
+
+@app.command("run")
+def run_command(
+    suite: Annotated[
+        str, typer.Option("--suite", help="A shipped suite (bench suites) or a path to a TOML file.")
+    ] = "quick",
+    scale: Annotated[float, typer.Option("--scale", help="Multiply every training budget.")] = 1.0,
+    seeds: Annotated[int | None, typer.Option("--seeds", help="Seeds per domain (overrides the suite).")] = None,
+    agents: Annotated[str | None, typer.Option("--agents", help="Comma-separated agents, or module:callable.")] = None,
+    domain_ids: Annotated[str | None, typer.Option("--domains", help="Comma-separated domains of the suite.")] = None,
+    executor: Annotated[str, typer.Option("--executor", help="local (process pool) or ray.")] = "local",
+    workers: Annotated[int | None, typer.Option("--workers", help="Parallel jobs (default: the core count).")] = None,
+    address: Annotated[str | None, typer.Option("--address", help="Ray cluster address (default: start one).")] = None,
+    out: Annotated[Path, typer.Option("--out", help="Parent folder of run directories.")] = Path("runs"),
+) -> None:
+    """Train and evaluate every agent on every split of a suite; resume it if it ran before."""
+    from bench import report, runner
+    from bench.suite import load_suite, resolve
+
+    plan = resolve(
+        load_suite(suite), scale=scale, seeds=seeds, agents=_split_list(agents), domain_ids=_split_list(domain_ids)
+    )
+    console = Console(stderr=True)
+    summary = runner.run(plan, out, executor=executor, workers=workers, address=address, console=console)
+    report.write_report(summary.run_dir)
+    console.print(
+        f"{plan.suite}: {len(summary.done)} jobs run, {len(summary.skipped)} already done, "
+        f"{len(summary.failed)} failed. Report: {summary.run_dir / 'report.md'}"
+    )
+    if summary.failed:
+        for job_id, error in summary.failed.items():
+            last = error.strip().splitlines()[-1] if error.strip() else "unknown error"
+            console.print(f"[red]failed[/] {job_id}: {last}", highlight=False)
+        console.print("The tracebacks are in the store (jobs.error). Rerun the same command to retry the failed jobs.")
+        raise typer.Exit(1)
+
+
+@app.command("report")
+def report_command(
+    run_dir: Annotated[Path, typer.Argument(help="A run directory (runs/<suite>-<hash>).")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the scores as JSON.")] = False,
+    csv: Annotated[
+        Path | None, typer.Option("--csv", help="Also export the evaluation episodes to this CSV file.")
+    ] = None,
+) -> None:
+    """Write report.md and figures/ for a run; --json prints {domain: {agent: {split: scores}}}."""
+    from bench import report
+
+    scores = report.write_report(run_dir)
+    if csv is not None:
+        report.export_csv(run_dir, csv)
+    if as_json:
+        typer.echo(json.dumps(scores, indent=2))
+    else:
+        Console().print(f"wrote {run_dir / 'report.md'} and {run_dir / 'figures'}")
 
 
 def main() -> None:

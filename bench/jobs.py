@@ -1,0 +1,174 @@
+"""One job in a worker: train on the train split in checkpointed chunks, then evaluate every split.
+
+Training runs in ``job.chunks`` equal chunks. Every chunk starts the same way whether the
+process is the one that ran the previous chunk or a fresh one resuming from its checkpoint:
+the random generators (Python, numpy, torch, the env's) are re-seeded from (seed, chunk), the
+environment starts a new episode, and (N-chain) the chunk's hidden values are set. The model
+and its replay buffer are checkpointed after every chunk. So a job killed at any moment and
+resumed gives exactly the results of one that never stopped.
+
+Evaluation is deterministic (the policy's mean action) on the frozen manifest of each split:
+one episode per draw, the same draws for every agent and seed.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench.suite import Job
+from domains.splits import stream_seed
+
+MAX_EVAL_STEPS = 1000  # PAPER.md 4: one episode of at most 1000 steps per draw
+
+
+def chunk_seed(seed: int, chunk: int) -> int:
+    return int(stream_seed(seed, chunk, "capbench/chunk").generate_state(1)[0] % (2**31 - 1))
+
+
+def _checkpoint_dir(run_dir: Path, job: Job) -> Path:
+    return run_dir / "checkpoints" / job.job_id
+
+
+def _latest_checkpoint(root: Path) -> tuple[int, Path] | None:
+    """The last complete checkpoint: ``chunk-<k>`` directories are renamed into place only when whole."""
+    if not root.is_dir():
+        return None
+    done = sorted((int(p.name.split("-")[1]), p) for p in root.glob("chunk-*") if not p.name.endswith(".tmp"))
+    return done[-1] if done else None
+
+
+def _save_checkpoint(root: Path, chunk: int, agent: Any, curve: list) -> None:
+    tmp = root / f"chunk-{chunk}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    agent.save(tmp / "model.zip")
+    agent.save_replay_buffer(tmp / "replay.pkl")
+    cls = f"{type(agent).__module__}:{type(agent).__qualname__}"
+    progress = {"chunk": chunk, "timesteps": agent.num_timesteps, "class": cls, "curve": curve}
+    (tmp / "progress.json").write_text(json.dumps(progress))
+    os.replace(tmp, root / f"chunk-{chunk}")
+    for old in root.glob("chunk-*"):
+        if old.name != f"chunk-{chunk}" and not old.name.endswith(".tmp"):
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def _train_env(job: Job) -> tuple[Any, Any]:
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    import domains
+
+    env = domains.make(job.domain, split="train", seed=job.seed)
+    return env, DummyVecEnv([lambda: Monitor(env)])
+
+
+def _set_block(env: Any, job: Job, chunk: int) -> None:
+    """N-chain: the hidden values of the block this chunk belongs to (block 0: those of make(seed))."""
+    if job.blocks <= 1:
+        return
+    block = chunk * job.blocks // job.chunks
+    if block > 0:
+        env.unwrapped.resample(np.random.default_rng(stream_seed(job.seed, block, "capbench/block")))
+
+
+def train(job: Job, run_dir: Path) -> tuple[Any, list, float]:
+    """Train (or resume) a job's agent; returns the agent, its training curve and the wall time spent."""
+    import torch as th
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    import algos
+
+    th.set_num_threads(1)
+    env, venv = _train_env(job)
+    root = _checkpoint_dir(run_dir, job)
+    latest = _latest_checkpoint(root)
+    curve: list[list[float]] = []
+
+    class Curve(BaseCallback):
+        def _on_step(self) -> bool:
+            for info in self.locals["infos"]:
+                if "episode" in info:
+                    curve.append([self.num_timesteps, float(info["episode"]["r"]), int(info["episode"]["l"])])
+            return True
+
+    start = time.perf_counter()
+    if latest is None:
+        first = 0
+        agent = algos.make(job.agent, venv, seed=job.seed, **job.agent_kwargs)
+    else:
+        chunk, path = latest
+        first = chunk + 1
+        progress = json.loads((path / "progress.json").read_text())
+        curve.extend(progress["curve"])
+        module, _, name = progress["class"].partition(":")
+        agent = getattr(importlib.import_module(module), name).load(path / "model.zip", env=venv)
+        agent.load_replay_buffer(path / "replay.pkl")
+    per_chunk = job.steps // job.chunks
+    for chunk in range(first, job.chunks):
+        steps = per_chunk if chunk < job.chunks - 1 else job.steps - per_chunk * (job.chunks - 1)
+        agent.set_random_seed(chunk_seed(job.seed, chunk))
+        agent._last_obs = None  # a new episode at every chunk start, resumed or not
+        _set_block(env, job, chunk)
+        agent.learn(steps, callback=Curve(), reset_num_timesteps=chunk == 0)
+        _save_checkpoint(root, chunk, agent, curve)
+    if job.blocks > 1:  # evaluate "train" on the final block's chain
+        _set_block(env, job, job.chunks - 1)
+    return agent, curve, time.perf_counter() - start
+
+
+def evaluate(agent: Any, job: Job, train_env: Any) -> list[dict[str, Any]]:
+    """One deterministic episode per manifest draw of every split."""
+    import domains
+
+    episodes = []
+    env = domains.make(job.domain, seed=job.seed)
+    if job.domain == "nchain":  # the chain the agent was trained on in the final block
+        env.unwrapped.base_hidden_values = train_env.unwrapped.base_hidden_values.copy()
+    for split in job.splits:
+        manifest = domains.eval_manifest(job.domain, split, job.eval_episodes, seed=job.eval_seed)
+        for idx, draw in enumerate(manifest):
+            obs, info = env.reset(
+                seed=int(stream_seed(job.eval_seed, split, idx).generate_state(1)[0]), options={"params": draw}
+            )
+            total, length, done = 0.0, 0, False
+            while not done and length < MAX_EVAL_STEPS:
+                action, _ = agent.predict(obs, deterministic=True)
+                obs, reward, terminated, truncated, _ = env.step(action)
+                total += float(reward)
+                length += 1
+                done = terminated or truncated
+            episodes.append(
+                {
+                    "split": split,
+                    "idx": idx,
+                    "return": total,
+                    "length": length,
+                    "params": info["params"],
+                    "physics": info["physics"],
+                }
+            )
+    env.close()
+    return episodes
+
+
+def run_job(job_data: dict[str, Any], run_dir: str) -> dict[str, Any]:
+    """The worker's entry point (local pool or Ray): plain data in, plain data out."""
+    job = Job.from_dict(job_data)
+    agent, curve, wall = train(job, Path(run_dir))
+    start = time.perf_counter()
+    episodes = evaluate(agent, job, agent.env.envs[0].env)
+    return {
+        "job_id": job.job_id,
+        "steps": int(agent.num_timesteps),
+        "wall_s": wall + time.perf_counter() - start,
+        "curve": curve,
+        "episodes": episodes,
+    }

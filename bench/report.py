@@ -1,0 +1,241 @@
+"""``bench report``: scores, ``report.md`` and the paper's figures from a run directory's store."""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench import scoring
+from bench.store import Store
+
+CLAIMS = (
+    ("nchain", "After resampling, CLAC recovers near-optimal reward faster than SAC and MIRL in the final block."),
+    ("pybullet/ant", "On random and extreme splits CLAC keeps its training performance while SAC and MIRL lose more."),
+    ("pybullet/double_pendulum", "As on Ant, with a smaller gap between the agents."),
+)
+BINS = 20
+
+
+def open_store(run_dir: Path) -> Store:
+    path = Path(run_dir) / "results.sqlite"
+    if not path.is_file():
+        raise ValueError(f"{str(run_dir)!r} is not a run directory (no results.sqlite); run `bench run` first")
+    return Store(path)
+
+
+def load(run_dir: Path) -> dict[str, Any]:
+    store = open_store(run_dir)
+    try:
+        info = store.run_info()
+        if info is None:
+            raise ValueError(f"{str(run_dir)!r} has an empty store; run `bench run` first")
+        return {"info": info, "jobs": store.jobs(), "episodes": store.episodes(), "curves": store.curves()}
+    finally:
+        store.close()
+
+
+def _binned(curves: list[dict], steps: int, start: int = 0, per_step: bool = False) -> tuple[np.ndarray, dict]:
+    """Per seed, episodes ending in each of BINS windows of [start, steps]: mean return or reward per step."""
+    edges = np.linspace(start, steps, BINS + 1)
+    per_seed: dict[int, np.ndarray] = {}
+    by_seed: dict[int, list] = defaultdict(list)
+    for c in curves:
+        if start < c["timestep"] <= steps:
+            by_seed[c["seed"]].append(c)
+    for seed, rows in by_seed.items():
+        t = np.array([r["timestep"] for r in rows])
+        ret = np.array([r["return"] for r in rows])
+        length = np.array([r["length"] for r in rows])
+        idx = np.clip(np.searchsorted(edges, t, side="left") - 1, 0, BINS - 1)
+        values = np.full(BINS, np.nan)
+        for b in range(BINS):
+            m = idx == b
+            if m.any():
+                values[b] = ret[m].sum() / length[m].sum() if per_step else ret[m].mean()
+        per_seed[seed] = values
+    return (edges[:-1] + edges[1:]) / 2, per_seed
+
+
+def figures(data: dict[str, Any], run_dir: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    info = data["info"]
+    resolved = info["resolved"]
+    budget_note = "" if info["scale"] == 1.0 else f" (budget scaled x{info['scale']:g})"
+    out_dir = Path(run_dir) / "figures"
+    out_dir.mkdir(exist_ok=True)
+    written = []
+    table = scoring.scores(data["episodes"])
+    curves_by: dict[tuple, list] = defaultdict(list)
+    for c in data["curves"]:
+        curves_by[(c["domain"], c["agent"])].append(c)
+
+    for domain, plan in resolved["domains"].items():
+        agents = [a for a in resolved["agents"] if (domain, a) in curves_by or a in table.get(domain, {})]
+        steps, blocks = plan["steps"], plan.get("blocks", 1)
+        final_block = domain == "nchain" and blocks > 1
+        start = steps - steps // blocks if final_block else 0
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for agent in agents:
+            x, per_seed = _binned(curves_by[(domain, agent)], steps, start, per_step=final_block)
+            if not per_seed:
+                continue
+            y = np.array(list(per_seed.values()))
+            seen = ~np.isnan(y).all(axis=0)  # windows in which some seed finished an episode
+            mean, std = np.nanmean(y[:, seen], axis=0), np.nanstd(y[:, seen], axis=0)
+            x = x[seen]
+            ax.plot(x - start, mean, label=agent)
+            ax.fill_between(x - start, mean - std, mean + std, alpha=0.2)
+        if final_block:
+            ax.set_xlabel("steps into the final block")
+            ax.set_ylabel("reward per time step")
+            ax.set_title(f"{domain}: final block after resampling{budget_note}")
+        else:
+            ax.set_xlabel("environment steps")
+            ax.set_ylabel("episode return (training)")
+            ax.set_title(f"{domain}: training{budget_note}")
+        ax.legend()
+        path = out_dir / f"{domain.replace('/', '-')}-training.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        written.append(path)
+
+        splits = [s for s in plan["splits"]]
+        if domain in table:
+            fig, ax = plt.subplots(figsize=(6, 4))
+            width = 0.8 / max(1, len(agents))
+            for k, agent in enumerate(agents):
+                cells = table[domain].get(agent, {})
+                means = [cells.get(s, {}).get("mean", np.nan) for s in splits]
+                stds = [cells.get(s, {}).get("std", 0.0) for s in splits]
+                ax.bar(np.arange(len(splits)) + k * width, means, width, yerr=stds, capsize=3, label=agent)
+            ax.set_xticks(np.arange(len(splits)) + width * (len(agents) - 1) / 2, splits)
+            ax.set_ylabel("mean evaluation return (std across seeds)")
+            ax.set_title(f"{domain}: generalisation{budget_note}")
+            ax.legend()
+            path = out_dir / f"{domain.replace('/', '-')}-splits.png"
+            fig.tight_layout()
+            fig.savefig(path, dpi=100)
+            plt.close(fig)
+            written.append(path)
+    return written
+
+
+def _fmt(x: float) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.2f}"
+
+
+def markdown(data: dict[str, Any], figures_written: list[Path]) -> str:
+    info = data["info"]
+    resolved = info["resolved"]
+    table = scoring.scores(data["episodes"])
+    better = scoring.improvements(data["episodes"])
+    jobs = data["jobs"]
+    failed = [j["job_id"] for j in jobs if j["status"] == "failed"]
+    pending = [j["job_id"] for j in jobs if j["status"] not in ("done", "failed")]
+    lines = [f"# capbench report: {info['suite']} ({info['run_hash']})", ""]
+    lines.append(info.get("description") or "")
+    lines.append("")
+    scale = info["scale"]
+    lines.append("## Budget actually used")
+    lines.append("")
+    if scale != 1.0:
+        lines.append(
+            f"**This run is scaled: every training budget is x{scale:g} the suite's.** "
+            "Scaled budgets do not test the paper's claims."
+        )
+        lines.append("")
+    lines.append("| domain | steps per job | seeds | draws per split | splits |")
+    lines.append("|---|---|---|---|---|")
+    for domain, plan in resolved["domains"].items():
+        splits = ", ".join(plan["splits"])
+        lines.append(f"| {domain} | {plan['steps']:,} | {plan['seeds']} | {plan['eval_episodes']} | {splits} |")
+    lines.append("")
+    lines.append(
+        f"Jobs: {len(jobs)} in all, {sum(j['status'] == 'done' for j in jobs)} done, "
+        f"{len(failed)} failed, {len(pending)} not finished. Versions: "
+        + ", ".join(f"{k} {v}" for k, v in info["versions"].items())
+    )
+    if failed:
+        lines += ["", "Failed jobs (rerun the same `bench run` command to retry them): " + ", ".join(failed)]
+    lines.append("")
+    lines.append("## Scores")
+    lines.append("")
+    lines.append(
+        "A seed's score is its mean evaluation return over the split's frozen draws; mean and std (ddof 1) are "
+        "across seeds, IQM with a 95% bootstrap interval over seeds, gap = train mean minus split mean."
+    )
+    for domain, agents in table.items():
+        lines += [
+            "",
+            f"### {domain}",
+            "",
+            "| agent | split | mean | std | IQM [95% CI] | gap | seeds |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for agent, splits in agents.items():
+            for split, s in splits.items():
+                lines.append(
+                    f"| {agent} | {split} | {_fmt(s['mean'])} | {_fmt(s['std'])} | {_fmt(s['iqm'])} "
+                    f"[{_fmt(s['ci_low'])}, {_fmt(s['ci_high'])}] | {_fmt(s['gap'])} | {s['n_seeds']} |"
+                )
+        if domain in better:
+            lines += [
+                "",
+                "Probability that CLAC beats each agent (over seed pairs): "
+                + "; ".join(
+                    f"{split}: " + ", ".join(f"vs {o} {p:.2f}" for o, p in others.items())
+                    for split, others in better[domain].items()
+                ),
+            ]
+    if info["suite"] in ("paper", "cross-sim"):
+        lines += ["", "## The paper's claims next to this run", ""]
+        for domain, claim in CLAIMS:
+            port = domain.replace("pybullet/", "mujoco/") if info["suite"] == "cross-sim" else domain
+            measured = better.get(port)
+            verdict = (
+                "not measured in this run"
+                if not measured
+                else "; ".join(
+                    f"{split}: P(CLAC better) " + ", ".join(f"vs {o} {p:.2f}" for o, p in others.items())
+                    for split, others in measured.items()
+                )
+            )
+            lines.append(f"- **{port}**: {claim} Measured: {verdict}.")
+    if figures_written:
+        lines += ["", "## Figures", ""]
+        lines += [f"![{p.stem}](figures/{p.name})" for p in figures_written]
+    lines.append("")
+    return "\n".join(lines)
+
+
+def write_report(run_dir: Path) -> dict[str, Any]:
+    """Write ``report.md`` and ``figures/`` into the run directory; return the scores."""
+    data = load(run_dir)
+    written = figures(data, run_dir)
+    (Path(run_dir) / "report.md").write_text(markdown(data, written))
+    return scoring.scores(data["episodes"])
+
+
+def export_csv(run_dir: Path, path: Path) -> None:
+    """Every evaluation episode, one row each, with its factors as columns."""
+    import csv
+
+    data = load(run_dir)
+    params = sorted({k for e in data["episodes"] for k in e["params"]})
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["job_id", "domain", "agent", "seed", "split", "idx", "return", "length", *params])
+        for e in data["episodes"]:
+            writer.writerow(
+                [e[k] for k in ("job_id", "domain", "agent", "seed", "split", "idx", "return", "length")]
+                + [e["params"].get(k) for k in params]
+            )

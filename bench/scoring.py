@@ -1,0 +1,113 @@
+"""Scores: what the paper reports, and the interval estimates it lacks.
+
+A seed's score on a split is the mean return of its evaluation episodes there. Per
+(domain, agent, split), across seeds:
+
+- ``mean``, ``std``: the paper's report; ``std`` is the sample standard deviation (ddof 1; 0 with one seed);
+- ``iqm``: the interquartile mean (the mean of the middle 50%, ``scipy.stats.trim_mean(x, 0.25)``);
+- ``ci_low``, ``ci_high``: a 95% percentile bootstrap interval of the IQM, resampling *seeds* (runs)
+  with replacement, as rliable's stratified bootstrap does within one task (here every
+  (domain, agent, split) cell is its own stratum, so the stratified and plain bootstraps agree);
+- ``gap``: the generalisation gap, train mean minus this split's mean (0 on train);
+- ``n_seeds``.
+
+``probability_of_improvement(x, y)`` is ``P(X > Y) + P(X = Y) / 2`` over all seed pairs
+(rliable's, the Mann-Whitney statistic over n*m).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from domains.splits import SPLIT_NAMES
+
+BOOTSTRAP_REPS = 2000
+CONFIDENCE = 0.95
+
+
+def iqm(x: Sequence[float]) -> float:
+    return float(stats.trim_mean(np.asarray(x, dtype=float), 0.25))
+
+
+def bootstrap_ci(
+    x: Sequence[float], statistic: Any = iqm, reps: int = BOOTSTRAP_REPS, confidence: float = CONFIDENCE, seed: int = 0
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``statistic`` over resamples of ``x`` (seeds) with replacement."""
+    x = np.asarray(x, dtype=float)
+    if x.size == 1:
+        return float(x[0]), float(x[0])
+    rng = np.random.default_rng(seed)
+    samples = x[rng.integers(0, x.size, size=(reps, x.size))]
+    values = np.array([statistic(s) for s in samples])
+    alpha = (1.0 - confidence) / 2.0
+    return float(np.quantile(values, alpha)), float(np.quantile(values, 1.0 - alpha))
+
+
+def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> float:
+    x, y = np.asarray(x, dtype=float)[:, None], np.asarray(y, dtype=float)[None, :]
+    return float(((x > y) + 0.5 * (x == y)).mean())
+
+
+def _order(item: tuple) -> tuple:
+    (domain, agent, split, seed), _ = item
+    rank = SPLIT_NAMES.index(split) if split in SPLIT_NAMES else len(SPLIT_NAMES)
+    return domain, agent, rank, split, seed
+
+
+def seed_scores(episodes: Iterable[dict[str, Any]]) -> dict[str, dict[str, dict[str, dict[int, float]]]]:
+    """``{domain: {agent: {split: {seed: mean return}}}}`` from stored evaluation episodes."""
+    returns: dict[tuple, list[float]] = defaultdict(list)
+    for e in episodes:
+        returns[(e["domain"], e["agent"], e["split"], e["seed"])].append(e["return"])
+    out: dict = defaultdict(lambda: defaultdict(lambda: defaultdict(dict)))
+    for (domain, agent, split, seed), values in sorted(returns.items(), key=_order):
+        out[domain][agent][split][seed] = float(np.mean(values))
+    return {d: {a: dict(s) for a, s in v.items()} for d, v in out.items()}
+
+
+def summarise(per_seed: dict[int, float], train_mean: float | None) -> dict[str, float]:
+    x = np.array([per_seed[s] for s in sorted(per_seed)], dtype=float)
+    low, high = bootstrap_ci(x)
+    mean = float(x.mean())
+    return {
+        "mean": mean,
+        "std": float(x.std(ddof=1)) if x.size > 1 else 0.0,
+        "iqm": iqm(x),
+        "ci_low": low,
+        "ci_high": high,
+        "gap": (train_mean - mean) if train_mean is not None else float("nan"),
+        "n_seeds": int(x.size),
+    }
+
+
+def scores(episodes: Iterable[dict[str, Any]]) -> dict[str, dict[str, dict[str, dict[str, float]]]]:
+    """``{domain: {agent: {split: {"mean", "std", "iqm", "ci_low", "ci_high", "gap", "n_seeds"}}}}``."""
+    out: dict = {}
+    for domain, agents in seed_scores(episodes).items():
+        out[domain] = {}
+        for agent, splits in agents.items():
+            train = splits.get("train")
+            train_mean = float(np.mean(list(train.values()))) if train else None
+            out[domain][agent] = {split: summarise(per_seed, train_mean) for split, per_seed in splits.items()}
+    return out
+
+
+def improvements(episodes: Iterable[dict[str, Any]], reference: str = "clac") -> dict[str, dict[str, dict[str, float]]]:
+    """``{domain: {split: {other_agent: P(reference > other)}}}`` over seed scores."""
+    out: dict = {}
+    for domain, agents in seed_scores(episodes).items():
+        if reference not in agents:
+            continue
+        out[domain] = {}
+        for split, mine in agents[reference].items():
+            out[domain][split] = {
+                other: probability_of_improvement(list(mine.values()), list(theirs[split].values()))
+                for other, theirs in agents.items()
+                if other != reference and split in theirs
+            }
+    return out

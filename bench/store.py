@@ -1,0 +1,153 @@
+"""The results store: one SQLite file per run directory, written by the driver only.
+
+Tables: ``runs`` (the resolved suite and versions), ``jobs`` (status, timings, traceback of a
+failure), ``curves`` (every training episode), ``episodes`` (every evaluation episode with the
+factors applied and the physics read back). WAL journaling; each finished job lands in one
+transaction, so a crash loses at most the job in flight, never a stored one.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS runs (
+    run_hash TEXT PRIMARY KEY, suite TEXT NOT NULL, description TEXT, scale REAL NOT NULL,
+    resolved TEXT NOT NULL, versions TEXT NOT NULL, created REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS jobs (
+    job_id TEXT PRIMARY KEY, domain TEXT NOT NULL, agent TEXT NOT NULL, seed INTEGER NOT NULL,
+    config TEXT NOT NULL, status TEXT NOT NULL DEFAULT 'pending', steps INTEGER, wall_s REAL,
+    error TEXT, finished REAL
+);
+CREATE TABLE IF NOT EXISTS curves (
+    job_id TEXT NOT NULL, timestep INTEGER NOT NULL, episode_return REAL NOT NULL, episode_length INTEGER NOT NULL
+);
+CREATE TABLE IF NOT EXISTS episodes (
+    job_id TEXT NOT NULL, split TEXT NOT NULL, idx INTEGER NOT NULL, episode_return REAL NOT NULL,
+    length INTEGER NOT NULL, params TEXT NOT NULL, physics TEXT NOT NULL, trace TEXT,
+    PRIMARY KEY (job_id, split, idx)
+);
+CREATE INDEX IF NOT EXISTS curves_job ON curves (job_id);
+"""
+
+
+class Store:
+    """The run directory's ``results.sqlite``."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.db = sqlite3.connect(self.path, timeout=30)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=NORMAL")
+        self.db.executescript(SCHEMA)
+
+    def close(self) -> None:
+        self.db.close()
+
+    # --- the run ------------------------------------------------------------------------------
+
+    def run_info(self) -> dict[str, Any] | None:
+        row = self.db.execute("SELECT run_hash, suite, description, scale, resolved, versions FROM runs").fetchone()
+        if row is None:
+            return None
+        keys = ("run_hash", "suite", "description", "scale", "resolved", "versions")
+        info = dict(zip(keys, row, strict=True))
+        info["resolved"], info["versions"] = json.loads(info["resolved"]), json.loads(info["versions"])
+        return info
+
+    def init_run(
+        self, run_hash: str, suite: str, description: str, scale: float, resolved: dict, versions: dict
+    ) -> None:
+        with self.db:
+            self.db.execute(
+                "INSERT OR IGNORE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (run_hash, suite, description, scale, json.dumps(resolved), json.dumps(versions), time.time()),
+            )
+
+    def add_jobs(self, jobs: Iterable[Any]) -> None:
+        with self.db:
+            self.db.executemany(
+                "INSERT OR IGNORE INTO jobs (job_id, domain, agent, seed, config) VALUES (?, ?, ?, ?, ?)",
+                [(j.job_id, j.domain, j.agent, j.seed, json.dumps(j.to_dict())) for j in jobs],
+            )
+
+    # --- jobs ---------------------------------------------------------------------------------
+
+    def status(self) -> dict[str, str]:
+        return dict(self.db.execute("SELECT job_id, status FROM jobs"))
+
+    def failures(self) -> dict[str, str]:
+        return dict(self.db.execute("SELECT job_id, error FROM jobs WHERE status = 'failed'"))
+
+    def record_result(self, result: dict[str, Any]) -> None:
+        """Store a finished job's training curve and evaluation episodes in one transaction."""
+        job_id = result["job_id"]
+        with self.db:
+            self.db.execute("DELETE FROM curves WHERE job_id = ?", (job_id,))
+            self.db.execute("DELETE FROM episodes WHERE job_id = ?", (job_id,))
+            self.db.executemany(
+                "INSERT INTO curves VALUES (?, ?, ?, ?)", [(job_id, t, r, n) for t, r, n in result["curve"]]
+            )
+            self.db.executemany(
+                "INSERT INTO episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                [
+                    (
+                        job_id,
+                        e["split"],
+                        e["idx"],
+                        e["return"],
+                        e["length"],
+                        json.dumps(e["params"]),
+                        json.dumps(e["physics"]),
+                        e.get("trace"),
+                    )
+                    for e in result["episodes"]
+                ],
+            )
+            self.db.execute(
+                "UPDATE jobs SET status = 'done', steps = ?, wall_s = ?, error = NULL, finished = ? WHERE job_id = ?",
+                (result["steps"], result["wall_s"], time.time(), job_id),
+            )
+
+    def record_failure(self, job_id: str, error: str) -> None:
+        with self.db:
+            self.db.execute(
+                "UPDATE jobs SET status = 'failed', error = ?, finished = ? WHERE job_id = ?",
+                (error, time.time(), job_id),
+            )
+
+    # --- reading ------------------------------------------------------------------------------
+
+    def jobs(self) -> list[dict[str, Any]]:
+        rows = self.db.execute(
+            "SELECT job_id, domain, agent, seed, status, steps, wall_s, config FROM jobs ORDER BY job_id"
+        )
+        keys = ("job_id", "domain", "agent", "seed", "status", "steps", "wall_s", "config")
+        return [{**dict(zip(keys, r, strict=True)), "config": json.loads(r[-1])} for r in rows]
+
+    def episodes(self) -> list[dict[str, Any]]:
+        rows = self.db.execute(
+            "SELECT e.job_id, j.domain, j.agent, j.seed, e.split, e.idx, e.episode_return, e.length, e.params, "
+            "e.physics, e.trace FROM episodes e JOIN jobs j USING (job_id) ORDER BY e.job_id, e.split, e.idx"
+        )
+        keys = ("job_id", "domain", "agent", "seed", "split", "idx", "return", "length", "params", "physics", "trace")
+        out = []
+        for r in rows:
+            row = dict(zip(keys, r, strict=True))
+            row["params"], row["physics"] = json.loads(row["params"]), json.loads(row["physics"])
+            out.append(row)
+        return out
+
+    def curves(self) -> list[dict[str, Any]]:
+        rows = self.db.execute(
+            "SELECT c.job_id, j.domain, j.agent, j.seed, c.timestep, c.episode_return, c.episode_length "
+            "FROM curves c JOIN jobs j USING (job_id) ORDER BY c.job_id, c.timestep"
+        )
+        keys = ("job_id", "domain", "agent", "seed", "timestep", "return", "length")
+        return [dict(zip(keys, r, strict=True)) for r in rows]

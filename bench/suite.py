@@ -1,0 +1,283 @@
+"""Suites: TOML files naming domains, agents, seeds, budgets and evaluation; resolved into jobs.
+
+A suite is validated with pydantic (unknown keys are errors, reported with their line), then
+resolved with the command line's overrides into a :class:`Plan`: the exact list of jobs and
+everything that decides their results. The plan's hash names the run directory, so the same
+resolved suite always lands in the same place and a second ``bench run`` resumes it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import tomllib
+from dataclasses import asdict, dataclass, field
+from importlib import metadata, resources
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError, field_validator
+
+import domains
+
+#: the coefficient each built-in agent takes from a domain's ``coef`` (the paper: one value for alpha and beta)
+COEF_PARAM = {"sac": "ent_coef", "clac": "mut_inf_coef", "mirl": "mut_inf_coef"}
+VERSIONED = ("capbench", "stable-baselines3", "torch", "gymnasium", "pybullet", "mujoco", "numpy")
+
+
+class DomainPlanModel(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    steps: PositiveInt = Field(description="training steps per job")
+    coef: float | None = Field(default=None, gt=0, description="alpha / beta for every built-in agent")
+    seeds: PositiveInt | None = Field(default=None, description="seeds for this domain (else the suite's)")
+    eval_episodes: PositiveInt = Field(default=10, description="parameter draws per split, one episode each")
+    splits: list[str] = Field(default_factory=lambda: ["train", "random", "extreme"])
+    blocks: PositiveInt = Field(default=1, description="N-chain: resample the hidden values between blocks")
+
+
+class SuiteModel(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    name: str
+    description: str = ""
+    seeds: PositiveInt = 1
+    checkpoints: PositiveInt = 1
+    eval_seed: int = 0
+    value_network: bool = False
+    trace: int = Field(default=0, ge=0)
+    agent_defaults: dict[str, Any] = Field(default_factory=dict)
+    agents: dict[str, dict[str, Any]]
+    domains: dict[str, DomainPlanModel]
+
+    @field_validator("agents", "domains")
+    @classmethod
+    def _not_empty(cls, value: dict) -> dict:
+        if not value:
+            raise ValueError("must name at least one entry")
+        return value
+
+
+@dataclass(frozen=True)
+class Job:
+    """One training run and its evaluation: (domain, agent, seed) with everything that decides it."""
+
+    job_id: str
+    domain: str
+    agent: str
+    seed: int
+    steps: int
+    chunks: int
+    blocks: int
+    agent_kwargs: dict[str, Any]
+    splits: tuple[str, ...]
+    eval_episodes: int
+    eval_seed: int
+    trace: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Job:
+        return cls(**{**data, "splits": tuple(data["splits"])})
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A suite resolved with its overrides: the jobs of one run directory."""
+
+    suite: str
+    description: str
+    scale: float
+    resolved: dict[str, Any]
+    jobs: tuple[Job, ...] = field(repr=False)
+
+    @property
+    def identity(self) -> dict[str, Any]:
+        return {"resolved": self.resolved, "versions": versions()}
+
+    @property
+    def hash(self) -> str:
+        canonical = json.dumps(self.identity, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(canonical.encode()).hexdigest()[:10]
+
+    @property
+    def dirname(self) -> str:
+        return f"{self.suite}-{self.hash}"
+
+
+def versions() -> dict[str, str]:
+    out = {}
+    for dist in VERSIONED:
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "absent"
+    return out
+
+
+# --- finding and reading suites ------------------------------------------------------------------
+
+
+def list_suites() -> list[str]:
+    """The suites shipped with capbench."""
+    return sorted(
+        p.name[: -len(".toml")] for p in resources.files("bench.suites").iterdir() if p.name.endswith(".toml")
+    )
+
+
+def suite_text(name_or_path: str) -> tuple[str, str]:
+    """``(source, text)`` of a shipped suite name or a path to a TOML file."""
+    if name_or_path in list_suites():
+        return f"suite {name_or_path!r}", (resources.files("bench.suites") / f"{name_or_path}.toml").read_text()
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ValueError(f"suite file {str(path)!r} does not exist")
+        return str(path), path.read_text()
+    raise ValueError(f"unknown suite {name_or_path!r}; known: {', '.join(list_suites())} (or a path to a .toml file)")
+
+
+def _line_of(text: str, loc: tuple[Any, ...]) -> int | None:
+    """The line where the key at ``loc`` (pydantic's error location) is written, best effort."""
+    keys = [str(k) for k in loc if isinstance(k, str)]
+    if not keys:
+        return None
+    lines = text.splitlines()
+    start = 0
+    for depth, key in enumerate(keys):
+        pattern = re.compile(rf'^\s*(\[+\s*)?([\w."/-]*\.)?"?{re.escape(key)}"?\s*(=|\]|\.)')
+        for i in range(start, len(lines)):
+            if pattern.search(lines[i]):
+                start = i
+                break
+        else:
+            return start + 1 if depth else None
+    return start + 1
+
+
+def load_suite(name_or_path: str) -> SuiteModel:
+    """Read and validate a suite; ``ValueError`` naming the file, the line and what was wrong."""
+    source, text = suite_text(name_or_path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{source} is not valid TOML: {err}") from None
+    try:
+        suite = SuiteModel.model_validate(data)
+    except ValidationError as err:
+        problems = []
+        for e in err.errors():
+            where = ".".join(str(k) for k in e["loc"])
+            line = _line_of(text, e["loc"])
+            at = f" (line {line})" if line else ""
+            what = "unknown key" if e["type"] == "extra_forbidden" else e["msg"]
+            problems.append(f"{where}{at}: {what}")
+        raise ValueError(f"{source} is malformed:\n  " + "\n  ".join(problems)) from None
+    known = domains.list_domains()
+    for domain_id, plan in suite.domains.items():
+        if domain_id not in known:
+            line = _line_of(text, ("domains", domain_id))
+            raise ValueError(
+                f"{source}{f' (line {line})' if line else ''}: unknown domain {domain_id!r}; known: {', '.join(known)}"
+            )
+        for split in plan.splits:
+            domains.get(domain_id).split(split)
+        if plan.blocks > 1 and domain_id != "nchain":
+            raise ValueError(
+                f"{source}: 'blocks' (hidden-value resampling) applies to the N-chain only, not {domain_id!r}"
+            )
+        if plan.steps % plan.blocks:
+            raise ValueError(
+                f"{source}: {domain_id}: steps ({plan.steps}) must be a multiple of blocks ({plan.blocks})"
+            )
+    return suite
+
+
+# --- resolving into jobs -------------------------------------------------------------------------
+
+
+def _job_id(domain_id: str, agent: str, seed: int) -> str:
+    slug = re.sub(r"[^A-Za-z0-9]+", "-", f"{domain_id}-{agent}").strip("-").lower()
+    return f"{slug}-s{seed}"
+
+
+def resolve(
+    suite: SuiteModel,
+    *,
+    scale: float = 1.0,
+    seeds: int | None = None,
+    agents: list[str] | None = None,
+    domain_ids: list[str] | None = None,
+) -> Plan:
+    """Apply the command line's overrides and expand the suite into its jobs."""
+    import algos  # the harness layer may import agents; agent plug-ins load here
+
+    if not (scale > 0):
+        raise ValueError(f"--scale must be a positive number; got {scale}")
+    if seeds is not None and seeds < 1:
+        raise ValueError(f"--seeds must be at least 1; got {seeds}")
+    chosen_domains = dict(suite.domains)
+    if domain_ids:
+        unknown = [d for d in domain_ids if d not in chosen_domains]
+        if unknown:
+            names = ", ".join(map(repr, unknown))
+            raise ValueError(f"--domains: {names} not in suite {suite.name!r}; it has: {', '.join(chosen_domains)}")
+        chosen_domains = {d: chosen_domains[d] for d in domain_ids}
+    chosen_agents = dict(suite.agents)
+    if agents:
+        chosen_agents = {a: suite.agents.get(a, {}) for a in agents}
+    for name in chosen_agents:
+        algos.resolve(name)  # unknown names and broken import paths fail here, before any work
+
+    resolved_domains: dict[str, Any] = {}
+    jobs: list[Job] = []
+    for domain_id, plan in chosen_domains.items():
+        blocks = plan.blocks
+        steps = max(blocks, round(plan.steps * scale / blocks) * blocks)
+        n_seeds = seeds if seeds is not None else (plan.seeds or suite.seeds)
+        resolved_domains[domain_id] = {**plan.model_dump(), "steps": steps, "seeds": n_seeds}
+        for agent, table in chosen_agents.items():
+            kwargs = agent_kwargs(suite, agent, table, plan.coef)
+            for seed in range(n_seeds):
+                jobs.append(
+                    Job(
+                        job_id=_job_id(domain_id, agent, seed),
+                        domain=domain_id,
+                        agent=agent,
+                        seed=seed,
+                        steps=steps,
+                        chunks=blocks if blocks > 1 else min(suite.checkpoints, steps),
+                        blocks=blocks,
+                        agent_kwargs=kwargs,
+                        splits=tuple(plan.splits),
+                        eval_episodes=plan.eval_episodes,
+                        eval_seed=suite.eval_seed,
+                        trace=suite.trace,
+                    )
+                )
+    resolved = {
+        "suite": suite.name,
+        "scale": scale,
+        "checkpoints": suite.checkpoints,
+        "eval_seed": suite.eval_seed,
+        "trace": suite.trace,
+        "domains": resolved_domains,
+        "agents": {a: agent_kwargs(suite, a, t, None) for a, t in chosen_agents.items()},
+    }
+    return Plan(suite.name, suite.description, scale, resolved, tuple(jobs))
+
+
+def agent_kwargs(suite: SuiteModel, agent: str, table: dict[str, Any], coef: float | None) -> dict[str, Any]:
+    """An agent's constructor overrides: the suite's defaults (built-ins), its own table, the domain's coef."""
+    if agent not in COEF_PARAM:  # an outside agent gets exactly its own table
+        kwargs = {k: v for k, v in table.items() if k != "coef_param"}
+        param = table.get("coef_param")
+    else:
+        kwargs = {**suite.agent_defaults, "value_network": suite.value_network, **table}
+        param = COEF_PARAM[agent]
+    if coef is not None and param is not None and param not in table:
+        kwargs[param] = coef
+    return kwargs
