@@ -14,6 +14,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import tomli_w
 from rich.console import Console
@@ -30,6 +31,13 @@ class RunSummary:
     done: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
+
+
+def _without_none(value: Any) -> Any:
+    """TOML has no null: drop unset keys."""
+    if isinstance(value, dict):
+        return {k: _without_none(v) for k, v in value.items() if v is not None}
+    return value
 
 
 def prepare(plan: Plan, out: Path) -> tuple[Path, Store]:
@@ -56,7 +64,8 @@ def prepare(plan: Plan, out: Path) -> tuple[Path, Store]:
     if existing is None:
         store.init_run(plan.hash, plan.suite, plan.description, plan.scale, plan.resolved, versions())
         (run_dir / "suite.toml").write_text(
-            f"# {plan.suite} as resolved for run {plan.hash} (scale {plan.scale})\n" + tomli_w.dumps(plan.resolved)
+            f"# {plan.suite} as resolved for run {plan.hash} (scale {plan.scale}; unset keys omitted)\n"
+            + tomli_w.dumps(_without_none(plan.resolved))
         )
     store.add_jobs(plan.jobs)
     return run_dir, store

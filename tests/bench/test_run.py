@@ -1,0 +1,148 @@
+"""``bench run`` end to end on the smoke suite: scores, figures, a killed run resumed, Ray = local."""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import domains
+from bench.suite import load_suite, resolve
+
+BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
+SMOKE = resolve(load_suite("smoke"))
+
+
+def bench(*args, **kwargs):
+    return subprocess.run([*BENCH, *args], capture_output=True, text=True, timeout=600, **kwargs)
+
+
+def report_json(run_dir):
+    result = bench("report", str(run_dir), "--json")
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout)
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("clean")
+    result = bench("run", "--suite", "smoke", "--out", str(out), "--workers", "2")
+    assert result.returncode == 0, result.stderr
+    run_dir = out / SMOKE.dirname
+    return run_dir, report_json(run_dir)
+
+
+def test_smoke_scores_every_agent_domain_and_split(smoke_run):
+    run_dir, scores = smoke_run
+    suite = load_suite("smoke")
+    assert set(scores) == set(suite.domains)
+    for domain in suite.domains:
+        assert set(scores[domain]) == set(suite.agents)
+        for agent in suite.agents:
+            assert list(scores[domain][agent]) == ["train", "random", "extreme"]
+            for cell in scores[domain][agent].values():
+                assert set(cell) == {"mean", "std", "iqm", "ci_low", "ci_high", "gap", "n_seeds"}
+                assert cell["n_seeds"] == 2
+                assert cell["ci_low"] <= cell["iqm"] <= cell["ci_high"]
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        assert db.execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0] == len(SMOKE.jobs)
+        rows = db.execute("SELECT params, physics FROM episodes e JOIN jobs j USING (job_id) WHERE j.domain = ?",
+                          ("pybullet/double_pendulum",)).fetchall()
+    assert len(rows) == 3 * 2 * 3 * 2  # agents x seeds x splits x draws
+    manifest = domains.eval_manifest("pybullet/double_pendulum", "extreme", 2, seed=0)
+    assert {json.dumps(json.loads(p), sort_keys=True) for p, _ in rows} >= {json.dumps(m, sort_keys=True) for m in manifest}
+    params, physics = map(json.loads, rows[0])
+    assert set(params) == set(physics) == {"pole1_mass", "pole2_mass", "force", "gravity"}
+
+
+def test_report_and_figures(smoke_run):
+    run_dir, _ = smoke_run
+    report = (run_dir / "report.md").read_text()
+    assert "Budget actually used" in report and "pybullet/double_pendulum" in report and "IQM" in report
+    figures = sorted((run_dir / "figures").glob("*.png"))
+    assert {f.name for f in figures} == {
+        "nchain-training.png", "nchain-splits.png",
+        "pybullet-double_pendulum-training.png", "pybullet-double_pendulum-splits.png",
+    }
+    for f in figures:
+        data = f.read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
+    assert (run_dir / "suite.toml").read_text().startswith("# smoke as resolved")
+
+
+def test_rerun_skips_finished_jobs(smoke_run):
+    run_dir, scores = smoke_run
+    start = time.perf_counter()
+    result = bench("run", "--suite", "smoke", "--out", str(run_dir.parent))
+    assert result.returncode == 0, result.stderr
+    assert f"0 jobs run, {len(SMOKE.jobs)} already done" in result.stderr
+    assert time.perf_counter() - start < 30
+    assert report_json(run_dir) == scores
+
+
+def test_csv_export(smoke_run, tmp_path):
+    run_dir, _ = smoke_run
+    assert bench("report", str(run_dir), "--csv", str(tmp_path / "e.csv")).returncode == 0
+    lines = (tmp_path / "e.csv").read_text().splitlines()
+    assert lines[0].startswith("job_id,domain,agent,seed,split,idx,return,length")
+    assert len(lines) == 1 + len(SMOKE.jobs) * 3 * 2
+
+
+def test_killed_run_resumes_to_the_same_scores(smoke_run, tmp_path):
+    _, clean = smoke_run
+    store = tmp_path / SMOKE.dirname / "results.sqlite"
+    proc = subprocess.Popen([*BENCH, "run", "--suite", "smoke", "--out", str(tmp_path), "--workers", "2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    done, deadline = 0, time.time() + 300
+    while time.time() < deadline and proc.poll() is None:
+        if store.exists():
+            with sqlite3.connect(store) as db:
+                done = db.execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0]
+            if done >= 3:
+                break
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)  # the whole process group: driver and workers, as a crash would
+    proc.wait()
+    assert 3 <= done < len(SMOKE.jobs), f"the kill came at {done} done jobs; the test needs a run in the middle"
+    result = bench("run", "--suite", "smoke", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    assert report_json(tmp_path / SMOKE.dirname) == clean
+
+
+def test_ray_executor_gives_the_same_scores_as_local(tmp_path):
+    pytest.importorskip("ray")
+    args = ["--suite", "smoke", "--domains", "nchain", "--agents", "clac,sac"]
+    local = bench("run", *args, "--out", str(tmp_path / "local"), "--workers", "2")
+    ray = bench("run", *args, "--out", str(tmp_path / "ray"), "--executor", "ray", "--workers", "2")
+    assert local.returncode == 0, local.stderr
+    assert ray.returncode == 0, ray.stderr
+    (local_dir,) = (tmp_path / "local").iterdir()
+    (ray_dir,) = (tmp_path / "ray").iterdir()
+    assert local_dir.name == ray_dir.name  # the executor is not part of the run's identity
+    assert report_json(local_dir) == report_json(ray_dir)
+
+
+def test_a_failing_job_is_recorded_and_the_others_go_on(tmp_path):
+    suite = tmp_path / "mixed.toml"
+    suite.write_text(
+        'name = "mixed"\nseeds = 1\n[agent_defaults]\nlearning_starts = 20\nbatch_size = 16\n'
+        "[agents.sac]\n"
+        '[agents."tests.bench.failing_agent:make_agent"]\n'
+        '[domains.nchain]\nsteps = 40\neval_episodes = 1\n'
+        '[domains."pybullet/double_pendulum"]\nsteps = 40\neval_episodes = 1\n'
+    )
+    result = bench("run", "--suite", str(suite), "--out", str(tmp_path / "runs"))
+    assert result.returncode == 1
+    assert "failed pybullet-double-pendulum-tests-bench-failing-agent-make-agent-s0" in result.stderr
+    assert "this agent only knows the N-chain" in result.stderr and "Rerun the same command" in result.stderr
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        status = dict(db.execute("SELECT job_id, status FROM jobs"))
+        (error,) = db.execute("SELECT error FROM jobs WHERE status = 'failed'").fetchone()
+    assert sorted(status.values()) == ["done", "done", "done", "failed"]
+    assert "Traceback" in error and "RuntimeError" in error
