@@ -9,7 +9,6 @@ are retried, interrupted ones continue from their last checkpoint.
 from __future__ import annotations
 
 import os
-import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -131,7 +130,9 @@ def run(
                 progress.update(task, advance=1, rate=f"{rate:.0f} steps/s", eta=eta)
                 if not show:
                     mark = "done" if outcome["ok"] else "FAILED"
-                    print(f"[{len(summary.done) + len(summary.failed)}/{len(todo)}] {job_id} {mark}", file=sys.stderr)
+                    console.print(
+                        f"[{len(summary.done) + len(summary.failed)}/{len(todo)}] {job_id} {mark}", highlight=False
+                    )
     finally:
         store.close()
     return summary

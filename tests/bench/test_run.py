@@ -7,7 +7,6 @@ import sqlite3
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
@@ -51,11 +50,15 @@ def test_smoke_scores_every_agent_domain_and_split(smoke_run):
                 assert cell["ci_low"] <= cell["iqm"] <= cell["ci_high"]
     with sqlite3.connect(run_dir / "results.sqlite") as db:
         assert db.execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0] == len(SMOKE.jobs)
-        rows = db.execute("SELECT params, physics FROM episodes e JOIN jobs j USING (job_id) WHERE j.domain = ?",
-                          ("pybullet/double_pendulum",)).fetchall()
+        rows = db.execute(
+            "SELECT params, physics FROM episodes e JOIN jobs j USING (job_id) WHERE j.domain = ?",
+            ("pybullet/double_pendulum",),
+        ).fetchall()
     assert len(rows) == 3 * 2 * 3 * 2  # agents x seeds x splits x draws
     manifest = domains.eval_manifest("pybullet/double_pendulum", "extreme", 2, seed=0)
-    assert {json.dumps(json.loads(p), sort_keys=True) for p, _ in rows} >= {json.dumps(m, sort_keys=True) for m in manifest}
+    assert {json.dumps(json.loads(p), sort_keys=True) for p, _ in rows} >= {
+        json.dumps(m, sort_keys=True) for m in manifest
+    }
     params, physics = map(json.loads, rows[0])
     assert set(params) == set(physics) == {"pole1_mass", "pole2_mass", "force", "gravity"}
 
@@ -66,8 +69,10 @@ def test_report_and_figures(smoke_run):
     assert "Budget actually used" in report and "pybullet/double_pendulum" in report and "IQM" in report
     figures = sorted((run_dir / "figures").glob("*.png"))
     assert {f.name for f in figures} == {
-        "nchain-training.png", "nchain-splits.png",
-        "pybullet-double_pendulum-training.png", "pybullet-double_pendulum-splits.png",
+        "nchain-training.png",
+        "nchain-splits.png",
+        "pybullet-double_pendulum-training.png",
+        "pybullet-double_pendulum-splits.png",
     }
     for f in figures:
         data = f.read_bytes()
@@ -96,8 +101,12 @@ def test_csv_export(smoke_run, tmp_path):
 def test_killed_run_resumes_to_the_same_scores(smoke_run, tmp_path):
     _, clean = smoke_run
     store = tmp_path / SMOKE.dirname / "results.sqlite"
-    proc = subprocess.Popen([*BENCH, "run", "--suite", "smoke", "--out", str(tmp_path), "--workers", "2"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [*BENCH, "run", "--suite", "smoke", "--out", str(tmp_path), "--workers", "2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     done, deadline = 0, time.time() + 300
     while time.time() < deadline and proc.poll() is None:
         if store.exists():
@@ -133,7 +142,7 @@ def test_a_failing_job_is_recorded_and_the_others_go_on(tmp_path):
         'name = "mixed"\nseeds = 1\n[agent_defaults]\nlearning_starts = 20\nbatch_size = 16\n'
         "[agents.sac]\n"
         '[agents."tests.bench.failing_agent:make_agent"]\n'
-        '[domains.nchain]\nsteps = 40\neval_episodes = 1\n'
+        "[domains.nchain]\nsteps = 40\neval_episodes = 1\n"
         '[domains."pybullet/double_pendulum"]\nsteps = 40\neval_episodes = 1\n'
     )
     result = bench("run", "--suite", str(suite), "--out", str(tmp_path / "runs"))

@@ -1,0 +1,53 @@
+"""Scores against values computed by hand on fixed arrays."""
+
+import math
+
+import numpy as np
+import pytest
+
+from bench import scoring
+
+
+def episodes(domain, agent, split, per_seed):
+    return [
+        {"domain": domain, "agent": agent, "split": split, "seed": seed, "return": r}
+        for seed, returns in enumerate(per_seed)
+        for r in returns
+    ]
+
+
+def test_iqm_is_the_mean_of_the_middle_half():
+    # 8 values: drop the 2 lowest and 2 highest, average the middle 4
+    assert scoring.iqm([10, 1, 7, 3, 100, 5, -50, 4]) == pytest.approx((3 + 4 + 5 + 7) / 4)
+
+
+def test_bootstrap_ci_by_hand():
+    x = np.array([1.0, 2.0, 3.0, 10.0])
+    low, high = scoring.bootstrap_ci(x, statistic=np.mean, reps=1000, seed=0)
+    rng = np.random.default_rng(0)
+    means = x[rng.integers(0, 4, size=(1000, 4))].mean(axis=1)
+    assert (low, high) == (np.quantile(means, 0.025), np.quantile(means, 0.975))
+    assert 1.0 <= low < x.mean() < high <= 10.0
+    assert scoring.bootstrap_ci([5.0]) == (5.0, 5.0)
+
+
+def test_probability_of_improvement_by_hand():
+    # pairs: (3>1, 3>2, 3=3) and (1=1, 1<2, 1<3) -> (1 + 1 + .5 + .5 + 0 + 0) / 6
+    assert scoring.probability_of_improvement([3, 1], [1, 2, 3]) == pytest.approx(3 / 6)
+
+
+def test_scores_mean_std_gap():
+    data = (
+        episodes("d", "clac", "train", [[10, 12], [14, 16]])  # seed means 11, 15
+        + episodes("d", "clac", "random", [[8, 10], [12, 10]])  # seed means 9, 11
+        + episodes("d", "sac", "train", [[20], [20]])
+    )
+    s = scoring.scores(data)
+    train, rand = s["d"]["clac"]["train"], s["d"]["clac"]["random"]
+    assert train["mean"] == 13 and train["std"] == pytest.approx(math.sqrt(8))  # ddof 1: ((11-13)^2+(15-13)^2)/1
+    assert rand["mean"] == 10 and rand["std"] == pytest.approx(math.sqrt(2))
+    assert rand["gap"] == 3 and train["gap"] == 0
+    assert rand["n_seeds"] == 2
+    assert list(s["d"]["clac"]) == ["train", "random"]
+    assert s["d"]["sac"]["train"]["std"] == 0.0
+    assert scoring.improvements(data)["d"]["train"] == {"sac": 0.0}
