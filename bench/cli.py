@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sqlite3
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -137,11 +138,18 @@ def run_command(
         load_suite(suite), scale=scale, seeds=seeds, agents=_split_list(agents), domain_ids=_split_list(domain_ids)
     )
     console = Console(stderr=True)
-    summary = runner.run(plan, out, executor=executor, workers=workers, address=address, console=console)
-    report.write_report(summary.run_dir)
+    try:
+        summary = runner.run(plan, out, executor=executor, workers=workers, address=address, console=console)
+        report.write_report(summary.run_dir)
+    except (OSError, sqlite3.OperationalError) as err:  # a full disk, a vanished folder
+        raise ValueError(
+            f"could not write the run's files under {str(out)!r}: {err}. Every job already stored is kept; "
+            "free space (or fix the folder) and rerun the same command to continue."
+        ) from None
     console.print(
         f"{plan.suite}: {len(summary.done)} jobs run, {len(summary.skipped)} already done, "
-        f"{len(summary.failed)} failed. Report: {summary.run_dir / 'report.md'}"
+        f"{len(summary.failed)} failed. Report: {summary.run_dir / 'report.md'}",
+        soft_wrap=True,
     )
     if summary.failed:
         for job_id, error in summary.failed.items():
