@@ -179,6 +179,73 @@ def report_command(
         Console().print(f"wrote {run_dir / 'report.md'} and {run_dir / 'figures'}")
 
 
+@app.command("submit")
+def submit_command(
+    run_dir: Annotated[Path, typer.Argument(help="A finished run directory.")],
+    name: Annotated[str, typer.Option("--name", help="The entry's name (its file name on the board).")],
+    agent: Annotated[str | None, typer.Option("--agent", help="Which agent of the run (if it has several).")] = None,
+    description: Annotated[str, typer.Option("--description", help="One line about the agent.")] = "",
+    machine: Annotated[str | None, typer.Option("--machine", help="Where it ran (default: host and cores).")] = None,
+    replace: Annotated[bool, typer.Option("--replace", help="Overwrite an entry of the same name.")] = False,
+    boards: Annotated[Path, typer.Option("--boards", help="The leaderboards folder.")] = Path("leaderboards"),
+) -> None:
+    """Validate a finished run and write its entry into leaderboards/<suite>/<name>.json."""
+    from bench import leaderboard
+
+    path = leaderboard.submit(
+        run_dir, name, agent=agent, description=description, root=boards, replace=replace, machine=machine
+    )
+    Console().print(f"wrote {path}; render the board with `bench leaderboard show {path.parent.name}`", soft_wrap=True)
+
+
+board_app = typer.Typer(help="Show or verify a suite's leaderboard.", no_args_is_help=True)
+app.add_typer(board_app, name="leaderboard")
+
+
+@board_app.command("show")
+def leaderboard_show(
+    suite: Annotated[str, typer.Argument(help="The suite whose board to show.")],
+    by: Annotated[str, typer.Option("--by", help="<split>.<mean|iqm|gap|std> to rank by.")] = "extreme.iqm",
+    boards: Annotated[Path, typer.Option("--boards", help="The leaderboards folder.")] = Path("leaderboards"),
+) -> None:
+    """Print the ranking and write the board's README.md and index.html."""
+    from bench import leaderboard
+
+    entries, readme, index = leaderboard.render(boards, suite, by)
+    console = Console()
+    for domain in leaderboard.domains_of(entries):
+        table = Table(title=f"{suite} / {domain}, ranked by {by}", title_justify="left")
+        for column in ("rank", "entry", "agent", *(f"{s} {m}" for s, m in leaderboard.COLUMNS)):
+            table.add_column(column)
+        for rank, (name, e) in enumerate(leaderboard.ranking(entries, domain, by), 1):
+            values = [leaderboard._cell(e, domain, s, m) for s, m in leaderboard.COLUMNS]
+            table.add_row(str(rank), name, e.agent.name, *("n/a" if v is None else f"{v:.2f}" for v in values))
+        console.print(table)
+    if not entries:
+        console.print(f"the {suite!r} board has no entries yet")
+    console.print(f"wrote {readme} and {index}", soft_wrap=True)
+
+
+@board_app.command("verify")
+def leaderboard_verify(
+    suite: Annotated[str, typer.Argument(help="The suite whose board to verify.")],
+    boards: Annotated[Path, typer.Option("--boards", help="The leaderboards folder.")] = Path("leaderboards"),
+) -> None:
+    """Recompute every entry's scores from its per-seed data; exit 1 naming each entry that does not hold."""
+    from bench import leaderboard
+
+    problems = leaderboard.verify(boards, suite)
+    console = Console(stderr=True)
+    entries, _ = leaderboard.read_board(boards, suite)
+    if problems:
+        for name, found in problems.items():
+            console.print(f"[red]entry {name!r} does not hold:[/]", highlight=False)
+            for problem in found:
+                console.print(f"  {problem}", highlight=False, soft_wrap=True)
+        raise typer.Exit(1)
+    console.print(f"{suite}: {len(entries)} entries verified")
+
+
 def main() -> None:
     """Entry point of the ``bench`` script: bad input exits 2 with a one-line message naming it.
 

@@ -1,0 +1,439 @@
+"""Leaderboards: validated entries per suite, ranked, rendered, and verifiable from their own data.
+
+An entry (``leaderboards/<suite>/<name>.json``) is data only: JSON checked against
+:class:`Entry`; reading one never imports or runs anything. It holds the agent and its
+configuration, the suite's identity, versions, every seed's per-split mean return and the
+harness's summary scores. ``verify`` recomputes every summary from the per-seed data, so a
+hand-edited score is caught.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+import socket
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from bench import scoring
+from bench.report import load
+from bench.suite import COEF_PARAM, list_suites, load_suite, resolve
+
+SCHEMA_VERSION = 1
+NAME = re.compile(r"^[a-z0-9][a-z0-9._-]{0,63}$")
+STATS = ("mean", "std", "iqm", "ci_low", "ci_high", "gap", "n_seeds")
+TOLERANCE = 1e-9
+
+
+class Cell(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    mean: float
+    std: float
+    iqm: float
+    ci_low: float
+    ci_high: float
+    gap: float
+    n_seeds: int
+
+
+class AgentInfo(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str
+    source: Literal["builtin", "import-path", "entry-point"]
+    config: dict[str, Any]
+
+
+class Entry(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    schema_version: Literal[1] = SCHEMA_VERSION
+    name: str = Field(pattern=NAME.pattern)
+    description: str = ""
+    suite: str
+    suite_hash: str
+    run_hash: str
+    overrides: dict[str, Any]
+    agent: AgentInfo
+    versions: dict[str, str]
+    machine: str
+    budget: dict[str, int]
+    submitted: str
+    per_seed: dict[str, dict[str, dict[str, float]]]  # {domain: {split: {seed: mean return}}}
+    scores: dict[str, dict[str, Cell]]  # {domain: {split: summary}}
+
+
+def suite_hash(resolved: dict[str, Any]) -> str:
+    """The identity of a suite's protocol, whatever agents ran it: domains, budgets, evaluation, scale."""
+    import hashlib
+
+    protocol = {k: v for k, v in resolved.items() if k != "agents"}
+    return hashlib.sha256(json.dumps(protocol, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def official_hash(suite: str) -> str | None:
+    return suite_hash(resolve(load_suite(suite)).resolved) if suite in list_suites() else None
+
+
+def summarise(per_seed: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]:
+    """The harness's summary of one domain from ``{split: {seed: score}}`` (exactly what the run reported)."""
+    train = per_seed.get("train")
+    train_mean = sum(train.values()) / len(train) if train else None
+    return {
+        split: scoring.summarise({int(s): v for s, v in seeds.items()}, train_mean) for split, seeds in per_seed.items()
+    }
+
+
+def _source(agent: str) -> str:
+    if agent in COEF_PARAM:
+        return "builtin"
+    return "import-path" if ":" in agent else "entry-point"
+
+
+def board_dir(root: Path, suite: str) -> Path:
+    return Path(root) / suite
+
+
+def submit(
+    run_dir: Path,
+    name: str,
+    *,
+    agent: str | None = None,
+    description: str = "",
+    root: Path = Path("leaderboards"),
+    replace: bool = False,
+    machine: str | None = None,
+) -> Path:
+    """Validate a finished run and write its entry; ``ValueError`` saying why if it cannot be one."""
+    if not NAME.match(name):
+        raise ValueError(f"entry name {name!r} must be lowercase letters, digits, '.', '_' or '-' (at most 64)")
+    data = load(run_dir)
+    info, jobs = data["info"], data["jobs"]
+    resolved = info["resolved"]
+    agents = list(resolved["agents"])
+    if agent is None:
+        if len(agents) != 1:
+            raise ValueError(f"the run has agents {', '.join(agents)}: choose one with --agent")
+        agent = agents[0]
+    if agent not in agents:
+        raise ValueError(f"agent {agent!r} is not in this run; it has: {', '.join(agents)}")
+    mine = [j for j in jobs if j["agent"] == agent]
+    unfinished = [j["job_id"] for j in mine if j["status"] != "done"]
+    if unfinished:
+        raise ValueError(
+            f"the run is unfinished: {len(unfinished)} of {len(mine)} jobs of {agent!r} are not done "
+            f"({', '.join(unfinished[:5])}{'...' if len(unfinished) > 5 else ''}); rerun `bench run` to finish it"
+        )
+    suite = info["suite"]
+    official = official_hash(suite)
+    if official is not None:
+        if resolved["scale"] != 1.0:
+            raise ValueError(
+                f"the run is scaled (--scale {resolved['scale']:g}); the official {suite!r} board takes "
+                "full-budget runs only"
+            )
+        required = resolve(load_suite(suite)).resolved["domains"]
+        missing = [d for d in required if d not in resolved["domains"]]
+        if missing:
+            raise ValueError(f"the run is not the official {suite!r} suite: it leaves out {', '.join(missing)}")
+        for domain, plan in required.items():
+            have = resolved["domains"].get(domain, {}).get("seeds", 0)
+            if have < plan["seeds"]:
+                raise ValueError(f"{domain}: the run has {have} seeds; the {suite!r} suite requires {plan['seeds']}")
+        if suite_hash(resolved) != official:
+            raise ValueError(
+                f"the run is not the official {suite!r} suite (its domains, budgets or evaluation differ: suite hash "
+                f"{suite_hash(resolved)} vs {official}); submit to a board of its own name"
+            )
+    target = board_dir(root, suite) / f"{name}.json"
+    if target.exists() and not replace:
+        raise ValueError(f"an entry named {name!r} is already on the {suite!r} board ({target}); pass --replace")
+
+    per_seed: dict[str, dict[str, dict[str, float]]] = {}
+    for domain, by_agent in scoring.seed_scores(data["episodes"]).items():
+        if agent in by_agent:
+            per_seed[domain] = {
+                split: {str(s): v for s, v in seeds.items()} for split, seeds in by_agent[agent].items()
+            }
+    entry = Entry(
+        name=name,
+        description=description,
+        suite=suite,
+        suite_hash=suite_hash(resolved),
+        run_hash=info["run_hash"],
+        overrides={"scale": resolved["scale"], "domains": list(resolved["domains"]), "agents": agents},
+        agent=AgentInfo(name=agent, source=_source(agent), config=resolved["agents"][agent]),
+        versions=info["versions"],
+        machine=machine or f"{socket.gethostname()}: {_cpu_count()} cores",
+        budget={d: p["steps"] for d, p in resolved["domains"].items()},
+        submitted=datetime.now(UTC).isoformat(timespec="seconds"),
+        per_seed=per_seed,
+        scores={d: summarise(p) for d, p in per_seed.items()},
+    )
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_text(entry.model_dump_json(indent=2) + "\n")
+    return target
+
+
+def _cpu_count() -> int:
+    import os
+
+    return os.cpu_count() or 1
+
+
+def read_board(root: Path, suite: str) -> tuple[dict[str, Entry], dict[str, str]]:
+    """Every entry of a board that parses, and for each file that does not, why."""
+    entries, problems = {}, {}
+    folder = board_dir(root, suite)
+    if not folder.is_dir():
+        raise ValueError(f"no leaderboard for suite {suite!r} under {str(root)!r}")
+    for path in sorted(folder.glob("*.json")):
+        try:
+            entry = Entry.model_validate_json(path.read_text())
+        except ValidationError as err:
+            first = err.errors()[0]
+            problems[path.stem] = f"schema: {'.'.join(map(str, first['loc']))}: {first['msg']}"
+            continue
+        except (OSError, ValueError) as err:
+            problems[path.stem] = f"unreadable: {err}"
+            continue
+        if entry.name != path.stem:
+            problems[path.stem] = f"the file is named {path.name} but the entry calls itself {entry.name!r}"
+            continue
+        entries[path.stem] = entry
+    return entries, problems
+
+
+def verify(root: Path, suite: str) -> dict[str, list[str]]:
+    """``{entry: [problems]}`` for every entry that does not hold (empty when all do)."""
+    entries, unreadable = read_board(root, suite)
+    problems: dict[str, list[str]] = {name: [why] for name, why in unreadable.items()}
+    official = official_hash(suite)
+    for name, entry in entries.items():
+        found = []
+        if entry.suite != suite:
+            found.append(f"it is an entry of suite {entry.suite!r}, not {suite!r}")
+        if official is not None and entry.suite_hash != official:
+            found.append(f"suite hash {entry.suite_hash} is not the official {suite!r} suite's {official}")
+        if set(entry.scores) != set(entry.per_seed):
+            found.append("its scores and per-seed data cover different domains")
+        for domain, per_seed in entry.per_seed.items():
+            recomputed = summarise(per_seed)
+            stored = entry.scores.get(domain, {})
+            for split, cell in recomputed.items():
+                if split not in stored:
+                    found.append(f"{domain}/{split}: no stored score")
+                    continue
+                for stat in STATS:
+                    a, b = getattr(stored[split], stat), cell[stat]
+                    if not (abs(a - b) <= TOLERANCE * max(1.0, abs(b)) or (a != a and b != b)):
+                        found.append(f"{domain}/{split}/{stat}: stored {a} but the per-seed data give {b}")
+            for split in set(stored) - set(recomputed):
+                found.append(f"{domain}/{split}: a score without per-seed data")
+        if found:
+            problems[name] = found
+    return problems
+
+
+# --- ranking and rendering ----------------------------------------------------------------------
+
+
+def parse_metric(by: str) -> tuple[str, str]:
+    split, _, stat = by.partition(".")
+    if stat not in ("mean", "iqm", "gap", "std") or not split:
+        raise ValueError(f"--by must be <split>.<mean|iqm|gap|std>, e.g. extreme.iqm; got {by!r}")
+    return split, stat
+
+
+def ranking(entries: dict[str, Entry], domain: str, by: str = "extreme.iqm") -> list[tuple[str, Entry]]:
+    """Entries with scores on ``domain``, best first (highest return; smallest gap or std)."""
+    split, stat = parse_metric(by)
+    scored = [(n, e) for n, e in entries.items() if split in e.scores.get(domain, {})]
+    lower_is_better = stat in ("gap", "std")
+
+    def key(item: tuple[str, Entry]) -> float:
+        value = getattr(item[1].scores[domain][split], stat)
+        return value if lower_is_better else -value
+
+    return sorted(scored, key=key)
+
+
+def domains_of(entries: dict[str, Entry]) -> list[str]:
+    seen: list[str] = []
+    for e in entries.values():
+        seen += [d for d in e.scores if d not in seen]
+    return seen
+
+
+COLUMNS = (
+    ("train", "iqm"),
+    ("random", "iqm"),
+    ("extreme", "iqm"),
+    ("random", "gap"),
+    ("extreme", "gap"),
+)
+
+
+def _cell(entry: Entry, domain: str, split: str, stat: str) -> float | None:
+    cell = entry.scores.get(domain, {}).get(split)
+    return None if cell is None else getattr(cell, stat)
+
+
+def _ci(entry: Entry, domain: str, split: str) -> str:
+    cell = entry.scores.get(domain, {}).get(split)
+    return "" if cell is None else f" [{cell.ci_low:.1f}, {cell.ci_high:.1f}]"
+
+
+def markdown(suite: str, entries: dict[str, Entry], by: str) -> str:
+    lines = [
+        f"# Leaderboard: {suite}",
+        "",
+        f"Ranked by {by} (IQM over seeds with its 95% bootstrap CI; gap = train mean minus split mean). "
+        "Generated by `bench leaderboard show`; verify with `bench leaderboard verify`.",
+        "",
+    ]
+    if not entries:
+        lines.append("No entries yet: this board starts empty until a full run of the suite is submitted.")
+    for domain in domains_of(entries):
+        lines += [
+            f"## {domain}",
+            "",
+            "| rank | entry | agent | seeds | " + " | ".join(f"{s} {m}" for s, m in COLUMNS) + " | budget | machine |",
+            "|---" * (len(COLUMNS) + 6) + "|",
+        ]
+        for rank, (name, e) in enumerate(ranking(entries, domain, by), 1):
+            values = []
+            for split, stat in COLUMNS:
+                v = _cell(e, domain, split, stat)
+                values.append("n/a" if v is None else f"{v:.2f}" + (_ci(e, domain, split) if stat == "iqm" else ""))
+            seeds = e.scores[domain][next(iter(e.scores[domain]))].n_seeds
+            lines.append(
+                f"| {rank} | {name} | {e.agent.name} | {seeds} | "
+                + " | ".join(values)
+                + f" | {e.budget.get(domain, 0):,} steps | {e.machine} |"
+            )
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def _bars_svg(entries: list[tuple[str, Entry]], domain: str) -> str:
+    """Grouped bars (train / random / extreme mean) with std error bars, as inline SVG."""
+    splits = ("train", "random", "extreme")
+    colours = ("#4c72b0", "#dd8452", "#55a868")
+    cells = [(n, [e.scores[domain].get(s) for s in splits]) for n, e in entries]
+    values = [c.mean + c.std for _, cs in cells for c in cs if c] + [c.mean - c.std for _, cs in cells for c in cs if c]
+    if not values:
+        return ""
+    lo, hi = min(0.0, min(values)), max(0.0, max(values))
+    span = (hi - lo) or 1.0
+    width, height, left, bottom = max(320, 90 * len(cells) + 60), 220, 50, 30
+
+    def y(v: float) -> float:
+        return 10 + (hi - v) / span * (height - bottom - 10)
+
+    parts = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" role="img" '
+        f'aria-label="{html.escape(domain)} scores">',
+        f'<line x1="{left}" x2="{width}" y1="{y(0):.1f}" y2="{y(0):.1f}" stroke="#888"/>',
+        f'<text x="4" y="{y(hi) + 4:.1f}" font-size="10">{hi:.0f}</text>',
+        f'<text x="4" y="{y(lo):.1f}" font-size="10">{lo:.0f}</text>',
+    ]
+    for k, (name, cs) in enumerate(cells):
+        x0 = left + 10 + k * 90
+        for j, c in enumerate(cs):
+            if c is None:
+                continue
+            x = x0 + j * 24
+            top, base = (y(c.mean), y(0)) if c.mean >= 0 else (y(0), y(c.mean))
+            parts.append(
+                f'<rect x="{x}" y="{min(top, base):.1f}" width="20" height="{abs(base - top):.1f}" '
+                f'fill="{colours[j]}"><title>{html.escape(name)} {splits[j]}: {c.mean:.2f} '
+                f"± {c.std:.2f}</title></rect>"
+            )
+            parts.append(
+                f'<line x1="{x + 10}" x2="{x + 10}" y1="{y(c.mean - c.std):.1f}" '
+                f'y2="{y(c.mean + c.std):.1f}" stroke="#000"/>'
+            )
+        parts.append(f'<text x="{x0}" y="{height - 10}" font-size="11">{html.escape(name)}</text>')
+    parts.append("</svg>")
+    return "".join(parts)
+
+
+SORT_SCRIPT = """
+for (const table of document.querySelectorAll("table.board")) {
+  table.querySelectorAll("th").forEach((th, col) => th.addEventListener("click", () => {
+    const body = table.tBodies[0];
+    const asc = th.dataset.order !== "asc";
+    table.querySelectorAll("th").forEach(h => delete h.dataset.order);
+    th.dataset.order = asc ? "asc" : "desc";
+    const rows = Array.from(body.rows);
+    const value = r => { const v = r.cells[col].dataset.value; return v === undefined ? r.cells[col].textContent : v; };
+    rows.sort((a, b) => {
+      const x = value(a), y = value(b), nx = parseFloat(x), ny = parseFloat(y);
+      const c = (!isNaN(nx) && !isNaN(ny)) ? nx - ny : String(x).localeCompare(String(y));
+      return asc ? c : -c;
+    });
+    rows.forEach(r => body.appendChild(r));
+  }));
+}
+"""
+
+
+def page(suite: str, entries: dict[str, Entry], by: str) -> str:
+    """A self-contained HTML page: sortable tables (click a header) and bar charts, no network needed."""
+    out = [
+        "<!doctype html><html><head><meta charset='utf-8'>",
+        f"<title>capbench leaderboard: {html.escape(suite)}</title>",
+        "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;margin:1em 0}"
+        "th,td{border:1px solid #ccc;padding:4px 8px;text-align:right}th{cursor:pointer;background:#f3f3f3}"
+        "td:nth-child(2),td:nth-child(3){text-align:left}th[data-order=asc]::after{content:' \\25B2'}"
+        "th[data-order=desc]::after{content:' \\25BC'}</style></head><body>",
+        f"<h1>capbench leaderboard: {html.escape(suite)}</h1>",
+        f"<p>Ranked by {html.escape(by)}; click a column header to sort. Bars: mean return per split, "
+        "error bars one standard deviation across seeds.</p>",
+    ]
+    if not entries:
+        out.append("<p>No entries yet.</p>")
+    for domain in domains_of(entries):
+        ranked = ranking(entries, domain, by)
+        out.append(
+            f"<h2>{html.escape(domain)}</h2><table class='board' id='board-{html.escape(domain)}'><thead><tr>"
+            "<th>rank</th><th>entry</th><th>agent</th><th>seeds</th>"
+            + "".join(f"<th>{s} {m}</th>" for s, m in COLUMNS)
+            + "</tr></thead><tbody>"
+        )
+        for rank, (name, e) in enumerate(ranked, 1):
+            seeds = e.scores[domain][next(iter(e.scores[domain]))].n_seeds
+            cells = [
+                f"<td>{rank}</td>",
+                f"<td>{html.escape(name)}</td>",
+                f"<td>{html.escape(e.agent.name)}</td>",
+                f"<td>{seeds}</td>",
+            ]
+            for split, stat in COLUMNS:
+                v = _cell(e, domain, split, stat)
+                cells.append("<td data-value=''>n/a</td>" if v is None else f"<td data-value='{v!r}'>{v:.2f}</td>")
+            out.append("<tr>" + "".join(cells) + "</tr>")
+        out.append("</tbody></table>")
+        out.append(_bars_svg(ranked, domain))
+    out.append(f"<script>{SORT_SCRIPT}</script></body></html>")
+    return "\n".join(out)
+
+
+def render(root: Path, suite: str, by: str = "extreme.iqm") -> tuple[dict[str, Entry], Path, Path]:
+    """Write the board's README.md and index.html; return its entries and the two paths."""
+    parse_metric(by)
+    entries, problems = read_board(root, suite)
+    if problems:
+        raise ValueError(
+            "entries that do not parse: "
+            + "; ".join(f"{n}: {p}" for n, p in problems.items())
+            + f" (run `bench leaderboard verify {suite}`)"
+        )
+    folder = board_dir(root, suite)
+    readme, index = folder / "README.md", folder / "index.html"
+    readme.write_text(markdown(suite, entries, by))
+    index.write_text(page(suite, entries, by))
+    return entries, readme, index

@@ -1,0 +1,208 @@
+"""Leaderboards: submit, refuse, verify (a hand-edited score is caught), render, sort in a real browser."""
+
+import json
+import shutil
+import sqlite3
+import subprocess
+import sys
+
+import pytest
+
+from bench import leaderboard
+from bench.suite import load_suite, resolve
+
+BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
+SMOKE = resolve(load_suite("smoke"))
+
+
+def bench(*args):
+    return subprocess.run([*BENCH, *args], capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """A finished smoke run with the example outside agent beside CLAC and SAC."""
+    out = tmp_path_factory.mktemp("runs")
+    result = bench("run", "--suite", "smoke", "--agents", "clac,sac,examples.td3_agent:make_agent", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    (path,) = out.iterdir()
+    return path
+
+
+@pytest.fixture(scope="module")
+def submitted(tmp_path_factory, run_dir):
+    root = tmp_path_factory.mktemp("submitted") / "leaderboards"
+    for name, agent in (("clac", "clac"), ("sac", "sac"), ("td3-example", "examples.td3_agent:make_agent")):
+        result = bench(
+            "submit", str(run_dir), "--name", name, "--agent", agent, "--boards", str(root), "--machine", "test machine"
+        )
+        assert result.returncode == 0, result.stderr
+    return root
+
+
+@pytest.fixture
+def boards(tmp_path, submitted):
+    """A fresh copy of the three submitted entries for each test to change."""
+    return shutil.copytree(submitted, tmp_path / "leaderboards")
+
+
+def test_submitted_entries_verify(boards):
+    result = bench("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert result.returncode == 0, result.stderr
+    assert "3 entries verified" in result.stderr
+    entry = json.loads((boards / "smoke" / "td3-example.json").read_text())
+    assert entry["agent"] == {"name": "examples.td3_agent:make_agent", "source": "import-path", "config": {}}
+    assert entry["machine"] == "test machine" and entry["budget"] == {"nchain": 200, "pybullet/double_pendulum": 200}
+    assert set(entry["per_seed"]["nchain"]) == {"train", "random", "extreme"}
+    assert set(entry["per_seed"]["nchain"]["extreme"]) == {"0", "1"}
+
+
+def test_a_hand_edited_score_fails_verify_naming_the_entry(boards):
+    path = boards / "smoke" / "sac.json"
+    entry = json.loads(path.read_text())
+    entry["per_seed"]["pybullet/double_pendulum"]["extreme"]["1"] += 50.0
+    path.write_text(json.dumps(entry))
+    result = bench("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert result.returncode == 1
+    assert "entry 'sac' does not hold" in result.stderr
+    assert "pybullet/double_pendulum/extreme/mean" in result.stderr
+    assert "'clac'" not in result.stderr
+
+
+def test_an_edited_summary_and_a_broken_schema_fail_verify(boards):
+    clac = boards / "smoke" / "clac.json"
+    entry = json.loads(clac.read_text())
+    entry["scores"]["nchain"]["train"]["iqm"] = 0.0
+    clac.write_text(json.dumps(entry))
+    td3 = boards / "smoke" / "td3-example.json"
+    entry = json.loads(td3.read_text())
+    entry["code"] = "import os"  # entries are data only: unknown fields are refused
+    td3.write_text(json.dumps(entry))
+    result = bench("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert result.returncode == 1
+    assert "entry 'clac' does not hold" in result.stderr and "nchain/train/iqm: stored 0.0" in result.stderr
+    assert "entry 'td3-example' does not hold" in result.stderr and "schema: code" in result.stderr
+
+
+def refused(args, says):
+    result = bench(*args)
+    assert result.returncode == 2, result.stderr
+    assert says in result.stderr, result.stderr
+
+
+def test_refusals(boards, run_dir, tmp_path):
+    root = ["--boards", str(boards)]
+    refused(["submit", str(run_dir), "--name", "clac", "--agent", "clac", *root], "already on the 'smoke' board")
+    refused(["submit", str(run_dir), "--name", "x", *root], "choose one with --agent")
+    refused(["submit", str(run_dir), "--name", "Bad Name!", "--agent", "clac", *root], "must be lowercase")
+    assert bench("submit", str(run_dir), "--name", "clac", "--agent", "clac", "--replace", *root).returncode == 0
+
+    unfinished = tmp_path / "unfinished"
+    shutil.copytree(run_dir, unfinished, ignore=shutil.ignore_patterns("checkpoints"))
+    with sqlite3.connect(unfinished / "results.sqlite") as db:
+        db.execute("UPDATE jobs SET status = 'pending' WHERE job_id = 'nchain-clac-s1'")
+    refused(["submit", str(unfinished), "--name", "y", "--agent", "clac", *root], "the run is unfinished")
+
+    scaled = bench(
+        "run",
+        "--suite",
+        "smoke",
+        "--agents",
+        "sac",
+        "--domains",
+        "nchain",
+        "--scale",
+        "0.5",
+        "--out",
+        str(tmp_path / "scaled"),
+    )
+    assert scaled.returncode == 0, scaled.stderr
+    (scaled_dir,) = (tmp_path / "scaled").iterdir()
+    refused(["submit", str(scaled_dir), "--name", "z", *root], "the run is scaled")
+
+    few = bench("run", "--suite", "smoke", "--agents", "sac", "--seeds", "1", "--out", str(tmp_path / "few"))
+    assert few.returncode == 0, few.stderr
+    (few_dir,) = (tmp_path / "few").iterdir()
+    refused(["submit", str(few_dir), "--name", "z", *root], "the run has 1 seeds; the 'smoke' suite requires 2")
+
+    other = bench("run", "--suite", "smoke", "--agents", "sac", "--domains", "nchain", "--out", str(tmp_path / "other"))
+    assert other.returncode == 0, other.stderr
+    (other_dir,) = (tmp_path / "other").iterdir()
+    refused(["submit", str(other_dir), "--name", "z", *root], "is not the official 'smoke' suite")
+
+
+def test_show_ranks_and_writes_markdown_and_html(boards):
+    result = bench("leaderboard", "show", "smoke", "--boards", str(boards))
+    assert result.returncode == 0, result.stderr
+    assert "ranked by extreme.iqm" in result.stdout
+    readme = (boards / "smoke" / "README.md").read_text()
+    assert "## nchain" in readme and "td3-example" in readme
+    entries, _ = leaderboard.read_board(boards, "smoke")
+    ranked = [n for n, _ in leaderboard.ranking(entries, "pybullet/double_pendulum", "extreme.iqm")]
+    iqms = [entries[n].scores["pybullet/double_pendulum"]["extreme"].iqm for n in ranked]
+    assert iqms == sorted(iqms, reverse=True)
+    gaps = [n for n, _ in leaderboard.ranking(entries, "nchain", "random.gap")]
+    values = [entries[n].scores["nchain"]["random"].gap for n in gaps]
+    assert values == sorted(values)
+    html = (boards / "smoke" / "index.html").read_text()
+    assert "http" not in html.replace("http://www.w3.org/2000/svg", "")  # self-contained: nothing fetched
+    assert html.count("<svg") == 2
+    assert bench("leaderboard", "show", "smoke", "--by", "extreme.median", "--boards", str(boards)).returncode == 2
+
+
+def test_the_page_sorts_in_headless_chromium(boards):
+    webdriver = pytest.importorskip("selenium.webdriver")
+    if shutil.which("chromium") is None or shutil.which("chromedriver") is None:
+        pytest.skip("Debian's chromium and chromium-driver are not installed (.ci/run installs them)")
+    assert bench("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
+    from selenium.webdriver.chrome.service import Service
+    from selenium.webdriver.common.by import By
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = shutil.which("chromium")
+    for flag in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+    ):
+        options.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=options)
+    try:
+        driver.get((boards / "smoke" / "index.html").as_uri())
+        table = driver.find_element(By.ID, "board-pybullet/double_pendulum")
+        rows = table.find_elements(By.CSS_SELECTOR, "tbody tr")
+        assert len(rows) == 3
+
+        def column(k):
+            return [
+                r.find_elements(By.TAG_NAME, "td")[k].text for r in table.find_elements(By.CSS_SELECTOR, "tbody tr")
+            ]
+
+        headers = table.find_elements(By.TAG_NAME, "th")
+        headers[1].click()  # entry name, ascending
+        assert column(1) == sorted(column(1))
+        headers[1].click()  # and descending
+        assert column(1) == sorted(column(1), reverse=True)
+        train = [h.text for h in headers].index("train iqm")
+        headers[train].click()
+        values = [float(v) for v in column(train)]
+        assert values == sorted(values)
+    finally:
+        driver.quit()
+
+
+def test_the_committed_boards_verify():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2] / "leaderboards"
+    result = bench("leaderboard", "verify", "quick", "--boards", str(root))
+    assert result.returncode == 0, result.stderr
+    entries, _ = leaderboard.read_board(root, "quick")
+    assert sorted(entries) == ["clac", "mirl", "sac"]
+    assert all(e.overrides["scale"] == 1.0 for e in entries.values())
+    paper, _ = leaderboard.read_board(root, "paper")
+    assert paper == {}
