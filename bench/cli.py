@@ -129,13 +129,21 @@ def run_command(
     workers: Annotated[int | None, typer.Option("--workers", help="Parallel jobs (default: the core count).")] = None,
     address: Annotated[str | None, typer.Option("--address", help="Ray cluster address (default: start one).")] = None,
     out: Annotated[Path, typer.Option("--out", help="Parent folder of run directories.")] = Path("runs"),
+    trace: Annotated[
+        int | None, typer.Option("--trace", help="Record N evaluation episodes per job and split to rerun.")
+    ] = None,
 ) -> None:
     """Train and evaluate every agent on every split of a suite; resume it if it ran before."""
     from bench import report, runner
     from bench.suite import load_suite, resolve
 
     plan = resolve(
-        load_suite(suite), scale=scale, seeds=seeds, agents=_split_list(agents), domain_ids=_split_list(domain_ids)
+        load_suite(suite),
+        scale=scale,
+        seeds=seeds,
+        agents=_split_list(agents),
+        domain_ids=_split_list(domain_ids),
+        trace=trace,
     )
     console = Console(stderr=True)
     try:
@@ -244,6 +252,47 @@ def leaderboard_verify(
                 console.print(f"  {problem}", highlight=False, soft_wrap=True)
         raise typer.Exit(1)
     console.print(f"{suite}: {len(entries)} entries verified")
+
+
+@app.command("trace")
+def trace_command(
+    run_dir: Annotated[Path, typer.Argument(help="A run directory.")],
+    job: Annotated[str | None, typer.Option("--job", help="A job id (see the list).")] = None,
+    split: Annotated[
+        str | None, typer.Option("--split", help="train, random, extreme (or 'train' for training).")
+    ] = None,
+    open_viewer: Annotated[bool, typer.Option("--open", help="Open the recording in the rerun viewer.")] = False,
+) -> None:
+    """List a run's rerun recordings, or open one (--job J --split S --open)."""
+    import os
+    import subprocess
+
+    from bench import report
+
+    listing = report.trace_listing(run_dir)
+    if not listing:
+        raise ValueError(f"{str(run_dir)!r} has no traces; run it with `bench run ... --trace 1`")
+    chosen = [t for t in listing if (job is None or t["job_id"] == job) and (split is None or t["split"] == split)]
+    if (job or split) and not chosen:
+        jobs = sorted({t["job_id"] for t in listing})
+        raise ValueError(f"no trace for job {job!r} split {split!r}; jobs with traces: {', '.join(jobs)}")
+    if not open_viewer:
+        table = Table(title=f"traces of {run_dir}", title_justify="left")
+        for column in ("job", "split", "episode returns", "size", "file"):
+            table.add_column(column)
+        for t in chosen:
+            returns = ", ".join(f"{r:.1f}" for r in t["returns"]) or "-"
+            table.add_row(t["job_id"], t["split"], returns, f"{t['bytes'] / 1024:.0f} KiB", t["file"])
+        Console().print(table)
+        return
+    if len(chosen) != 1:
+        raise ValueError("--open needs one recording: give --job and --split")
+    path = Path(run_dir) / chosen[0]["file"]
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        subprocess.Popen([sys.executable, "-m", "rerun", str(path)])
+        Console().print(f"opening {path} in the rerun viewer")
+    else:
+        Console().print(f"no display here; open it on a machine with one:\n  rerun {path}", soft_wrap=True)
 
 
 def main() -> None:

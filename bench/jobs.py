@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from bench import traces
 from bench.suite import Job
 from domains.splits import stream_seed
 
@@ -45,14 +46,20 @@ def _latest_checkpoint(root: Path) -> tuple[int, Path] | None:
     return done[-1] if done else None
 
 
-def _save_checkpoint(root: Path, chunk: int, agent: Any, curve: list) -> None:
+def _save_checkpoint(root: Path, chunk: int, agent: Any, curve: list, samples: list | None = None) -> None:
     tmp = root / f"chunk-{chunk}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     agent.save(tmp / "model.zip")
     agent.save_replay_buffer(tmp / "replay.pkl")
     cls = f"{type(agent).__module__}:{type(agent).__qualname__}"
-    progress = {"chunk": chunk, "timesteps": agent.num_timesteps, "class": cls, "curve": curve}
+    progress = {
+        "chunk": chunk,
+        "timesteps": agent.num_timesteps,
+        "class": cls,
+        "curve": curve,
+        "samples": samples or [],
+    }
     (tmp / "progress.json").write_text(json.dumps(progress))
     os.replace(tmp, root / f"chunk-{chunk}")
     for old in root.glob("chunk-*"):
@@ -80,7 +87,11 @@ def _set_block(env: Any, job: Job, chunk: int) -> None:
 
 
 def train(job: Job, run_dir: Path) -> tuple[Any, list, float]:
-    """Train (or resume) a job's agent; returns the agent, its training curve and the wall time spent."""
+    """Train (or resume) a job's agent; returns the agent, its training curve and the wall time spent.
+
+    With tracing on (``job.trace > 0``) it also writes ``traces/<job>-train.rrd``: the curve and the
+    agent's logged quantities, sampled at most about MAX_TRAINING_POINTS times.
+    """
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -91,12 +102,16 @@ def train(job: Job, run_dir: Path) -> tuple[Any, list, float]:
     root = _checkpoint_dir(run_dir, job)
     latest = _latest_checkpoint(root)
     curve: list[list[float]] = []
+    samples: list = []
+    every = max(1, job.steps // traces.MAX_TRAINING_POINTS)
 
     class Curve(BaseCallback):
         def _on_step(self) -> bool:
             for info in self.locals["infos"]:
                 if "episode" in info:
                     curve.append([self.num_timesteps, float(info["episode"]["r"]), int(info["episode"]["l"])])
+            if job.trace:
+                traces.sample_logger(self.model, samples, every)
             return True
 
     start = time.perf_counter()
@@ -108,6 +123,7 @@ def train(job: Job, run_dir: Path) -> tuple[Any, list, float]:
         first = chunk + 1
         progress = json.loads((path / "progress.json").read_text())
         curve.extend(progress["curve"])
+        samples.extend(progress.get("samples", []))
         module, _, name = progress["class"].partition(":")
         agent = getattr(importlib.import_module(module), name).load(path / "model.zip", env=venv)
         agent.load_replay_buffer(path / "replay.pkl")
@@ -118,14 +134,16 @@ def train(job: Job, run_dir: Path) -> tuple[Any, list, float]:
         agent._last_obs = None  # a new episode at every chunk start, resumed or not
         _set_block(env, job, chunk)
         agent.learn(steps, callback=Curve(), reset_num_timesteps=chunk == 0)
-        _save_checkpoint(root, chunk, agent, curve)
+        _save_checkpoint(root, chunk, agent, curve, samples)
+    if job.trace:
+        traces.write_training(run_dir / "traces" / f"{job.job_id}-training.rrd", job.job_id, curve, samples)
     if job.blocks > 1:  # evaluate "train" on the final block's chain
         _set_block(env, job, job.chunks - 1)
     return agent, curve, time.perf_counter() - start
 
 
-def evaluate(agent: Any, job: Job, train_env: Any) -> list[dict[str, Any]]:
-    """One deterministic episode per manifest draw of every split."""
+def evaluate(agent: Any, job: Job, train_env: Any, run_dir: Path | None = None) -> list[dict[str, Any]]:
+    """One deterministic episode per manifest draw of every split; the first ``job.trace`` of each are traced."""
     import domains
 
     episodes = []
@@ -134,17 +152,26 @@ def evaluate(agent: Any, job: Job, train_env: Any) -> list[dict[str, Any]]:
         env.unwrapped.base_hidden_values = train_env.unwrapped.base_hidden_values.copy()
     for split in job.splits:
         manifest = domains.eval_manifest(job.domain, split, job.eval_episodes, seed=job.eval_seed)
+        recording = f"traces/{job.job_id}-{split}.rrd"
+        tracer = traces.EpisodeTrace(run_dir / recording, job.job_id, split) if job.trace and run_dir else None
         for idx, draw in enumerate(manifest):
-            obs, info = env.reset(
-                seed=int(stream_seed(job.eval_seed, split, idx).generate_state(1)[0]), options={"params": draw}
-            )
+            seed = int(stream_seed(job.eval_seed, split, idx).generate_state(1)[0])
+            obs, info = env.reset(seed=seed, options={"params": draw})
+            traced = tracer is not None and idx < job.trace
+            if traced:
+                tracer.start(idx, env, info)
             total, length, done = 0.0, 0, False
             while not done and length < MAX_EVAL_STEPS:
+                stats = traces.policy_stats(agent, obs) if traced else None
                 action, _ = agent.predict(obs, deterministic=True)
                 obs, reward, terminated, truncated, _ = env.step(action)
                 total += float(reward)
                 length += 1
                 done = terminated or truncated
+                if traced:
+                    tracer.step(length, env, action, float(reward), stats)
+            if traced:
+                tracer.end()
             episodes.append(
                 {
                     "split": split,
@@ -153,8 +180,11 @@ def evaluate(agent: Any, job: Job, train_env: Any) -> list[dict[str, Any]]:
                     "length": length,
                     "params": info["params"],
                     "physics": info["physics"],
+                    "trace": recording if traced else None,
                 }
             )
+        if tracer is not None:
+            tracer.close()
     env.close()
     return episodes
 
@@ -164,7 +194,7 @@ def run_job(job_data: dict[str, Any], run_dir: str) -> dict[str, Any]:
     job = Job.from_dict(job_data)
     agent, curve, wall = train(job, Path(run_dir))
     start = time.perf_counter()
-    episodes = evaluate(agent, job, agent.env.envs[0].env)
+    episodes = evaluate(agent, job, agent.env.envs[0].env, Path(run_dir))
     return {
         "job_id": job.job_id,
         "steps": int(agent.num_timesteps),

@@ -69,7 +69,7 @@ def suite_hash(resolved: dict[str, Any]) -> str:
     """The identity of a suite's protocol, whatever agents ran it: domains, budgets, evaluation, scale."""
     import hashlib
 
-    protocol = {k: v for k, v in resolved.items() if k != "agents"}
+    protocol = {k: v for k, v in resolved.items() if k not in ("agents", "trace")}  # tracing changes no score
     return hashlib.sha256(json.dumps(protocol, sort_keys=True).encode()).hexdigest()[:12]
 
 

@@ -133,7 +133,7 @@ def _fmt(x: float) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.2f}"
 
 
-def markdown(data: dict[str, Any], figures_written: list[Path]) -> str:
+def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dict[str, Any]] | None = None) -> str:
     info = data["info"]
     resolved = info["resolved"]
     table = scoring.scores(data["episodes"])
@@ -210,6 +210,15 @@ def markdown(data: dict[str, Any], figures_written: list[Path]) -> str:
                 )
             )
             lines.append(f"- **{port}**: {claim} Measured: {verdict}.")
+    if traces:
+        lines += [
+            "",
+            "## Traces",
+            "",
+            "rerun recordings (`bench trace RUN --job J --split S --open`, or `rerun FILE`):",
+            "",
+        ]
+        lines += [f"- [{t['job_id']} / {t['split']}]({t['file']})" for t in traces]
     if figures_written:
         lines += ["", "## Figures", ""]
         lines += [f"![{p.stem}](figures/{p.name})" for p in figures_written]
@@ -221,7 +230,7 @@ def write_report(run_dir: Path) -> dict[str, Any]:
     """Write ``report.md`` and ``figures/`` into the run directory; return the scores."""
     data = load(run_dir)
     written = figures(data, run_dir)
-    (Path(run_dir) / "report.md").write_text(markdown(data, written))
+    (Path(run_dir) / "report.md").write_text(markdown(data, written, trace_listing(run_dir)))
     return scoring.scores(data["episodes"])
 
 
@@ -239,3 +248,30 @@ def export_csv(run_dir: Path, path: Path) -> None:
                 [e[k] for k in ("job_id", "domain", "agent", "seed", "split", "idx", "return", "length")]
                 + [e["params"].get(k) for k in params]
             )
+
+
+def trace_listing(run_dir: Path) -> list[dict[str, Any]]:
+    """Every recording of a run: ``{"job_id", "split", "file", "bytes", "returns"}``.
+
+    ``split`` is ``training`` for a job's training recording; ``returns`` are its traced episodes' returns.
+    """
+    run_dir = Path(run_dir)
+    traced: dict[str, list[float]] = defaultdict(list)
+    data = load(run_dir)
+    for e in data["episodes"]:
+        if e["trace"]:
+            traced[e["trace"]].append(e["return"])
+    out = []
+    for path in sorted((run_dir / "traces").glob("*.rrd")) if (run_dir / "traces").is_dir() else []:
+        name = path.stem
+        job_id, _, split = name.rpartition("-")
+        out.append(
+            {
+                "job_id": job_id,
+                "split": split,
+                "file": f"traces/{path.name}",
+                "bytes": path.stat().st_size,
+                "returns": traced.get(f"traces/{path.name}", []),
+            }
+        )
+    return out

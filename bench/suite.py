@@ -211,12 +211,16 @@ def resolve(
     seeds: int | None = None,
     agents: list[str] | None = None,
     domain_ids: list[str] | None = None,
+    trace: int | None = None,
 ) -> Plan:
     """Apply the command line's overrides and expand the suite into its jobs."""
     import algos  # the harness layer may import agents; agent plug-ins load here
 
     if not (scale > 0):
         raise ValueError(f"--scale must be a positive number; got {scale}")
+    if trace is not None and trace < 0:
+        raise ValueError(f"--trace must be 0 or more episodes per job and split; got {trace}")
+    traced = suite.trace if trace is None else trace
     if seeds is not None and seeds < 1:
         raise ValueError(f"--seeds must be at least 1; got {seeds}")
     chosen_domains = dict(suite.domains)
@@ -255,7 +259,7 @@ def resolve(
                         splits=tuple(plan.splits),
                         eval_episodes=plan.eval_episodes,
                         eval_seed=suite.eval_seed,
-                        trace=suite.trace,
+                        trace=traced,
                     )
                 )
     resolved = {
@@ -263,7 +267,7 @@ def resolve(
         "scale": scale,
         "checkpoints": suite.checkpoints,
         "eval_seed": suite.eval_seed,
-        "trace": suite.trace,
+        "trace": traced,
         "domains": resolved_domains,
         "agents": {a: agent_kwargs(suite, a, t, None) for a, t in chosen_agents.items()},
     }

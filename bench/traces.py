@@ -1,0 +1,327 @@
+"""Traces: evaluation episodes and training runs logged to rerun recordings (``.rrd``).
+
+An evaluation recording, ``traces/<job>-<split>.rrd``, holds the traced episodes of one job on
+one split, each under ``/episode/<k>/`` on the ``step`` timeline:
+
+- ``reward``, ``return``, ``action``; ``policy/mean``, ``policy/std`` (pre-tanh) for SAC-family
+  agents; for CLAC and MIRL ``marginal/mean``, ``marginal/std``, ``information`` (at the action
+  taken) and ``beta``;
+- ``params/<name>`` (the factors) and ``physics/<name>`` (read back from the engine), static;
+- ``scene/``: the robot's links as posed bodies (``scene/bodies/<link>``: a ``Transform3D`` per
+  step and a static approximate shape), the ground and the torso's path; for the N-chain its row
+  of states with their hidden values and the agent's position.
+
+A training recording, ``traces/<job>-training.rrd``, holds the learning curve and the agent's
+logged quantities (losses, alpha or beta, information, marginal) at sparse steps. rerun-sdk is
+pinned at 0.41 (``rr.set_time``, ``rr.Scalars``; ``rerun.chunk.RrdReader`` reads files back).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+MAX_TRAINING_POINTS = 200  # logged quantities kept per training recording
+
+
+def _rr() -> Any:
+    import rerun as rr
+
+    return rr
+
+
+def _recording(path: Path, recording_id: str) -> Any:
+    rr = _rr()
+    import rerun.blueprint as rrb
+
+    rec = rr.RecordingStream("capbench", recording_id=recording_id)
+    rec.set_log_time_enabled(False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec.save(str(path))
+    return rec, rrb
+
+
+# --- scenes: the engine's state as posed shapes ------------------------------------------------
+
+
+class BulletScene:
+    """PyBullet: every link of the robot's bodies at its centre-of-mass frame, shaped from its visual shape."""
+
+    def __init__(self, u: Any) -> None:
+        self.p = u._p
+        parts = u.robot.parts
+        self.links: list[tuple[int, int]] = []
+        self.names: dict[tuple[int, int], str] = {}
+        for body in sorted({part.bodies[part.bodyIndex] for part in parts.values()}):
+            base = self.p.getBodyInfo(body)[0].decode() or f"body{body}"
+            self.links.append((body, -1))
+            self.names[(body, -1)] = base
+            for link in range(self.p.getNumJoints(body)):
+                self.links.append((body, link))
+                self.names[(body, link)] = self.p.getJointInfo(body, link)[12].decode()
+        # the torso (Ant) or, for the pendulum, the tip of its upper pole
+        self.torso = u.robot.robot_body if u.robot.robot_body is not None else parts["pole2"]
+
+    def shapes(self) -> dict[str, tuple[str, tuple[float, ...]]]:
+        out = {}
+        for body in sorted({b for b, _ in self.links}):
+            for shape in self.p.getVisualShapeData(body):
+                key, kind, dims = (body, shape[1]), shape[2], shape[3]
+                if key not in self.names:
+                    continue
+                if kind == self.p.GEOM_SPHERE:
+                    out[self.names[key]] = ("sphere", (dims[0],))
+                elif kind in (self.p.GEOM_CAPSULE, self.p.GEOM_CYLINDER):
+                    out[self.names[key]] = ("capsule", (dims[0], dims[1]))  # length, radius; along local z
+                elif kind == self.p.GEOM_BOX:
+                    out[self.names[key]] = ("box", tuple(d / 2 for d in dims))
+        return out
+
+    def poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        out = {}
+        for body, link in self.links:
+            if link == -1:
+                pos, orn = self.p.getBasePositionAndOrientation(body)
+            else:
+                pos, orn = self.p.getLinkState(body, link, computeForwardKinematics=True)[:2]  # CoM frame
+            out[self.names[(body, link)]] = (np.array(pos), np.array(orn))  # quaternion xyzw
+        return out
+
+    def torso_position(self) -> np.ndarray:
+        return np.array(self.torso.pose().xyz())
+
+
+class MujocoScene:
+    """MuJoCo: every geom but the floor at its world pose (``data.geom_xpos``, ``geom_xmat``)."""
+
+    def __init__(self, u: Any) -> None:
+        import mujoco
+
+        self.mujoco, self.model, self.data = mujoco, u.model, u.data
+        self.geoms = [g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] != 0]
+        self.names = {g: self.model.geom(g).name or f"geom_{g}" for g in self.geoms}
+        self.torso = (
+            self.model.body("torso").id if "torso" in [self.model.body(b).name for b in range(self.model.nbody)] else 1
+        )
+
+    def shapes(self) -> dict[str, tuple[str, tuple[float, ...]]]:
+        out = {}
+        for g in self.geoms:
+            kind, size = self.model.geom_type[g], self.model.geom_size[g]
+            if kind == self.mujoco.mjtGeom.mjGEOM_SPHERE:
+                out[self.names[g]] = ("sphere", (float(size[0]),))
+            elif kind in (self.mujoco.mjtGeom.mjGEOM_CAPSULE, self.mujoco.mjtGeom.mjGEOM_CYLINDER):
+                out[self.names[g]] = ("capsule", (2 * float(size[1]), float(size[0])))
+            else:
+                out[self.names[g]] = ("box", tuple(float(s) for s in size))
+        return out
+
+    def poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        out = {}
+        quat = np.zeros(4)
+        for g in self.geoms:
+            self.mujoco.mju_mat2Quat(quat, self.data.geom_xmat[g])
+            out[self.names[g]] = (self.data.geom_xpos[g].copy(), np.array([quat[1], quat[2], quat[3], quat[0]]))
+        return out
+
+    def torso_position(self) -> np.ndarray:
+        return self.data.xpos[self.torso].copy()
+
+
+def scene_of(env: Any) -> Any:
+    u = env.unwrapped
+    if hasattr(u, "_p") and hasattr(u, "robot"):
+        return BulletScene(u)
+    if hasattr(u, "model") and hasattr(u, "data"):
+        return MujocoScene(u)
+    return None
+
+
+def _log_shapes(rec: Any, rr: Any, prefix: str, shapes: dict) -> None:
+    for name, (kind, dims) in shapes.items():
+        path = f"{prefix}/scene/bodies/{name}/shape"
+        if kind == "sphere":
+            rec.log(path, rr.Ellipsoids3D(half_sizes=[[dims[0]] * 3]), static=True)
+        elif kind == "capsule":
+            length, radius = dims
+            rec.log(
+                path, rr.Capsules3D(lengths=[length], radii=[radius], translations=[[0, 0, -length / 2]]), static=True
+            )
+        else:
+            rec.log(path, rr.Boxes3D(half_sizes=[list(dims)]), static=True)
+
+
+# --- evaluation episodes -------------------------------------------------------------------------
+
+
+class EpisodeTrace:
+    """One recording of a job's traced evaluation episodes on one split."""
+
+    def __init__(self, path: Path, job_id: str, split: str) -> None:
+        self.path = path
+        self.rr = _rr()
+        self.rec, rrb = _recording(path, f"{job_id}-{split}")
+        self.rec.send_blueprint(
+            rrb.Blueprint(
+                rrb.Horizontal(
+                    rrb.Spatial3DView(name="scene", origin="/episode/0/scene"),
+                    rrb.Vertical(
+                        rrb.TimeSeriesView(
+                            name="reward", origin="/episode/0", contents=["+ /episode/0/reward", "+ /episode/0/return"]
+                        ),
+                        rrb.TimeSeriesView(
+                            name="policy",
+                            origin="/episode/0",
+                            contents=[
+                                "+ /episode/0/action/**",
+                                "+ /episode/0/policy/**",
+                                "+ /episode/0/marginal/**",
+                                "+ /episode/0/information",
+                                "+ /episode/0/beta",
+                            ],
+                        ),
+                    ),
+                )
+            )
+        )
+
+    def start(self, k: int, env: Any, info: dict[str, Any]) -> None:
+        rr, rec, prefix = self.rr, self.rec, f"episode/{k}"
+        self.prefix, self.total, self.path_points = prefix, 0.0, []
+        for name, value in info["params"].items():
+            rec.log(f"{prefix}/params/{name}", rr.Scalars(np.atleast_1d(value)), static=True)
+        for name, value in info["physics"].items():
+            rec.log(f"{prefix}/physics/{name}", rr.Scalars(np.atleast_1d(value)), static=True)
+        self.scene = scene_of(env)
+        if self.scene is not None:
+            rec.log(
+                f"{prefix}/scene/ground",
+                rr.Boxes3D(half_sizes=[[10, 10, 0.005]], centers=[[0, 0, -0.005]], colors=[[120, 120, 120]]),
+                static=True,
+            )
+            _log_shapes(rec, rr, prefix, self.scene.shapes())
+        elif hasattr(env.unwrapped, "hidden_values"):  # the N-chain: its row of states
+            hidden = env.unwrapped.hidden_values
+            rec.log(
+                f"{prefix}/scene/states",
+                rr.Points3D([[i, 0, 0] for i in range(len(hidden))], radii=0.2, labels=[f"h={h:.3f}" for h in hidden]),
+                static=True,
+            )
+            rec.log(f"{prefix}/scene/hidden_values", rr.Scalars(np.asarray(hidden)), static=True)
+        self.step(0, env, None, None, None)
+
+    def step(self, t: int, env: Any, action: Any, reward: float | None, stats: dict[str, Any] | None) -> None:
+        rr, rec, prefix = self.rr, self.rec, self.prefix
+        rec.set_time("step", sequence=t)
+        if reward is not None:
+            self.total += float(reward)
+            rec.log(f"{prefix}/reward", rr.Scalars(float(reward)))
+            rec.log(f"{prefix}/return", rr.Scalars(self.total))
+            rec.log(f"{prefix}/action", rr.Scalars(np.asarray(action, dtype=float).ravel()))
+        for name, value in (stats or {}).items():
+            rec.log(f"{prefix}/{name}", rr.Scalars(np.atleast_1d(np.asarray(value, dtype=float)).ravel()))
+        if self.scene is not None:
+            for name, (pos, quat) in self.scene.poses().items():
+                rec.log(
+                    f"{prefix}/scene/bodies/{name}",
+                    rr.Transform3D(translation=pos, quaternion=rr.Quaternion(xyzw=quat)),
+                )
+            self.path_points.append(self.scene.torso_position())
+        elif hasattr(env.unwrapped, "state"):
+            rec.log(
+                f"{prefix}/scene/agent",
+                rr.Points3D([[float(env.unwrapped.state), 0, 0.3]], radii=0.15, colors=[[220, 60, 60]]),
+            )
+
+    def end(self) -> None:
+        if self.scene is not None and len(self.path_points) > 1:
+            self.rec.log(f"{self.prefix}/scene/torso_path", self.rr.LineStrips3D([np.array(self.path_points)]))
+
+    def close(self) -> None:
+        self.rec.flush()
+        self.rec.disconnect()
+
+
+def policy_stats(agent: Any, obs: Any) -> dict[str, Any]:
+    """What the policy does in ``obs``: its pre-tanh mean and std and, for CLAC/MIRL, the information terms."""
+    actor = getattr(agent, "actor", None)
+    if actor is None or not hasattr(actor, "get_action_dist_params"):
+        return {}
+    import torch as th
+
+    with th.no_grad():
+        obs_tensor, _ = agent.policy.obs_to_tensor(obs)
+        mean, log_std, _ = actor.get_action_dist_params(obs_tensor)
+    stats = {"policy/mean": mean[0].numpy(), "policy/std": log_std.exp()[0].numpy()}
+    marginal = getattr(agent, "marginal", None)
+    if marginal is not None and marginal.started:
+        from algos.information import information
+
+        var = th.exp(2 * log_std)
+        stats["marginal/mean"] = marginal.mean.numpy()
+        stats["marginal/std"] = marginal.std.numpy()
+        stats["information"] = float(information(mean, mean, var, marginal.mean, marginal.var)[0])
+        stats["beta"] = float(agent.coefficient.value.item())
+    return stats
+
+
+# --- training -----------------------------------------------------------------------------------
+
+
+def sample_logger(agent: Any, samples: list, every: int) -> None:
+    """Keep the agent's logged ``train/`` quantities every ``every`` steps (called after each learn chunk step)."""
+    values = {k: float(v) for k, v in agent.logger.name_to_value.items() if k.startswith("train/")}
+    if values and (not samples or agent.num_timesteps - samples[-1][0] >= every):
+        samples.append([int(agent.num_timesteps), values])
+
+
+def write_training(path: Path, job_id: str, curve: list, samples: list) -> None:
+    rr = _rr()
+    rec, rrb = _recording(path, f"{job_id}-training")
+    rec.send_blueprint(
+        rrb.Blueprint(
+            rrb.Grid(
+                rrb.TimeSeriesView(name="episode return", origin="/curve"),
+                rrb.TimeSeriesView(name="agent", origin="/train"),
+            )
+        )
+    )
+    for t, episode_return, length in curve:
+        rec.set_time("step", sequence=int(t))
+        rec.log("curve/episode_return", rr.Scalars(float(episode_return)))
+        rec.log("curve/episode_length", rr.Scalars(float(length)))
+    for t, values in samples:
+        rec.set_time("step", sequence=int(t))
+        for name, value in values.items():
+            rec.log(name, rr.Scalars(value))
+    rec.flush()
+    rec.disconnect()
+
+
+# --- reading back --------------------------------------------------------------------------------
+
+
+def read(path: Path) -> dict[str, dict[str, Any]]:
+    """``{entity_path: {"static": {component: value}, "steps": {step: {component: value}}}}`` of a recording."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(path))
+    (recording,) = reader.recordings()
+    out: dict[str, dict[str, Any]] = defaultdict(lambda: {"static": {}, "steps": defaultdict(dict)})
+    for chunk in reader.stream(store=recording):
+        batch = chunk.to_record_batch()
+        names = [n for n in batch.schema.names if ":" in n and not n.startswith("rerun.")]
+        steps = batch.column("step").to_pylist() if "step" in batch.schema.names else None
+        for name in names:
+            values = batch.column(name).to_pylist()
+            for i, value in enumerate(values):
+                if value is None:
+                    continue
+                if steps is None:
+                    out[chunk.entity_path]["static"][name] = value
+                else:
+                    out[chunk.entity_path]["steps"][steps[i]][name] = value
+    return {k: {"static": v["static"], "steps": dict(v["steps"])} for k, v in out.items()}
