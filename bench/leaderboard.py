@@ -63,6 +63,7 @@ class Entry(BaseModel):
     submitted: str
     per_seed: dict[str, dict[str, dict[str, float]]]  # {domain: {split: {seed: mean return}}}
     scores: dict[str, dict[str, Cell]]  # {domain: {split: summary}}
+    traces: dict[str, list[str]] = Field(default_factory=dict)  # {domain: [recordings, relative to the run directory]}
 
 
 def suite_hash(resolved: dict[str, Any]) -> str:
@@ -171,10 +172,19 @@ def submit(
         submitted=datetime.now(UTC).isoformat(timespec="seconds"),
         per_seed=per_seed,
         scores={d: summarise(p) for d, p in per_seed.items()},
+        traces=_traces(data["episodes"], agent),
     )
     target.parent.mkdir(parents=True, exist_ok=True)
     target.write_text(entry.model_dump_json(indent=2) + "\n")
     return target
+
+
+def _traces(episodes: list[dict[str, Any]], agent: str) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for e in episodes:
+        if e["agent"] == agent and e["trace"] and e["trace"] not in out.get(e["domain"], []):
+            out.setdefault(e["domain"], []).append(e["trace"])
+    return out
 
 
 def _cpu_count() -> int:
@@ -314,6 +324,10 @@ def markdown(suite: str, entries: dict[str, Entry], by: str) -> str:
                 + " | ".join(values)
                 + f" | {e.budget.get(domain, 0):,} steps | {e.machine} |"
             )
+        traced = [(n, e) for n, e in entries.items() if e.traces.get(domain)]
+        if traced:
+            lines += ["", "Traces (rerun recordings in each entry's run directory, `runs/<suite>-<run_hash>/`):", ""]
+            lines += [f"- {n} (run {e.run_hash}): " + ", ".join(f"`{t}`" for t in e.traces[domain]) for n, e in traced]
         lines.append("")
     return "\n".join(lines) + "\n"
 

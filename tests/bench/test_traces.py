@@ -1,0 +1,145 @@
+"""Traces: rerun recordings a researcher can open, holding what the store says happened."""
+
+import json
+import os
+import shutil
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+import domains
+from bench import traces
+
+pytest.importorskip("rerun")
+BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
+RERUN = str(Path(sys.executable).with_name("rerun")) if Path(sys.executable).with_name("rerun").exists() else "rerun"
+
+
+def bench(*args, **kwargs):
+    return subprocess.run([*BENCH, *args], capture_output=True, text=True, timeout=600, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def traced_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("traced")
+    result = bench("run", "--suite", "smoke", "--agents", "clac,sac", "--seeds", "1", "--trace", "1", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    (run_dir,) = out.iterdir()
+    return run_dir
+
+
+def stored_episodes(run_dir):
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        rows = db.execute("SELECT job_id, split, idx, episode_return, params, trace FROM episodes").fetchall()
+    return [dict(zip(("job", "split", "idx", "return", "params", "trace"), r, strict=True)) for r in rows]
+
+
+def test_recordings_exist_and_rerun_verifies_them(traced_run):
+    files = sorted((traced_run / "traces").glob("*.rrd"))
+    jobs = ["nchain-clac-s0", "nchain-sac-s0", "pybullet-double-pendulum-clac-s0", "pybullet-double-pendulum-sac-s0"]
+    expected = {f"{j}-{s}.rrd" for j in jobs for s in ("train", "random", "extreme", "training")}
+    assert {f.name for f in files} == expected
+    result = subprocess.run([RERUN, "rrd", "verify", *map(str, files)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+
+
+def test_traced_episodes_hold_the_stored_rewards_and_factors(traced_run):
+    traced = [e for e in stored_episodes(traced_run) if e["trace"]]
+    assert len(traced) == 4 * 3  # one episode per job and split
+    assert all(e["idx"] == 0 for e in traced)
+    for e in traced:
+        data = traces.read(traced_run / e["trace"])
+        rewards = data["/episode/0/reward"]["steps"]
+        total = sum(v["Scalars:scalars"][0] for v in rewards.values())
+        assert total == pytest.approx(e["return"], abs=1e-6), e["trace"]
+        assert sorted(rewards) == list(range(1, len(rewards) + 1))
+        for name, factor in json.loads(e["params"]).items():
+            assert data[f"/episode/0/params/{name}"]["static"]["Scalars:scalars"] == pytest.approx(
+                np.atleast_1d(factor)
+            )
+            assert f"/episode/0/physics/{name}" in data
+        for path in ("return", "action", "policy/mean", "policy/std"):
+            assert f"/episode/0/{path}" in data, path
+        if "-clac-" in e["job"]:
+            for path in ("marginal/mean", "marginal/std", "information", "beta"):
+                assert f"/episode/0/{path}" in data, path
+        if e["job"].startswith("pybullet"):
+            bodies = [k for k in data if k.startswith("/episode/0/scene/bodies/") and not k.endswith("/shape")]
+            assert "/episode/0/scene/bodies/pole2" in bodies
+            assert all("Transform3D:translation" in data[b]["steps"][1] for b in bodies)
+            assert "/episode/0/scene/ground" in data and "/episode/0/scene/torso_path" in data
+        else:
+            assert "/episode/0/scene/states" in data and "/episode/0/scene/agent" in data
+
+
+def test_training_recording_has_the_curve_and_the_agents_quantities(traced_run):
+    data = traces.read(traced_run / "traces" / "nchain-clac-s0-training.rrd")
+    assert data["/curve/episode_return"]["steps"]
+    for name in ("actor_loss", "critic_loss", "beta", "mutual_information", "marginal_mean", "marginal_std"):
+        assert f"/train/{name}" in data, name
+
+
+@pytest.mark.parametrize("domain_id", ["pybullet/ant", "mujoco/ant"])
+def test_a_pose_read_back_matches_the_engine(domain_id, tmp_path):
+    env = domains.make(domain_id, split="random", seed=0)
+    _, info = env.reset(seed=0)
+    recording = traces.EpisodeTrace(tmp_path / "t.rrd", "job", "random")
+    recording.start(0, env, info)
+    rng = np.random.default_rng(0)
+    engine = {}
+    u = env.unwrapped
+    for t in range(1, 16):
+        action = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
+        env.step(action)
+        recording.step(t, env, action, 0.0, None)
+        if t == 10:  # the engine's own state, read here without the tracer's code
+            if domain_id.startswith("pybullet"):
+                body = u.robot.robot_body.bodies[u.robot.robot_body.bodyIndex]
+                engine["torso"] = u._p.getBasePositionAndOrientation(body)
+                engine["aux_1"] = u._p.getLinkState(body, 2)[:2]  # link 2 is the hip's aux_1
+                assert u._p.getJointInfo(body, 2)[12] == b"aux_1"
+            else:
+                quat = np.zeros(4)
+                for name in ("torso_geom", "aux_1_geom"):
+                    g = u.model.geom(name).id
+                    mujoco.mju_mat2Quat(quat, u.data.geom_xmat[g])
+                    engine[name] = (u.data.geom_xpos[g].copy(), [quat[1], quat[2], quat[3], quat[0]])
+    recording.end()
+    recording.close()
+    data = traces.read(tmp_path / "t.rrd")
+    for name, (pos, quat) in engine.items():
+        pose = data[f"/episode/0/scene/bodies/{name}"]["steps"][10]
+        np.testing.assert_allclose(pose["Transform3D:translation"][0], pos, atol=1e-5)
+        np.testing.assert_allclose(pose["Transform3D:quaternion"][0], quat, atol=1e-5)
+
+
+def test_bench_trace_lists_and_opens(traced_run):
+    listed = bench("trace", str(traced_run))
+    assert listed.returncode == 0, listed.stderr
+    assert "nchain-clac-s0" in listed.stdout and "training" in listed.stdout
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    opened = bench("trace", str(traced_run), "--job", "nchain-sac-s0", "--split", "extreme", "--open", env=env)
+    assert opened.returncode == 0, opened.stderr
+    assert "no display here" in opened.stdout and "nchain-sac-s0-extreme.rrd" in opened.stdout
+    missing = bench("trace", str(traced_run), "--job", "nope", "--split", "extreme")
+    assert missing.returncode == 2 and "no trace for job 'nope'" in missing.stderr
+
+
+def test_report_links_the_traces(traced_run):
+    report = (traced_run / "report.md").read_text()
+    assert "## Traces" in report and "(traces/nchain-clac-s0-extreme.rrd)" in report
+
+
+def test_tracing_is_off_by_default(tmp_path):
+    result = bench(
+        "run", "--suite", "smoke", "--agents", "sac", "--domains", "nchain", "--seeds", "1", "--out", str(tmp_path)
+    )
+    assert result.returncode == 0, result.stderr
+    (run_dir,) = tmp_path.iterdir()
+    assert not (run_dir / "traces").exists()
+    assert shutil.which(RERUN) or Path(RERUN).exists()
