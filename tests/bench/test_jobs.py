@@ -20,8 +20,8 @@ def test_resume_from_a_checkpoint_equals_an_uninterrupted_run(job_id, tmp_path, 
 
     save = jobs._save_checkpoint
 
-    def save_then_die(root, chunk, agent, curve):
-        save(root, chunk, agent, curve)
+    def save_then_die(*args):
+        save(*args)
         raise Killed  # the process dies right after its first checkpoint
 
     monkeypatch.setattr(jobs, "_save_checkpoint", save_then_die)

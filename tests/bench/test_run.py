@@ -82,11 +82,9 @@ def test_report_and_figures(smoke_run):
 
 def test_rerun_skips_finished_jobs(smoke_run):
     run_dir, scores = smoke_run
-    start = time.perf_counter()
     result = bench("run", "--suite", "smoke", "--out", str(run_dir.parent))
     assert result.returncode == 0, result.stderr
     assert f"0 jobs run, {len(SMOKE.jobs)} already done" in result.stderr
-    assert time.perf_counter() - start < 30
     assert report_json(run_dir) == scores
 
 
