@@ -101,14 +101,9 @@ def figures(data: dict[str, Any], run_dir: Path) -> list[Path]:
             ax.set_xlabel("environment steps")
             ax.set_ylabel("episode return (training)")
             ax.set_title(f"{domain}: training{budget_note}")
-        ax.legend()
-        path = out_dir / f"{domain.replace('/', '-')}-training.png"
-        fig.tight_layout()
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, ax, out_dir / f"{domain.replace('/', '-')}-training.png"))
 
-        splits = [s for s in plan["splits"]]
+        splits = list(plan["splits"])
         if domain in table:
             fig, ax = plt.subplots(figsize=(6, 4))
             width = 0.8 / max(1, len(agents))
@@ -120,13 +115,18 @@ def figures(data: dict[str, Any], run_dir: Path) -> list[Path]:
             ax.set_xticks(np.arange(len(splits)) + width * (len(agents) - 1) / 2, splits)
             ax.set_ylabel("mean evaluation return (std across seeds)")
             ax.set_title(f"{domain}: generalisation{budget_note}")
-            ax.legend()
-            path = out_dir / f"{domain.replace('/', '-')}-splits.png"
-            fig.tight_layout()
-            fig.savefig(path, dpi=100)
-            plt.close(fig)
-            written.append(path)
+            written.append(_save(fig, ax, out_dir / f"{domain.replace('/', '-')}-splits.png"))
     return written
+
+
+def _save(fig: Any, ax: Any, path: Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
 
 
 def _fmt(x: float) -> str:
