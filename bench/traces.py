@@ -191,6 +191,10 @@ class EpisodeTrace:
     def start(self, k: int, env: Any, info: dict[str, Any]) -> None:
         rr, rec, prefix = self.rr, self.rec, f"episode/{k}"
         self.prefix, self.total, self.path_points = prefix, 0.0, []
+        self.scalars: dict[str, tuple[list, list]] = {}
+        self.poses: dict[str, tuple[list, list, list]] = {}
+        self.agent_steps: list[int] = []
+        self.agent_positions: list[list[float]] = []
         for name, value in info["params"].items():
             rec.log(f"{prefix}/params/{name}", rr.Scalars(np.atleast_1d(value)), static=True)
         for name, value in info["physics"].items():
@@ -211,34 +215,59 @@ class EpisodeTrace:
                 static=True,
             )
             rec.log(f"{prefix}/scene/hidden_values", rr.Scalars(np.asarray(hidden)), static=True)
+            rec.log(f"{prefix}/scene/agent", rr.Points3D.from_fields(radii=[0.15], colors=[[220, 60, 60]]), static=True)
         self.step(0, env, None, None, None)
 
     def step(self, t: int, env: Any, action: Any, reward: float | None, stats: dict[str, Any] | None) -> None:
-        rr, rec, prefix = self.rr, self.rec, self.prefix
-        rec.set_time("step", sequence=t)
+        """Buffer step ``t``; :meth:`end` sends the episode as columns (one call per entity, not per step)."""
+        prefix = self.prefix
         if reward is not None:
             self.total += float(reward)
-            rec.log(f"{prefix}/reward", rr.Scalars(float(reward)))
-            rec.log(f"{prefix}/return", rr.Scalars(self.total))
-            rec.log(f"{prefix}/action", rr.Scalars(np.asarray(action, dtype=float).ravel()))
+            self._scalar(f"{prefix}/reward", t, float(reward))
+            self._scalar(f"{prefix}/return", t, self.total)
+            self._scalar(f"{prefix}/action", t, action)
         for name, value in (stats or {}).items():
-            rec.log(f"{prefix}/{name}", rr.Scalars(np.atleast_1d(np.asarray(value, dtype=float)).ravel()))
+            self._scalar(f"{prefix}/{name}", t, value)
         if self.scene is not None:
             for name, (pos, quat) in self.scene.poses().items():
-                rec.log(
-                    f"{prefix}/scene/bodies/{name}",
-                    rr.Transform3D(translation=pos, quaternion=rr.Quaternion(xyzw=quat)),
-                )
+                steps, positions, quaternions = self.poses.setdefault(f"{prefix}/scene/bodies/{name}", ([], [], []))
+                steps.append(t)
+                positions.append(pos)
+                quaternions.append(quat)
             self.path_points.append(self.scene.torso_position())
         elif hasattr(env.unwrapped, "state"):
-            rec.log(
-                f"{prefix}/scene/agent",
-                rr.Points3D([[float(env.unwrapped.state), 0, 0.3]], radii=0.15, colors=[[220, 60, 60]]),
-            )
+            self.agent_steps.append(t)
+            self.agent_positions.append([float(env.unwrapped.state), 0.0, 0.3])
+
+    def _scalar(self, entity: str, t: int, value: Any) -> None:
+        steps, values = self.scalars.setdefault(entity, ([], []))
+        steps.append(t)
+        values.append(np.atleast_1d(np.asarray(value, dtype=float)).ravel())
 
     def end(self) -> None:
+        rr, rec = self.rr, self.rec
+        for entity, (steps, values) in self.scalars.items():
+            index = [rr.TimeColumn("step", sequence=steps)]
+            flat = np.concatenate(values)
+            rec.send_columns(
+                entity, indexes=index, columns=rr.Scalars.columns(scalars=flat).partition([len(v) for v in values])
+            )
+        for entity, (steps, positions, quaternions) in self.poses.items():
+            rec.send_columns(
+                entity,
+                indexes=[rr.TimeColumn("step", sequence=steps)],
+                columns=rr.Transform3D.columns(translation=np.array(positions), quaternion=np.array(quaternions)),
+            )
+        if self.agent_steps:
+            rec.send_columns(
+                f"{self.prefix}/scene/agent",
+                indexes=[rr.TimeColumn("step", sequence=self.agent_steps)],
+                columns=rr.Points3D.columns(positions=np.array(self.agent_positions)).partition(
+                    [1] * len(self.agent_steps)
+                ),
+            )
         if self.scene is not None and len(self.path_points) > 1:
-            self.rec.log(f"{self.prefix}/scene/torso_path", self.rr.LineStrips3D([np.array(self.path_points)]))
+            rec.log(f"{self.prefix}/scene/torso_path", rr.LineStrips3D([np.array(self.path_points)]))
 
     def close(self) -> None:
         self.rec.flush()
