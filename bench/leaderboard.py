@@ -342,7 +342,7 @@ def _bars_svg(entries: list[tuple[str, Entry]], domain: str) -> str:
         return ""
     lo, hi = min(0.0, min(values)), max(0.0, max(values))
     span = (hi - lo) or 1.0
-    width, height, left, bottom = max(320, 90 * len(cells) + 60), 220, 50, 30
+    width, height, left, bottom = max(320, 90 * len(cells) + 140), 220, 50, 30
 
     def y(v: float) -> float:
         return 10 + (hi - v) / span * (height - bottom - 10)
@@ -371,6 +371,11 @@ def _bars_svg(entries: list[tuple[str, Entry]], domain: str) -> str:
                 f'y2="{y(c.mean + c.std):.1f}" stroke="#000"/>'
             )
         parts.append(f'<text x="{x0}" y="{height - 10}" font-size="11">{html.escape(name)}</text>')
+    for j, split in enumerate(splits):  # the legend
+        parts.append(
+            f'<rect x="{width - 80}" y="{12 + 14 * j}" width="10" height="10" fill="{colours[j]}"/>'
+            f'<text x="{width - 66}" y="{21 + 14 * j}" font-size="11">{split}</text>'
+        )
     parts.append("</svg>")
     return "".join(parts)
 
