@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 from collections.abc import Callable
 from importlib.metadata import entry_points
 from typing import Any
@@ -31,6 +33,9 @@ def list_agents() -> list[str]:
 
 def _load_path(path: str) -> AgentFactory:
     module_name, _, attr = path.partition(":")
+    # As `uvicorn module:app` does: modules in the working directory are importable by path.
+    if os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
     try:
         module = importlib.import_module(module_name)
     except ImportError as err:
