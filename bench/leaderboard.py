@@ -9,8 +9,10 @@ hand-edited score is caught.
 
 from __future__ import annotations
 
+import hashlib
 import html
 import json
+import os
 import re
 import socket
 from datetime import UTC, datetime
@@ -68,8 +70,6 @@ class Entry(BaseModel):
 
 def suite_hash(resolved: dict[str, Any]) -> str:
     """The identity of a suite's protocol, whatever agents ran it: domains, budgets, evaluation, scale."""
-    import hashlib
-
     protocol = {k: v for k, v in resolved.items() if k not in ("agents", "trace")}  # tracing changes no score
     return hashlib.sha256(json.dumps(protocol, sort_keys=True).encode()).hexdigest()[:12]
 
@@ -167,7 +167,7 @@ def submit(
         overrides={"scale": resolved["scale"], "domains": list(resolved["domains"]), "agents": agents},
         agent=AgentInfo(name=agent, source=_source(agent), config=resolved["agents"][agent]),
         versions=info["versions"],
-        machine=machine or f"{socket.gethostname()}: {_cpu_count()} cores",
+        machine=machine or f"{socket.gethostname()}: {os.cpu_count() or 1} cores",
         budget={d: p["steps"] for d, p in resolved["domains"].items()},
         submitted=datetime.now(UTC).isoformat(timespec="seconds"),
         per_seed=per_seed,
@@ -185,12 +185,6 @@ def _traces(episodes: list[dict[str, Any]], agent: str) -> dict[str, list[str]]:
         if e["agent"] == agent and e["trace"] and e["trace"] not in out.get(e["domain"], []):
             out.setdefault(e["domain"], []).append(e["trace"])
     return out
-
-
-def _cpu_count() -> int:
-    import os
-
-    return os.cpu_count() or 1
 
 
 def read_board(root: Path, suite: str) -> tuple[dict[str, Entry], dict[str, str]]:

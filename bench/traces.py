@@ -103,9 +103,8 @@ class MujocoScene:
         self.mujoco, self.model, self.data = mujoco, u.model, u.data
         self.geoms = [g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] != 0]
         self.names = {g: self.model.geom(g).name or f"geom_{g}" for g in self.geoms}
-        self.torso = (
-            self.model.body("torso").id if "torso" in [self.model.body(b).name for b in range(self.model.nbody)] else 1
-        )
+        bodies = {self.model.body(b).name: b for b in range(self.model.nbody)}
+        self.torso = bodies.get("torso", bodies.get("pole2"))  # as in PyBullet: the Ant's torso, the upper pole
 
     def shapes(self) -> dict[str, tuple[str, tuple[float, ...]]]:
         out = {}
