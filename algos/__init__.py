@@ -12,7 +12,7 @@ from algos.clac import CLAC
 from algos.coefficient import Coefficient
 from algos.information import Marginal
 from algos.mirl import MIRL
-from algos.registry import ENTRY_POINT_GROUP, list_agents, make, resolve
+from algos.registry import ENTRY_POINT_GROUP, list_agents, make, parameters, resolve
 from algos.sac import SAC
 
 __all__ = [
@@ -26,5 +26,6 @@ __all__ = [
     "RegularisedSAC",
     "list_agents",
     "make",
+    "parameters",
     "resolve",
 ]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import inspect
 import os
 import sys
 from collections.abc import Callable
@@ -63,6 +64,35 @@ def resolve(name: str) -> AgentFactory:
         f"unknown agent {name!r}; known: {', '.join(list_agents())} "
         "(or a 'package.module:callable' path, or a package declaring the 'capbench.agents' entry point)"
     )
+
+
+#: passed by the harness itself, never by a suite
+HARNESS_ARGUMENTS = frozenset({"self", "policy", "env", "seed"})
+
+
+def parameters(name: str) -> set[str] | None:
+    """The keyword overrides agent ``name`` accepts, or ``None`` when it takes any (``**kwargs`` to the end).
+
+    A built-in's constructors are followed down its classes while each passes ``**kwargs`` on
+    (CLAC -> RegularisedSAC -> SB3's SAC), so a misspelt keyword is caught before any training.
+    """
+    calls = [vars(c)["__init__"] for c in BUILTIN[name].__mro__ if "__init__" in vars(c)] if name in BUILTIN else []
+    calls = calls or [resolve(name)]
+    accepted: set[str] = set()
+    for call in calls:
+        try:
+            signature = inspect.signature(call)
+        except (TypeError, ValueError):
+            return None
+        kinds = {p.kind for p in signature.parameters.values()}
+        accepted |= {
+            p.name
+            for p in signature.parameters.values()
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and not p.name.startswith("_")
+        }
+        if inspect.Parameter.VAR_KEYWORD not in kinds:
+            return accepted - HARNESS_ARGUMENTS
+    return None
 
 
 def make(name: str, env: Any, seed: int = 0, **overrides: Any) -> BaseAlgorithm:

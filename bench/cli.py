@@ -11,6 +11,7 @@ from typing import Annotated
 import typer
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 import domains
 
@@ -20,6 +21,11 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
 )
+
+
+def _console(stderr: bool = False) -> Console:
+    """A console that prints text as given: names, paths and messages from users are never read as markup."""
+    return Console(stderr=stderr, markup=False, highlight=False)
 
 
 def _fmt(value: float | list[float]) -> str:
@@ -58,7 +64,7 @@ def domains_command(
         }
         typer.echo(json.dumps(out, indent=2))
         return
-    console = Console()
+    console = _console()
     for d, desc in described.items():
         table = Table(title=f"{d}  ({desc['engine']}: {desc['wraps']})", title_justify="left")
         table.add_column("parameter")
@@ -113,7 +119,7 @@ def suites_command(
     for name, d in described.items():
         plan = "\n".join(f"{dom}: {p['steps']:,} x {p['seeds']}" for dom, p in d["domains"].items())
         table.add_row(name, plan, ", ".join(d["agents"]), d["description"])
-    Console().print(table)
+    _console().print(table)
 
 
 @app.command("run")
@@ -132,6 +138,10 @@ def run_command(
     trace: Annotated[
         int | None, typer.Option("--trace", help="Record N evaluation episodes per job and split to rerun.")
     ] = None,
+    job_timeout: Annotated[
+        float | None,
+        typer.Option("--job-timeout", help="End a job running longer than this many seconds, as a failure."),
+    ] = None,
 ) -> None:
     """Train and evaluate every agent on every split of a suite; resume it if it ran before."""
     from bench import report, runner
@@ -145,9 +155,11 @@ def run_command(
         domain_ids=_split_list(domain_ids),
         trace=trace,
     )
-    console = Console(stderr=True)
+    console = _console(stderr=True)
     try:
-        summary = runner.run(plan, out, executor=executor, workers=workers, address=address, console=console)
+        summary = runner.run(
+            plan, out, executor=executor, workers=workers, address=address, console=console, job_timeout=job_timeout
+        )
         report.write_report(summary.run_dir)
     except (OSError, sqlite3.OperationalError) as err:  # a full disk, a vanished folder
         raise ValueError(
@@ -162,7 +174,7 @@ def run_command(
     if summary.failed:
         for job_id, error in summary.failed.items():
             last = error.strip().splitlines()[-1] if error.strip() else "unknown error"
-            console.print(f"[red]failed[/] {job_id}: {last}", highlight=False)
+            console.print(Text("failed", style="red"), f"{job_id}: {last}")
         console.print("The tracebacks are in the store (jobs.error). Rerun the same command to retry the failed jobs.")
         raise typer.Exit(1)
 
@@ -184,7 +196,7 @@ def report_command(
     if as_json:
         typer.echo(json.dumps(scores, indent=2))
     else:
-        Console().print(f"wrote {run_dir / 'report.md'} and {run_dir / 'figures'}")
+        _console().print(f"wrote {run_dir / 'report.md'} and {run_dir / 'figures'}")
 
 
 @app.command("submit")
@@ -203,7 +215,7 @@ def submit_command(
     path = leaderboard.submit(
         run_dir, name, agent=agent, description=description, root=boards, replace=replace, machine=machine
     )
-    Console().print(f"wrote {path}; render the board with `bench leaderboard show {path.parent.name}`", soft_wrap=True)
+    _console().print(f"wrote {path}; render the board with `bench leaderboard show {path.parent.name}`", soft_wrap=True)
 
 
 board_app = typer.Typer(help="Show or verify a suite's leaderboard.", no_args_is_help=True)
@@ -219,8 +231,8 @@ def leaderboard_show(
     """Print the ranking and write the board's README.md and index.html."""
     from bench import leaderboard
 
-    entries, readme, index = leaderboard.render(boards, suite, by)
-    console = Console()
+    entries, readme, index, left_out = leaderboard.render(boards, suite, by)
+    console = _console()
     for domain in leaderboard.domains_of(entries):
         table = Table(title=f"{suite} / {domain}, ranked by {by}", title_justify="left")
         for column in ("rank", "entry", "agent", *(f"{s} {m}" for s, m in leaderboard.COLUMNS)):
@@ -230,7 +242,9 @@ def leaderboard_show(
             table.add_row(str(rank), name, e.agent.name, *("n/a" if v is None else f"{v:.2f}" for v in values))
         console.print(table)
     if not entries:
-        console.print(f"the {suite!r} board has no entries yet")
+        console.print(f"the {suite!r} board has no verified entries yet")
+    for name, problems in left_out.items():
+        _console(stderr=True).print(Text("left out", style="yellow"), f"{name}: {'; '.join(problems)}", soft_wrap=True)
     console.print(f"wrote {readme} and {index}", soft_wrap=True)
 
 
@@ -243,11 +257,11 @@ def leaderboard_verify(
     from bench import leaderboard
 
     problems = leaderboard.verify(boards, suite)
-    console = Console(stderr=True)
+    console = _console(stderr=True)
     entries, _ = leaderboard.read_board(boards, suite)
     if problems:
         for name, found in problems.items():
-            console.print(f"[red]entry {name!r} does not hold:[/]", highlight=False)
+            console.print(Text(f"entry {name!r} does not hold:", style="red"))
             for problem in found:
                 console.print(f"  {problem}", highlight=False, soft_wrap=True)
         raise typer.Exit(1)
@@ -283,16 +297,16 @@ def trace_command(
         for t in chosen:
             returns = ", ".join(f"{r:.1f}" for r in t["returns"]) or "-"
             table.add_row(t["job_id"], t["split"], returns, f"{t['bytes'] / 1024:.0f} KiB", t["file"])
-        Console().print(table)
+        _console().print(table)
         return
     if len(chosen) != 1:
         raise ValueError("--open needs one recording: give --job and --split")
     path = Path(run_dir) / chosen[0]["file"]
     if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
         subprocess.Popen([sys.executable, "-m", "rerun", str(path)])
-        Console().print(f"opening {path} in the rerun viewer")
+        _console().print(f"opening {path} in the rerun viewer")
     else:
-        Console().print(f"no display here; open it on a machine with one:\n  rerun {path}", soft_wrap=True)
+        _console().print(f"no display here; open it on a machine with one:\n  rerun {path}", soft_wrap=True)
 
 
 def main() -> None:
@@ -303,7 +317,7 @@ def main() -> None:
     try:
         app()
     except ValueError as err:
-        Console(stderr=True).print(f"[bold red]error:[/] {err}", highlight=False, soft_wrap=True)
+        _console(stderr=True).print(f"[bold red]error:[/] {err}", highlight=False, soft_wrap=True)
         sys.exit(2)
 
 

@@ -5,12 +5,23 @@ one CPU each on a local or existing cluster (``capbench[ray]``; for a multi-node
 run directory must be on a filesystem every node sees, as workers write checkpoints there).
 Either way a job's outcome is plain data: ``{"ok": True, "result": ...}`` or
 ``{"ok": False, "error": traceback}``; a failing job never stops the others.
+
+Local workers watch their driver: when it is gone (killed, even with ``kill -9``) they exit
+within about a second instead of training on for nobody. ``job_timeout`` ends a job that runs
+longer than that many seconds as a failure naming the limit: an alarm raises in the job
+(:class:`JobTimeout`), and if the job is stuck where Python cannot interrupt it, a local
+worker ends its own process after a grace period (the pool then reports its jobs as failed;
+rerunning continues them from their checkpoints). Ray tasks get the alarm only; a Ray cluster
+started by the driver is shut down by Ray's own reaper when the driver dies.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
+import threading
+import time
 import traceback
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -23,22 +34,70 @@ EXECUTORS = ("local", "ray")
 Outcome = dict[str, Any]
 
 
-def run_job_safely(job_data: dict[str, Any], run_dir: str) -> Outcome:
+HARD_GRACE_S = 60.0  # after the alarm, how long a stuck job may take to stop before its process ends
+WATCH_INTERVAL_S = 0.5
+
+
+class JobTimeout(BaseException):
+    """A job ran past ``--job-timeout`` (a BaseException: an agent's ``except Exception`` cannot swallow it)."""
+
+
+def _raise_timeout(signum: int, frame: Any) -> None:
+    raise JobTimeout
+
+
+def run_job_safely(job_data: dict[str, Any], run_dir: str, job_timeout: float | None = None) -> Outcome:
     """Run one job; any exception comes back as its traceback instead of killing the pool."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    deadline = None
+    if job_timeout is not None and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGALRM, _raise_timeout)
+        signal.setitimer(signal.ITIMER_REAL, job_timeout)
+        deadline = time.monotonic() + job_timeout + HARD_GRACE_S
+        _hard_deadline[0] = deadline
     try:
         from bench.jobs import run_job
 
         return {"ok": True, "result": run_job(job_data, run_dir)}
+    except JobTimeout:
+        return {
+            "ok": False,
+            "error": f"the job ran longer than --job-timeout {job_timeout:g} s and was stopped; its checkpoints "
+            "are kept, so a rerun with a longer limit (or none) continues it",
+        }
     except Exception:
         return {"ok": False, "error": traceback.format_exc()}
+    finally:
+        if deadline is not None:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+        _hard_deadline[0] = None
 
 
-def local(jobs: Sequence[Job], run_dir: str, workers: int) -> Iterator[tuple[str, Outcome]]:
+_hard_deadline: list[float | None] = [None]
+
+
+def _watch(driver: int) -> None:
+    """In a local worker: exit when the driver is gone, or when a timed-out job would not stop."""
+    while True:
+        time.sleep(WATCH_INTERVAL_S)
+        deadline = _hard_deadline[0]
+        if os.getppid() != driver or (deadline is not None and time.monotonic() > deadline):
+            os._exit(1)
+
+
+def _start_watch(driver: int) -> None:
+    threading.Thread(target=_watch, args=(driver,), daemon=True, name="capbench-watch-driver").start()
+
+
+def local(
+    jobs: Sequence[Job], run_dir: str, workers: int, job_timeout: float | None = None
+) -> Iterator[tuple[str, Outcome]]:
     # spawn, not fork: PyBullet clients and torch threads do not survive a fork cleanly
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        pending = {pool.submit(run_job_safely, job.to_dict(), run_dir): job.job_id for job in jobs}
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_start_watch, initargs=(os.getpid(),)
+    ) as pool:
+        pending = {pool.submit(run_job_safely, job.to_dict(), run_dir, job_timeout): job.job_id for job in jobs}
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
@@ -46,10 +105,21 @@ def local(jobs: Sequence[Job], run_dir: str, workers: int) -> Iterator[tuple[str
                 try:
                     yield job_id, future.result()
                 except BrokenProcessPool:
-                    yield job_id, {"ok": False, "error": "the worker process died (out of memory or killed)"}
+                    yield (
+                        job_id,
+                        {
+                            "ok": False,
+                            "error": (
+                                "the worker process died (out of memory, killed, or stuck past --job-timeout); "
+                                "rerun to continue the job from its last checkpoint"
+                            ),
+                        },
+                    )
 
 
-def ray(jobs: Sequence[Job], run_dir: str, workers: int, address: str | None = None) -> Iterator[tuple[str, Outcome]]:
+def ray(
+    jobs: Sequence[Job], run_dir: str, workers: int, address: str | None = None, job_timeout: float | None = None
+) -> Iterator[tuple[str, Outcome]]:
     try:
         import ray as ray_lib
     except ImportError:
@@ -61,8 +131,8 @@ def ray(jobs: Sequence[Job], run_dir: str, workers: int, address: str | None = N
         else:
             ray_lib.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
     try:
-        task = ray_lib.remote(num_cpus=1)(run_job_safely)
-        pending = {task.remote(job.to_dict(), run_dir): job.job_id for job in jobs}
+        task = ray_lib.remote(num_cpus=1, max_retries=0)(run_job_safely)
+        pending = {task.remote(job.to_dict(), run_dir, job_timeout): job.job_id for job in jobs}
         while pending:
             done, _ = ray_lib.wait(list(pending), num_returns=1)
             for ref in done:

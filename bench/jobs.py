@@ -7,23 +7,25 @@ environment starts a new episode, and (N-chain) the chunk's hidden values are se
 and its replay buffer are checkpointed after every chunk. So a job killed at any moment and
 resumed gives exactly the results of one that never stopped.
 
+The model's tensors, its counters and the filled part of its replay buffer are checkpointed as data
+(:mod:`bench.checkpoints`); the agent itself is always rebuilt from the job, never from the files.
+
 Evaluation is deterministic (the policy's mean action) on the frozen manifest of each split:
-one episode per draw, the same draws for every agent and seed.
+one episode per draw, the same draws for every agent and seed. An episode whose action or
+return is not finite is kept as a failed episode with its reason, not scored.
 """
 
 from __future__ import annotations
 
-import importlib
-import json
-import os
-import shutil
+import math
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bench import traces
+from algos.base import NonFiniteError
+from bench import checkpoints, traces
 from bench.suite import Job
 from domains.splits import stream_seed
 
@@ -38,35 +40,6 @@ def _checkpoint_dir(run_dir: Path, job: Job) -> Path:
     return run_dir / "checkpoints" / job.job_id
 
 
-def _latest_checkpoint(root: Path) -> tuple[int, Path] | None:
-    """The last complete checkpoint: ``chunk-<k>`` directories are renamed into place only when whole."""
-    if not root.is_dir():
-        return None
-    done = sorted((int(p.name.split("-")[1]), p) for p in root.glob("chunk-*") if not p.name.endswith(".tmp"))
-    return done[-1] if done else None
-
-
-def _save_checkpoint(root: Path, chunk: int, agent: Any, curve: list, samples: list | None = None) -> None:
-    tmp = root / f"chunk-{chunk}.tmp"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    agent.save(tmp / "model.zip")
-    agent.save_replay_buffer(tmp / "replay.pkl")
-    cls = f"{type(agent).__module__}:{type(agent).__qualname__}"
-    progress = {
-        "chunk": chunk,
-        "timesteps": agent.num_timesteps,
-        "class": cls,
-        "curve": curve,
-        "samples": samples or [],
-    }
-    (tmp / "progress.json").write_text(json.dumps(progress))
-    os.replace(tmp, root / f"chunk-{chunk}")
-    for old in root.glob("chunk-*"):
-        if old.name != f"chunk-{chunk}" and not old.name.endswith(".tmp"):
-            shutil.rmtree(old, ignore_errors=True)
-
-
 def _train_env(job: Job) -> tuple[Any, Any]:
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -75,6 +48,16 @@ def _train_env(job: Job) -> tuple[Any, Any]:
 
     env = domains.make(job.domain, split="train", seed=job.seed)
     return env, DummyVecEnv([lambda: Monitor(env)])
+
+
+def _check_curve(curve: list, job: Job) -> None:
+    """A non-finite training return would poison the store and every score: stop the job here."""
+    for timestep, episode_return, _ in curve:
+        if not math.isfinite(episode_return):
+            raise NonFiniteError(
+                f"{job.job_id}: a training episode ending at timestep {timestep} returned {episode_return}; "
+                "check the environment's rewards"
+            )
 
 
 def _set_block(env: Any, job: Job, chunk: int) -> None:
@@ -86,21 +69,22 @@ def _set_block(env: Any, job: Job, chunk: int) -> None:
         env.unwrapped.resample(np.random.default_rng(stream_seed(job.seed, block, "capbench/block")))
 
 
-def train(job: Job, run_dir: Path) -> tuple[Any, list, float]:
+def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any, list, float]:
     """Train (or resume) a job's agent; returns the agent, its training curve and the wall time spent.
 
-    With tracing on (``job.trace > 0``) it also writes ``traces/<job>-train.rrd``: the curve and the
-    agent's logged quantities, sampled at most about MAX_TRAINING_POINTS times.
+    What happened to damaged checkpoints (set aside, and where training resumed) is appended to
+    ``notes``. With tracing on (``job.trace > 0``) it also writes ``traces/<job>-train.rrd``: the
+    curve and the agent's logged quantities, sampled at most about MAX_TRAINING_POINTS times.
     """
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback
 
     import algos
 
+    notes = [] if notes is None else notes
     th.set_num_threads(1)
     env, venv = _train_env(job)
     root = _checkpoint_dir(run_dir, job)
-    latest = _latest_checkpoint(root)
     curve: list[list[float]] = []
     samples: list = []
     every = max(1, job.steps // traces.MAX_TRAINING_POINTS)
@@ -115,18 +99,21 @@ def train(job: Job, run_dir: Path) -> tuple[Any, list, float]:
             return True
 
     start = time.perf_counter()
-    if latest is None:
-        first = 0
-        agent = algos.make(job.agent, venv, seed=job.seed, **job.agent_kwargs)
-    else:
-        chunk, path = latest
-        first = chunk + 1
-        progress = json.loads((path / "progress.json").read_text())
-        curve.extend(progress["curve"])
-        samples.extend(progress.get("samples", []))
-        module, _, name = progress["class"].partition(":")
-        agent = getattr(importlib.import_module(module), name).load(path / "model.zip", env=venv)
-        agent.load_replay_buffer(path / "replay.pkl")
+
+    def build() -> Any:  # from the run's suite, never from anything a checkpoint names
+        return algos.make(job.agent, venv, seed=job.seed, **job.agent_kwargs)
+
+    agent, loaded = checkpoints.load_latest(root, build)
+    first = 0
+    if loaded is not None:
+        notes.extend(f"{job.job_id}: {note}" for note in loaded.notes)
+        if loaded.chunk >= 0 and not loaded.progress["has_replay"] and loaded.chunk < job.chunks - 1:
+            notes.append(f"{job.job_id}: checkpoint chunk-{loaded.chunk} has no replay buffer; the job starts over")
+            agent = build()
+        elif loaded.chunk >= 0:
+            first = loaded.chunk + 1
+            curve.extend(loaded.progress["curve"])
+            samples.extend(loaded.progress.get("samples", []))
     per_chunk = job.steps // job.chunks
     for chunk in range(first, job.chunks):
         steps = per_chunk if chunk < job.chunks - 1 else job.steps - per_chunk * (job.chunks - 1)
@@ -134,7 +121,8 @@ def train(job: Job, run_dir: Path) -> tuple[Any, list, float]:
         agent._last_obs = None  # a new episode at every chunk start, resumed or not
         _set_block(env, job, chunk)
         agent.learn(steps, callback=Curve(), reset_num_timesteps=chunk == 0)
-        _save_checkpoint(root, chunk, agent, curve, samples)
+        _check_curve(curve, job)
+        checkpoints.save(root, chunk, agent, {"timesteps": agent.num_timesteps, "curve": curve, "samples": samples})
     if job.trace:
         traces.write_training(run_dir / "traces" / f"{job.job_id}-training.rrd", job.job_id, curve, samples)
     if job.blocks > 1:  # evaluate "train" on the final block's chain
@@ -160,27 +148,34 @@ def evaluate(agent: Any, job: Job, train_env: Any, run_dir: Path | None = None) 
             traced = tracer is not None and idx < job.trace
             if traced:
                 tracer.start(idx, env, info)
-            total, length, done = 0.0, 0, False
+            total, length, done, error = 0.0, 0, False, None
             while not done and length < MAX_EVAL_STEPS:
                 stats = traces.policy_stats(agent, obs) if traced else None
                 action, _ = agent.predict(obs, deterministic=True)
+                if not np.all(np.isfinite(action)):
+                    error = f"the agent's action at step {length + 1} is {np.asarray(action).tolist()}"
+                    break
                 obs, reward, terminated, truncated, _ = env.step(action)
                 total += float(reward)
                 length += 1
                 done = terminated or truncated
                 if traced:
                     tracer.step(length, env, action, float(reward), stats)
+                if not math.isfinite(total):
+                    error = f"the return became {total} at step {length} (reward {float(reward)})"
+                    break
             if traced:
                 tracer.end()
             episodes.append(
                 {
                     "split": split,
                     "idx": idx,
-                    "return": total,
+                    "return": total if error is None else None,
                     "length": length,
                     "params": info["params"],
                     "physics": info["physics"],
                     "trace": recording if traced else None,
+                    "error": error,
                 }
             )
         if tracer is not None:
@@ -192,7 +187,8 @@ def evaluate(agent: Any, job: Job, train_env: Any, run_dir: Path | None = None) 
 def run_job(job_data: dict[str, Any], run_dir: str) -> dict[str, Any]:
     """The worker's entry point (local pool or Ray): plain data in, plain data out."""
     job = Job.from_dict(job_data)
-    agent, curve, wall = train(job, Path(run_dir))
+    notes: list[str] = []
+    agent, curve, wall = train(job, Path(run_dir), notes)
     start = time.perf_counter()
     episodes = evaluate(agent, job, agent.env.envs[0].env, Path(run_dir))
     return {
@@ -201,4 +197,5 @@ def run_job(job_data: dict[str, Any], run_dir: str) -> dict[str, Any]:
         "wall_s": wall + time.perf_counter() - start,
         "curve": curve,
         "episodes": episodes,
+        "notes": notes,
     }

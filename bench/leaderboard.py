@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import html
 import json
+import math
 import os
 import re
 import socket
@@ -74,8 +75,14 @@ def suite_hash(resolved: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(protocol, sort_keys=True).encode()).hexdigest()[:12]
 
 
+def official_resolved(suite: str) -> dict[str, Any] | None:
+    """The official suite as resolved at full budget, or ``None`` for a board of a suite capbench does not ship."""
+    return resolve(load_suite(suite)).resolved if suite in list_suites() else None
+
+
 def official_hash(suite: str) -> str | None:
-    return suite_hash(resolve(load_suite(suite)).resolved) if suite in list_suites() else None
+    resolved = official_resolved(suite)
+    return None if resolved is None else suite_hash(resolved)
 
 
 def summarise(per_seed: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]:
@@ -127,6 +134,13 @@ def submit(
             f"the run is unfinished: {len(unfinished)} of {len(mine)} jobs of {agent!r} are not done "
             f"({', '.join(unfinished[:5])}{'...' if len(unfinished) > 5 else ''}); rerun `bench run` to finish it"
         )
+    broken = [e for e in data["failed_episodes"] if e["agent"] == agent]
+    if broken:
+        first = broken[0]
+        raise ValueError(
+            f"{len(broken)} evaluation episodes of {agent!r} failed (e.g. {first['job_id']} / {first['split']} "
+            f"#{first['idx']}: {first['reason']}); a run with failed episodes cannot be ranked fairly"
+        )
     suite = info["suite"]
     official = official_hash(suite)
     if official is not None:
@@ -174,6 +188,9 @@ def submit(
         scores={d: summarise(p) for d, p in per_seed.items()},
         traces=_traces(data["episodes"], agent),
     )
+    problems = entry_problems(entry, suite)
+    if problems:
+        raise ValueError(f"the run cannot be an entry of the {suite!r} board: " + "; ".join(problems))
     target.parent.mkdir(parents=True, exist_ok=True)
     target.write_text(entry.model_dump_json(indent=2) + "\n")
     return target
@@ -210,33 +227,81 @@ def read_board(root: Path, suite: str) -> tuple[dict[str, Entry], dict[str, str]
     return entries, problems
 
 
+def _finite(x: float) -> bool:
+    return isinstance(x, int | float) and math.isfinite(x)
+
+
+def entry_problems(entry: Entry, suite: str) -> list[str]:
+    """Why ``entry`` cannot stand on ``suite``'s board: empty when it holds.
+
+    The protocol (the checks ``submit`` makes on a run) on an official suite: its suite hash, scale,
+    domains, budgets, splits and seeds; on every board: finite numbers, seed counts that agree with
+    the per-seed data, and every summary recomputed from the per-seed data.
+    """
+    found = []
+    if entry.suite != suite:
+        found.append(f"it is an entry of suite {entry.suite!r}, not {suite!r}")
+    official = official_resolved(suite)
+    if official is not None:
+        if entry.suite_hash != suite_hash(official):
+            found.append(f"suite hash {entry.suite_hash} is not the official {suite!r} suite's {suite_hash(official)}")
+        if entry.overrides.get("scale") != 1.0:
+            found.append(f"it was run at --scale {entry.overrides.get('scale')}; the board takes full budgets only")
+        for domain, plan in official["domains"].items():
+            if domain not in entry.per_seed:
+                found.append(f"{domain}: no results (the official suite runs it)")
+                continue
+            if entry.budget.get(domain) != plan["steps"]:
+                found.append(f"{domain}: budget {entry.budget.get(domain)} steps, the suite's is {plan['steps']}")
+            splits = entry.per_seed[domain]
+            if set(splits) != set(plan["splits"]):
+                found.append(f"{domain}: splits {sorted(splits)}, the suite's are {sorted(plan['splits'])}")
+            seeds = {str(s) for s in range(plan["seeds"])}
+            for split, per_seed in splits.items():
+                if set(per_seed) != seeds:
+                    found.append(
+                        f"{domain}/{split}: {len(per_seed)} seeds ({', '.join(sorted(per_seed)) or 'none'}); "
+                        f"the suite requires seeds 0-{plan['seeds'] - 1}"
+                    )
+        for domain in set(entry.per_seed) - set(official["domains"]):
+            found.append(f"{domain}: not a domain of the official {suite!r} suite")
+    if set(entry.scores) != set(entry.per_seed):
+        found.append("its scores and per-seed data cover different domains")
+    for domain, per_seed in entry.per_seed.items():
+        bad = [
+            f"{split}/seed {s} = {v}" for split, seeds in per_seed.items() for s, v in seeds.items() if not _finite(v)
+        ]
+        if bad:
+            found.append(f"{domain}: non-finite per-seed scores ({', '.join(bad[:4])})")
+            continue
+        if any(not seeds for seeds in per_seed.values()):
+            found.append(f"{domain}: a split without any seed")
+            continue
+        recomputed = summarise(per_seed)
+        stored = entry.scores.get(domain, {})
+        for split, cell in recomputed.items():
+            if split not in stored:
+                found.append(f"{domain}/{split}: no stored score")
+                continue
+            for stat in STATS:
+                a, b = getattr(stored[split], stat), cell[stat]
+                if not _finite(b) and not _finite(a) and stat == "gap":
+                    continue  # no train split to measure a gap from: NaN on both sides
+                if not _finite(a):
+                    found.append(f"{domain}/{split}/{stat}: stored {a}, not a finite number")
+                elif not abs(a - b) <= TOLERANCE * max(1.0, abs(b)):
+                    found.append(f"{domain}/{split}/{stat}: stored {a} but the per-seed data give {b}")
+        for split in set(stored) - set(recomputed):
+            found.append(f"{domain}/{split}: a score without per-seed data")
+    return found
+
+
 def verify(root: Path, suite: str) -> dict[str, list[str]]:
     """``{entry: [problems]}`` for every entry that does not hold (empty when all do)."""
     entries, unreadable = read_board(root, suite)
     problems: dict[str, list[str]] = {name: [why] for name, why in unreadable.items()}
-    official = official_hash(suite)
     for name, entry in entries.items():
-        found = []
-        if entry.suite != suite:
-            found.append(f"it is an entry of suite {entry.suite!r}, not {suite!r}")
-        if official is not None and entry.suite_hash != official:
-            found.append(f"suite hash {entry.suite_hash} is not the official {suite!r} suite's {official}")
-        if set(entry.scores) != set(entry.per_seed):
-            found.append("its scores and per-seed data cover different domains")
-        for domain, per_seed in entry.per_seed.items():
-            recomputed = summarise(per_seed)
-            stored = entry.scores.get(domain, {})
-            for split, cell in recomputed.items():
-                if split not in stored:
-                    found.append(f"{domain}/{split}: no stored score")
-                    continue
-                for stat in STATS:
-                    a, b = getattr(stored[split], stat), cell[stat]
-                    if not (abs(a - b) <= TOLERANCE * max(1.0, abs(b)) or (a != a and b != b)):
-                        found.append(f"{domain}/{split}/{stat}: stored {a} but the per-seed data give {b}")
-            for split in set(stored) - set(recomputed):
-                found.append(f"{domain}/{split}: a score without per-seed data")
-        if found:
+        if found := entry_problems(entry, suite):
             problems[name] = found
     return problems
 
@@ -257,9 +322,11 @@ def ranking(entries: dict[str, Entry], domain: str, by: str = "extreme.iqm") -> 
     scored = [(n, e) for n, e in entries.items() if split in e.scores.get(domain, {})]
     lower_is_better = stat in ("gap", "std")
 
-    def key(item: tuple[str, Entry]) -> float:
+    def key(item: tuple[str, Entry]) -> tuple[bool, float, str]:
         value = getattr(item[1].scores[domain][split], stat)
-        return value if lower_is_better else -value
+        if not _finite(value):  # never reorders the others: a NaN sorts after every number
+            return True, 0.0, item[0]
+        return False, value if lower_is_better else -value, item[0]
 
     return sorted(scored, key=key)
 
@@ -290,9 +357,15 @@ def _ci(entry: Entry, domain: str, split: str) -> str:
     return "" if cell is None else f" [{cell.ci_low:.1f}, {cell.ci_high:.1f}]"
 
 
-def markdown(suite: str, entries: dict[str, Entry], by: str) -> str:
+def md(text: object) -> str:
+    """User text in a Markdown table cell: HTML escaped, ``|`` and backticks escaped, one line."""
+    escaped = html.escape(str(text), quote=False).replace("|", "\\|").replace("`", "\\`")
+    return " ".join(escaped.split())
+
+
+def markdown(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str, list[str]] | None = None) -> str:
     lines = [
-        f"# Leaderboard: {suite}",
+        f"# Leaderboard: {md(suite)}",
         "",
         f"Ranked by {by} (IQM over seeds with its 95% bootstrap CI; gap = train mean minus split mean). "
         "Generated by `bench leaderboard show`; verify with `bench leaderboard verify`.",
@@ -302,7 +375,7 @@ def markdown(suite: str, entries: dict[str, Entry], by: str) -> str:
         lines.append("No entries yet: this board starts empty until a full run of the suite is submitted.")
     for domain in domains_of(entries):
         lines += [
-            f"## {domain}",
+            f"## {md(domain)}",
             "",
             "| rank | entry | agent | seeds | " + " | ".join(f"{s} {m}" for s, m in COLUMNS) + " | budget | machine |",
             "|---" * (len(COLUMNS) + 6) + "|",
@@ -314,14 +387,25 @@ def markdown(suite: str, entries: dict[str, Entry], by: str) -> str:
                 values.append("n/a" if v is None else f"{v:.2f}" + (_ci(e, domain, split) if stat == "iqm" else ""))
             seeds = e.scores[domain][next(iter(e.scores[domain]))].n_seeds
             lines.append(
-                f"| {rank} | {name} | {e.agent.name} | {seeds} | "
+                f"| {rank} | {md(name)} | {md(e.agent.name)} | {seeds} | "
                 + " | ".join(values)
-                + f" | {e.budget.get(domain, 0):,} steps | {e.machine} |"
+                + f" | {e.budget.get(domain, 0):,} steps | {md(e.machine)} |"
             )
         traced = [(n, e) for n, e in entries.items() if e.traces.get(domain)]
         if traced:
             lines += ["", "Traces (rerun recordings in each entry's run directory, `runs/<suite>-<run_hash>/`):", ""]
-            lines += [f"- {n} (run {e.run_hash}): " + ", ".join(f"`{t}`" for t in e.traces[domain]) for n, e in traced]
+            lines += [
+                f"- {md(n)} (run {md(e.run_hash)}): " + ", ".join(md(t) for t in e.traces[domain]) for n, e in traced
+            ]
+        lines.append("")
+    if left_out:
+        lines += [
+            "## Entries left out",
+            "",
+            "These entries do not verify (`bench leaderboard verify`) and are not ranked:",
+            "",
+        ]
+        lines += [f"- {md(n)}: {md('; '.join(p))}" for n, p in sorted(left_out.items())]
         lines.append("")
     return "\n".join(lines) + "\n"
 
@@ -394,7 +478,7 @@ for (const table of document.querySelectorAll("table.board")) {
 """
 
 
-def page(suite: str, entries: dict[str, Entry], by: str) -> str:
+def page(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str, list[str]] | None = None) -> str:
     """A self-contained HTML page: sortable tables (click a header) and bar charts, no network needed."""
     out = [
         "<!doctype html><html><head><meta charset='utf-8'>",
@@ -431,22 +515,28 @@ def page(suite: str, entries: dict[str, Entry], by: str) -> str:
             out.append("<tr>" + "".join(cells) + "</tr>")
         out.append("</tbody></table>")
         out.append(_bars_svg(ranked, domain))
+    if left_out:
+        out.append("<h2>Entries left out</h2><p>These entries do not verify and are not ranked:</p><ul>")
+        out += [f"<li>{html.escape(n)}: {html.escape('; '.join(p))}</li>" for n, p in sorted(left_out.items())]
+        out.append("</ul>")
     out.append(f"<script>{SORT_SCRIPT}</script></body></html>")
     return "\n".join(out)
 
 
-def render(root: Path, suite: str, by: str = "extreme.iqm") -> tuple[dict[str, Entry], Path, Path]:
-    """Write the board's README.md and index.html; return its entries and the two paths."""
+def render(
+    root: Path, suite: str, by: str = "extreme.iqm"
+) -> tuple[dict[str, Entry], Path, Path, dict[str, list[str]]]:
+    """Write the board's README.md and index.html from the entries that verify.
+
+    Returns those entries, the two paths and ``{entry: [problems]}`` for each entry left out:
+    an entry that does not verify is never ranked, so it cannot push the others around.
+    """
     parse_metric(by)
-    entries, problems = read_board(root, suite)
-    if problems:
-        raise ValueError(
-            "entries that do not parse: "
-            + "; ".join(f"{n}: {p}" for n, p in problems.items())
-            + f" (run `bench leaderboard verify {suite}`)"
-        )
+    left_out = verify(root, suite)
+    entries, _ = read_board(root, suite)
+    entries = {n: e for n, e in entries.items() if n not in left_out}
     folder = board_dir(root, suite)
     readme, index = folder / "README.md", folder / "index.html"
-    readme.write_text(markdown(suite, entries, by))
-    index.write_text(page(suite, entries, by))
-    return entries, readme, index
+    readme.write_text(markdown(suite, entries, by, left_out))
+    index.write_text(page(suite, entries, by, left_out))
+    return entries, readme, index, left_out

@@ -33,7 +33,14 @@ def load(run_dir: Path) -> dict[str, Any]:
         info = store.run_info()
         if info is None:
             raise ValueError(f"{str(run_dir)!r} has an empty store; run `bench run` first")
-        return {"info": info, "jobs": store.jobs(), "episodes": store.episodes(), "curves": store.curves()}
+        return {
+            "info": info,
+            "jobs": store.jobs(),
+            "episodes": store.episodes(),
+            "curves": store.curves(),
+            "failed_episodes": store.failed_episodes(),
+            "notes": store.notes(),
+        }
     finally:
         store.close()
 
@@ -166,6 +173,16 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
     )
     if failed:
         lines += ["", "Failed jobs (rerun the same `bench run` command to retry them): " + ", ".join(failed)]
+    broken = data.get("failed_episodes", [])
+    if broken:
+        lines += [
+            "",
+            f"Failed evaluation episodes ({len(broken)}; not scored, so the splits below average the others):",
+            "",
+        ]
+        lines += [f"- {e['job_id']} / {e['split']} #{e['idx']}: {e['reason']}" for e in broken]
+    if data.get("notes"):
+        lines += ["", "Notes from the workers:", ""] + [f"- {n['note']}" for n in data["notes"]]
     lines.append("")
     lines.append("## Scores")
     lines.append("")

@@ -8,6 +8,8 @@ are retried, interrupted ones continue from their last checkpoint.
 
 from __future__ import annotations
 
+import fcntl
+import math
 import os
 import time
 from collections.abc import Iterator
@@ -17,11 +19,14 @@ from typing import Any
 
 import tomli_w
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from bench import executors
-from bench.store import Store
-from bench.suite import Plan, versions
+from bench import checkpoints, executors
+from bench.store import Store, StoreError
+from bench.suite import Plan, check_plan, versions
+
+LOCK = ".lock"
 
 
 @dataclass
@@ -30,6 +35,7 @@ class RunSummary:
     done: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
 
 
 def _without_none(value: Any) -> Any:
@@ -39,8 +45,39 @@ def _without_none(value: Any) -> Any:
     return value
 
 
-def prepare(plan: Plan, out: Path) -> tuple[Path, Store]:
-    """The run directory of ``plan`` under ``out`` (or ``out`` itself if it is that run), with its store."""
+class RunDirectoryLock:
+    """One driver per run directory: an exclusive ``flock`` on ``<run>/.lock`` holding the driver's PID.
+
+    The operating system drops the lock when the process ends, however it ends, so a killed run
+    never leaves a stale lock behind.
+    """
+
+    def __init__(self, run_dir: Path) -> None:
+        self.path = Path(run_dir) / LOCK
+        self.file = self.path.open("a+")
+        try:
+            fcntl.flock(self.file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self.file.seek(0)
+            holder = self.file.read().strip() or "unknown"
+            self.file.close()
+            raise ValueError(
+                f"the run directory {str(run_dir)!r} is in use by another `bench run` (PID {holder}); "
+                f"wait for it to finish or stop it (kill {holder}), then rerun this command to continue"
+            ) from None
+        self.file.seek(0)
+        self.file.truncate()
+        self.file.write(str(os.getpid()))
+        self.file.flush()
+
+    def release(self) -> None:
+        if not self.file.closed:
+            fcntl.flock(self.file, fcntl.LOCK_UN)
+            self.file.close()
+
+
+def prepare(plan: Plan, out: Path) -> tuple[Path, Store, RunDirectoryLock]:
+    """The run directory of ``plan`` under ``out`` (or ``out`` itself if it is that run), locked, with its store."""
     out = Path(out)
     run_dir = out if (out / "results.sqlite").exists() else out / plan.dirname
     try:
@@ -52,29 +89,38 @@ def prepare(plan: Plan, out: Path) -> tuple[Path, Store]:
         raise ValueError(
             f"cannot write the run directory {str(run_dir)!r}: {err.strerror or err}; choose another --out"
         ) from None
-    store = Store(run_dir / "results.sqlite")
-    existing = store.run_info()
-    if existing is not None and existing["run_hash"] != plan.hash:
-        store.close()
-        raise ValueError(
-            f"{str(run_dir)!r} holds run {existing['suite']}-{existing['run_hash']}, not {plan.dirname} "
-            "(a different suite, overrides or package versions); point --out at its parent folder or elsewhere"
-        )
-    if existing is None:
-        store.init_run(plan.hash, plan.suite, plan.description, plan.scale, plan.resolved, versions())
-        (run_dir / "suite.toml").write_text(
-            f"# {plan.suite} as resolved for run {plan.hash} (scale {plan.scale}; unset keys omitted)\n"
-            + tomli_w.dumps(_without_none(plan.resolved))
-        )
-    store.add_jobs(plan.jobs)
-    return run_dir, store
+    lock = RunDirectoryLock(run_dir)
+    store = None
+    try:
+        store = Store(run_dir / "results.sqlite")
+        existing = store.run_info()
+        if existing is not None and existing["run_hash"] != plan.hash:
+            raise ValueError(
+                f"{str(run_dir)!r} holds run {existing['suite']}-{existing['run_hash']}, not {plan.dirname} "
+                "(a different suite, overrides or package versions); point --out at its parent folder or elsewhere"
+            )
+        if existing is None:
+            store.init_run(plan.hash, plan.suite, plan.description, plan.scale, plan.resolved, versions())
+            (run_dir / "suite.toml").write_text(
+                f"# {plan.suite} as resolved for run {plan.hash} (scale {plan.scale}; unset keys omitted)\n"
+                + tomli_w.dumps(_without_none(plan.resolved))
+            )
+        store.add_jobs(plan.jobs)
+    except BaseException:
+        if store is not None:
+            store.close()
+        lock.release()
+        raise
+    return run_dir, store, lock
 
 
-def _outcomes(plan: Plan, todo: list, run_dir: Path, executor: str, workers: int, address: str | None) -> Iterator:
+def _outcomes(
+    todo: list, run_dir: Path, executor: str, workers: int, address: str | None, job_timeout: float | None
+) -> Iterator:
     if executor == "local":
-        return executors.local(todo, str(run_dir), workers)
+        return executors.local(todo, str(run_dir), workers, job_timeout)
     if executor == "ray":
-        return executors.ray(todo, str(run_dir), workers, address)
+        return executors.ray(todo, str(run_dir), workers, address, job_timeout)
     raise ValueError(f"unknown executor {executor!r}; known: {', '.join(executors.EXECUTORS)}")
 
 
@@ -86,14 +132,22 @@ def run(
     workers: int | None = None,
     address: str | None = None,
     console: Console | None = None,
+    job_timeout: float | None = None,
 ) -> RunSummary:
-    """Run (or resume) every job of ``plan`` not yet done; store each result as it arrives."""
+    """Run (or resume) every job of ``plan`` not yet done; store each result as it arrives.
+
+    ``job_timeout`` (seconds, default none) ends a job that runs longer as a failure saying so;
+    its checkpoints are kept, so the next run continues it.
+    """
     if executor not in executors.EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; known: {', '.join(executors.EXECUTORS)}")
-    workers = workers or os.cpu_count() or 1
-    if workers < 1:
+    if workers is not None and workers < 1:
         raise ValueError(f"--workers must be at least 1; got {workers}")
-    run_dir, store = prepare(plan, out)
+    if job_timeout is not None and not (math.isfinite(job_timeout) and job_timeout > 0):
+        raise ValueError(f"--job-timeout must be a positive number of seconds; got {job_timeout}")
+    workers = workers or os.cpu_count() or 1
+    check_plan(plan)  # a configuration error is one message now, not a failure of every job later
+    run_dir, store, lock = prepare(plan, out)
     summary = RunSummary(run_dir)
     try:
         status = store.status()
@@ -114,12 +168,17 @@ def run(
         )
         start, steps_done = time.perf_counter(), 0
         with progress:
-            task = progress.add_task(f"{plan.suite} jobs", total=len(todo), rate="", eta="?")
-            for job_id, outcome in _outcomes(plan, todo, run_dir, executor, min(workers, max(1, len(todo))), address):
+            task = progress.add_task(f"{escape(plan.suite)} jobs", total=len(todo), rate="", eta="?")
+            n_workers = min(workers, max(1, len(todo)))
+            for job_id, outcome in _outcomes(todo, run_dir, executor, n_workers, address, job_timeout):
                 if outcome["ok"]:
-                    store.record_result(outcome["result"])
+                    outcome = _store_result(store, run_dir, outcome)
+                if outcome["ok"]:
                     summary.done.append(job_id)
                     steps_done += outcome["result"]["steps"]
+                    for note in outcome["result"].get("notes", []):
+                        console.print(f"note: {note}", markup=False, highlight=False, soft_wrap=True)
+                    summary.notes.extend(outcome["result"].get("notes", []))
                 else:
                     store.record_failure(job_id, outcome["error"])
                     summary.failed[job_id] = outcome["error"]
@@ -131,8 +190,24 @@ def run(
                 if not show:
                     mark = "done" if outcome["ok"] else "FAILED"
                     console.print(
-                        f"[{len(summary.done) + len(summary.failed)}/{len(todo)}] {job_id} {mark}", highlight=False
+                        f"[{len(summary.done) + len(summary.failed)}/{len(todo)}] {job_id} {mark}",
+                        markup=False,
+                        highlight=False,
                     )
     finally:
         store.close()
+        lock.release()
     return summary
+
+
+def _store_result(store: Store, run_dir: Path, outcome: dict[str, Any]) -> dict[str, Any]:
+    """Store a finished job; a result the store cannot take becomes that job's failure, not the driver's."""
+    result = outcome["result"]
+    try:
+        store.record_result(result)
+    except StoreError:
+        raise  # the store itself is broken: nothing more can be recorded
+    except Exception as err:  # malformed data from a worker (a duplicate row, a NaN) fails its job only
+        return {"ok": False, "error": f"the job's result could not be stored: {type(err).__name__}: {err}"}
+    checkpoints.drop_replay(run_dir / "checkpoints" / result["job_id"])
+    return outcome

@@ -2,18 +2,26 @@
 
 Tables: ``runs`` (the resolved suite and versions), ``jobs`` (status, timings, traceback of a
 failure), ``curves`` (every training episode), ``episodes`` (every evaluation episode with the
-factors applied and the physics read back). WAL journaling; each finished job lands in one
-transaction, so a crash loses at most the job in flight, never a stored one.
+factors applied and the physics read back), ``failed_episodes`` (evaluation episodes whose
+action or return was not finite, with the reason; never scored) and ``notes`` (what a worker
+reported, such as a damaged checkpoint set aside). WAL journaling; each finished job lands in
+one transaction, so a crash loses at most the job in flight, never a stored one.
+
+Every SQLite error is raised as :class:`StoreError` (a ``ValueError``) naming the file and what
+to do, so a damaged store never ends a command in a traceback.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import sqlite3
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS runs (
@@ -33,8 +41,44 @@ CREATE TABLE IF NOT EXISTS episodes (
     length INTEGER NOT NULL, params TEXT NOT NULL, physics TEXT NOT NULL, trace TEXT,
     PRIMARY KEY (job_id, split, idx)
 );
+CREATE TABLE IF NOT EXISTS failed_episodes (
+    job_id TEXT NOT NULL, split TEXT NOT NULL, idx INTEGER NOT NULL, length INTEGER NOT NULL,
+    reason TEXT NOT NULL, params TEXT NOT NULL, physics TEXT NOT NULL, PRIMARY KEY (job_id, split, idx)
+);
+CREATE TABLE IF NOT EXISTS notes (job_id TEXT NOT NULL, note TEXT NOT NULL, created REAL NOT NULL);
 CREATE INDEX IF NOT EXISTS curves_job ON curves (job_id);
 """
+
+
+class StoreError(ValueError):
+    """The results store cannot be read or written; the message names the file and what to do."""
+
+
+def _explain(path: Path, err: sqlite3.Error) -> StoreError:
+    text = str(err)
+    if "full" in text or "unable to open" in text or "readonly" in text or "disk I/O" in text:
+        return StoreError(
+            f"cannot write the results store {str(path)!r}: {text}. Every job already stored is kept; "
+            "free space (or fix the folder's permissions) and rerun the same command to continue."
+        )
+    return StoreError(
+        f"the results store {str(path)!r} is damaged or not a capbench store ({text}). Keep a copy of it, "
+        "then move the run directory aside and rerun `bench run` to start the run again; "
+        "`sqlite3 results.sqlite .recover` may rescue what it holds."
+    )
+
+
+def _guarded(method: Callable[..., T]) -> Callable[..., T]:
+    @functools.wraps(method)
+    def wrapper(self: Store, *args: Any, **kwargs: Any) -> T:
+        try:
+            return method(self, *args, **kwargs)
+        except sqlite3.IntegrityError:
+            raise  # the data offered, not the store: the caller decides
+        except sqlite3.Error as err:
+            raise _explain(self.path, err) from None
+
+    return wrapper
 
 
 class Store:
@@ -42,16 +86,21 @@ class Store:
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
-        self.db = sqlite3.connect(self.path, timeout=30)
-        self.db.execute("PRAGMA journal_mode=WAL")
-        self.db.execute("PRAGMA synchronous=NORMAL")
-        self.db.executescript(SCHEMA)
+        try:
+            self.db = sqlite3.connect(self.path, timeout=30)
+            self.db.execute("PRAGMA journal_mode=WAL")
+            self.db.execute("PRAGMA synchronous=NORMAL")
+            self.db.executescript(SCHEMA)
+            self.db.execute("PRAGMA quick_check").fetchall()
+        except sqlite3.Error as err:
+            raise _explain(self.path, err) from None
 
     def close(self) -> None:
         self.db.close()
 
     # --- the run ------------------------------------------------------------------------------
 
+    @_guarded
     def run_info(self) -> dict[str, Any] | None:
         row = self.db.execute("SELECT run_hash, suite, description, scale, resolved, versions FROM runs").fetchone()
         if row is None:
@@ -61,6 +110,7 @@ class Store:
         info["resolved"], info["versions"] = json.loads(info["resolved"]), json.loads(info["versions"])
         return info
 
+    @_guarded
     def init_run(
         self, run_hash: str, suite: str, description: str, scale: float, resolved: dict, versions: dict
     ) -> None:
@@ -70,6 +120,7 @@ class Store:
                 (run_hash, suite, description, scale, json.dumps(resolved), json.dumps(versions), time.time()),
             )
 
+    @_guarded
     def add_jobs(self, jobs: Iterable[Any]) -> None:
         with self.db:
             self.db.executemany(
@@ -79,18 +130,22 @@ class Store:
 
     # --- jobs ---------------------------------------------------------------------------------
 
+    @_guarded
     def status(self) -> dict[str, str]:
         return dict(self.db.execute("SELECT job_id, status FROM jobs"))
 
+    @_guarded
     def failures(self) -> dict[str, str]:
         return dict(self.db.execute("SELECT job_id, error FROM jobs WHERE status = 'failed'"))
 
+    @_guarded
     def record_result(self, result: dict[str, Any]) -> None:
         """Store a finished job's training curve and evaluation episodes in one transaction."""
         job_id = result["job_id"]
         with self.db:
             self.db.execute("DELETE FROM curves WHERE job_id = ?", (job_id,))
             self.db.execute("DELETE FROM episodes WHERE job_id = ?", (job_id,))
+            self.db.execute("DELETE FROM failed_episodes WHERE job_id = ?", (job_id,))
             self.db.executemany(
                 "INSERT INTO curves VALUES (?, ?, ?, ?)", [(job_id, t, r, n) for t, r, n in result["curve"]]
             )
@@ -108,13 +163,34 @@ class Store:
                         e.get("trace"),
                     )
                     for e in result["episodes"]
+                    if e.get("error") is None
                 ],
+            )
+            self.db.executemany(
+                "INSERT INTO failed_episodes VALUES (?, ?, ?, ?, ?, ?, ?)",
+                [
+                    (
+                        job_id,
+                        e["split"],
+                        e["idx"],
+                        e["length"],
+                        e["error"],
+                        json.dumps(e["params"]),
+                        json.dumps(e["physics"]),
+                    )
+                    for e in result["episodes"]
+                    if e.get("error") is not None
+                ],
+            )
+            self.db.executemany(
+                "INSERT INTO notes VALUES (?, ?, ?)", [(job_id, n, time.time()) for n in result.get("notes", [])]
             )
             self.db.execute(
                 "UPDATE jobs SET status = 'done', steps = ?, wall_s = ?, error = NULL, finished = ? WHERE job_id = ?",
                 (result["steps"], result["wall_s"], time.time(), job_id),
             )
 
+    @_guarded
     def record_failure(self, job_id: str, error: str) -> None:
         with self.db:
             self.db.execute(
@@ -124,6 +200,7 @@ class Store:
 
     # --- reading ------------------------------------------------------------------------------
 
+    @_guarded
     def jobs(self) -> list[dict[str, Any]]:
         rows = self.db.execute(
             "SELECT job_id, domain, agent, seed, status, steps, wall_s, config FROM jobs ORDER BY job_id"
@@ -131,6 +208,7 @@ class Store:
         keys = ("job_id", "domain", "agent", "seed", "status", "steps", "wall_s", "config")
         return [{**dict(zip(keys, r, strict=True)), "config": json.loads(r[-1])} for r in rows]
 
+    @_guarded
     def episodes(self) -> list[dict[str, Any]]:
         rows = self.db.execute(
             "SELECT e.job_id, j.domain, j.agent, j.seed, e.split, e.idx, e.episode_return, e.length, e.params, "
@@ -144,6 +222,7 @@ class Store:
             out.append(row)
         return out
 
+    @_guarded
     def curves(self) -> list[dict[str, Any]]:
         rows = self.db.execute(
             "SELECT c.job_id, j.domain, j.agent, j.seed, c.timestep, c.episode_return, c.episode_length "
@@ -151,3 +230,17 @@ class Store:
         )
         keys = ("job_id", "domain", "agent", "seed", "timestep", "return", "length")
         return [dict(zip(keys, r, strict=True)) for r in rows]
+
+    @_guarded
+    def failed_episodes(self) -> list[dict[str, Any]]:
+        rows = self.db.execute(
+            "SELECT f.job_id, j.domain, j.agent, j.seed, f.split, f.idx, f.length, f.reason "
+            "FROM failed_episodes f JOIN jobs j USING (job_id) ORDER BY f.job_id, f.split, f.idx"
+        )
+        keys = ("job_id", "domain", "agent", "seed", "split", "idx", "length", "reason")
+        return [dict(zip(keys, r, strict=True)) for r in rows]
+
+    @_guarded
+    def notes(self) -> list[dict[str, Any]]:
+        rows = self.db.execute("SELECT job_id, note FROM notes ORDER BY created")
+        return [{"job_id": j, "note": n} for j, n in rows]

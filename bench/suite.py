@@ -8,8 +8,10 @@ resolved suite always lands in the same place and a second ``bench run`` resumes
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
+import math
 import re
 import tomllib
 from dataclasses import asdict, dataclass, field
@@ -23,6 +25,7 @@ import domains
 
 #: the coefficient each built-in agent takes from a domain's ``coef`` (the paper: one value for alpha and beta)
 COEF_PARAM = {"sac": "ent_coef", "clac": "mut_inf_coef", "mirl": "mut_inf_coef"}
+SUITE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")  # letters, digits, '_' and '-': never a path
 VERSIONED = ("capbench", "stable-baselines3", "torch", "gymnasium", "pybullet", "mujoco", "numpy")
 
 
@@ -30,21 +33,33 @@ class DomainPlanModel(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     steps: PositiveInt = Field(description="training steps per job")
-    coef: float | None = Field(default=None, gt=0, description="alpha / beta for every built-in agent")
+    coef: float | None = Field(
+        default=None, gt=0, allow_inf_nan=False, description="alpha / beta for every built-in agent"
+    )
     seeds: PositiveInt | None = Field(default=None, description="seeds for this domain (else the suite's)")
     eval_episodes: PositiveInt = Field(default=10, description="parameter draws per split, one episode each")
     splits: list[str] = Field(default_factory=lambda: ["train", "random", "extreme"])
     blocks: PositiveInt = Field(default=1, description="N-chain: resample the hidden values between blocks")
 
+    @field_validator("splits")
+    @classmethod
+    def _distinct_splits(cls, value: list[str]) -> list[str]:
+        if not value:
+            raise ValueError("must name at least one split (train, random, extreme)")
+        repeated = sorted({s for s in value if value.count(s) > 1})
+        if repeated:
+            raise ValueError(f"names {', '.join(map(repr, repeated))} more than once; list each split once")
+        return value
+
 
 class SuiteModel(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    name: str
+    name: str = Field(pattern=SUITE_NAME.pattern, description="a plain name: it names the run directory")
     description: str = ""
     seeds: PositiveInt = 1
     checkpoints: PositiveInt = 1
-    eval_seed: int = 0
+    eval_seed: int = Field(default=0, ge=0)
     value_network: bool = False
     trace: int = Field(default=0, ge=0)
     agent_defaults: dict[str, Any] = Field(default_factory=dict)
@@ -174,6 +189,8 @@ def load_suite(name_or_path: str) -> SuiteModel:
             line = _line_of(text, e["loc"])
             at = f" (line {line})" if line else ""
             what = "unknown key" if e["type"] == "extra_forbidden" else e["msg"]
+            if e["type"] == "string_pattern_mismatch" and tuple(e["loc"]) == ("name",):
+                what = "must be a plain name (letters, digits, '_' or '-'; it names the run directory)"
             problems.append(f"{where}{at}: {what}")
         raise ValueError(f"{source} is malformed:\n  " + "\n  ".join(problems)) from None
     known = domains.list_domains()
@@ -216,8 +233,8 @@ def resolve(
     """Apply the command line's overrides and expand the suite into its jobs."""
     import algos  # the harness layer may import agents; agent plug-ins load here
 
-    if not (scale > 0):
-        raise ValueError(f"--scale must be a positive number; got {scale}")
+    if not (math.isfinite(scale) and scale > 0):
+        raise ValueError(f"--scale must be a finite positive number; got {scale}")
     if trace is not None and trace < 0:
         raise ValueError(f"--trace must be 0 or more episodes per job and split; got {trace}")
     traced = suite.trace if trace is None else trace
@@ -262,6 +279,14 @@ def resolve(
                         trace=traced,
                     )
                 )
+    owners: dict[str, str] = {}
+    for job in jobs:
+        other = owners.setdefault(job.job_id, job.agent)
+        if other != job.agent:
+            raise ValueError(
+                f"agents {other!r} and {job.agent!r} would share the job id {job.job_id!r} (their names differ only "
+                "in punctuation); give one of them another name (e.g. another module alias)"
+            )
     resolved = {
         "suite": suite.name,
         "scale": scale,
@@ -272,6 +297,58 @@ def resolve(
         "agents": {a: agent_kwargs(suite, a, t, None) for a, t in chosen_agents.items()},
     }
     return Plan(suite.name, suite.description, scale, resolved, tuple(jobs))
+
+
+def _non_finite(value: Any, where: str) -> str | None:
+    """The first non-finite number inside ``value`` (a constructor override), as ``where``."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"{where} = {value}"
+    if isinstance(value, dict):
+        return next((f for k, v in value.items() if (f := _non_finite(v, f"{where}.{k}"))), None)
+    if isinstance(value, list | tuple):
+        return next((f for i, v in enumerate(value) if (f := _non_finite(v, f"{where}[{i}]"))), None)
+    return None
+
+
+def check_plan(plan: Plan) -> None:
+    """Everything that would make a job fail for its configuration alone, before the first job starts.
+
+    Every agent's overrides are checked against its constructor's keywords and for non-finite
+    numbers; each built-in agent is then built once on each of its domains (a plug-in's
+    factory is user code and runs in the workers only). ``ValueError`` names the agent, the
+    domain and the key.
+    """
+    import algos
+    import domains as domains_layer
+
+    checked: set[tuple[str, str]] = set()
+    for job in plan.jobs:
+        if (job.domain, job.agent) in checked:
+            continue
+        checked.add((job.domain, job.agent))
+        accepted = algos.parameters(job.agent)
+        unknown = sorted(set(job.agent_kwargs) - accepted) if accepted is not None else []
+        if unknown:
+            close = {k: difflib.get_close_matches(k, sorted(accepted), n=1) for k in unknown}
+            hints = [f"{k!r}" + (f" (did you mean {c[0]!r}?)" if c else "") for k, c in close.items()]
+            raise ValueError(
+                f"agent {job.agent!r} does not take {', '.join(hints)}; fix the suite's [agents] or "
+                "[agent_defaults] table (`python -c 'import algos; print(sorted(algos.parameters(NAME)))'` lists them)"
+            )
+        for key, value in job.agent_kwargs.items():
+            if found := _non_finite(value, key):
+                raise ValueError(f"agent {job.agent!r} on {job.domain}: {found} is not a finite number")
+        if job.agent in algos.registry.BUILTIN:
+            env = domains_layer.make(job.domain, split="train", seed=0)
+            try:
+                algos.make(job.agent, env, seed=0, **job.agent_kwargs)
+            except Exception as err:  # any constructor error here is the suite's configuration
+                raise ValueError(
+                    f"agent {job.agent!r} cannot be built for {job.domain} with the suite's settings "
+                    f"{job.agent_kwargs}: {err}"
+                ) from None
+            finally:
+                env.close()
 
 
 def agent_kwargs(suite: SuiteModel, agent: str, table: dict[str, Any], coef: float | None) -> dict[str, Any]:

@@ -76,6 +76,9 @@ def make(
     win over a split's draw). ``seed`` seeds the first reset and the spaces.
     """
     domain = get(domain_id)
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0):
+        raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
+    seed = None if seed is None else int(seed)
     chosen = domain.split(split) if split is not None else None
     validate_params(domain.id, domain.parameters, params)  # names and factors, before an engine starts
     raw = domain.build(seed=seed, **env_kwargs)

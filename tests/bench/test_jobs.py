@@ -2,7 +2,7 @@
 
 import pytest
 
-from bench import jobs
+from bench import checkpoints, jobs
 from bench.suite import load_suite, resolve
 
 PLAN = resolve(load_suite("smoke"), seeds=1)
@@ -18,16 +18,16 @@ def test_resume_from_a_checkpoint_equals_an_uninterrupted_run(job_id, tmp_path, 
     assert job.chunks == 2
     clean = jobs.run_job(job.to_dict(), str(tmp_path / "clean"))
 
-    save = jobs._save_checkpoint
+    save = checkpoints.save
 
     def save_then_die(*args):
         save(*args)
         raise Killed  # the process dies right after its first checkpoint
 
-    monkeypatch.setattr(jobs, "_save_checkpoint", save_then_die)
+    monkeypatch.setattr(checkpoints, "save", save_then_die)
     with pytest.raises(Killed):
         jobs.run_job(job.to_dict(), str(tmp_path / "killed"))
-    monkeypatch.setattr(jobs, "_save_checkpoint", save)
+    monkeypatch.setattr(checkpoints, "save", save)
     (tmp_path / "killed" / "checkpoints" / job_id / "chunk-1.tmp").mkdir()  # a half-written checkpoint
     resumed = jobs.run_job(job.to_dict(), str(tmp_path / "killed"))
 
