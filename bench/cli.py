@@ -174,8 +174,11 @@ def run_command(
     if summary.failed:
         for job_id, error in summary.failed.items():
             last = error.strip().splitlines()[-1] if error.strip() else "unknown error"
-            console.print(Text("failed", style="red"), f"{job_id}: {last}")
-        console.print("The tracebacks are in the store (jobs.error). Rerun the same command to retry the failed jobs.")
+            console.print(Text("failed", style="red"), f"{job_id}: {last}", soft_wrap=True)
+        console.print(
+            "The tracebacks are in the store (jobs.error). Rerun the same command to retry the failed jobs.",
+            soft_wrap=True,
+        )
         raise typer.Exit(1)
 
 

@@ -17,6 +17,7 @@ return is not finite is kept as a failed episode with its reason, not scored.
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from pathlib import Path
@@ -101,7 +102,7 @@ def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any,
     start = time.perf_counter()
 
     def build() -> Any:  # from the run's suite, never from anything a checkpoint names
-        return algos.make(job.agent, venv, seed=job.seed, **job.agent_kwargs)
+        return algos.make(job.agent, venv, seed=job.seed, **copy.deepcopy(job.agent_kwargs))
 
     agent, loaded = checkpoints.load_latest(root, build)
     first = 0

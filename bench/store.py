@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import sqlite3
 import time
 from collections.abc import Callable, Iterable
@@ -79,6 +80,16 @@ def _guarded(method: Callable[..., T]) -> Callable[..., T]:
             raise _explain(self.path, err) from None
 
     return wrapper
+
+
+def _failure(episode: dict[str, Any]) -> str | None:
+    """Why an evaluation episode cannot be scored, or ``None``: its own error, or a return that is not finite."""
+    if episode.get("error"):
+        return str(episode["error"])
+    value = episode.get("return")
+    if not isinstance(value, int | float) or not math.isfinite(value):
+        return f"the return is {value}"
+    return None
 
 
 class Store:
@@ -149,39 +160,19 @@ class Store:
             self.db.executemany(
                 "INSERT INTO curves VALUES (?, ?, ?, ?)", [(job_id, t, r, n) for t, r, n in result["curve"]]
             )
-            self.db.executemany(
-                "INSERT INTO episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                [
-                    (
-                        job_id,
-                        e["split"],
-                        e["idx"],
-                        e["return"],
-                        e["length"],
-                        json.dumps(e["params"]),
-                        json.dumps(e["physics"]),
-                        e.get("trace"),
+            for e in result["episodes"]:
+                reason = _failure(e)
+                params, physics = json.dumps(e["params"]), json.dumps(e["physics"])
+                if reason is None:
+                    self.db.execute(
+                        "INSERT INTO episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                        (job_id, e["split"], e["idx"], e["return"], e["length"], params, physics, e.get("trace")),
                     )
-                    for e in result["episodes"]
-                    if e.get("error") is None
-                ],
-            )
-            self.db.executemany(
-                "INSERT INTO failed_episodes VALUES (?, ?, ?, ?, ?, ?, ?)",
-                [
-                    (
-                        job_id,
-                        e["split"],
-                        e["idx"],
-                        e["length"],
-                        e["error"],
-                        json.dumps(e["params"]),
-                        json.dumps(e["physics"]),
+                else:
+                    self.db.execute(
+                        "INSERT INTO failed_episodes VALUES (?, ?, ?, ?, ?, ?, ?)",
+                        (job_id, e["split"], e["idx"], e["length"], reason, params, physics),
                     )
-                    for e in result["episodes"]
-                    if e.get("error") is not None
-                ],
-            )
             self.db.executemany(
                 "INSERT INTO notes VALUES (?, ?, ?)", [(job_id, n, time.time()) for n in result.get("notes", [])]
             )

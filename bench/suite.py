@@ -8,6 +8,7 @@ resolved suite always lands in the same place and a second ``bench run`` resumes
 
 from __future__ import annotations
 
+import copy
 import difflib
 import hashlib
 import json
@@ -272,7 +273,7 @@ def resolve(
                         steps=steps,
                         chunks=blocks if blocks > 1 else min(suite.checkpoints, steps),
                         blocks=blocks,
-                        agent_kwargs=kwargs,
+                        agent_kwargs=copy.deepcopy(kwargs),  # nothing shared with the plan's identity
                         splits=tuple(plan.splits),
                         eval_episodes=plan.eval_episodes,
                         eval_seed=suite.eval_seed,
@@ -294,7 +295,7 @@ def resolve(
         "eval_seed": suite.eval_seed,
         "trace": traced,
         "domains": resolved_domains,
-        "agents": {a: agent_kwargs(suite, a, t, None) for a, t in chosen_agents.items()},
+        "agents": copy.deepcopy({a: agent_kwargs(suite, a, t, None) for a, t in chosen_agents.items()}),
     }
     return Plan(suite.name, suite.description, scale, resolved, tuple(jobs))
 
@@ -341,7 +342,7 @@ def check_plan(plan: Plan) -> None:
         if job.agent in algos.registry.BUILTIN:
             env = domains_layer.make(job.domain, split="train", seed=0)
             try:
-                algos.make(job.agent, env, seed=0, **job.agent_kwargs)
+                algos.make(job.agent, env, seed=0, **copy.deepcopy(job.agent_kwargs))  # SB3 edits policy_kwargs
             except Exception as err:  # any constructor error here is the suite's configuration
                 raise ValueError(
                     f"agent {job.agent!r} cannot be built for {job.domain} with the suite's settings "

@@ -96,3 +96,92 @@ def test_overrides_are_part_of_the_identity():
 
 def test_report_of_a_folder_that_is_not_a_run(tmp_path):
     refused("report", str(tmp_path), says=["is not a run directory"])
+
+
+# --- the hostile-user pass: every bad input is one exit-2 message before any work, never a traceback ---
+
+SMALL = 'name = "x"\n[agents.sac]\n[domains.nchain]\nsteps = 10\n'
+
+
+@pytest.mark.parametrize(
+    "text, says",
+    [
+        (SMALL.replace("[agents.sac]", "[agents.sac]\nlearning_rat = 1e-3"), ["'learning_rat'", "'learning_rate'"]),
+        (SMALL.replace("[agents.sac]", "[agents.clac]\nmut_inf_coef = nan"), ["mut_inf_coef = nan", "finite"]),
+        (SMALL.replace("[agents.sac]", "[agents.clac]\nmut_inf_coef = 'often'"), ["cannot be built", "'often'"]),
+        (SMALL.replace("[agents.sac]", "[agents.sac]\npolicy_kwargs = { net_arch = 'wide' }"), ["cannot be built"]),
+        (SMALL + "coef = inf\n", ["domains.nchain.coef (line 5)", "finite"]),
+        (SMALL.replace('name = "x"', 'name = "x"\neval_seed = -1'), ["eval_seed (line 2)", "greater than or equal"]),
+        (SMALL.replace('"x"', '"../../escaped"'), ["name (line 1): must be a plain name"]),
+        (SMALL + "splits = []\n", ["domains.nchain.splits (line 5)", "at least one split"]),
+        (SMALL + 'splits = ["train", "train"]\n', ["domains.nchain.splits (line 5)", "'train' more than once"]),
+    ],
+)
+def test_the_whole_plan_is_checked_before_the_first_job(tmp_path, text, says):
+    path = tmp_path / "suite.toml"
+    path.write_text(text)
+    out = tmp_path / "runs"
+    refused("run", "--suite", str(path), "--out", str(out), says=says)
+    assert not out.exists()  # nothing started, nothing written
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["--scale", "inf"], ["--scale must be a finite positive number; got inf"]),
+        (["--scale", "nan"], ["--scale must be a finite positive number; got nan"]),
+        (["--workers", "0"], ["--workers must be at least 1; got 0"]),
+        (["--job-timeout", "0"], ["--job-timeout must be a positive number of seconds"]),
+        (
+            ["--agents", "tests.bench.odd_agents:make_agent,tests.bench.odd_agents:Make_agent"],
+            ["would share the job id", "another name"],
+        ),
+    ],
+)
+def test_bad_options(tmp_path, args, says):
+    refused("run", "--suite", "smoke", "--out", str(tmp_path / "runs"), *args, says=says)
+    assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize(
+    "args, literal",
+    [
+        (["run", "--suite", "smoke", "--agents", "sac,x[/]y"], "unknown agent 'x[/]y'"),
+        (["run", "--suite", "smoke", "--agents", "[link=https://example.org]sac[/link]"], "[link=https://example.org]"),
+        (["run", "--suite", "smoke", "--domains", "[/]"], "'[/]' not in suite 'smoke'"),
+        (["run", "--suite", "[bold]mine[/].toml"], "[bold]mine[/].toml"),
+        (["report", "runs/[/]"], "runs/[/]"),
+        (["domains", "[red]ant"], "[red]ant"),
+        (["leaderboard", "show", "[/]"], "no leaderboard for suite '[/]'"),
+    ],
+)
+def test_user_text_is_printed_as_text_never_as_markup(args, literal):
+    refused(*args, says=[literal])
+
+
+def test_domains_make_refuses_a_seed_that_is_not_a_non_negative_integer():
+    import domains
+
+    for seed in (1.5, -1, "0", True):
+        with pytest.raises(ValueError, match="seed must be a non-negative integer"):
+            domains.make("nchain", seed=seed)
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated"])
+def test_a_damaged_results_store_is_a_clear_message_everywhere(tmp_path, damage):
+    small = ["--suite", "smoke", "--domains", "nchain", "--agents", "sac", "--seeds", "1"]
+    first = bench("run", *small, "--out", str(tmp_path), "--trace", "1")
+    assert first.returncode == 0, first.stderr
+    (run_dir,) = tmp_path.iterdir()
+    store = run_dir / "results.sqlite"
+    with sqlite3.connect(store) as db:
+        db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    data = store.read_bytes()
+    store.write_bytes(b"this is not a database" * 200 if damage == "garbage" else data[: len(data) // 2])
+    for args in (
+        ["report", str(run_dir)],
+        ["run", *small, "--out", str(tmp_path), "--trace", "1"],
+        ["trace", str(run_dir)],
+        ["submit", str(run_dir), "--name", "x", "--boards", str(tmp_path / "boards")],
+    ):
+        refused(*args, says=[f"the results store '{store}' is damaged", "move the run directory aside"])

@@ -1,6 +1,7 @@
 """Leaderboards: submit, refuse, verify (a hand-edited score is caught), render, sort in a real browser."""
 
 import json
+import re
 import shutil
 import sqlite3
 import subprocess
@@ -206,3 +207,75 @@ def test_the_committed_boards_verify():
     assert all(e.overrides["scale"] == 1.0 for e in entries.values())
     paper, _ = leaderboard.read_board(root, "paper")
     assert paper == {}
+
+
+def rewrite(path, change):
+    """Edit an entry and recompute its summaries, as a careful forger would, so it agrees with itself."""
+    entry = json.loads(path.read_text())
+    change(entry)
+    entry["scores"] = {d: leaderboard.summarise(p) for d, p in entry["per_seed"].items()}
+    path.write_text(json.dumps(entry))
+
+
+def test_verify_checks_the_protocol_as_submit_does(boards):
+    def one_seed(entry):  # claims the official suite hash with half the seeds
+        for splits in entry["per_seed"].values():
+            for seeds in splits.values():
+                seeds.pop("1")
+
+    rewrite(boards / "smoke" / "sac.json", one_seed)
+    rewrite(boards / "smoke" / "clac.json", lambda e: e["per_seed"].pop("nchain"))
+    rewrite(boards / "smoke" / "td3-example.json", lambda e: e["budget"].update(nchain=100))
+    result = bench("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert result.returncode == 1
+    assert "entry 'sac' does not hold" in result.stderr
+    assert "nchain/extreme: 1 seeds (0); the suite requires seeds 0-1" in result.stderr
+    assert "nchain: no results (the official suite runs it)" in result.stderr
+    assert "nchain: budget 100 steps, the suite's is 200" in result.stderr
+
+
+def test_a_nan_entry_fails_verify_and_never_reorders_the_board(boards):
+    before = bench("leaderboard", "show", "smoke", "--boards", str(boards))
+    assert before.returncode == 0, before.stderr
+    ranked_before = (boards / "smoke" / "README.md").read_text().split("## pybullet/double_pendulum")[1]
+
+    def nan_seed(entry):
+        entry["per_seed"]["pybullet/double_pendulum"]["extreme"]["0"] = float("nan")
+
+    rewrite(boards / "smoke" / "clac.json", nan_seed)
+    result = bench("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert result.returncode == 1 and "non-finite per-seed scores (extreme/seed 0 = nan)" in result.stderr
+    shown = bench("leaderboard", "show", "smoke", "--boards", str(boards))
+    assert shown.returncode == 0 and "left out clac:" in shown.stderr
+    readme = (boards / "smoke" / "README.md").read_text()
+    board = readme.split("## pybullet/double_pendulum")[1].split("## Entries left out")[0]
+    rows = [line.split("|")[2].strip() for line in board.splitlines() if line.startswith("| ")][1:]
+    order_before = [line.split("|")[2].strip() for line in ranked_before.splitlines() if line.startswith("| ")][1:]
+    assert rows == [n for n in order_before if n != "clac"]
+    assert "- clac: pybullet/double_pendulum: non-finite" in readme
+
+    entries, _ = leaderboard.read_board(boards, "smoke")
+    ranked = [n for n, _ in leaderboard.ranking(entries, "pybullet/double_pendulum", "extreme.mean")]
+    assert ranked[-1] == "clac"  # even ranked directly, a NaN sorts after every number
+
+
+def test_markdown_boards_escape_html_and_table_pipes(boards):
+    def hostile(entry):
+        entry["agent"]["name"] = "<script>alert(1)</script>|evil"
+        entry["machine"] = "box | 2 cores <b>"
+
+    entry_path = boards / "smoke" / "td3-example.json"
+    rewrite(entry_path, hostile)
+    assert bench("leaderboard", "verify", "smoke", "--boards", str(boards)).returncode == 0
+    result = bench("leaderboard", "show", "smoke", "--boards", str(boards))
+    assert result.returncode == 0, result.stderr
+    assert "<script>" in result.stdout  # the terminal shows the text as it is
+    readme = (boards / "smoke" / "README.md").read_text()
+    assert "<script>" not in readme and "<b>" not in readme
+    assert "&lt;script&gt;alert(1)&lt;/script&gt;\\|evil" in readme and "box \\| 2 cores &lt;b&gt;" in readme
+    header = next(line for line in readme.splitlines() if line.startswith("| rank"))
+    row = next(line for line in readme.splitlines() if "td3-example" in line)
+    cells = [c for c in re.split(r"(?<!\\)\|", row)]
+    assert len(cells) == len(header.split("|"))  # no cell was split by a pipe in the text
+    html = (boards / "smoke" / "index.html").read_text()
+    assert "<script>alert" not in html and "&lt;script&gt;alert(1)&lt;/script&gt;|evil" in html

@@ -80,6 +80,17 @@ def test_report_and_figures(smoke_run):
     assert (run_dir / "suite.toml").read_text().startswith("# smoke as resolved")
 
 
+def test_the_run_directory_is_small_and_holds_no_pickles(smoke_run):
+    run_dir, _ = smoke_run
+    files = [p for p in run_dir.rglob("*") if p.is_file() and not p.name.endswith(("-wal", "-shm"))]  # sqlite's own
+    assert sum(p.stat().st_size for p in files) < 100 * 2**20  # it was 826 MB with whole pickled 1e6-slot buffers
+    assert not [p for p in files if p.suffix in (".pkl", ".zip", ".pickle")]
+    for job in SMOKE.jobs:  # a finished job keeps its final weights, not its replay buffer
+        (final,) = (run_dir / "checkpoints" / job.job_id).iterdir()
+        assert final.name == f"chunk-{job.chunks - 1}"
+        assert sorted(p.name for p in final.iterdir()) == ["digests.json", "progress.json", "state.pt"]
+
+
 def test_rerun_skips_finished_jobs(smoke_run):
     run_dir, scores = smoke_run
     result = bench("run", "--suite", "smoke", "--out", str(run_dir.parent))

@@ -1,0 +1,36 @@
+"""Outside agents that misbehave in the ways a harness must survive (used by the hardening tests)."""
+
+import time
+
+from algos import SAC
+
+
+def hanging(env, seed=0, **overrides):
+    """Trains forever: only --job-timeout ends it."""
+    agent = SAC("MlpPolicy", env, seed=seed, **overrides)
+
+    def learn(*args, **kwargs):
+        while True:
+            time.sleep(0.05)
+
+    agent.learn = learn
+    return agent
+
+
+class NaNActions(SAC):
+    """Trains as SAC, then acts with NaN when evaluated: every evaluation episode is kept as failed, not scored."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=False):
+        action, state = super().predict(observation, state, episode_start, deterministic)
+        return (action * float("nan") if deterministic else action), state
+
+
+def nan_actions(env, seed=0, **overrides):
+    return NaNActions("MlpPolicy", env, seed=seed, **overrides)
+
+
+def make_agent(env, seed=0, **overrides):
+    return SAC("MlpPolicy", env, seed=seed, **overrides)
+
+
+Make_agent = make_agent  # a second name whose job ids collide with make_agent's

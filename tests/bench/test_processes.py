@@ -1,0 +1,168 @@
+"""The driver and its workers: one driver per run directory, workers that die with it, a job time limit,
+and evaluation episodes that fail without taking the run down."""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from bench.runner import RunDirectoryLock
+from bench.suite import load_suite, resolve
+
+BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
+SMALL = ["--suite", "smoke", "--domains", "nchain", "--seeds", "1"]
+
+
+def bench(*args):
+    return subprocess.run([*BENCH, *args], capture_output=True, text=True, timeout=600)
+
+
+def children(pid):
+    """The live processes whose parent is ``pid`` (Linux /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                found.append(int(entry.name))
+    return found
+
+
+def alive(pid):
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_a_second_driver_on_the_same_run_directory_is_refused(tmp_path):
+    plan = resolve(load_suite("smoke"), domain_ids=["nchain"], seeds=1, agents=["sac"])
+    run_dir = tmp_path / plan.dirname
+    run_dir.mkdir()
+    lock = RunDirectoryLock(run_dir)  # as a running `bench run` holds it
+    try:
+        result = bench("run", *SMALL, "--agents", "sac", "--out", str(tmp_path))
+        assert result.returncode == 2, result.stderr
+        assert f"is in use by another `bench run` (PID {os.getpid()})" in result.stderr
+        assert "Traceback" not in result.stderr
+        assert not (run_dir / "results.sqlite").exists()  # it touched nothing
+    finally:
+        lock.release()
+    assert bench("run", *SMALL, "--agents", "sac", "--out", str(tmp_path)).returncode == 0
+
+
+def test_two_runs_started_together_one_runs_the_jobs(tmp_path):
+    first = subprocess.Popen(
+        [*BENCH, "run", *SMALL, "--agents", "sac,clac", "--out", str(tmp_path)],
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while not any(p.read_text().strip() for p in tmp_path.glob("*/.lock")) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        second = bench("run", *SMALL, "--agents", "sac,clac", "--out", str(tmp_path))
+        assert second.returncode == 2 and f"(PID {first.pid})" in second.stderr, second.stderr
+    finally:
+        _, err = first.communicate(timeout=600)
+    assert first.returncode == 0, err
+    (run_dir,) = tmp_path.iterdir()
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        assert db.execute("SELECT status, count(*) FROM jobs GROUP BY status").fetchall() == [("done", 2)]
+
+
+def test_workers_die_with_their_driver(tmp_path):
+    driver = subprocess.Popen(
+        [
+            *BENCH,
+            "run",
+            *SMALL,
+            "--agents",
+            "tests.bench.odd_agents:hanging",
+            "--seeds",
+            "2",
+            "--workers",
+            "2",
+            "--out",
+            str(tmp_path),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while len(children(driver.pid)) < 3 and time.monotonic() < deadline:  # two workers + the resource tracker
+            time.sleep(0.2)
+        workers = children(driver.pid)
+        assert len(workers) >= 3, workers
+        time.sleep(3)  # the workers are inside the jobs now, which never end by themselves
+        driver.send_signal(signal.SIGKILL)
+        driver.wait(timeout=30)
+        deadline = time.monotonic() + 20
+        while any(alive(p) for p in workers) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not any(alive(p) for p in workers), [p for p in workers if alive(p)]
+    finally:
+        if alive(driver.pid):
+            os.killpg(driver.pid, signal.SIGKILL)
+
+
+def test_a_job_past_its_time_limit_fails_and_the_others_finish(tmp_path):
+    result = bench(
+        "run", *SMALL, "--agents", "tests.bench.odd_agents:hanging,sac", "--job-timeout", "5", "--out", str(tmp_path)
+    )
+    assert result.returncode == 1, result.stderr
+    assert "nchain-tests-bench-odd-agents-hanging-s0: the job ran longer than --job-timeout 5 s" in result.stderr
+    assert "Traceback" not in result.stderr
+    (run_dir,) = tmp_path.iterdir()
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        assert dict(db.execute("SELECT job_id, status FROM jobs")) == {
+            "nchain-tests-bench-odd-agents-hanging-s0": "failed",
+            "nchain-sac-s0": "done",
+        }
+
+
+def test_episodes_with_non_finite_actions_are_kept_as_failed_and_never_scored(tmp_path):
+    agent = "tests.bench.odd_agents:nan_actions"
+    result = bench("run", *SMALL, "--agents", f"{agent},sac", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    (run_dir,) = tmp_path.iterdir()
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        failed = db.execute("SELECT split, reason FROM failed_episodes").fetchall()
+        scored = db.execute("SELECT count(*) FROM episodes").fetchone()[0]
+    assert len(failed) == 3 * 2 and all("the agent's action at step 1 is [nan]" in r for _, r in failed)
+    assert scored == 3 * 2  # SAC's episodes
+    scores = json.loads(bench("report", str(run_dir), "--json").stdout)
+    assert list(scores["nchain"]) == ["sac"]
+    assert "Failed evaluation episodes (6; not scored" in (run_dir / "report.md").read_text()
+    refused = bench("submit", str(run_dir), "--name", "x", "--agent", agent, "--boards", str(tmp_path / "boards"))
+    assert refused.returncode == 2 and "6 evaluation episodes of" in refused.stderr, refused.stderr
+
+
+def test_a_non_finite_return_reaching_the_store_is_a_failed_episode(tmp_path):
+    from bench.store import Store
+
+    store = Store(tmp_path / "results.sqlite")
+    episode = {"split": "train", "idx": 0, "length": 3, "params": {}, "physics": {}, "trace": None}
+    store.record_result(
+        {
+            "job_id": "j",
+            "steps": 1,
+            "wall_s": 0.0,
+            "curve": [],
+            "episodes": [{**episode, "return": float("nan")}, {**episode, "idx": 1, "return": -3.0}],
+        }
+    )
+    with sqlite3.connect(tmp_path / "results.sqlite") as db:
+        assert db.execute("SELECT idx, reason FROM failed_episodes").fetchall() == [(0, "the return is nan")]
+        assert db.execute("SELECT idx, episode_return FROM episodes").fetchall() == [(1, -3.0)]
