@@ -21,6 +21,7 @@ import numpy as np
 import torch as th
 from stable_baselines3 import SAC as SB3SAC
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.torch_layers import create_mlp
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
@@ -143,7 +144,7 @@ class RegularisedSAC(SB3SAC):
                 next_q, _ = th.min(next_q, dim=1, keepdim=True)
                 next_q = next_q - coef * next_cost  # PAPER 1, soft target: min_i Q'_i(s', a') - coef * cost(s', a')
             else:
-                next_q = self.value_net_target(replay_data.next_observations)  # PAPER 1, v1 form: V'(s')
+                next_q = self._value(self.value_net_target, replay_data.next_observations)  # PAPER 1, v1 form: V'(s')
             target_q = replay_data.rewards + (1 - replay_data.dones) * discounts * next_q
         out["target_q"] = self._finite(target_q.mean().item(), "target_q")
 
@@ -162,7 +163,7 @@ class RegularisedSAC(SB3SAC):
             assert self.value_optimizer is not None
             with th.no_grad():
                 value_target = min_q_pi - coef * cost_pi  # PAPER 1, v1 form: V(s) <- min_i Q_i(s, a) - coef * cost
-            value_loss = 0.5 * F.mse_loss(self.value_net(replay_data.observations), value_target)
+            value_loss = 0.5 * F.mse_loss(self._value(self.value_net, replay_data.observations), value_target)
             out["value_loss"] = self._finite(value_loss.item(), "value_loss")
             self.value_optimizer.zero_grad()
             value_loss.backward()
@@ -181,6 +182,11 @@ class RegularisedSAC(SB3SAC):
                 polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
                 polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
         return out
+
+    def _value(self, net: th.nn.Module, obs: th.Tensor) -> th.Tensor:
+        """``V(s)``, with the observations preprocessed as SB3's own networks see them (float32: the
+        MuJoCo and dm_control domains observe float64)."""
+        return net(preprocess_obs(obs, self.observation_space))
 
     def _record_extra(self) -> None:
         """Log what a subclass tracks beyond the losses (CLAC: its marginal)."""

@@ -140,6 +140,52 @@ def _fmt(x: float) -> str:
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.2f}"
 
 
+ENGINES = ("pybullet", "mujoco", "dmc")
+
+
+def engines_side_by_side(table: dict[str, Any]) -> list[str]:
+    """A task run on several engines (``pybullet/ant``, ``mujoco/ant``, ``dmc/ant``): one row per agent and
+    split, one column per engine, each ``mean +- std (split / train)``. Returns differ in scale between
+    engines (dm_control's rewards are in [0, 1] per step), so the ratio to the agent's own train mean
+    is the number to compare across them."""
+    tasks: dict[str, dict[str, str]] = defaultdict(dict)
+    for domain in table:
+        engine, _, task = domain.partition("/")
+        if engine in ENGINES:
+            tasks[task][engine] = domain
+    lines: list[str] = []
+    for task, by_engine in tasks.items():
+        if len(by_engine) < 2:
+            continue
+        engines = [e for e in ENGINES if e in by_engine]
+        if not lines:
+            lines += [
+                "",
+                "## Engines side by side",
+                "",
+                "Each cell: mean +- std across seeds (split mean / train mean, when the train mean is positive). "
+                "Absolute returns are not comparable across engines; the ratios are.",
+            ]
+        lines += ["", f"### {task}", "", "| agent | split | " + " | ".join(by_engine[e] for e in engines) + " |"]
+        lines.append("|---|---|" + "---|" * len(engines))
+        agents = list(dict.fromkeys(a for e in engines for a in table[by_engine[e]]))
+        for agent in agents:
+            splits = list(dict.fromkeys(s for e in engines for s in table[by_engine[e]].get(agent, {})))
+            for split in splits:
+                cells = []
+                for e in engines:
+                    scores = table[by_engine[e]].get(agent, {})
+                    cell = scores.get(split)
+                    if cell is None:
+                        cells.append("-")
+                        continue
+                    train = scores.get("train", {}).get("mean")
+                    ratio = f" ({cell['mean'] / train:.2f})" if train and train > 0 else ""
+                    cells.append(f"{_fmt(cell['mean'])} +- {_fmt(cell['std'])}{ratio}")
+                lines.append(f"| {agent} | {split} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dict[str, Any]] | None = None) -> str:
     info = data["info"]
     resolved = info["resolved"]
@@ -213,20 +259,23 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
                     for split, others in better[domain].items()
                 ),
             ]
-    if info["suite"] in ("paper", "cross-sim"):
+    lines += engines_side_by_side(table)
+    if info["suite"] in ("paper", "cross-sim", "dm-control"):
         lines += ["", "## The paper's claims next to this run", ""]
         for domain, claim in CLAIMS:
-            port = domain.replace("pybullet/", "mujoco/") if info["suite"] == "cross-sim" else domain
-            measured = better.get(port)
-            verdict = (
-                "not measured in this run"
-                if not measured
-                else "; ".join(
-                    f"{split}: P(CLAC better) " + ", ".join(f"vs {o} {p:.2f}" for o, p in others.items())
-                    for split, others in measured.items()
+            task = domain.partition("/")[2]
+            ports = [d for d in table if d.partition("/")[2] == task] or [domain]
+            for port in ports:
+                measured = better.get(port)
+                verdict = (
+                    "not measured in this run"
+                    if not measured
+                    else "; ".join(
+                        f"{split}: P(CLAC better) " + ", ".join(f"vs {o} {p:.2f}" for o, p in others.items())
+                        for split, others in measured.items()
+                    )
                 )
-            )
-            lines.append(f"- **{port}**: {claim} Measured: {verdict}.")
+                lines.append(f"- **{port}**: {claim} Measured: {verdict}.")
     if traces:
         lines += [
             "",

@@ -27,7 +27,7 @@ import domains
 #: the coefficient each built-in agent takes from a domain's ``coef`` (the paper: one value for alpha and beta)
 COEF_PARAM = {"sac": "ent_coef", "clac": "mut_inf_coef", "mirl": "mut_inf_coef"}
 SUITE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")  # letters, digits, '_' and '-': never a path
-VERSIONED = ("capbench", "stable-baselines3", "torch", "gymnasium", "pybullet", "mujoco", "numpy")
+VERSIONED = ("capbench", "stable-baselines3", "torch", "gymnasium", "pybullet", "mujoco", "dm-control", "numpy")
 
 
 class DomainPlanModel(BaseModel):

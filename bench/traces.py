@@ -104,7 +104,8 @@ class MujocoScene:
         self.geoms = [g for g in range(self.model.ngeom) if self.model.geom_bodyid[g] != 0]
         self.names = {g: self.model.geom(g).name or f"geom_{g}" for g in self.geoms}
         bodies = {self.model.body(b).name: b for b in range(self.model.nbody)}
-        self.torso = bodies.get("torso", bodies.get("pole2"))  # as in PyBullet: the Ant's torso, the upper pole
+        # as in PyBullet: the Ant's torso, the upper pole (gymnasium names it pole2, dm_control pole_2)
+        self.torso = bodies.get("torso", bodies.get("pole2", bodies.get("pole_2")))
 
     def shapes(self) -> dict[str, tuple[str, tuple[float, ...]]]:
         out = {}

@@ -18,7 +18,7 @@ from domains.splits import SPLIT_NAMES, Split
 
 # Each module registers its domains on import; this order is the order of list_domains().
 # isort: off
-from domains import nchain, pybullet_tasks, mujoco_tasks  # noqa: F401
+from domains import nchain, pybullet_tasks, mujoco_tasks, dmc_tasks  # noqa: F401
 # isort: on
 
 __all__ = [

@@ -149,3 +149,13 @@ def test_automatic_beta_tracks_the_capacity_in_training(capacity, direction, cha
     agent = algos.CLAC("MlpPolicy", chain, seed=0, mut_inf_coef="auto_0.5", target_capacity=capacity, **SMALL)
     agent.learn(250)
     assert np.sign(agent.coefficient.value.item() - 0.5) == direction
+
+
+@pytest.mark.parametrize("name", ["sac", "clac", "mirl"])
+def test_the_value_network_form_trains_on_float64_observations(name):
+    """gymnasium's MuJoCo models and dm_control observe float64; SB3's networks cast, the value network must too."""
+    env = domains.make("mujoco/double_pendulum", seed=0)
+    assert env.observation_space.dtype == np.float64
+    agent = algos.make(name, env, seed=0, value_network=True, **SMALL, **coef_kwargs(name))
+    agent.learn(80)
+    assert agent._n_updates == 80 - SMALL["learning_starts"]

@@ -25,7 +25,9 @@ def refused(*args, says):
 
 
 def test_unknown_suite():
-    refused("run", "--suite", "papre", says=["unknown suite 'papre'", "known: cross-sim, paper, quick, smoke"])
+    refused(
+        "run", "--suite", "papre", says=["unknown suite 'papre'", "known: cross-sim, dm-control, paper, quick, smoke"]
+    )
 
 
 def test_unknown_agent():

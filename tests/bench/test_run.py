@@ -164,3 +164,34 @@ def test_a_failing_job_is_recorded_and_the_others_go_on(tmp_path):
         (error,) = db.execute("SELECT error FROM jobs WHERE status = 'failed'").fetchone()
     assert sorted(status.values()) == ["done", "done", "done", "failed"]
     assert "Traceback" in error and "RuntimeError" in error
+
+
+def test_the_dm_control_suite_runs_end_to_end_at_smoke_size(tmp_path):
+    """The shipped dm-control suite, scaled (--scale), with its draws per split cut to 2 so that CI can run it."""
+    from importlib import resources
+
+    text = (resources.files("bench.suites") / "dm-control.toml").read_text()
+    text = text.replace("eval_episodes = 100", "eval_episodes = 2").replace("eval_episodes = 50", "eval_episodes = 2")
+    text = text.replace('name = "dm-control"', 'name = "dm-control-smoke"')
+    suite = tmp_path / "dm-control-smoke.toml"
+    suite.write_text(text)
+    args = ["--suite", str(suite), "--scale", "0.0003", "--seeds", "1", "--agents", "clac,sac"]
+    result = bench("run", *args, "--out", str(tmp_path / "runs"), "--trace", "1")
+    assert result.returncode == 0, result.stderr
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    scores = report_json(run_dir)
+    assert set(scores) == {"dmc/ant", "dmc/double_pendulum"}
+    for domain in scores:
+        assert set(scores[domain]) == {"clac", "sac"}
+        for splits in scores[domain].values():
+            assert list(splits) == ["train", "random", "extreme"]
+            assert all(0.0 <= s["mean"] <= 1000.0 for s in splits.values())  # dm_control: reward in [0, 1] x 1000
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        lengths = {n for (n,) in db.execute("SELECT length FROM episodes")}
+        steps = dict(db.execute("SELECT domain, max(steps) FROM jobs GROUP BY domain"))
+    assert lengths == {1000}  # the suite's time limit, never an early end
+    assert steps == {"dmc/ant": 300, "dmc/double_pendulum": 15}
+    from bench import traces
+
+    data = traces.read(run_dir / "traces" / "dmc-ant-clac-s0-extreme.rrd")
+    assert any(k.startswith("/episode/0/scene/bodies/") for k in data)

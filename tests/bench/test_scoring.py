@@ -51,3 +51,23 @@ def test_scores_mean_std_gap():
     assert list(s["d"]["clac"]) == ["train", "random"]
     assert s["d"]["sac"]["train"]["std"] == 0.0
     assert scoring.improvements(data)["d"]["train"] == {"sac": 0.0}
+
+
+def test_a_task_on_several_engines_is_compared_side_by_side():
+    from bench.report import engines_side_by_side
+
+    def cell(mean, std=1.0):
+        return {"mean": mean, "std": std, "iqm": mean, "ci_low": mean, "ci_high": mean, "gap": 0.0, "n_seeds": 2}
+
+    table = {
+        "pybullet/ant": {"clac": {"train": cell(2000.0), "extreme": cell(1500.0)}},
+        "dmc/ant": {"clac": {"train": cell(400.0), "extreme": cell(380.0)}, "sac": {"train": cell(-5.0)}},
+        "mujoco/double_pendulum": {"clac": {"train": cell(9000.0)}},  # one engine only: no comparison
+    }
+    lines = engines_side_by_side(table)
+    assert "## Engines side by side" in lines
+    assert "### ant" in lines and "### double_pendulum" not in lines
+    assert "| agent | split | pybullet/ant | dmc/ant |" in lines
+    assert "| clac | extreme | 1500.00 +- 1.00 (0.75) | 380.00 +- 1.00 (0.95) |" in lines
+    assert "| sac | train | - | -5.00 +- 1.00 |" in lines  # no ratio to a non-positive train mean
+    assert engines_side_by_side({"pybullet/ant": table["pybullet/ant"]}) == []

@@ -84,7 +84,14 @@ def test_training_recording_has_the_curve_and_the_agents_quantities(traced_run):
         assert f"/train/{name}" in data, name
 
 
-@pytest.mark.parametrize("domain_id", ["pybullet/ant", "mujoco/ant"])
+MUJOCO_GEOMS = {  # two geoms of each MuJoCo-family robot, read straight from the engine
+    "mujoco/ant": ("torso_geom", "aux_1_geom"),
+    "dmc/ant": ("torso", "thigh_front_left"),
+    "dmc/double_pendulum": ("pole_1", "pole_2"),
+}
+
+
+@pytest.mark.parametrize("domain_id", ["pybullet/ant", *MUJOCO_GEOMS])
 def test_a_pose_read_back_matches_the_engine(domain_id, tmp_path):
     env = domains.make(domain_id, split="random", seed=0)
     _, info = env.reset(seed=0)
@@ -105,13 +112,14 @@ def test_a_pose_read_back_matches_the_engine(domain_id, tmp_path):
                 assert u._p.getJointInfo(body, 2)[12] == b"aux_1"
             else:
                 quat = np.zeros(4)
-                for name in ("torso_geom", "aux_1_geom"):
+                for name in MUJOCO_GEOMS[domain_id]:
                     g = u.model.geom(name).id
                     mujoco.mju_mat2Quat(quat, u.data.geom_xmat[g])
                     engine[name] = (u.data.geom_xpos[g].copy(), [quat[1], quat[2], quat[3], quat[0]])
     recording.end()
     recording.close()
     data = traces.read(tmp_path / "t.rrd")
+    assert "/episode/0/scene/torso_path" in data
     for name, (pos, quat) in engine.items():
         pose = data[f"/episode/0/scene/bodies/{name}"]["steps"][10]
         np.testing.assert_allclose(pose["Transform3D:translation"][0], pos, atol=1e-5)

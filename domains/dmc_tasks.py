@@ -1,0 +1,217 @@
+"""dm_control ports: DeepMind's control suite, a second MuJoCo implementation of the two robots.
+
+- ``dmc/double_pendulum``: ``cartpole`` / ``two_poles``, the suite's balance task with two poles
+  on the cart (poles start near upright, as in the PyBullet and gymnasium double pendulums;
+  ``two_poles`` is the balance task, not the swing-up).
+- ``dmc/ant``: ``quadruped`` / ``walk``, the suite's four-legged walker asked to move forward at
+  0.5 m/s (the Ant tasks reward forward progress; ``run`` asks for 5 m/s).
+
+Each is ``dm_control.suite.load`` behind a small gymnasium adapter (:class:`DmControlEnv`;
+shimmy's serves too but costs more per step), the observation dictionary flattened with its
+keys sorted, exactly as shimmy and gymnasium's ``FlattenObservation`` give it. The episode
+length and control step are the suite's: 1000 steps of 0.01 s (cartpole) and of 0.02 s
+(quadruped, 4 physics steps each); dm_control never terminates these tasks early, so every
+episode is truncated at 1000 steps.
+
+Parameters are factors of the dm_control model's nominal values, written into
+``physics.model`` before the reset and settled with ``mj_setConst`` (as the gymnasium MuJoCo
+ports do). Mass scales a body's mass *and* its rotational inertia by the same factor: a heavier
+body of the same shape, which is what PyBullet's ``changeDynamics(mass=...)`` does (it
+recomputes the inertia from the collision shape). The quadruped's actuators are position servos
+(``kp = 1000``: gain ``kp`` and bias ``-kp * q``), so its force scales ``kp`` in both places:
+the torque at a given position error scales by the factor, while a scaled ``gear`` would also
+move the servo's set-points. The cartpole's actuator is a motor, so its force scales the gear.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from domains.domain import Domain
+from domains.mujoco_tasks import GRAVITY, _read_friction, _read_gear, _settle, _write_friction, _write_gear
+from domains.parameters import Parameter
+from domains.registry import register
+from domains.splits import band_splits
+
+
+def _import_suite() -> Any:
+    """dm_control's suite. capbench renders nothing: without a display (and unless MUJOCO_GL says
+    otherwise) dm_control is told to load no OpenGL backend, instead of trying GLFW and warning."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        os.environ.setdefault("MUJOCO_GL", "disable")
+    from dm_control import suite
+
+    return suite
+
+
+class DmControlEnv(gym.Env):
+    """A dm_control task as a gymnasium env with a flat observation.
+
+    A small adapter of capbench's own: shimmy's ``DmControlCompatibilityV0`` plus gymnasium's
+    ``FlattenObservation`` cost more of the quadruped's step time (``benchmarks/env_speed.py``).
+    It does what they do, and gives the same vectors (tested): the observation dictionary
+    flattened with its keys sorted (float64), the reward as a float, ``truncated`` at the task's
+    time limit (a last step with discount > 0) and ``terminated`` on a last step with discount 0;
+    ``reset(seed=...)`` reseeds the task's own random state. ``model`` and ``data`` are the
+    task's ``mujoco.MjModel`` / ``MjData``, as on gymnasium's MuJoCo envs, so the same parameter
+    code and trace scenes serve both MuJoCo families.
+    """
+
+    metadata = {"render_modes": []}  # noqa: RUF012 - gymnasium's class attribute
+
+    def __init__(self, domain: str, task: str) -> None:
+        self.suite_task = (domain, task)
+        self.dm_env = _import_suite().load(domain, task)
+        observation = self.dm_env.observation_spec()
+        self._keys = tuple(sorted(observation))  # as shimmy + FlattenObservation order them
+        size = sum(int(np.prod(spec.shape)) for spec in observation.values())
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (size,), np.float64)
+        spec = self.dm_env.action_spec()
+        self.action_space = gym.spaces.Box(
+            np.broadcast_to(spec.minimum, spec.shape).astype(np.float64),
+            np.broadcast_to(spec.maximum, spec.shape).astype(np.float64),
+            spec.shape,
+            np.float64,
+        )
+        self.control_timestep = float(self.dm_env.control_timestep())
+
+    @property
+    def physics(self) -> Any:
+        return self.dm_env.physics
+
+    @property
+    def model(self) -> Any:
+        return self.dm_env.physics.model.ptr
+
+    @property
+    def data(self) -> Any:
+        return self.dm_env.physics.data.ptr
+
+    def _flat(self, observation: Any) -> np.ndarray:
+        return np.concatenate([np.ravel(observation[k]) for k in self._keys]).astype(np.float64, copy=False)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        if seed is not None:
+            self.dm_env.task._random = np.random.RandomState(seed)
+        return self._flat(self.dm_env.reset().observation), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        timestep = self.dm_env.step(action)
+        last = timestep.last()
+        ended = last and timestep.discount == 0
+        return self._flat(timestep.observation), float(timestep.reward or 0.0), ended, last and not ended, {}
+
+    def close(self) -> None:
+        self.dm_env.close()
+
+
+def _raw_id(domain: str, task: str) -> str:
+    return f"capbench/dmc-raw-{domain}-{task.replace('_', '-')}-v0"
+
+
+def _register_raw(domain: str, task: str) -> str:
+    """The adapter itself under a gymnasium id (what the domain wraps, for comparisons and tests)."""
+    raw_id = _raw_id(domain, task)
+    if raw_id not in gym.registry:
+        gym.register(raw_id, entry_point=DmControlEnv, kwargs={"domain": domain, "task": task})
+    return raw_id
+
+
+def _builder(domain: str, task: str) -> Any:
+    raw_id = _register_raw(domain, task)
+
+    def build(seed: int | None = None, **kwargs: Any) -> gym.Env:
+        return gym.make(raw_id, **kwargs)
+
+    return build
+
+
+def _mass_parameter(name: str, body: str, scales: str) -> Parameter:
+    """Mass and the three principal moments of inertia of ``body``, scaled together."""
+
+    def read(u: Any) -> np.ndarray:
+        b = u.model.body(body).id
+        return np.concatenate([[u.model.body_mass[b]], u.model.body_inertia[b]])
+
+    def write(u: Any, value: np.ndarray) -> None:
+        b = u.model.body(body).id
+        u.model.body_mass[b] = float(value[0])
+        u.model.body_inertia[b] = value[1:]
+
+    return Parameter(name, scales, f"model.body_mass[{body!r}], model.body_inertia[{body!r}]", read, write)
+
+
+def _read_servo_gain(u: Any) -> np.ndarray:
+    """``kp`` of every position servo; NaN where the gain and the bias disagree (a half-applied write)."""
+    gain, bias = u.model.actuator_gainprm[:, 0], -u.model.actuator_biasprm[:, 1]
+    return np.where(np.isclose(gain, bias, rtol=1e-12, atol=0.0), gain, np.nan)
+
+
+def _write_servo_gain(u: Any, values: np.ndarray) -> None:
+    u.model.actuator_gainprm[:, 0] = values
+    u.model.actuator_biasprm[:, 1] = -values
+
+
+@register("dmc/double_pendulum")
+def double_pendulum() -> Domain:
+    return Domain(
+        id="dmc/double_pendulum",
+        description="dm_control cartpole, two_poles (balance two poles on a cart; 8-d observation, 1 motor)",
+        engine="dm_control",
+        raw_id=_raw_id("cartpole", "two_poles"),
+        build=_builder("cartpole", "two_poles"),
+        parameters=(
+            _mass_parameter("pole1_mass", "pole_1", "mass and inertia of the lower pole"),
+            _mass_parameter("pole2_mass", "pole_2", "mass and inertia of the upper pole"),
+            Parameter(
+                "force", "the cart motor's strength (its gear)", "model.actuator_gear[:, 0]", _read_gear, _write_gear
+            ),
+            GRAVITY,
+        ),
+        splits=band_splits(("pole1_mass", "pole2_mass", "force", "gravity")),
+        apply_after_reset=False,
+        settle=_settle,
+        notes="1000 steps of 0.01 s; reward in [0, 1] per step (upright, centred, small control and velocity)",
+    )
+
+
+@register("dmc/ant")
+def ant() -> Domain:
+    return Domain(
+        id="dmc/ant",
+        description="dm_control quadruped, walk (forward at 0.5 m/s; 78-d observation, 12 position servos)",
+        engine="dm_control",
+        raw_id=_raw_id("quadruped", "walk"),
+        build=_builder("quadruped", "walk"),
+        parameters=(
+            Parameter(
+                "friction",
+                "sliding friction of every geom, floor included (contacts take the max)",
+                "model.geom_friction[:, 0]",
+                _read_friction,
+                _write_friction,
+            ),
+            _mass_parameter("torso_mass", "torso", "mass and inertia of the torso"),
+            Parameter(
+                "force",
+                "servo strength: kp of every position actuator (gain and bias together)",
+                "model.actuator_gainprm[:, 0], -model.actuator_biasprm[:, 1]",
+                _read_servo_gain,
+                _write_servo_gain,
+            ),
+            GRAVITY,
+        ),
+        splits=band_splits(
+            ("friction", "torso_mass", "force", "gravity"),
+            random={"force": (0.84, 1.16)},
+            extreme={"force": ((0.76, 0.84), (1.16, 1.24))},
+        ),
+        apply_after_reset=False,
+        settle=_settle,
+        notes="1000 steps of 0.02 s; reward in [0, 1] per step (upright x forward speed towards 0.5 m/s)",
+    )

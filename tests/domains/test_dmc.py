@@ -1,0 +1,97 @@
+"""The dm_control domains: what the shared domain tests do not cover (they run on every robot domain)."""
+
+import numpy as np
+import pytest
+
+import domains
+
+DMC = ["dmc/ant", "dmc/double_pendulum"]
+
+
+@pytest.mark.parametrize(
+    "domain_id, task", [("dmc/ant", ("quadruped", "walk")), ("dmc/double_pendulum", ("cartpole", "two_poles"))]
+)
+def test_the_adapter_steps_exactly_as_shimmy_does(domain_id, task):
+    shimmy = pytest.importorskip("shimmy")
+    import gymnasium as gym
+
+    from domains.dmc_tasks import _import_suite
+
+    ours = domains.make(domain_id)
+    theirs = gym.wrappers.FlattenObservation(shimmy.DmControlCompatibilityV0(_import_suite().load(*task)))
+    assert ours.observation_space.shape == theirs.observation_space.shape
+    np.testing.assert_array_equal(ours.action_space.low, theirs.action_space.low)
+    np.testing.assert_array_equal(ours.action_space.high, theirs.action_space.high)
+    first, _ = ours.reset(seed=3)
+    np.testing.assert_array_equal(first, theirs.reset(seed=3)[0])
+    rng = np.random.default_rng(0)
+    steps = 0
+    while True:
+        action = rng.uniform(-1, 1, ours.action_space.shape)
+        oa, ra, ta, ua, _ = ours.step(action)
+        ob, rb, tb, ub, _ = theirs.step(action)
+        steps += 1
+        np.testing.assert_allclose(oa, ob, rtol=0, atol=0)
+        assert (ra, ta, ua) == (float(rb), tb, ub)
+        if ta or ua:
+            break
+    assert steps == 1000 and ua and not ta  # the suite's time limit: truncated, never terminated
+
+
+@pytest.mark.parametrize("domain_id, body", [("dmc/ant", "torso"), ("dmc/double_pendulum", "pole_2")])
+def test_mass_scales_mass_and_inertia_together(domain_id, body):
+    name = "torso_mass" if domain_id == "dmc/ant" else "pole2_mass"
+    env = domains.make(domain_id, params={name: 1.1})
+    _, info = env.reset(seed=0)
+    model = env.unwrapped.model
+    b = model.body(body).id
+    nominal = domains.make(domain_id)
+    nominal.reset(seed=0)
+    m0, i0 = nominal.unwrapped.model.body_mass[b], nominal.unwrapped.model.body_inertia[b].copy()
+    assert model.body_mass[b] == pytest.approx(1.1 * m0)
+    np.testing.assert_allclose(model.body_inertia[b], 1.1 * i0)
+    np.testing.assert_allclose(info["physics"][name], np.r_[1.1 * m0, 1.1 * i0])
+
+
+def test_quadruped_force_scales_the_servo_gain_in_gain_and_bias():
+    env = domains.make("dmc/ant", params={"force": 0.9})
+    _, info = env.reset(seed=0)
+    model = env.unwrapped.model
+    np.testing.assert_allclose(model.actuator_gainprm[:, 0], 900.0)
+    np.testing.assert_allclose(model.actuator_biasprm[:, 1], -900.0)
+    np.testing.assert_allclose(model.actuator_gear[:, 0], 1.0)  # the servo's set-points stay where they were
+    assert info["physics"]["force"] == pytest.approx([900.0] * 12)
+
+
+def test_a_half_applied_servo_gain_is_an_error():
+    import dataclasses
+
+    from domains import ParametrisedEnv
+
+    domain = domains.get("dmc/ant")
+
+    def gain_only(u, values):
+        u.model.actuator_gainprm[:, 0] = values
+
+    broken = tuple(dataclasses.replace(p, write=gain_only) if p.name == "force" else p for p in domain.parameters)
+    env = ParametrisedEnv(domain.build(), dataclasses.replace(domain, parameters=broken), params={"force": 1.1})
+    with pytest.raises(RuntimeError, match="'force' of 'dmc/ant' did not take effect"):
+        env.reset(seed=0)
+
+
+def test_bench_domains_lists_the_dm_control_domains():
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", "from bench.cli import main; main()", "domains", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    described = json.loads(out)
+    assert set(DMC) <= set(described)
+    assert set(described["dmc/ant"]["params"]) == {"friction", "torso_mass", "force", "gravity"}
+    assert set(described["dmc/double_pendulum"]["params"]) == {"pole1_mass", "pole2_mass", "force", "gravity"}
+    assert described["dmc/ant"]["splits"]["extreme"]["force"] == [[0.76, 0.84], [1.16, 1.24]]
