@@ -7,6 +7,7 @@ import sys
 import pytest
 
 from bench.suite import load_suite, resolve
+from tests.bench.inprocess import cli
 
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
 
@@ -16,12 +17,16 @@ def bench(*args):
 
 
 def refused(*args, says):
-    result = bench(*args)
-    assert result.returncode == 2, (result.returncode, result.stderr)
+    """``bench ARGS`` must exit 2 with a message containing every one of ``says``, and no traceback.
+
+    It runs in this process: a refusal happens before any work.
+    """
+    result = cli(*args)
+    text = " ".join(result.stderr.split())  # rich wraps long lines: compare with white space folded
+    assert result.returncode == 2, (result.returncode, text)
     for words in says:
-        assert words in result.stderr, result.stderr
-    assert "Traceback" not in result.stderr
-    return result
+        assert " ".join(words.split()) in text, text
+    assert "Traceback" not in text
 
 
 def test_unknown_suite():
