@@ -32,7 +32,15 @@ import gymnasium as gym
 import numpy as np
 
 from domains.domain import Domain
-from domains.mujoco_tasks import GRAVITY, _read_friction, _read_gear, _settle, _write_friction, _write_gear
+from domains.mujoco_tasks import (
+    GRAVITY,
+    _read_friction,
+    _read_gear,
+    _settle,
+    _write_friction,
+    _write_gear,
+    mass_parameter,
+)
 from domains.parameters import Parameter
 from domains.registry import register
 from domains.splits import band_splits
@@ -131,21 +139,6 @@ def _builder(domain: str, task: str) -> Any:
     return build
 
 
-def _mass_parameter(name: str, body: str, scales: str) -> Parameter:
-    """Mass and the three principal moments of inertia of ``body``, scaled together."""
-
-    def read(u: Any) -> np.ndarray:
-        b = u.model.body(body).id
-        return np.concatenate([[u.model.body_mass[b]], u.model.body_inertia[b]])
-
-    def write(u: Any, value: np.ndarray) -> None:
-        b = u.model.body(body).id
-        u.model.body_mass[b] = float(value[0])
-        u.model.body_inertia[b] = value[1:]
-
-    return Parameter(name, scales, f"model.body_mass[{body!r}], model.body_inertia[{body!r}]", read, write)
-
-
 def _read_servo_gain(u: Any) -> np.ndarray:
     """``kp`` of every position servo; NaN where the gain and the bias disagree (a half-applied write)."""
     gain, bias = u.model.actuator_gainprm[:, 0], -u.model.actuator_biasprm[:, 1]
@@ -166,8 +159,8 @@ def double_pendulum() -> Domain:
         raw_id=_raw_id("cartpole", "two_poles"),
         build=_builder("cartpole", "two_poles"),
         parameters=(
-            _mass_parameter("pole1_mass", "pole_1", "mass and inertia of the lower pole"),
-            _mass_parameter("pole2_mass", "pole_2", "mass and inertia of the upper pole"),
+            mass_parameter("pole1_mass", "pole_1", "mass and inertia of the lower pole"),
+            mass_parameter("pole2_mass", "pole_2", "mass and inertia of the upper pole"),
             Parameter(
                 "force", "the cart motor's strength (its gear)", "model.actuator_gear[:, 0]", _read_gear, _write_gear
             ),
@@ -196,7 +189,7 @@ def ant() -> Domain:
                 _read_friction,
                 _write_friction,
             ),
-            _mass_parameter("torso_mass", "torso", "mass and inertia of the torso"),
+            mass_parameter("torso_mass", "torso", "mass and inertia of the torso"),
             Parameter(
                 "force",
                 "servo strength: kp of every position actuator (gain and bias together)",

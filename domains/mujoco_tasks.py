@@ -36,14 +36,20 @@ def _write_friction(u: Any, values: np.ndarray) -> None:
     u.model.geom_friction[:, 0] = values
 
 
-def _mass_parameter(name: str, body: str, scales: str) -> Parameter:
+def mass_parameter(name: str, body: str, scales: str) -> Parameter:
+    """Mass and the principal moments of inertia of ``body``, ``[m, Ixx, Iyy, Izz]``, scaled together:
+    a heavier body of the same shape, as PyBullet's ``changeDynamics(mass=...)`` makes it."""
+
     def read(u: Any) -> np.ndarray:
-        return np.array(u.model.body_mass[u.model.body(body).id])
+        b = u.model.body(body).id
+        return np.concatenate([[u.model.body_mass[b]], u.model.body_inertia[b]])
 
     def write(u: Any, value: np.ndarray) -> None:
-        u.model.body_mass[u.model.body(body).id] = float(value)
+        b = u.model.body(body).id
+        u.model.body_mass[b] = float(value[0])
+        u.model.body_inertia[b] = value[1:]
 
-    return Parameter(name, scales, f"model.body_mass[{body!r}]", read, write)
+    return Parameter(name, scales, f"model.body_mass[{body!r}], model.body_inertia[{body!r}]", read, write)
 
 
 def _read_gear(u: Any) -> np.ndarray:
@@ -101,7 +107,7 @@ def ant() -> Domain:
                 _read_friction,
                 _write_friction,
             ),
-            _mass_parameter("torso_mass", "torso", "mass of the torso"),
+            mass_parameter("torso_mass", "torso", "mass and inertia of the torso"),
             FORCE,
             GRAVITY,
         ),
@@ -124,8 +130,8 @@ def double_pendulum() -> Domain:
         raw_id="InvertedDoublePendulum-v5",
         build=_builder("InvertedDoublePendulum-v5"),
         parameters=(
-            _mass_parameter("pole1_mass", "pole", "mass of the lower pole"),
-            _mass_parameter("pole2_mass", "pole2", "mass of the upper pole"),
+            mass_parameter("pole1_mass", "pole", "mass and inertia of the lower pole"),
+            mass_parameter("pole2_mass", "pole2", "mass and inertia of the upper pole"),
             FORCE,
             GRAVITY,
         ),

@@ -121,13 +121,20 @@ def _write_friction(u: Any, values: np.ndarray) -> None:
 
 
 def _mass_parameter(name: str, part: str, scales: str) -> Parameter:
+    """Mass and the principal moments of inertia of one link, ``[m, Ixx, Iyy, Izz]``, scaled together.
+
+    ``changeDynamics(mass=...)`` alone recomputes the inertia from the collision shape; writing the
+    scaled inertia explicitly makes the change exact and the same as in the MuJoCo families.
+    """
+
     def read(u: Any) -> np.ndarray:
-        return np.array(u._p.getDynamicsInfo(*_part(u, part))[0])
+        info = u._p.getDynamicsInfo(*_part(u, part))
+        return np.array([info[0], *info[2]])
 
     def write(u: Any, value: np.ndarray) -> None:
-        u._p.changeDynamics(*_part(u, part), mass=float(value))
+        u._p.changeDynamics(*_part(u, part), mass=float(value[0]), localInertiaDiagonal=[float(v) for v in value[1:]])
 
-    return Parameter(name, scales, f"changeDynamics(mass) of link {part!r}", read, write)
+    return Parameter(name, scales, f"changeDynamics(mass, localInertiaDiagonal) of link {part!r}", read, write)
 
 
 def _read_gravity(u: Any) -> np.ndarray:
@@ -169,7 +176,7 @@ def ant() -> Domain:
                 _read_friction,
                 _write_friction,
             ),
-            _mass_parameter("torso_mass", "torso", "mass of the torso"),
+            _mass_parameter("torso_mass", "torso", "mass and inertia of the torso"),
             Parameter(
                 "force",
                 "actuator strength (torque = power * power_coef * action)",
@@ -197,8 +204,8 @@ def double_pendulum() -> Domain:
         raw_id="InvertedDoublePendulumBulletEnv-v0",
         build=_build_double_pendulum,
         parameters=(
-            _mass_parameter("pole1_mass", "pole", "mass of the lower pole"),
-            _mass_parameter("pole2_mass", "pole2", "mass of the upper pole"),
+            _mass_parameter("pole1_mass", "pole", "mass and inertia of the lower pole"),
+            _mass_parameter("pole2_mass", "pole2", "mass and inertia of the upper pole"),
             Parameter(
                 "force",
                 "the cart motor's force (200 * action as shipped)",

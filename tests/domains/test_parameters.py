@@ -197,3 +197,15 @@ def test_bad_manifest_requests():
         domains.eval_manifest("nchain", "test", n=3)
     with pytest.raises(ValueError, match="positive number of draws"):
         domains.eval_manifest("nchain", "random", n=0)
+
+
+MASSES = [(d, p) for d, p in ROBOT_PARAMS if p.endswith("_mass")]
+
+
+@pytest.mark.parametrize("domain_id, name", MASSES)
+def test_a_mass_factor_scales_mass_and_inertia_together_in_every_engine(domain_id, name, nominal_rollouts):
+    """One meaning in PyBullet, gymnasium MuJoCo and dm_control: a heavier body of the same shape."""
+    nominal = np.asarray(nominal_rollouts[domain_id][2]["physics"][name])
+    assert nominal.shape == (4,) and (nominal > 0).all()  # [mass, Ixx, Iyy, Izz], read from the engine
+    _, info = domains.make(domain_id, params={name: 0.9}).reset(seed=0)
+    np.testing.assert_allclose(info["physics"][name], 0.9 * nominal, rtol=1e-9)
