@@ -2,9 +2,11 @@
 
 The objective is ``E[sum_t r - coef * cost(s_t, a_t)]``. SAC's cost is ``log pi(a|s)``,
 CLAC's the information ``I(s, a)``; the coefficient is one :class:`Coefficient` object,
-fixed or automatic. The cost enters in three places, marked below with the equation of
-PAPER.md section 1 they implement: the soft target (or, in the paper's SAC-v1 form with a
-state-value network, the value target), the policy loss, and the coefficient loss.
+fixed or automatic. Every loss is a pure function of :mod:`algos.losses` (shape-agnostic over
+a leading member axis, so a population can share them). The cost enters in three places,
+marked below with the equation of PAPER.md section 1 they implement: the soft target (or, in
+the paper's SAC-v1 form with a state-value network, the value target), the policy loss, and the
+coefficient loss.
 
 Following sb3_contrib's CrossQ, only ``_setup_model``, ``train``, ``_sample_action`` /
 ``_on_step`` and the save hooks are overridden; collection, replay, callbacks, VecEnvs,
@@ -25,8 +27,8 @@ from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.torch_layers import create_mlp
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
-from torch.nn import functional as F
 
+from algos import losses
 from algos.coefficient import Coefficient
 
 
@@ -140,36 +142,35 @@ class RegularisedSAC(SB3SAC):
         with th.no_grad():
             if self.value_net_target is None:
                 next_actions, next_cost = self._regulariser(replay_data.next_observations)
-                next_q = th.cat(self.critic_target(replay_data.next_observations, next_actions), dim=1)
-                next_q, _ = th.min(next_q, dim=1, keepdim=True)
-                next_q = next_q - coef * next_cost  # PAPER 1, soft target: min_i Q'_i(s', a') - coef * cost(s', a')
+                next_qs = th.cat(self.critic_target(replay_data.next_observations, next_actions), dim=1)
+                next_q = losses.soft_value(next_qs, coef, next_cost)  # PAPER 1, soft target: min Q'(s', a') - coef cost
             else:
                 next_q = self._value(self.value_net_target, replay_data.next_observations)  # PAPER 1, v1 form: V'(s')
-            target_q = replay_data.rewards + (1 - replay_data.dones) * discounts * next_q
+            target_q = losses.td_target(replay_data.rewards, replay_data.dones, discounts, next_q)
         out["target_q"] = self._finite(target_q.mean().item(), "target_q")
 
         current_q = self.critic(replay_data.observations, replay_data.actions)
-        critic_loss = 0.5 * sum(F.mse_loss(q, target_q) for q in current_q)
-        assert isinstance(critic_loss, th.Tensor)
+        critic_loss = losses.critic_loss(current_q, target_q)
         out["critic_loss"] = self._finite(critic_loss.item(), "critic_loss")
         self.critic.optimizer.zero_grad()
         critic_loss.backward()
         self.critic.optimizer.step()
 
         q_pi = th.cat(self.critic(replay_data.observations, actions_pi), dim=1)
-        min_q_pi, _ = th.min(q_pi, dim=1, keepdim=True)
 
         if self.value_net is not None:
             assert self.value_optimizer is not None
             with th.no_grad():
-                value_target = min_q_pi - coef * cost_pi  # PAPER 1, v1 form: V(s) <- min_i Q_i(s, a) - coef * cost
-            value_loss = 0.5 * F.mse_loss(self._value(self.value_net, replay_data.observations), value_target)
+                value_target = losses.soft_value(
+                    q_pi, coef, cost_pi
+                )  # PAPER 1, v1 form: V(s) <- min Q(s, a) - coef cost
+            value_loss = losses.value_loss(self._value(self.value_net, replay_data.observations), value_target)
             out["value_loss"] = self._finite(value_loss.item(), "value_loss")
             self.value_optimizer.zero_grad()
             value_loss.backward()
             self.value_optimizer.step()
 
-        actor_loss = (coef * cost_pi - min_q_pi).mean()  # PAPER 1, policy loss: E[coef * cost(s, a) - min_i Q_i(s, a)]
+        actor_loss = losses.policy_loss(coef, cost_pi, losses.min_q(q_pi))  # PAPER 1, policy loss: E[coef cost - min Q]
         out["actor_loss"] = self._finite(actor_loss.item(), "actor_loss")
         self.actor.optimizer.zero_grad()
         actor_loss.backward()

@@ -12,6 +12,8 @@ import math
 
 import torch as th
 
+from algos import losses
+
 
 class Coefficient:
     """A fixed coefficient (``spec`` a float) or an automatic one (``"auto"`` / ``"auto_<init>"``)."""
@@ -49,7 +51,7 @@ class Coefficient:
         """``-log(coef) * (cost - budget)``, averaged; ``None`` for a fixed coefficient."""
         if self.optimizer is None:
             return None
-        return -(self.log_value * (cost - self.budget).detach()).mean()
+        return losses.coefficient_loss(self.log_value, cost.reshape(-1, 1), self.budget)  # one agent: [batch, 1]
 
     def step(self, loss: th.Tensor) -> None:
         assert self.optimizer is not None

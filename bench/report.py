@@ -129,7 +129,8 @@ def figures(data: dict[str, Any], run_dir: Path) -> list[Path]:
 def _save(fig: Any, ax: Any, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
-    ax.legend()
+    if ax.get_legend_handles_labels()[0]:  # a short run may have no finished training episode to plot
+        ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
