@@ -17,9 +17,11 @@ return is not finite is kept as a failed episode with its reason, not scored.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +61,23 @@ def _check_curve(curve: list, job: Job) -> None:
                 f"{job.job_id}: a training episode ending at timestep {timestep} returned {episode_return}; "
                 "check the environment's rewards"
             )
+
+
+@contextlib.contextmanager
+def _block_warmup(agent: Any, job: Job, chunk: int) -> Iterator[None]:
+    """With ``block_warmup``, a new N-chain block starts as a fresh ``learn()`` of the authors' scripts did:
+    ``learning_starts`` uniform-random steps without updates (and, for CLAC and MIRL, without marginal
+    updates or beta decay, which also wait for ``learning_starts``). The replay buffer and the weights carry
+    over. Block 0 has the ordinary warm-up already; an agent without ``learning_starts`` is left as it is."""
+    starts = getattr(agent, "learning_starts", None)
+    if not job.block_warmup or chunk == 0 or starts is None:
+        yield
+        return
+    agent.learning_starts = agent.num_timesteps + starts  # SB3 compares num_timesteps with it
+    try:
+        yield
+    finally:
+        agent.learning_starts = starts
 
 
 def _set_block(env: Any, job: Job, chunk: int) -> None:
@@ -121,7 +140,8 @@ def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any,
         agent.set_random_seed(chunk_seed(job.seed, chunk))
         agent._last_obs = None  # a new episode at every chunk start, resumed or not
         _set_block(env, job, chunk)
-        agent.learn(steps, callback=Curve(), reset_num_timesteps=chunk == 0)
+        with _block_warmup(agent, job, chunk):
+            agent.learn(steps, callback=Curve(), reset_num_timesteps=chunk == 0)
         _check_curve(curve, job)
         checkpoints.save(root, chunk, agent, {"timesteps": agent.num_timesteps, "curve": curve, "samples": samples})
     if job.trace:

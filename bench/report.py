@@ -96,7 +96,7 @@ def figures(data: dict[str, Any], run_dir: Path) -> list[Path]:
                 continue
             y = np.array(list(per_seed.values()))
             seen = ~np.isnan(y).all(axis=0)  # windows in which some seed finished an episode
-            mean, std = np.nanmean(y[:, seen], axis=0), np.nanstd(y[:, seen], axis=0)
+            mean, std = np.nanmean(y[:, seen], axis=0), scoring.seed_std(y[:, seen])
             x = x[seen]
             ax.plot(x - start, mean, label=agent)
             ax.fill_between(x - start, mean - std, mean + std, alpha=0.2)
@@ -192,6 +192,7 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
     resolved = info["resolved"]
     table = scoring.scores(data["episodes"])
     better = scoring.improvements(data["episodes"])
+    paired = scoring.improvements(data["episodes"], paired=True)
     jobs = data["jobs"]
     failed = [j["job_id"] for j in jobs if j["status"] == "failed"]
     pending = [j["job_id"] for j in jobs if j["status"] not in ("done", "failed")]
@@ -254,9 +255,11 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
         if domain in better:
             lines += [
                 "",
-                "Probability that CLAC beats each agent (over seed pairs): "
+                "Probability that CLAC beats each agent, over all seed pairs (rliable's) and, in brackets, "
+                "seed against the same seed (the same chains and draws): "
                 + "; ".join(
-                    f"{split}: " + ", ".join(f"vs {o} {p:.2f}" for o, p in others.items())
+                    f"{split}: "
+                    + ", ".join(f"vs {o} {p:.2f} ({paired[domain][split][o]:.2f})" for o, p in others.items())
                     for split, others in better[domain].items()
                 ),
             ]

@@ -12,7 +12,12 @@ A seed's score on a split is the mean return of its evaluation episodes there. P
 - ``n_seeds``.
 
 ``probability_of_improvement(x, y)`` is ``P(X > Y) + P(X = Y) / 2`` over all seed pairs
-(rliable's, the Mann-Whitney statistic over n*m).
+(rliable's, the Mann-Whitney statistic over n*m). ``paired_probability_of_improvement`` uses the
+pairing the design provides instead: seed s of every agent met the same N-chain sequence and the
+same frozen draws, so it compares seed s with seed s only.
+
+One convention for spread everywhere (tables, error bars, curve bands): the sample standard
+deviation across seeds, ddof 1, and 0 where only one seed has a value (:func:`seed_std`).
 """
 
 from __future__ import annotations
@@ -51,6 +56,25 @@ def bootstrap_ci(
 def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> float:
     x, y = np.asarray(x, dtype=float)[:, None], np.asarray(y, dtype=float)[None, :]
     return float(((x > y) + 0.5 * (x == y)).mean())
+
+
+def paired_probability_of_improvement(x: dict[int, float], y: dict[int, float]) -> float:
+    """``P(X_s > Y_s) + P(X_s = Y_s) / 2`` over the seeds ``s`` both agents have."""
+    common = sorted(set(x) & set(y))
+    if not common:
+        return float("nan")
+    a, b = np.array([x[s] for s in common]), np.array([y[s] for s in common])
+    return float(((a > b) + 0.5 * (a == b)).mean())
+
+
+def seed_std(values: np.ndarray) -> np.ndarray:
+    """Per column of ``[seeds, points]`` (NaN where a seed has no value): the ddof-1 std, 0 with one seed."""
+    values = np.asarray(values, dtype=float)
+    present = (~np.isnan(values)).sum(axis=0)
+    centred = np.where(np.isnan(values), 0.0, values - np.nanmean(values, axis=0, keepdims=True))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        std = np.sqrt((centred**2).sum(axis=0) / (present - 1))
+    return np.where(present > 1, std, 0.0)
 
 
 def _order(item: tuple) -> tuple:
@@ -97,8 +121,11 @@ def scores(episodes: Iterable[dict[str, Any]]) -> dict[str, dict[str, dict[str, 
     return out
 
 
-def improvements(episodes: Iterable[dict[str, Any]], reference: str = "clac") -> dict[str, dict[str, dict[str, float]]]:
-    """``{domain: {split: {other_agent: P(reference > other)}}}`` over seed scores."""
+def improvements(
+    episodes: Iterable[dict[str, Any]], reference: str = "clac", paired: bool = False
+) -> dict[str, dict[str, dict[str, float]]]:
+    """``{domain: {split: {other_agent: P(reference > other)}}}`` over seed scores: over all seed pairs, or
+    (``paired``) seed s against seed s."""
     out: dict = {}
     for domain, agents in seed_scores(episodes).items():
         if reference not in agents:
@@ -106,7 +133,9 @@ def improvements(episodes: Iterable[dict[str, Any]], reference: str = "clac") ->
         out[domain] = {}
         for split, mine in agents[reference].items():
             out[domain][split] = {
-                other: probability_of_improvement(list(mine.values()), list(theirs[split].values()))
+                other: paired_probability_of_improvement(mine, theirs[split])
+                if paired
+                else probability_of_improvement(list(mine.values()), list(theirs[split].values()))
                 for other, theirs in agents.items()
                 if other != reference and split in theirs
             }

@@ -41,6 +41,11 @@ class DomainPlanModel(BaseModel):
     eval_episodes: PositiveInt = Field(default=10, description="parameter draws per split, one episode each")
     splits: list[str] = Field(default_factory=lambda: ["train", "random", "extreme"])
     blocks: PositiveInt = Field(default=1, description="N-chain: resample the hidden values between blocks")
+    block_warmup: bool = Field(
+        default=False,
+        description="N-chain: start every block with learning_starts uniform-random steps and no updates, "
+        "as the authors' scripts do by calling learn() anew for each block",
+    )
 
     @field_validator("splits")
     @classmethod
@@ -91,6 +96,7 @@ class Job:
     eval_episodes: int
     eval_seed: int
     trace: int
+    block_warmup: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -207,6 +213,8 @@ def load_suite(name_or_path: str) -> SuiteModel:
             raise ValueError(
                 f"{source}: 'blocks' (hidden-value resampling) applies to the N-chain only, not {domain_id!r}"
             )
+        if plan.block_warmup and plan.blocks <= 1:
+            raise ValueError(f"{source}: {domain_id}: 'block_warmup' needs 'blocks' > 1 (it restarts each block)")
         if plan.steps % plan.blocks:
             raise ValueError(
                 f"{source}: {domain_id}: steps ({plan.steps}) must be a multiple of blocks ({plan.blocks})"
@@ -260,7 +268,10 @@ def resolve(
         blocks = plan.blocks
         steps = max(blocks, round(plan.steps * scale / blocks) * blocks)
         n_seeds = seeds if seeds is not None else (plan.seeds or suite.seeds)
-        resolved_domains[domain_id] = {**plan.model_dump(), "steps": steps, "seeds": n_seeds}
+        # a key added after the first landing enters the identity only when set, so the runs and
+        # leaderboard entries of suites that do not use it keep their hashes
+        dumped = plan.model_dump(exclude=set() if plan.block_warmup else {"block_warmup"})
+        resolved_domains[domain_id] = {**dumped, "steps": steps, "seeds": n_seeds}
         for agent, table in chosen_agents.items():
             kwargs = agent_kwargs(suite, agent, table, plan.coef)
             for seed in range(n_seeds):
@@ -278,6 +289,7 @@ def resolve(
                         eval_episodes=plan.eval_episodes,
                         eval_seed=suite.eval_seed,
                         trace=traced,
+                        block_warmup=plan.block_warmup,
                     )
                 )
     owners: dict[str, str] = {}

@@ -192,3 +192,9 @@ def test_a_damaged_results_store_is_a_clear_message_everywhere(tmp_path, damage)
         ["submit", str(run_dir), "--name", "x", "--boards", str(tmp_path / "boards")],
     ):
         refused(*args, says=[f"the results store '{store}' is damaged", "move the run directory aside"])
+
+
+def test_block_warmup_needs_blocks(tmp_path):
+    path = tmp_path / "suite.toml"
+    path.write_text(SMALL + "block_warmup = true\n")
+    refused("run", "--suite", str(path), says=["'block_warmup' needs 'blocks' > 1"])

@@ -46,3 +46,28 @@ def test_nchain_blocks_resample_the_chain_for_every_agent_alike(tmp_path):
     import domains
 
     assert hidden["sac"] != domains.make("nchain", seed=0).unwrapped.hidden_values.tolist()  # block 1 was resampled
+
+
+def test_block_warmup_restarts_each_block_with_random_steps_and_no_updates(tmp_path):
+    """As the authors' scripts call learn() anew per block: learning_starts random steps, no updates, each block."""
+    import dataclasses
+
+    (job,) = [j for j in PLAN.jobs if j.job_id == "nchain-mirl-s0"]
+    per_block, starts = job.steps // job.blocks, job.agent_kwargs["learning_starts"]
+    plain, _, _ = jobs.train(job, tmp_path / "plain")
+    warm, _, _ = jobs.train(dataclasses.replace(job, block_warmup=True), tmp_path / "warm")
+    assert plain._n_updates == job.steps - starts
+    assert warm._n_updates == job.blocks * (per_block - starts)
+    assert warm.learning_starts == starts  # restored after each block, so the checkpoint holds the suite's value
+    assert warm.num_timesteps == plain.num_timesteps == job.steps
+    assert warm.coefficient.value.item() > plain.coefficient.value.item()  # MIRL's beta did not decay in warm-ups
+
+
+def test_block_warmup_is_on_in_the_paper_suite_only_for_the_n_chain():
+    paper = resolve(load_suite("paper"))
+    assert {j.domain: j.block_warmup for j in paper.jobs} == {
+        "nchain": True,
+        "pybullet/ant": False,
+        "pybullet/double_pendulum": False,
+    }
+    assert "block_warmup" not in resolve(load_suite("quick")).resolved["domains"]["nchain"]  # identity unchanged

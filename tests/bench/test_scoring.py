@@ -71,3 +71,17 @@ def test_a_task_on_several_engines_is_compared_side_by_side():
     assert "| clac | extreme | 1500.00 +- 1.00 (0.75) | 380.00 +- 1.00 (0.95) |" in lines
     assert "| sac | train | - | -5.00 +- 1.00 |" in lines  # no ratio to a non-positive train mean
     assert engines_side_by_side({"pybullet/ant": table["pybullet/ant"]}) == []
+
+
+def test_paired_improvement_compares_seed_with_seed():
+    clac, sac = {0: 1.0, 1: 5.0, 2: 3.0}, {0: 0.0, 1: 6.0, 2: 3.0}
+    assert scoring.paired_probability_of_improvement(clac, sac) == pytest.approx((1 + 0 + 0.5) / 3)
+    # over all pairs the same numbers say something else: 1 > 0; 5 > 0, 3; 3 > 0, = 3
+    assert scoring.probability_of_improvement(list(clac.values()), list(sac.values())) == pytest.approx(4.5 / 9)
+    assert math.isnan(scoring.paired_probability_of_improvement({0: 1.0}, {1: 2.0}))  # no common seed
+
+
+def test_one_spread_convention_for_tables_and_curve_bands():
+    y = np.array([[1.0, 2.0, np.nan], [3.0, np.nan, np.nan], [5.0, 4.0, 7.0]])
+    np.testing.assert_allclose(scoring.seed_std(y), [np.std([1, 3, 5], ddof=1), np.std([2, 4], ddof=1), 0.0])
+    assert scoring.summarise({0: 1.0, 1: 3.0, 2: 5.0}, None)["std"] == pytest.approx(scoring.seed_std(y)[0])
