@@ -29,11 +29,14 @@ def _console(stderr: bool = False) -> Console:
 
 
 def _fmt(value: float | list[float]) -> str:
+    """A nominal: a number, ``N x v`` for N equal values, else the first ones (a mass first, then its inertia)."""
     if isinstance(value, list) and len(value) == 1:
         value = value[0]
     if isinstance(value, list):
-        distinct = sorted(set(round(v, 6) for v in value))
-        return f"{len(value)} values, {'/'.join(f'{v:g}' for v in distinct[:4])}" + ("..." if len(distinct) > 4 else "")
+        if len(set(value)) == 1:
+            return f"{len(value)} x {value[0]:g}"
+        shown = ", ".join(f"{v:g}" for v in value[:2])
+        return f"{shown}{', ...' if len(value) > 2 else ''} ({len(value)} values)"
     return f"{value:g}"
 
 

@@ -9,14 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from bench import scoring
+from bench import claims, scoring
 from bench.store import Store
 
-CLAIMS = (
-    ("nchain", "After resampling, CLAC recovers near-optimal reward faster than SAC and MIRL in the final block."),
-    ("pybullet/ant", "On random and extreme splits CLAC keeps its training performance while SAC and MIRL lose more."),
-    ("pybullet/double_pendulum", "As on Ant, with a smaller gap between the agents."),
-)
+PAPER_SUITES = ("paper", "cross-sim", "dm-control")  # the suites whose reports judge the paper's claims
 BINS = 20
 
 
@@ -264,22 +260,8 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
                 ),
             ]
     lines += engines_side_by_side(table)
-    if info["suite"] in ("paper", "cross-sim", "dm-control"):
-        lines += ["", "## The paper's claims next to this run", ""]
-        for domain, claim in CLAIMS:
-            task = domain.partition("/")[2]
-            ports = [d for d in table if d.partition("/")[2] == task] or [domain]
-            for port in ports:
-                measured = better.get(port)
-                verdict = (
-                    "not measured in this run"
-                    if not measured
-                    else "; ".join(
-                        f"{split}: P(CLAC better) " + ", ".join(f"vs {o} {p:.2f}" for o, p in others.items())
-                        for split, others in measured.items()
-                    )
-                )
-                lines.append(f"- **{port}**: {claim} Measured: {verdict}.")
+    if info["suite"] in PAPER_SUITES:
+        lines += claims.markdown(claims.claims(data))
     if traces:
         lines += [
             "",
@@ -297,11 +279,18 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
 
 
 def write_report(run_dir: Path) -> dict[str, Any]:
-    """Write ``report.md`` and ``figures/`` into the run directory; return the scores."""
+    """Write ``report.md`` and ``figures/`` into the run directory; return the scores (what ``--json`` prints).
+
+    For the suites that reproduce the paper the scores also hold ``"claims"``: each claim's comparisons
+    and verdict (:mod:`bench.claims`), beside the ``{domain: {agent: {split: ...}}}`` entries.
+    """
     data = load(run_dir)
     written = figures(data, run_dir)
     (Path(run_dir) / "report.md").write_text(markdown(data, written, trace_listing(run_dir)))
-    return scoring.scores(data["episodes"])
+    scores: dict[str, Any] = scoring.scores(data["episodes"])
+    if data["info"]["suite"] in PAPER_SUITES:
+        scores["claims"] = claims.claims(data)
+    return scores
 
 
 def export_csv(run_dir: Path, path: Path) -> None:

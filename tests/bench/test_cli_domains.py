@@ -22,7 +22,8 @@ def test_domains_json_lists_every_domain_with_nominals_read_from_the_engine():
     assert set(ant["params"]) == {"friction", "torso_mass", "force", "gravity"}
     assert ant["params"]["force"] == {"nominal": 2.5, "field": "robot.power"}
     assert ant["params"]["gravity"]["nominal"] == 9.8
-    assert data["mujoco/ant"]["params"]["torso_mass"]["nominal"] == 0.32724923474893675
+    mass, *inertia = data["mujoco/ant"]["params"]["torso_mass"]["nominal"]  # [m, Ixx, Iyy, Izz], scaled together
+    assert mass == 0.32724923474893675 and len(inertia) == 3 and min(inertia) > 0
     assert data["mujoco/double_pendulum"]["params"]["force"]["nominal"] == [500.0]
     assert ant["splits"]["train"]["friction"] == [[1.0, 1.0]]
     assert ant["splits"]["extreme"]["force"] == [[0.76, 0.84], [1.16, 1.24]]

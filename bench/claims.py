@@ -1,0 +1,227 @@
+"""The paper's three claims, computed as the paper states them, each with a verdict (PAPER.md section 5).
+
+1. **N-chain**: after the final resample CLAC *recovers* near-optimal reward faster than SAC and
+   MIRL. Per seed, over the final block's training episodes: the steps until the reward per
+   time step first comes within 5% of optimal (perfect play, -0.8 on the 5-state chain; a seed
+   that never gets there counts the whole block), and the block's mean reward per step (the
+   area under the paper's Figure 1 curve, over its length).
+2. **Robots** (Ant, pendulum; every engine in the run): on random and extreme draws CLAC *keeps
+   its training performance* while SAC and MIRL lose more. Per seed: the gap ``train - split``
+   of the seed's mean evaluation returns (and, reported beside it, ``split / train``).
+3. **Training performance** of CLAC is *similar* to SAC's: the area under the training curve
+   (mean episode return over the binned training curve), CLAC / SAC.
+
+Every comparison is paired where seeds pair (seed s of every agent met the same chains and the
+same frozen draws): a percentile bootstrap over seed indices (2,000 resamples, fixed seed) of the
+mean difference, or of the ratio of means, with its 95% interval. A comparison is *supported*
+when its interval lies wholly on the claimed side (for claim 3: inside [0.9, 1.1]),
+*contradicted* when it lies wholly on the other side (claim 3: wholly outside), and
+*inconclusive* when it straddles. A claim is supported when all its comparisons are,
+contradicted when any is, inconclusive otherwise; so is a claim with no data for a comparison.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections import defaultdict
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from bench import scoring
+from domains.nchain import N_STATES
+
+REFERENCE, OTHERS, BASELINE = "clac", ("sac", "mirl"), "sac"
+NCHAIN_OPTIMAL = -(N_STATES - 1) / N_STATES  # perfect play: N steps, -1 each but the last
+WITHIN = 0.05
+SIMILAR = (0.9, 1.1)
+BINS = 20
+STATEMENTS = {
+    1: "After the final resample, CLAC recovers near-optimal reward faster than SAC and MIRL.",
+    2: "On random and extreme draws CLAC keeps its training performance while SAC and MIRL lose more.",
+    3: "CLAC's training performance (area under the training curve) is similar to SAC's.",
+}
+
+
+# --- statistics ------------------------------------------------------------------------------------
+
+
+def paired_interval(
+    x: dict[int, float], y: dict[int, float] | None, statistic: Callable[[np.ndarray, np.ndarray], float]
+) -> tuple[float, float, float, int]:
+    """``(estimate, low, high, n)`` of ``statistic(x, y)`` with a bootstrap over the seeds both have
+    (``y=None``: of ``statistic(x, x)``, one agent alone)."""
+    y = x if y is None else y
+    common = sorted(set(x) & set(y))
+    if not common:
+        return float("nan"), float("nan"), float("nan"), 0
+    a, b = np.array([x[s] for s in common], dtype=float), np.array([y[s] for s in common], dtype=float)
+    estimate = statistic(a, b)
+    if len(common) == 1:
+        return estimate, estimate, estimate, 1
+    idx = np.random.default_rng(0).integers(0, len(common), size=(scoring.BOOTSTRAP_REPS, len(common)))
+    values = np.array([statistic(a[i], b[i]) for i in idx])
+    alpha = (1.0 - scoring.CONFIDENCE) / 2.0
+    return estimate, float(np.nanquantile(values, alpha)), float(np.nanquantile(values, 1.0 - alpha)), len(common)
+
+
+def mean_difference(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.mean(a - b))
+
+
+def ratio_of_means(a: np.ndarray, b: np.ndarray) -> float:
+    denominator = float(np.mean(b))
+    return float(np.mean(a)) / denominator if denominator > 0 else float("nan")
+
+
+def side(low: float, high: float, lo_bound: float = 0.0, hi_bound: float | None = None) -> str:
+    """The verdict of one interval: above 0 supports, below contradicts (or: inside / outside a band)."""
+    if not (np.isfinite(low) and np.isfinite(high)):
+        return "inconclusive"
+    if hi_bound is None:
+        return "supported" if low > lo_bound else "contradicted" if high < lo_bound else "inconclusive"
+    if lo_bound <= low and high <= hi_bound:
+        return "supported"
+    return "contradicted" if high < lo_bound or low > hi_bound else "inconclusive"
+
+
+def overall(verdicts: list[str]) -> str:
+    if verdicts and all(v == "supported" for v in verdicts):
+        return "supported"
+    return "contradicted" if "contradicted" in verdicts else "inconclusive"
+
+
+def _comparison(quantity: str, other: str, estimate: tuple[float, float, float, int], verdict: str | None) -> dict:
+    """One row of a claim; ``verdict`` None for a number reported beside the comparisons, not judged."""
+    value, low, high, n = (None if isinstance(v, float) and not np.isfinite(v) else v for v in estimate)
+    return {
+        "quantity": quantity,
+        "versus": other,
+        "estimate": value,
+        "ci_low": low,
+        "ci_high": high,
+        "n_seeds": n,
+        "verdict": verdict,
+    }  # fmt: skip  (None where there is no number: JSON null)
+
+
+# --- the per-seed quantities -----------------------------------------------------------------------
+
+
+def _by(curves: list[dict], domain: str) -> dict[str, dict[int, list[dict]]]:
+    out: dict[str, dict[int, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for c in curves:
+        if c["domain"] == domain:
+            out[c["agent"]][c["seed"]].append(c)
+    return out
+
+
+def recovery(rows: list[dict], start: int, end: int) -> tuple[float, float]:
+    """``(steps to within 5% of optimal, mean reward per step)`` of one seed's final block."""
+    rows = sorted((r for r in rows if start < r["timestep"] <= end), key=lambda r: r["timestep"])
+    if not rows:
+        return float(end - start), float("nan")
+    t = np.array([r["timestep"] for r in rows]) - start
+    ret, length = np.array([r["return"] for r in rows], float), np.array([r["length"] for r in rows], float)
+    for lo, hi in itertools.pairwise(np.linspace(0, end - start, BINS + 1)):
+        inside = (t > lo) & (t <= hi)
+        if inside.any() and ret[inside].sum() / length[inside].sum() >= NCHAIN_OPTIMAL * (1 + WITHIN):
+            return float(hi), float(ret.sum() / length.sum())
+    return float(end - start), float(ret.sum() / length.sum())
+
+
+def training_area(rows: list[dict], steps: int) -> float:
+    """The mean over BINS windows of training of the episode returns ending in each (area / length)."""
+    t = np.array([r["timestep"] for r in rows])
+    ret = np.array([r["return"] for r in rows], float)
+    edges = np.linspace(0, steps, BINS + 1)
+    windows = [(t > lo) & (t <= hi) for lo, hi in itertools.pairwise(edges)]
+    means = [ret[w].mean() for w in windows if w.any()]
+    return float(np.mean(means)) if means else float("nan")
+
+
+# --- the claims ------------------------------------------------------------------------------------
+
+
+def nchain_claim(curves: list[dict], plan: dict[str, Any]) -> dict[str, Any]:
+    steps, blocks = plan["steps"], plan.get("blocks", 1)
+    start = steps - steps // blocks
+    by = _by(curves, "nchain")
+    per: dict[str, dict[str, dict[int, float]]] = {"steps_to_within_5pct": {}, "final_block_reward_per_step": {}}
+    for agent, seeds in by.items():
+        measured = {s: recovery(rows, start, steps) for s, rows in seeds.items()}
+        per["steps_to_within_5pct"][agent] = {s: m[0] for s, m in measured.items()}
+        per["final_block_reward_per_step"][agent] = {s: m[1] for s, m in measured.items()}
+    comparisons = []
+    for other in OTHERS:
+        for quantity, sign in (("steps_to_within_5pct", -1.0), ("final_block_reward_per_step", 1.0)):
+            mine, theirs = per[quantity].get(REFERENCE, {}), per[quantity].get(other, {})
+            est = paired_interval(mine, theirs, lambda a, b, sign=sign: sign * mean_difference(a, b))
+            label = f"{quantity} ({'other - CLAC' if sign < 0 else 'CLAC - other'})"
+            comparisons.append(_comparison(label, other, est, side(est[1], est[2])))
+    return {"claim": 1, "domain": "nchain", "statement": STATEMENTS[1], "comparisons": comparisons}
+
+
+def robot_claim(seed_scores: dict[str, dict[str, dict[int, float]]], domain: str) -> dict[str, Any]:
+    comparisons = []
+    for split in ("random", "extreme"):
+        gaps, ratios = {}, {}
+        for agent, splits in seed_scores.items():
+            if "train" in splits and split in splits:
+                common = set(splits["train"]) & set(splits[split])
+                gaps[agent] = {s: splits["train"][s] - splits[split][s] for s in common}
+                ratios[agent] = {s: splits[split][s] / splits["train"][s] for s in common if splits["train"][s] > 0}
+        for other in OTHERS:
+            est = paired_interval(gaps.get(other, {}), gaps.get(REFERENCE, {}), mean_difference)
+            comparisons.append(_comparison(f"{split} gap (other - CLAC)", other, est, side(est[1], est[2])))
+        kept = paired_interval(ratios.get(REFERENCE, {}), None, lambda a, _: float(np.mean(a)))
+        comparisons.append(_comparison(f"{split} / train of CLAC itself", REFERENCE, kept, None))
+    return {"claim": 2, "domain": domain, "statement": STATEMENTS[2], "comparisons": comparisons}
+
+
+def training_claim(curves: list[dict], domain: str, steps: int) -> dict[str, Any]:
+    by = _by(curves, domain)
+    area = {agent: {s: training_area(rows, steps) for s, rows in seeds.items()} for agent, seeds in by.items()}
+    est = paired_interval(area.get(REFERENCE, {}), area.get(BASELINE, {}), ratio_of_means)
+    verdict = side(est[1], est[2], *SIMILAR)
+    comparisons = [_comparison("training area, CLAC / SAC", BASELINE, est, verdict)]
+    return {"claim": 3, "domain": domain, "statement": STATEMENTS[3], "comparisons": comparisons}
+
+
+def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every claim this run can speak to, each ``{"claim", "domain", "statement", "comparisons", "verdict"}``."""
+    resolved = data["info"]["resolved"]
+    seed_scores = scoring.seed_scores(data["episodes"])
+    out = []
+    for domain, plan in resolved["domains"].items():
+        if domain == "nchain":
+            if plan.get("blocks", 1) > 1:
+                out.append(nchain_claim(data["curves"], plan))
+            continue
+        if domain.partition("/")[2] not in ("ant", "double_pendulum"):
+            continue
+        out.append(robot_claim(seed_scores.get(domain, {}), domain))
+        out.append(training_claim(data["curves"], domain, plan["steps"]))
+    for claim in out:
+        claim["verdict"] = overall([c["verdict"] for c in claim["comparisons"] if c["verdict"] is not None])
+    return sorted(out, key=lambda c: (c["claim"], c["domain"]))
+
+
+def markdown(found: list[dict[str, Any]]) -> list[str]:
+    lines = ["", "## The paper's claims, computed as the paper states them", ""]
+    lines.append(
+        "Paired bootstrap over seed indices, 95% intervals; a comparison supports the claim when its interval lies "
+        "wholly on the claimed side (claim 3: inside [0.9, 1.1]) and contradicts it when wholly on the other."
+    )
+    for claim in found:
+        lines += ["", f"**Claim {claim['claim']}, {claim['domain']}: {claim['verdict']}.** {claim['statement']}", ""]
+        lines += ["| quantity | versus | estimate [95% CI] | seeds | verdict |", "|---|---|---|---|---|"]
+        for c in claim["comparisons"]:
+            interval = (
+                "n/a (no seeds to compare)"
+                if c["estimate"] is None
+                else f"{c['estimate']:.3g} [{c['ci_low']:.3g}, {c['ci_high']:.3g}]"
+            )
+            lines.append(f"| {c['quantity']} | {c['versus']} | {interval} | {c['n_seeds']} | {c['verdict'] or '-'} |")
+    return lines

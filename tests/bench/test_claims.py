@@ -1,0 +1,119 @@
+"""The paper's three claims on synthetic per-seed data whose verdicts are known."""
+
+import numpy as np
+import pytest
+
+from bench import claims
+
+SEEDS = 8
+STEPS, BLOCKS = 1000, 2  # the N-chain's final block is steps 500-1000
+
+
+def chain_episodes(agent, seed, good):
+    """Training episodes of the final block: perfect play (5 steps, -4) or none (100 steps at -1)."""
+    length, ret = (5, -4.0) if good else (100, -100.0)
+    return [
+        {"domain": "nchain", "agent": agent, "seed": seed, "timestep": t, "return": ret, "length": length}
+        for t in range(500 + length, STEPS + 1, length)
+    ]
+
+
+def robot(agent, seed, train, split, area):
+    episodes = [
+        {"domain": "pybullet/double_pendulum", "agent": agent, "seed": seed, "split": s, "return": v}
+        for s, v in (("train", train), ("random", split), ("extreme", split))
+    ]
+    curve = [
+        {
+            "domain": "pybullet/double_pendulum",
+            "agent": agent,
+            "seed": seed,
+            "timestep": t,
+            "return": area,
+            "length": 50,
+        }
+        for t in range(50, STEPS + 1, 50)
+    ]
+    return episodes, curve
+
+
+def run(nchain_good, robot_numbers):
+    """``nchain_good[agent](seed)``: perfect play in the final block or not;
+    ``robot_numbers[agent](seed)``: (train return, split return, training-curve level)."""
+    episodes, curves = [], []
+    for agent in ("clac", "sac", "mirl"):
+        for seed in range(SEEDS):
+            curves += chain_episodes(agent, seed, nchain_good[agent](seed))
+            e, c = robot(agent, seed, *robot_numbers[agent](seed))
+            episodes += e
+            curves += c
+    plans = {"nchain": {"steps": STEPS, "blocks": BLOCKS}, "pybullet/double_pendulum": {"steps": STEPS, "blocks": 1}}
+    found = claims.claims({"info": {"resolved": {"domains": plans}}, "episodes": episodes, "curves": curves})
+    return {c["claim"]: c for c in found}
+
+
+def test_supported():
+    found = run(
+        {"clac": lambda s: True, "sac": lambda s: False, "mirl": lambda s: False},
+        {
+            "clac": lambda s: (100.0, 99.0 - s % 2, 100.0 + s % 3),  # keeps its training return
+            "sac": lambda s: (100.0, 50.0 + s % 2, 99.0 + s % 3),  # loses half of it
+            "mirl": lambda s: (90.0, 40.0, 80.0),
+        },
+    )
+    assert {k: c["verdict"] for k, c in found.items()} == {1: "supported", 2: "supported", 3: "supported"}
+    steps = next(c for c in found[1]["comparisons"] if c["quantity"].startswith("steps") and c["versus"] == "sac")
+    assert steps["estimate"] == pytest.approx(500 - 25)  # SAC never recovers (500); CLAC within the first window (25)
+    kept = next(c for c in found[2]["comparisons"] if c["quantity"] == "extreme / train of CLAC itself")
+    assert kept["verdict"] is None and kept["estimate"] == pytest.approx(
+        np.mean([(99 - s % 2) / 100 for s in range(8)])
+    )
+
+
+def test_contradicted():
+    found = run(
+        {"clac": lambda s: False, "sac": lambda s: True, "mirl": lambda s: True},
+        {
+            "clac": lambda s: (100.0, 40.0 + s % 2, 50.0 + s % 3),  # loses more, learns half as well
+            "sac": lambda s: (100.0, 95.0, 100.0),
+            "mirl": lambda s: (100.0, 95.0, 100.0),
+        },
+    )
+    assert {k: c["verdict"] for k, c in found.items()} == {1: "contradicted", 2: "contradicted", 3: "contradicted"}
+
+
+def test_inconclusive():
+    found = run(
+        # half the CLAC seeds recover, half the SAC and MIRL seeds do, paired against each other
+        {"clac": lambda s: s % 2 == 0, "sac": lambda s: s % 2 == 1, "mirl": lambda s: s % 2 == 1},
+        {
+            "clac": lambda s: (100.0, 80.0 + (10.0 if s % 2 else -10.0), 120.0 if s % 2 else 100.0),
+            "sac": lambda s: (100.0, 80.0, 100.0),
+            "mirl": lambda s: (100.0, 80.0, 100.0),
+        },
+    )
+    assert {k: c["verdict"] for k, c in found.items()} == {1: "inconclusive", 2: "inconclusive", 3: "inconclusive"}
+    ratio = found[3]["comparisons"][0]
+    assert ratio["ci_low"] < 1.1 < ratio["ci_high"]  # straddles the edge of "similar"
+
+
+def test_a_claim_without_the_agents_it_compares_is_inconclusive():
+    found = run(
+        {"clac": lambda s: True, "sac": lambda s: True, "mirl": lambda s: True},
+        {a: (lambda s: (100.0, 90.0, 100.0)) for a in ("clac", "sac", "mirl")},
+    )
+    only_clac = claims.robot_claim({"clac": {"train": {0: 1.0}, "random": {0: 1.0}}}, "pybullet/ant")
+    assert all(c["n_seeds"] == 0 for c in only_clac["comparisons"] if c["verdict"] is not None)
+    assert claims.overall([c["verdict"] for c in only_clac["comparisons"] if c["verdict"]]) == "inconclusive"
+    assert found[2]["verdict"] == "inconclusive"  # identical agents: every difference is exactly 0
+
+
+def test_the_report_section_names_each_claim_and_verdict():
+    found = run(
+        {"clac": lambda s: True, "sac": lambda s: False, "mirl": lambda s: False},
+        {a: (lambda s: (100.0, 90.0, 100.0)) for a in ("clac", "sac", "mirl")},
+    )
+    text = "\n".join(claims.markdown(sorted(found.values(), key=lambda c: c["claim"])))
+    assert "**Claim 1, nchain: supported.**" in text
+    assert "**Claim 2, pybullet/double_pendulum: inconclusive.**" in text
+    assert "| steps_to_within_5pct (other - CLAC) | sac | 475 [475, 475] | 8 | supported |" in text
