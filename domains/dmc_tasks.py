@@ -32,18 +32,10 @@ import gymnasium as gym
 import numpy as np
 
 from domains.domain import Domain
-from domains.mujoco_tasks import (
-    GRAVITY,
-    _read_friction,
-    _read_gear,
-    _settle,
-    _write_friction,
-    _write_gear,
-    mass_parameter,
-)
+from domains.mujoco_tasks import FRICTION, GRAVITY, _read_gear, _settle, _write_gear, mass_parameter
 from domains.parameters import Parameter
 from domains.registry import register
-from domains.splits import band_splits
+from domains.splits import ant_splits, band_splits
 
 
 def _import_suite() -> Any:
@@ -182,13 +174,7 @@ def ant() -> Domain:
         raw_id=_raw_id("quadruped", "walk"),
         build=_builder("quadruped", "walk"),
         parameters=(
-            Parameter(
-                "friction",
-                "sliding friction of every geom, floor included (contacts take the max)",
-                "model.geom_friction[:, 0]",
-                _read_friction,
-                _write_friction,
-            ),
+            FRICTION,
             mass_parameter("torso_mass", "torso", "mass and inertia of the torso"),
             Parameter(
                 "force",
@@ -199,11 +185,7 @@ def ant() -> Domain:
             ),
             GRAVITY,
         ),
-        splits=band_splits(
-            ("friction", "torso_mass", "force", "gravity"),
-            random={"force": (0.84, 1.16)},
-            extreme={"force": ((0.76, 0.84), (1.16, 1.24))},
-        ),
+        splits=ant_splits(),
         apply_after_reset=False,
         settle=_settle,
         notes="1000 steps of 0.02 s; reward in [0, 1] per step (upright x forward speed towards 0.5 m/s)",

@@ -21,7 +21,7 @@ import numpy as np
 from domains.domain import Domain
 from domains.parameters import Parameter
 from domains.registry import register
-from domains.splits import band_splits
+from domains.splits import ant_splits, band_splits
 
 
 def _settle(u: Any) -> None:
@@ -68,6 +68,13 @@ def _write_gravity(u: Any, value: np.ndarray) -> None:
     u.model.opt.gravity[2] = -float(value)
 
 
+FRICTION = Parameter(
+    "friction",
+    "sliding friction of every geom, floor included (contacts take the max)",
+    "model.geom_friction[:, 0]",
+    _read_friction,
+    _write_friction,
+)
 FORCE = Parameter(
     "force",
     "actuator strength (gear of every actuator)",
@@ -100,22 +107,12 @@ def ant() -> Domain:
         raw_id="Ant-v5",
         build=_builder("Ant-v5"),
         parameters=(
-            Parameter(
-                "friction",
-                "sliding friction of every geom, floor included (contacts take the max)",
-                "model.geom_friction[:, 0]",
-                _read_friction,
-                _write_friction,
-            ),
+            FRICTION,
             mass_parameter("torso_mass", "torso", "mass and inertia of the torso"),
             FORCE,
             GRAVITY,
         ),
-        splits=band_splits(
-            ("friction", "torso_mass", "force", "gravity"),
-            random={"force": (0.84, 1.16)},
-            extreme={"force": ((0.76, 0.84), (1.16, 1.24))},
-        ),
+        splits=ant_splits(),
         apply_after_reset=False,
         settle=_settle,
     )

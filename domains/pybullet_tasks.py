@@ -25,7 +25,7 @@ import numpy as np
 from domains.domain import Domain
 from domains.parameters import Parameter
 from domains.registry import register
-from domains.splits import band_splits
+from domains.splits import ant_splits, band_splits
 
 _libc = ctypes.CDLL(None)
 
@@ -185,12 +185,7 @@ def ant() -> Domain:
             ),
             GRAVITY,
         ),
-        # The paper's power ranges [.42, .58] / [.38, .42] U [.58, .62] over the nominal 0.5 (PAPER.md 4).
-        splits=band_splits(
-            ("friction", "torso_mass", "force", "gravity"),
-            random={"force": (0.84, 1.16)},
-            extreme={"force": ((0.76, 0.84), (1.16, 1.24))},
-        ),
+        splits=ant_splits(),
         apply_after_reset=True,
     )
 

@@ -83,6 +83,17 @@ def band_splits(
     }
 
 
+def ant_splits() -> dict[str, Split]:
+    """The paper's Ant table as factors, for every engine's Ant: friction, torso mass and gravity in the
+    standard bands; force [0.84, 1.16] / [0.76, 0.84] U [1.16, 1.24], the table's power ranges
+    [.42, .58] / [.38, .42] U [.58, .62] over its nominal 0.5 (PAPER.md 4)."""
+    return band_splits(
+        ("friction", "torso_mass", "force", "gravity"),
+        random={"force": (0.84, 1.16)},
+        extreme={"force": ((0.76, 0.84), (1.16, 1.24))},
+    )
+
+
 def stream_seed(*parts: int | str) -> np.random.SeedSequence:
     """A seed sequence from ints and strings that is the same in every process (no ``hash()``)."""
     return np.random.SeedSequence([p if isinstance(p, int) else zlib.crc32(p.encode()) for p in parts])
