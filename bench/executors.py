@@ -49,6 +49,11 @@ def _raise_timeout(signum: int, frame: Any) -> None:
 def run_job_safely(job_data: dict[str, Any], run_dir: str, job_timeout: float | None = None) -> Outcome:
     """Run one job; any exception comes back as its traceback instead of killing the pool."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    try:  # the worker's imports (torch, SB3, the engines) are not the job's time
+        from bench.jobs import run_job
+    except Exception:
+        return {"ok": False, "error": traceback.format_exc()}
+
     deadline = None
     if job_timeout is not None and threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGALRM, _raise_timeout)
@@ -56,8 +61,6 @@ def run_job_safely(job_data: dict[str, Any], run_dir: str, job_timeout: float | 
         deadline = time.monotonic() + job_timeout + HARD_GRACE_S
         _hard_deadline[0] = deadline
     try:
-        from bench.jobs import run_job
-
         return {"ok": True, "result": run_job(job_data, run_dir)}
     except JobTimeout:
         return {

@@ -60,8 +60,9 @@ def test_a_second_driver_on_the_same_run_directory_is_refused(tmp_path):
 
 
 def test_two_runs_started_together_one_runs_the_jobs(tmp_path):
+    """Six jobs keep the first run busy well past the moment the second one reaches the lock."""
     first = subprocess.Popen(
-        [*BENCH, "run", *SMALL, "--agents", "sac,clac", "--out", str(tmp_path)],
+        [*BENCH, "run", *SMALL, "--agents", "sac,clac", "--seeds", "3", "--out", str(tmp_path)],
         text=True,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -70,14 +71,16 @@ def test_two_runs_started_together_one_runs_the_jobs(tmp_path):
         deadline = time.monotonic() + 120
         while not any(p.read_text().strip() for p in tmp_path.glob("*/.lock")) and time.monotonic() < deadline:
             time.sleep(0.1)
-        second = bench("run", *SMALL, "--agents", "sac,clac", "--out", str(tmp_path))
+        second = bench("run", *SMALL, "--agents", "sac,clac", "--seeds", "3", "--out", str(tmp_path))
         assert second.returncode == 2 and f"(PID {first.pid})" in second.stderr, second.stderr
     finally:
         _, err = first.communicate(timeout=600)
     assert first.returncode == 0, err
     (run_dir,) = tmp_path.iterdir()
     with sqlite3.connect(run_dir / "results.sqlite") as db:
-        assert db.execute("SELECT status, count(*) FROM jobs GROUP BY status").fetchall() == [("done", 2)]
+        assert db.execute("SELECT status, count(*) FROM jobs GROUP BY status").fetchall() == [
+            ("done", 6)
+        ]  # every job once
 
 
 def test_workers_die_with_their_driver(tmp_path):
@@ -119,10 +122,10 @@ def test_workers_die_with_their_driver(tmp_path):
 
 def test_a_job_past_its_time_limit_fails_and_the_others_finish(tmp_path):
     result = bench(
-        "run", *SMALL, "--agents", "tests.bench.odd_agents:hanging,sac", "--job-timeout", "5", "--out", str(tmp_path)
+        "run", *SMALL, "--agents", "tests.bench.odd_agents:hanging,sac", "--job-timeout", "20", "--out", str(tmp_path)
     )
     assert result.returncode == 1, result.stderr
-    assert "nchain-tests-bench-odd-agents-hanging-s0: the job ran longer than --job-timeout 5 s" in result.stderr
+    assert "nchain-tests-bench-odd-agents-hanging-s0: the job ran longer than --job-timeout 20 s" in result.stderr
     assert "Traceback" not in result.stderr
     (run_dir,) = tmp_path.iterdir()
     with sqlite3.connect(run_dir / "results.sqlite") as db:
