@@ -323,7 +323,7 @@ def main() -> None:
     try:
         app()
     except ValueError as err:
-        _console(stderr=True).print(f"[bold red]error:[/] {err}", highlight=False, soft_wrap=True)
+        _console(stderr=True).print(Text("error:", style="bold red"), str(err), soft_wrap=True)
         sys.exit(2)
 
 

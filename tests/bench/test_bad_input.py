@@ -27,6 +27,7 @@ def refused(*args, says):
     for words in says:
         assert " ".join(words.split()) in text, text
     assert "Traceback" not in text
+    assert "[bold red]" not in text  # capbench's own styling is applied, never printed as markup
 
 
 def test_unknown_suite():
