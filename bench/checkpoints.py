@@ -160,8 +160,8 @@ def save(root: Path, chunk: int, agent: Any, progress: dict[str, Any]) -> Path:
     final = root / f"chunk-{chunk}"
     shutil.rmtree(final, ignore_errors=True)
     os.replace(tmp, final)
-    for old in sorted(_chunks(root))[:-KEEP]:
-        shutil.rmtree(old[1], ignore_errors=True)
+    for _, old in _chunks(root)[:-KEEP]:
+        shutil.rmtree(old, ignore_errors=True)
     return final
 
 

@@ -188,7 +188,7 @@ def submit(
         scores={d: summarise(p) for d, p in per_seed.items()},
         traces=_traces(data["episodes"], agent),
     )
-    problems = entry_problems(entry, suite)
+    problems = entry_problems(entry, suite, official_resolved(suite))
     if problems:
         raise ValueError(f"the run cannot be an entry of the {suite!r} board: " + "; ".join(problems))
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -231,8 +231,9 @@ def _finite(x: float) -> bool:
     return isinstance(x, int | float) and math.isfinite(x)
 
 
-def entry_problems(entry: Entry, suite: str) -> list[str]:
-    """Why ``entry`` cannot stand on ``suite``'s board: empty when it holds.
+def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) -> list[str]:
+    """Why ``entry`` cannot stand on ``suite``'s board: empty when it holds. ``official`` is
+    :func:`official_resolved` of the suite, resolved once by the caller for all its entries.
 
     The protocol (the checks ``submit`` makes on a run) on an official suite: its suite hash, scale,
     domains, budgets, splits and seeds; on every board: finite numbers, seed counts that agree with
@@ -241,7 +242,6 @@ def entry_problems(entry: Entry, suite: str) -> list[str]:
     found = []
     if entry.suite != suite:
         found.append(f"it is an entry of suite {entry.suite!r}, not {suite!r}")
-    official = official_resolved(suite)
     if official is not None:
         if entry.suite_hash != suite_hash(official):
             found.append(f"suite hash {entry.suite_hash} is not the official {suite!r} suite's {suite_hash(official)}")
@@ -298,12 +298,19 @@ def entry_problems(entry: Entry, suite: str) -> list[str]:
 
 def verify(root: Path, suite: str) -> dict[str, list[str]]:
     """``{entry: [problems]}`` for every entry that does not hold (empty when all do)."""
-    entries, unreadable = read_board(root, suite)
+    return _checked(suite, *read_board(root, suite))[1]
+
+
+def _checked(
+    suite: str, entries: dict[str, Entry], unreadable: dict[str, str]
+) -> tuple[dict[str, Entry], dict[str, list[str]]]:
+    """The entries that hold, and ``{entry: [problems]}`` for the others (those that did not parse too)."""
+    official = official_resolved(suite)
     problems: dict[str, list[str]] = {name: [why] for name, why in unreadable.items()}
     for name, entry in entries.items():
-        if found := entry_problems(entry, suite):
+        if found := entry_problems(entry, suite, official):
             problems[name] = found
-    return problems
+    return {n: e for n, e in entries.items() if n not in problems}, problems
 
 
 # --- ranking and rendering ----------------------------------------------------------------------
@@ -532,9 +539,7 @@ def render(
     an entry that does not verify is never ranked, so it cannot push the others around.
     """
     parse_metric(by)
-    left_out = verify(root, suite)
-    entries, _ = read_board(root, suite)
-    entries = {n: e for n, e in entries.items() if n not in left_out}
+    entries, left_out = _checked(suite, *read_board(root, suite))
     folder = board_dir(root, suite)
     readme, index = folder / "README.md", folder / "index.html"
     readme.write_text(markdown(suite, entries, by, left_out))

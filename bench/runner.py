@@ -35,7 +35,6 @@ class RunSummary:
     done: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
-    notes: list[str] = field(default_factory=list)
 
 
 def _without_none(value: Any) -> Any:
@@ -178,7 +177,6 @@ def run(
                     steps_done += outcome["result"]["steps"]
                     for note in outcome["result"].get("notes", []):
                         console.print(f"note: {note}", markup=False, highlight=False, soft_wrap=True)
-                    summary.notes.extend(outcome["result"].get("notes", []))
                 else:
                     store.record_failure(job_id, outcome["error"])
                     summary.failed[job_id] = outcome["error"]
