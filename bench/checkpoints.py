@@ -143,16 +143,29 @@ def restore_buffer(buffer: Any, arrays: dict[str, np.ndarray], position: dict[st
 # --- writing and reading -------------------------------------------------------------------------
 
 
+def _is_population(agent: Any) -> bool:
+    from algos.population import Population
+
+    return isinstance(agent, Population)
+
+
 def save(root: Path, chunk: int, agent: Any, progress: dict[str, Any]) -> Path:
-    """Write chunk ``chunk``'s checkpoint atomically (a temporary folder renamed into place)."""
+    """Write chunk ``chunk``'s checkpoint atomically (a temporary folder renamed into place).
+
+    ``agent`` is an SB3 agent or an :class:`algos.population.Population` (its stacked tensors, its
+    members' generator states and their buffers ``[K, rows, ...]``, in the same four files).
+    """
     import torch as th
 
     tmp = root / f"chunk-{chunk}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    tensors, attributes = agent_state(agent)
+    if _is_population(agent):
+        tensors, attributes, arrays, position = agent.state()
+    else:
+        tensors, attributes = agent_state(agent)
+        arrays, position = buffer_arrays(agent.replay_buffer)
     th.save(tensors, tmp / STATE)
-    arrays, position = buffer_arrays(agent.replay_buffer)
     with (tmp / REPLAY).open("wb") as f:
         np.savez(f, **arrays)
     (tmp / PROGRESS).write_text(json.dumps({**progress, "chunk": chunk, "attributes": attributes, "buffer": position}))
@@ -192,12 +205,17 @@ def _read(path: Path, agent: Any) -> dict[str, Any]:
             raise CheckpointError(f"{name} does not match its digest (damaged or edited)")
     try:
         progress = json.loads((path / PROGRESS).read_text())
-        tensors = th.load(path / STATE, map_location=agent.device, weights_only=True)
-        restore_agent(agent, tensors, progress["attributes"])
+        tensors = th.load(path / STATE, map_location="cpu", weights_only=True)
+        arrays = None
         if REPLAY in expected:
             with np.load(path / REPLAY, allow_pickle=False) as replay:
                 arrays = {key: replay[key] for key in replay.files}
-            restore_buffer(agent.replay_buffer, arrays, progress["buffer"])
+        if _is_population(agent):
+            agent.restore(tensors, progress["attributes"], arrays, progress["buffer"] if arrays is not None else None)
+        else:
+            restore_agent(agent, tensors, progress["attributes"])
+            if arrays is not None:
+                restore_buffer(agent.replay_buffer, arrays, progress["buffer"])
         progress["has_replay"] = REPLAY in expected
     except CheckpointError:
         raise

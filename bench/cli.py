@@ -145,6 +145,26 @@ def run_command(
         float | None,
         typer.Option("--job-timeout", help="End a job running longer than this many seconds, as a failure."),
     ] = None,
+    trainer: Annotated[
+        str | None,
+        typer.Option(
+            "--trainer",
+            help="population (the built-in agents' seeds trained together) or sb3 (one process per job). "
+            "Default: population for built-in agents, sb3 for plug-ins.",
+        ),
+    ] = None,
+    precision: Annotated[
+        str, typer.Option("--precision", help="Population trainer: fp32 (exact) or bf16 (autocast matmuls).")
+    ] = "fp32",
+    device: Annotated[str, typer.Option("--device", help="Population trainer: cpu, cuda or cuda:N.")] = "cpu",
+    members_per_job: Annotated[
+        int | None,
+        typer.Option("--members-per-job", help="Population trainer: at most N seeds per population (default: all)."),
+    ] = None,
+    dry_run: Annotated[
+        bool,
+        typer.Option("--dry-run", help="Print the jobs, steps, memory and estimated wall time; train nothing."),
+    ] = False,
 ) -> None:
     """Train and evaluate every agent on every split of a suite; resume it if it ran before."""
     from bench import report, runner
@@ -157,7 +177,16 @@ def run_command(
         agents=_split_list(agents),
         domain_ids=_split_list(domain_ids),
         trace=trace,
+        trainer=trainer,
+        precision=precision,
+        device=device,
+        members_per_job=members_per_job,
     )
+    if dry_run:
+        from bench import estimate
+
+        estimate.print_estimate(plan, workers, _console())
+        return
     console = _console(stderr=True)
     try:
         summary = runner.run(

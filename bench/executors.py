@@ -28,7 +28,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from bench.suite import Job
+from bench.suite import Job, PopulationJob
 
 EXECUTORS = ("local", "ray")
 Outcome = dict[str, Any]
@@ -50,7 +50,7 @@ def run_job_safely(job_data: dict[str, Any], run_dir: str, job_timeout: float | 
     """Run one job; any exception comes back as its traceback instead of killing the pool."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:  # the worker's imports (torch, SB3, the engines) are not the job's time
-        from bench.jobs import run_job
+        from bench.jobs import run_job, run_population
     except Exception:
         return {"ok": False, "error": traceback.format_exc()}
 
@@ -61,7 +61,8 @@ def run_job_safely(job_data: dict[str, Any], run_dir: str, job_timeout: float | 
         deadline = time.monotonic() + job_timeout + HARD_GRACE_S
         _hard_deadline[0] = deadline
     try:
-        return {"ok": True, "result": run_job(job_data, run_dir)}
+        entry = run_population if "members" in job_data else run_job
+        return {"ok": True, "result": entry(job_data, run_dir)}
     except JobTimeout:
         return {
             "ok": False,
@@ -93,7 +94,7 @@ def _start_watch(driver: int) -> None:
 
 
 def local(
-    jobs: Sequence[Job], run_dir: str, workers: int, job_timeout: float | None = None
+    jobs: Sequence[Job | PopulationJob], run_dir: str, workers: int, job_timeout: float | None = None
 ) -> Iterator[tuple[str, Outcome]]:
     # spawn, not fork: PyBullet clients and torch threads do not survive a fork cleanly
     ctx = multiprocessing.get_context("spawn")
@@ -121,7 +122,11 @@ def local(
 
 
 def ray(
-    jobs: Sequence[Job], run_dir: str, workers: int, address: str | None = None, job_timeout: float | None = None
+    jobs: Sequence[Job | PopulationJob],
+    run_dir: str,
+    workers: int,
+    address: str | None = None,
+    job_timeout: float | None = None,
 ) -> Iterator[tuple[str, Outcome]]:
     try:
         import ray as ray_lib

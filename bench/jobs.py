@@ -29,7 +29,7 @@ import numpy as np
 
 from algos.base import NonFiniteError
 from bench import checkpoints, traces
-from bench.suite import Job
+from bench.suite import Job, PopulationJob
 from domains.splits import stream_seed
 
 MAX_EVAL_STEPS = 1000  # PAPER.md 4: one episode of at most 1000 steps per draw
@@ -220,3 +220,103 @@ def run_job(job_data: dict[str, Any], run_dir: str) -> dict[str, Any]:
         "episodes": episodes,
         "notes": notes,
     }
+
+
+# --- population jobs ------------------------------------------------------------------------------
+
+
+def train_population(pjob: PopulationJob, run_dir: Path, notes: list[str] | None = None) -> tuple[Any, list, list]:
+    """Train (or resume) a population job: its members' seeds together, chunk by chunk as :func:`train` does.
+
+    Each member keeps what its per-job run would have: its own train-split environment seeded by its
+    seed, its chunk seeds (``chunk_seed(seed, chunk)`` re-seeds its generators and starts a new
+    episode), its N-chain blocks and block warm-up. The whole population is checkpointed after
+    every chunk, in the same data-only format. Returns the population, its members' SB3 models (built
+    from the job, filled by ``export`` after training) and their environments.
+    """
+    import torch as th
+
+    import algos
+    import domains
+    from algos.population import Population
+
+    notes = [] if notes is None else notes
+    th.set_num_threads(1)
+    jobs = pjob.jobs
+    first_job = jobs[0]
+    envs = [domains.make(j.domain, split="train", seed=j.seed) for j in jobs]
+    root = run_dir / "checkpoints" / pjob.job_id
+    curves: list[list[list[float]]] = [[] for _ in jobs]
+
+    built: dict[str, list] = {}
+
+    def build() -> Any:  # from the run's suite, never from anything a checkpoint names
+        models = [
+            algos.make(j.agent, env, seed=j.seed, **copy.deepcopy(j.agent_kwargs))
+            for j, env in zip(jobs, envs, strict=True)
+        ]
+        population = Population(models, precision=pjob.precision, device=pjob.device)
+        for m in models:
+            m.replay_buffer = None  # the population holds the members' buffers
+        built["models"] = models  # the members of the population returned last, the one that trains
+        return population
+
+    population, loaded = checkpoints.load_latest(root, build)
+    first = 0
+    if loaded is not None:
+        notes.extend(f"{pjob.job_id}: {note}" for note in loaded.notes)
+        if loaded.chunk >= 0 and not loaded.progress["has_replay"] and loaded.chunk < first_job.chunks - 1:
+            notes.append(f"{pjob.job_id}: checkpoint chunk-{loaded.chunk} has no replay buffer; the job starts over")
+            population = build()
+        elif loaded.chunk >= 0:
+            first = loaded.chunk + 1
+            curves = loaded.progress["curves"]
+
+    def on_episode(k: int, timestep: int, episode_return: float, length: int) -> None:
+        curves[k].append([timestep, episode_return, length])
+
+    per_chunk = first_job.steps // first_job.chunks
+    for chunk in range(first, first_job.chunks):
+        steps = per_chunk if chunk < first_job.chunks - 1 else first_job.steps - per_chunk * (first_job.chunks - 1)
+        seeds = [chunk_seed(j.seed, chunk) for j in jobs]
+        population.seed(seeds)
+        for env, job in zip(envs, jobs, strict=True):
+            _set_block(env, job, chunk)
+        population.start_episodes(envs, seeds)  # a new episode at every chunk start, resumed or not
+        with _block_warmup(population, first_job, chunk):
+            population.learn(envs, steps, on_episode=on_episode)
+        for job, curve in zip(jobs, curves, strict=True):
+            _check_curve(curve, job)
+        checkpoints.save(root, chunk, population, {"timesteps": population.num_timesteps, "curves": curves})
+    models = built["models"]
+    for k, job in enumerate(jobs):
+        population.export(k, models[k])
+        if job.blocks > 1:  # evaluate "train" on the final block's chain
+            _set_block(envs[k], job, job.chunks - 1)
+        if job.trace:
+            traces.write_training(run_dir / "traces" / f"{job.job_id}-training.rrd", job.job_id, curves[k], [])
+    return population, models, list(zip(envs, curves, strict=True))
+
+
+def run_population(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
+    """A population job's entry point in a worker: one result per member, each as :func:`run_job` gives it."""
+    pjob = PopulationJob.from_dict(data)
+    notes: list[str] = []
+    start = time.perf_counter()
+    population, models, members = train_population(pjob, Path(run_dir), notes)
+    train_wall = time.perf_counter() - start
+    results = []
+    for job, model, (env, curve) in zip(pjob.jobs, models, members, strict=True):
+        t0 = time.perf_counter()
+        episodes = evaluate(model, job, env, Path(run_dir))
+        results.append(
+            {
+                "job_id": job.job_id,
+                "steps": int(population.num_timesteps),
+                "wall_s": train_wall / len(pjob.jobs) + time.perf_counter() - t0,
+                "curve": curve,
+                "episodes": episodes,
+                "notes": notes if not results else [],
+            }
+        )
+    return {"job_id": pjob.job_id, "members": results, "steps": sum(r["steps"] for r in results)}

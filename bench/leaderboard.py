@@ -70,8 +70,11 @@ class Entry(BaseModel):
 
 
 def suite_hash(resolved: dict[str, Any]) -> str:
-    """The identity of a suite's protocol, whatever agents ran it: domains, budgets, evaluation, scale."""
-    protocol = {k: v for k, v in resolved.items() if k not in ("agents", "trace")}  # tracing changes no score
+    """The identity of a suite's protocol, whatever agents ran it and however they trained: domains, budgets,
+    evaluation, scale (an entry records its trainer and precision beside it)."""
+    protocol = {
+        k: v for k, v in resolved.items() if k not in ("agents", "trace", "training")
+    }  # tracing changes no score
     return hashlib.sha256(json.dumps(protocol, sort_keys=True).encode()).hexdigest()[:12]
 
 

@@ -24,7 +24,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from bench import checkpoints, executors
 from bench.store import Store, StoreError
-from bench.suite import Plan, check_plan, versions
+from bench.suite import Job, Plan, PopulationJob, check_plan, versions
 
 LOCK = ".lock"
 
@@ -150,9 +150,11 @@ def run(
     summary = RunSummary(run_dir)
     try:
         status = store.status()
-        todo = [j for j in plan.jobs if status.get(j.job_id) != "done"]
+        units = plan.units()
+        todo = [u for u in units if any(status.get(j.job_id) != "done" for j in _members(u))]
         summary.skipped = [j.job_id for j in plan.jobs if status.get(j.job_id) == "done"]
-        total_steps = sum(j.steps for j in todo)
+        check_memory(todo, min(workers, max(1, len(todo))))
+        total_steps = sum(j.steps for u in todo for j in _members(u) if status.get(j.job_id) != "done")
         console = console or Console(stderr=True)
         show = console.is_terminal
         progress = Progress(
@@ -169,26 +171,38 @@ def run(
         with progress:
             task = progress.add_task(f"{escape(plan.suite)} jobs", total=len(todo), rate="", eta="?")
             n_workers = min(workers, max(1, len(todo)))
-            for job_id, outcome in _outcomes(todo, run_dir, executor, n_workers, address, job_timeout):
-                if outcome["ok"]:
-                    outcome = _store_result(store, run_dir, outcome)
-                if outcome["ok"]:
-                    summary.done.append(job_id)
-                    steps_done += outcome["result"]["steps"]
-                    for note in outcome["result"].get("notes", []):
-                        console.print(f"note: {note}", markup=False, highlight=False, soft_wrap=True)
-                else:
-                    store.record_failure(job_id, outcome["error"])
-                    summary.failed[job_id] = outcome["error"]
+            by_id = {u.job_id: u for u in todo}
+            for unit_id, unit_outcome in _outcomes(todo, run_dir, executor, n_workers, address, job_timeout):
+                unit = by_id[unit_id]
+                for job_id, outcome in _member_outcomes(unit, unit_outcome):
+                    if status.get(job_id) == "done":
+                        continue  # stored by an earlier run (a population rerun for its other members)
+                    if outcome["ok"]:
+                        outcome = _store_result(store, outcome)
+                    if outcome["ok"]:
+                        summary.done.append(job_id)
+                        steps_done += outcome["result"]["steps"]
+                        for note in outcome["result"].get("notes", []):
+                            console.print(f"note: {note}", markup=False, highlight=False, soft_wrap=True)
+                    else:
+                        store.record_failure(job_id, outcome["error"])
+                        summary.failed[job_id] = outcome["error"]
+                if all(j.job_id in summary.done or status.get(j.job_id) == "done" for j in _members(unit)):
+                    checkpoints.drop_replay(run_dir / "checkpoints" / unit_id)
                 elapsed = time.perf_counter() - start
                 rate = steps_done / elapsed if elapsed > 0 else 0.0
                 remaining = max(total_steps - steps_done, 0)
                 eta = f"{remaining / rate / 60:.0f} min" if rate > 0 else "?"
                 progress.update(task, advance=1, rate=f"{rate:.0f} steps/s", eta=eta)
                 if not show:
-                    mark = "done" if outcome["ok"] else "FAILED"
+                    mark = (
+                        "done"
+                        if unit_outcome["ok"] and not any(j.job_id in summary.failed for j in _members(unit))
+                        else "FAILED"
+                    )
+                    finished = sum(1 for u in todo if u.job_id in by_id and _settled(u, summary))
                     console.print(
-                        f"[{len(summary.done) + len(summary.failed)}/{len(todo)}] {job_id} {mark}",
+                        f"[{finished}/{len(todo)}] {unit_id} {mark}",
                         markup=False,
                         highlight=False,
                     )
@@ -198,7 +212,82 @@ def run(
     return summary
 
 
-def _store_result(store: Store, run_dir: Path, outcome: dict[str, Any]) -> dict[str, Any]:
+def _members(unit: Job | PopulationJob) -> tuple[Job, ...]:
+    return unit.jobs if isinstance(unit, PopulationJob) else (unit,)
+
+
+def _settled(unit: Job | PopulationJob, summary: RunSummary) -> bool:
+    return all(j.job_id in summary.done or j.job_id in summary.failed for j in _members(unit))
+
+
+def _member_outcomes(unit: Job | PopulationJob, outcome: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """A unit's outcome as one outcome per job: a population's members each get their own result, or its error."""
+    if not isinstance(unit, PopulationJob):
+        return [(unit.job_id, outcome)]
+    if not outcome["ok"]:
+        return [(j.job_id, outcome) for j in unit.jobs]
+    results = {r["job_id"]: r for r in outcome["result"]["members"]}
+    missing = {"ok": False, "error": f"population job {unit.job_id} returned no result for this member"}
+    return [
+        (j.job_id, {"ok": True, "result": results[j.job_id]} if j.job_id in results else missing) for j in unit.jobs
+    ]
+
+
+def check_memory(units: list[Job | PopulationJob], workers: int, available: int | None = None) -> None:
+    """Refuse, before anything trains, a run whose replay buffers cannot fit in memory at once.
+
+    The need is the ``workers`` largest units' buffers together (a buffer never holds more rows than
+    its job's steps), against the memory the system reports available now.
+    """
+    needs = sorted((unit_memory(u), u.job_id) for u in units)[-workers:] if units else []
+    need = sum(n for n, _ in needs)
+    available = _available_memory() if available is None else available
+    if available is None or need <= available:
+        return
+    largest, name = needs[-1]
+    raise ValueError(
+        f"the replay buffers need {need / 2**30:.1f} GiB at once ({len(needs)} worker(s); the largest, {name}, "
+        f"{largest / 2**30:.1f} GiB) but {available / 2**30:.1f} GiB is available. Fix: fewer seeds per population "
+        "(--members-per-job N), fewer --workers, or a smaller buffer_size in the suite's [agent_defaults]"
+    )
+
+
+def unit_memory(unit: Job | PopulationJob) -> int:
+    """Bytes of a unit's replay buffers (float32), from its domain's spaces and its agent's buffer size."""
+    from algos.population import buffer_bytes
+
+    jobs = _members(unit)
+    obs_dim, act_dim = _space_dims(jobs[0].domain)
+    size = int(jobs[0].agent_kwargs.get("buffer_size", 1_000_000))
+    return buffer_bytes(len(jobs), size, obs_dim, act_dim, steps=jobs[0].steps)
+
+
+_DIMS: dict[str, tuple[int, int]] = {}
+
+
+def _space_dims(domain: str) -> tuple[int, int]:
+    if domain not in _DIMS:
+        import numpy as np
+
+        import domains
+
+        env = domains.make(domain, split="train", seed=0)
+        _DIMS[domain] = (int(np.prod(env.observation_space.shape)), int(np.prod(env.action_space.shape)))
+        env.close()
+    return _DIMS[domain]
+
+
+def _available_memory() -> int | None:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
+def _store_result(store: Store, outcome: dict[str, Any]) -> dict[str, Any]:
     """Store a finished job; a result the store cannot take becomes that job's failure, not the driver's."""
     result = outcome["result"]
     try:
@@ -207,5 +296,4 @@ def _store_result(store: Store, run_dir: Path, outcome: dict[str, Any]) -> dict[
         raise  # the store itself is broken: nothing more can be recorded
     except Exception as err:  # malformed data from a worker (a duplicate row, a NaN) fails its job only
         return {"ok": False, "error": f"the job's result could not be stored: {type(err).__name__}: {err}"}
-    checkpoints.drop_replay(run_dir / "checkpoints" / result["job_id"])
     return outcome

@@ -107,6 +107,40 @@ class Job:
 
 
 @dataclass(frozen=True)
+class PopulationJob:
+    """The seeds of one (domain, agent) trained together as a population (:mod:`algos.population`).
+
+    Its members are ordinary jobs: each gets its own result, stored under its own job id, exactly as
+    the per-job path stores it. Only the checkpoints are the population's (``checkpoints/<job_id>/``).
+    """
+
+    job_id: str
+    jobs: tuple[Job, ...]
+    precision: str = "fp32"
+    device: str = "cpu"
+
+    @property
+    def steps(self) -> int:
+        return sum(j.steps for j in self.jobs)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "job_id": self.job_id,
+            "members": [j.to_dict() for j in self.jobs],
+            "precision": self.precision,
+            "device": self.device,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> PopulationJob:
+        jobs = tuple(Job.from_dict(j) for j in data["members"])
+        return cls(data["job_id"], jobs, data["precision"], data["device"])
+
+
+TRAINERS = ("population", "sb3")
+
+
+@dataclass(frozen=True)
 class Plan:
     """A suite resolved with its overrides: the jobs of one run directory."""
 
@@ -115,6 +149,37 @@ class Plan:
     scale: float
     resolved: dict[str, Any]
     jobs: tuple[Job, ...] = field(repr=False)
+    device: str = "cpu"  # where population jobs train; only its type ("cpu", "cuda") is in the identity
+
+    @property
+    def training(self) -> dict[str, Any]:
+        """How the agents train: ``{"trainer": {agent: "population"|"sb3"}, "precision", "device", ...}``."""
+        default = {"trainer": {a: "sb3" for a in self.resolved["agents"]}, "precision": "fp32", "device": "cpu"}
+        return self.resolved.get("training", default)
+
+    def trainer(self, agent: str) -> str:
+        return self.training["trainer"].get(agent, "sb3")
+
+    def units(self) -> list[Job | PopulationJob]:
+        """What the executor runs: each job of an agent on the per-job path, and for each (domain, agent)
+        on the population path its seeds in populations of at most ``members_per_job``."""
+        units: list[Job | PopulationJob] = []
+        groups: dict[tuple[str, str], list[Job]] = {}
+        for job in self.jobs:
+            if self.trainer(job.agent) == "population":
+                groups.setdefault((job.domain, job.agent), []).append(job)
+            else:
+                units.append(job)
+        size = self.training.get("members_per_job")
+        for members in groups.values():
+            members.sort(key=lambda j: j.seed)
+            step = size or len(members)
+            for i in range(0, len(members), step):
+                part = members[i : i + step]
+                stem = part[0].job_id[: -len(f"-s{part[0].seed}")]
+                job_id = f"{stem}-pop-s{part[0].seed}-{part[-1].seed}"
+                units.append(PopulationJob(job_id, tuple(part), self.training["precision"], self.device))
+        return units
 
     @property
     def identity(self) -> dict[str, Any]:
@@ -238,8 +303,19 @@ def resolve(
     agents: list[str] | None = None,
     domain_ids: list[str] | None = None,
     trace: int | None = None,
+    trainer: str | None = None,
+    precision: str = "fp32",
+    device: str = "cpu",
+    members_per_job: int | None = None,
 ) -> Plan:
-    """Apply the command line's overrides and expand the suite into its jobs."""
+    """Apply the command line's overrides and expand the suite into its jobs.
+
+    ``trainer``: ``"population"`` (the built-in agents' seeds trained together, :mod:`algos.population`),
+    ``"sb3"`` (one SB3 process per job), or ``None``: population for the built-in agents, sb3 for
+    plug-ins. ``precision`` and ``device`` apply to the population trainer. Where any agent trains as
+    a population, the trainer, precision, device type and ``members_per_job`` enter the run's identity
+    (its results differ from the per-job path's at the level of floating point).
+    """
     import algos  # the harness layer may import agents; agent plug-ins load here
 
     if not (math.isfinite(scale) and scale > 0):
@@ -300,6 +376,7 @@ def resolve(
                 f"agents {other!r} and {job.agent!r} would share the job id {job.job_id!r} (their names differ only "
                 "in punctuation); give one of them another name (e.g. another module alias)"
             )
+    training = _training(list(chosen_agents), trainer, precision, device, members_per_job)
     resolved = {
         "suite": suite.name,
         "scale": scale,
@@ -309,7 +386,60 @@ def resolve(
         "domains": resolved_domains,
         "agents": copy.deepcopy({a: agent_kwargs(suite, a, t, None) for a, t in chosen_agents.items()}),
     }
-    return Plan(suite.name, suite.description, scale, resolved, tuple(jobs))
+    if training is not None:  # absent on the per-job path, so its runs keep the hashes they always had
+        resolved["training"] = training
+    return Plan(suite.name, suite.description, scale, resolved, tuple(jobs), device=device)
+
+
+def _training(
+    agents: list[str], trainer: str | None, precision: str, device: str, members_per_job: int | None
+) -> dict[str, Any] | None:
+    """The resolved training settings, or ``None`` when every agent takes the per-job SB3 path."""
+    from algos.population import PRECISIONS
+    from algos.registry import BUILTIN
+
+    if trainer is not None and trainer not in TRAINERS:
+        raise ValueError(f"unknown --trainer {trainer!r}; known: {', '.join(TRAINERS)}")
+    if precision not in PRECISIONS:
+        raise ValueError(f"unknown --precision {precision!r}; known: {', '.join(PRECISIONS)}")
+    if members_per_job is not None and members_per_job < 1:
+        raise ValueError(f"--members-per-job must be at least 1; got {members_per_job}")
+    plugins = [a for a in agents if a not in BUILTIN]
+    if trainer == "population" and plugins:
+        raise ValueError(
+            f"--trainer population trains the built-in agents ({', '.join(BUILTIN)}); {', '.join(map(repr, plugins))} "
+            "is a plug-in agent: leave --trainer out (plug-ins then take the per-job path) or pass --trainer sb3"
+        )
+    chosen = {a: ("sb3" if trainer == "sb3" or a not in BUILTIN else "population") for a in agents}
+    device_type = _device_type(device)
+    if "population" not in chosen.values():
+        if precision != "fp32" or device_type != "cpu" or members_per_job is not None:
+            raise ValueError(
+                "--precision, --device and --members-per-job apply to the population trainer; "
+                "this run trains every agent per job with SB3 (--trainer sb3 or plug-in agents only)"
+            )
+        return None
+    return {"trainer": chosen, "precision": precision, "device": device_type, "members_per_job": members_per_job}
+
+
+def _device_type(device: str) -> str:
+    import torch as th
+
+    try:
+        parsed = th.device(device)
+    except (RuntimeError, TypeError):
+        raise ValueError(f"unknown --device {device!r}; use cpu, cuda or cuda:N") from None
+    if parsed.type not in ("cpu", "cuda"):
+        raise ValueError(f"--device {device!r}: capbench trains on cpu or cuda; use cpu, cuda or cuda:N")
+    if parsed.type == "cuda":
+        if not th.cuda.is_available():
+            raise ValueError(
+                f"--device {device!r}: CUDA is not available on this machine (torch.cuda.is_available() is False; "
+                f"torch {th.__version__}); use --device cpu, or a machine with a GPU and a CUDA build of torch"
+            )
+        if parsed.index is not None and parsed.index >= th.cuda.device_count():
+            raise ValueError(f"--device {device!r}: this machine has {th.cuda.device_count()} CUDA device(s)")
+    return parsed.type
 
 
 def _non_finite(value: Any, where: str) -> str | None:

@@ -1,0 +1,158 @@
+"""``bench run --dry-run``: what a run would do and how long it would take here, from a short measurement.
+
+For every domain of the plan it measures, on this machine and now, the training speed of one
+built-in agent with the suite's settings (after its warm-up): one SB3 process, and a population of
+``min(seeds, 8)`` members in each precision. The three agents cost about the same per step (the
+same networks; CLAC and MIRL add a marginal), so one agent's speed stands for all. The wall time
+of each trainer is then the longest worker's share when the run's units are dealt to ``workers``
+processes, longest first. Evaluation and the workers' start-up are not included; with several
+workers on a busy machine, expect each to run somewhat slower than measured alone.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import time
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from bench import runner
+from bench.suite import Job, Plan, PopulationJob
+
+CALIBRATION_STEPS = 60  # measured steps after the warm-up
+CALIBRATION_MEMBERS = 8
+
+
+def _measure_sb3(job: Job) -> float:
+    import algos
+    import domains
+
+    env = domains.make(job.domain, split="train", seed=0)
+    kwargs = copy.deepcopy(job.agent_kwargs)
+    kwargs["buffer_size"] = min(int(kwargs.get("buffer_size", 1_000_000)), 10_000)
+    agent = algos.make(job.agent, env, seed=0, **kwargs)
+    agent.learn(int(getattr(agent, "learning_starts", 100)) + 2)
+    start = time.perf_counter()
+    agent.learn(CALIBRATION_STEPS, reset_num_timesteps=False)
+    return CALIBRATION_STEPS / (time.perf_counter() - start)
+
+
+def _measure_population(job: Job, members: int, precision: str, device: str) -> float:
+    import algos
+    import domains
+    from algos.population import Population
+
+    envs = [domains.make(job.domain, split="train", seed=k) for k in range(members)]
+    kwargs = copy.deepcopy(job.agent_kwargs)
+    kwargs["buffer_size"] = min(int(kwargs.get("buffer_size", 1_000_000)), 10_000)
+    models = [algos.make(job.agent, env, seed=k, **copy.deepcopy(kwargs)) for k, env in enumerate(envs)]
+    population = Population(models, precision=precision, device=device)
+    population.learn(envs, population.learning_starts + 2)
+    start = time.perf_counter()
+    population.learn(envs, CALIBRATION_STEPS)
+    return members * CALIBRATION_STEPS / (time.perf_counter() - start)
+
+
+def calibrate(plan: Plan) -> dict[str, dict[str, float]]:
+    """``{domain: {"sb3": steps/s, "population fp32": member-steps/s, "population bf16": ...}}`` measured now."""
+    import torch as th
+
+    from algos.registry import BUILTIN
+
+    th.set_num_threads(1)
+    rates: dict[str, dict[str, float]] = {}
+    for job in plan.jobs:
+        if job.domain in rates:
+            continue
+        same = [j for j in plan.jobs if j.domain == job.domain]
+        builtin = next((j for j in same if j.agent in BUILTIN), None)
+        reference = builtin or job
+        rates[job.domain] = {"sb3": _measure_sb3(reference)}
+        if builtin is not None:
+            members = min(CALIBRATION_MEMBERS, max(sum(1 for j in same if j.agent == builtin.agent), 1))
+            for precision in ("fp32", "bf16"):
+                rates[job.domain][f"population {precision}"] = _measure_population(
+                    builtin, members, precision, plan.device
+                )
+    return rates
+
+
+def makespan(durations: list[float], workers: int) -> float:
+    """The wall time of ``durations`` dealt to ``workers`` processes, longest first, each to the least loaded."""
+    loads = [0.0] * max(1, workers)
+    for d in sorted(durations, reverse=True):
+        loads[loads.index(min(loads))] += d
+    return max(loads)
+
+
+def _hours(seconds: float) -> str:
+    if seconds < 3600:
+        return f"{seconds / 60:.0f} min"
+    if seconds < 72 * 3600:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 86400:.1f} days"
+
+
+def estimate(
+    plan: Plan, workers: int | None = None, rates: dict[str, dict[str, float]] | None = None
+) -> dict[str, Any]:
+    """The dry run's figures: per domain its jobs, steps and buffer memory, and each trainer's wall time."""
+    workers = workers or os.cpu_count() or 1
+    rates = calibrate(plan) if rates is None else rates
+    units = plan.units()
+    by_domain: dict[str, Any] = {}
+    for job in plan.jobs:
+        row = by_domain.setdefault(job.domain, {"jobs": 0, "steps": 0, "rates": rates[job.domain]})
+        row["jobs"] += 1
+        row["steps"] += job.steps
+    for domain, row in by_domain.items():
+        row["memory"] = sum(runner.unit_memory(u) for u in units if runner._members(u)[0].domain == domain)
+    trainers: dict[str, float] = {}
+    for trainer in ("sb3", "population fp32", "population bf16"):
+        durations = []
+        for unit in units:
+            jobs = runner._members(unit)
+            domain_rates = rates[jobs[0].domain]
+            if trainer == "sb3" or trainer not in domain_rates:
+                durations += [j.steps / domain_rates["sb3"] for j in jobs]
+            else:
+                durations.append(sum(j.steps for j in jobs) / domain_rates[trainer])
+        trainers[trainer] = makespan(durations, workers)
+    chosen = "sb3"
+    if any(isinstance(u, PopulationJob) for u in units):
+        chosen = f"population {plan.training['precision']}"
+    return {"workers": workers, "domains": by_domain, "wall_s": trainers, "chosen": chosen, "units": len(units)}
+
+
+def print_estimate(plan: Plan, workers: int | None, console: Console) -> dict[str, Any]:
+    console.print(
+        f"measuring this machine's training speed for {plan.suite} (one agent per domain, a few seconds each)"
+    )
+    figures = estimate(plan, workers)
+    table = Table(title=f"{plan.suite} (dry run: nothing trained, no run directory written)", title_justify="left")
+    for column in ("domain", "jobs", "steps", "replay memory", "sb3 steps/s", "population fp32", "population bf16"):
+        table.add_column(column, justify="left" if column == "domain" else "right")
+    for domain, row in figures["domains"].items():
+        r = row["rates"]
+        table.add_row(
+            domain,
+            str(row["jobs"]),
+            f"{row['steps']:,}",
+            f"{row['memory'] / 2**30:.2f} GiB",
+            f"{r['sb3']:.0f}",
+            f"{r['population fp32']:.0f}" if "population fp32" in r else "-",
+            f"{r['population bf16']:.0f}" if "population bf16" in r else "-",
+        )
+    console.print(table)
+    console.print("steps/s: member env steps per second of whole training, measured now on one core")
+    total = sum(row["steps"] for row in figures["domains"].values())
+    console.print(
+        f"{len(plan.jobs)} jobs in {figures['units']} units, {total:,} training steps, {figures['workers']} workers"
+    )
+    for trainer, seconds in figures["wall_s"].items():
+        mark = "  <- this run" if trainer == figures["chosen"] else ""
+        console.print(f"estimated wall time, {trainer}: {_hours(seconds)}{mark}")
+    return figures

@@ -1,0 +1,150 @@
+"""``bench run`` with the population trainer: grouping, identity, resume after SIGKILL, bad flags, memory, dry run."""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import pytest
+import torch as th
+
+from bench import runner
+from bench.suite import Job, PopulationJob, load_suite, resolve
+from tests.bench.inprocess import cli
+from tests.bench.test_bad_input import refused
+
+BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
+#: one population of 3 members, 2 chunks of 1,000 steps: long enough to be killed in the middle
+ARGS = [
+    "--suite",
+    "smoke",
+    "--domains",
+    "pybullet/double_pendulum",
+    "--agents",
+    "clac",
+    "--seeds",
+    "3",
+    "--scale",
+    "10",
+]
+
+
+def bench(*args):
+    return subprocess.run([*BENCH, *args], capture_output=True, text=True, timeout=600)
+
+
+def report_json(run_dir):
+    result = cli("report", str(run_dir), "--json")
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout)
+
+
+def test_built_in_agents_train_as_one_population_per_domain_and_agent():
+    plan = resolve(load_suite("smoke"))
+    units = plan.units()
+    assert all(isinstance(u, PopulationJob) for u in units)
+    assert sorted(u.job_id for u in units) == sorted(
+        f"{d}-{a}-pop-s0-1" for d in ("nchain", "pybullet-double-pendulum") for a in ("sac", "clac", "mirl")
+    )
+    assert sorted(j.job_id for u in units for j in u.jobs) == sorted(j.job_id for j in plan.jobs)
+    split = resolve(load_suite("smoke"), members_per_job=1).units()
+    assert len(split) == len(plan.jobs) and all(len(u.jobs) == 1 for u in split)
+
+
+def test_the_trainer_is_part_of_the_identity_and_sb3_keeps_the_old_one():
+    population = resolve(load_suite("smoke"))
+    sb3 = resolve(load_suite("smoke"), trainer="sb3")
+    bf16 = resolve(load_suite("smoke"), precision="bf16")
+    assert len({population.hash, sb3.hash, bf16.hash}) == 3
+    assert "training" not in sb3.resolved  # the per-job path's runs and entries keep the hashes they had
+    assert all(isinstance(u, Job) for u in sb3.units())
+    assert population.resolved["training"] == {
+        "trainer": {"sac": "population", "clac": "population", "mirl": "population"},
+        "precision": "fp32",
+        "device": "cpu",
+        "members_per_job": None,
+    }
+
+
+def test_a_plug_in_agent_takes_the_per_job_path_beside_populations():
+    plan = resolve(load_suite("smoke"), agents=["clac", "examples.td3_agent:make_agent"], domain_ids=["nchain"])
+    kinds = {type(u).__name__ for u in plan.units()}
+    assert kinds == {"Job", "PopulationJob"}
+    assert plan.trainer("examples.td3_agent:make_agent") == "sb3"
+
+
+def test_a_population_killed_mid_training_resumes_to_an_uninterrupted_runs_report(tmp_path):
+    clean = bench("run", *ARGS, "--out", str(tmp_path / "clean"))
+    assert clean.returncode == 0, clean.stderr
+    plan = resolve(load_suite("smoke"), domain_ids=["pybullet/double_pendulum"], agents=["clac"], seeds=3, scale=10.0)
+    (unit,) = plan.units()
+    run_dir = tmp_path / "killed" / plan.dirname
+    proc = subprocess.Popen(
+        [*BENCH, "run", *ARGS, "--out", str(tmp_path / "killed")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    first_chunk = run_dir / "checkpoints" / unit.job_id / "chunk-0"
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None and not first_chunk.exists():
+        time.sleep(0.05)
+    time.sleep(0.5)  # into the second chunk
+    os.killpg(proc.pid, signal.SIGKILL)  # the driver and its worker, mid-training
+    proc.wait()
+    assert first_chunk.exists(), "the population never reached its first checkpoint"
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        assert db.execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0] == 0
+    resumed = bench("run", *ARGS, "--out", str(tmp_path / "killed"))
+    assert resumed.returncode == 0, resumed.stderr
+    assert report_json(run_dir) == report_json(tmp_path / "clean" / plan.dirname)
+    (final,) = (run_dir / "checkpoints" / unit.job_id).iterdir()  # the buffers are freed once stored
+    assert sorted(p.name for p in final.iterdir()) == ["digests.json", "progress.json", "state.pt"]
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["--trainer", "jax"], ["unknown --trainer 'jax'", "known: population, sb3"]),
+        (["--precision", "fp8"], ["unknown --precision 'fp8'", "known: fp32, bf16"]),
+        (["--device", "tpu"], ["--device 'tpu'", "use cpu, cuda or cuda:N"]),
+        (["--members-per-job", "0"], ["--members-per-job must be at least 1"]),
+        (["--trainer", "sb3", "--precision", "bf16"], ["apply to the population trainer"]),
+        (
+            ["--trainer", "population", "--agents", "examples.td3_agent:make_agent"],
+            ["is a plug-in agent", "--trainer sb3"],
+        ),
+    ],
+)
+def test_bad_trainer_flags_are_refused(args, says, tmp_path):
+    refused("run", "--suite", "smoke", "--out", str(tmp_path), *args, says=says)
+    assert not list(tmp_path.iterdir())  # refused before a run directory exists
+
+
+@pytest.mark.skipif(th.cuda.is_available(), reason="this machine has CUDA")
+def test_cuda_without_cuda_is_a_clear_error(tmp_path):
+    refused("run", "--suite", "smoke", "--out", str(tmp_path), "--device", "cuda", says=["CUDA is not available"])
+
+
+def test_buffers_that_do_not_fit_are_refused_with_the_need_and_the_fix():
+    plan = resolve(load_suite("paper"), domain_ids=["nchain"])
+    units = plan.units()
+    assert [len(u.jobs) for u in units] == [48, 48, 48]
+    need = runner.unit_memory(units[0])
+    assert need == 48 * 1_000_000 * (2 * 5 + 1 + 2) * 4  # 48 members x 1M transitions of the 5-state chain
+    runner.check_memory(units, 2, available=2 * need)  # fits
+    with pytest.raises(ValueError, match=r"need 4\.6 GiB at once .*--members-per-job N"):
+        runner.check_memory(units, 2, available=need)
+
+
+def test_dry_run_prints_the_estimate_and_trains_nothing(tmp_path):
+    result = cli("run", "--suite", "smoke", "--out", str(tmp_path), "--dry-run")
+    text = " ".join(result.stdout.split())
+    assert result.returncode == 0, result.stderr
+    for words in ("12 jobs in 6 units", "estimated wall time, sb3:", "estimated wall time, population fp32:"):
+        assert words in text, text
+    assert "<- this run" in text
+    assert not list(tmp_path.iterdir())
