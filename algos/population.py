@@ -223,6 +223,7 @@ class Population:
         self._last_obs: np.ndarray | None = None
         self._episode_return = np.zeros(self.K)
         self._episode_length = np.zeros(self.K, dtype=np.int64)
+        self.last_update: dict[str, th.Tensor] | None = None
 
     def _nets(self) -> list[StackedMLP]:
         return [n for n in (self.actor, self.critic, self.critic_target, self.value, self.value_target) if n]
@@ -427,6 +428,7 @@ class Population:
         envs: Sequence[Any],
         steps: int,
         on_episode: Callable[[int, int, float, int], None] | None = None,
+        on_step: Callable[[int], None] | None = None,
     ) -> None:
         """Collect ``steps`` steps in every member's environment, one update per step after ``learning_starts``.
 
@@ -435,7 +437,7 @@ class Population:
         real last observation; only termination, not truncation, cuts the bootstrap), MIRL's beta
         decays, and once more than ``learning_starts`` steps are collected, every member takes
         ``gradient_steps`` updates. ``on_episode(member, timestep, return, length)`` is called at
-        every episode's end.
+        every episode's end, ``on_step(timestep)`` after every step.
         """
         if len(envs) != self.K:
             raise ValueError(f"a population of {self.K} needs {self.K} environments; got {len(envs)}")
@@ -478,7 +480,9 @@ class Population:
                     self.log_coef += math.log(1.0 - self.beta_decay)
             if self.num_timesteps > self.learning_starts:
                 for gradient_step in range(self.gradient_steps):
-                    self.train_step(gradient_step)
+                    self.last_update = self.train_step(gradient_step)
+            if on_step is not None:
+                on_step(self.num_timesteps)
 
     def train_step(self, gradient_step: int = 0) -> dict[str, th.Tensor]:
         """One update of every member on a minibatch of its own buffer, with noise from its own generator."""
@@ -497,6 +501,22 @@ class Population:
                 "reached a checkpoint. Check the environment's rewards and observations, or lower the learning rate."
             )
         return out
+
+    def logs(self) -> list[dict[str, float]]:
+        """Every member's ``train/`` quantities of the last update, under the names its SB3 class logs them."""
+        if self.last_update is None:
+            return [{} for _ in range(self.K)]
+        coef_name = "ent_coef" if self.kind == "sac" else "beta"
+        names = {"coef": coef_name, "coef_loss": f"{coef_name}_loss", "cost": "mutual_information"}
+        values = {
+            f"train/{names.get(k, k)}": v.detach().float().cpu().tolist()
+            for k, v in self.last_update.items()
+            if not (k == "cost" and self.kind == "sac")
+        }
+        if self.kind != "sac":
+            values["train/marginal_mean"] = self.marginal_mean.mean(dim=-1).float().cpu().tolist()
+            values["train/marginal_std"] = self.marginal_var.sqrt().mean(dim=-1).float().cpu().tolist()
+        return [{name: float(v[k]) for name, v in values.items()} for k in range(self.K)]
 
     # --- export, and state as data ---------------------------------------------------------------
 

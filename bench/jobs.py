@@ -247,6 +247,8 @@ def train_population(pjob: PopulationJob, run_dir: Path, notes: list[str] | None
     envs = [domains.make(j.domain, split="train", seed=j.seed) for j in jobs]
     root = run_dir / "checkpoints" / pjob.job_id
     curves: list[list[list[float]]] = [[] for _ in jobs]
+    samples: list[list] = [[] for _ in jobs]  # the agents' logged quantities, with tracing on
+    every = max(1, first_job.steps // traces.MAX_TRAINING_POINTS)
 
     built: dict[str, list] = {}
 
@@ -271,9 +273,17 @@ def train_population(pjob: PopulationJob, run_dir: Path, notes: list[str] | None
         elif loaded.chunk >= 0:
             first = loaded.chunk + 1
             curves = loaded.progress["curves"]
+            samples = loaded.progress.get("samples", samples)
 
     def on_episode(k: int, timestep: int, episode_return: float, length: int) -> None:
         curves[k].append([timestep, episode_return, length])
+
+    def on_step(timestep: int) -> None:
+        if first_job.trace and (not samples[0] or timestep - samples[0][-1][0] >= every):
+            logs = population.logs()
+            if logs[0]:
+                for k, values in enumerate(logs):
+                    samples[k].append([timestep, values])
 
     per_chunk = first_job.steps // first_job.chunks
     for chunk in range(first, first_job.chunks):
@@ -284,17 +294,18 @@ def train_population(pjob: PopulationJob, run_dir: Path, notes: list[str] | None
             _set_block(env, job, chunk)
         population.start_episodes(envs, seeds)  # a new episode at every chunk start, resumed or not
         with _block_warmup(population, first_job, chunk):
-            population.learn(envs, steps, on_episode=on_episode)
+            population.learn(envs, steps, on_episode=on_episode, on_step=on_step)
         for job, curve in zip(jobs, curves, strict=True):
             _check_curve(curve, job)
-        checkpoints.save(root, chunk, population, {"timesteps": population.num_timesteps, "curves": curves})
+        progress = {"timesteps": population.num_timesteps, "curves": curves, "samples": samples}
+        checkpoints.save(root, chunk, population, progress)
     models = built["models"]
     for k, job in enumerate(jobs):
         population.export(k, models[k])
         if job.blocks > 1:  # evaluate "train" on the final block's chain
             _set_block(envs[k], job, job.chunks - 1)
         if job.trace:
-            traces.write_training(run_dir / "traces" / f"{job.job_id}-training.rrd", job.job_id, curves[k], [])
+            traces.write_training(run_dir / "traces" / f"{job.job_id}-training.rrd", job.job_id, curves[k], samples[k])
     return population, models, list(zip(envs, curves, strict=True))
 
 

@@ -85,9 +85,11 @@ def test_the_run_directory_is_small_and_holds_no_pickles(smoke_run):
     files = [p for p in run_dir.rglob("*") if p.is_file() and not p.name.endswith(("-wal", "-shm"))]  # sqlite's own
     assert sum(p.stat().st_size for p in files) < 100 * 2**20  # it was 826 MB with whole pickled 1e6-slot buffers
     assert not [p for p in files if p.suffix in (".pkl", ".zip", ".pickle")]
-    for job in SMOKE.jobs:  # a finished job keeps its final weights, not its replay buffer
-        (final,) = (run_dir / "checkpoints" / job.job_id).iterdir()
-        assert final.name == f"chunk-{job.chunks - 1}"
+    units = SMOKE.units()  # the built-in agents' seeds train as populations, one checkpoint folder each
+    assert sorted(p.name for p in (run_dir / "checkpoints").iterdir()) == sorted(u.job_id for u in units)
+    for unit in units:  # a finished job keeps its final weights, not its replay buffer
+        (final,) = (run_dir / "checkpoints" / unit.job_id).iterdir()
+        assert final.name == f"chunk-{unit.jobs[0].chunks - 1}"
         assert sorted(p.name for p in final.iterdir()) == ["digests.json", "progress.json", "state.pt"]
 
 
