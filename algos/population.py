@@ -26,6 +26,7 @@ the targets, log-probabilities, losses, Adam's state and the master weights stay
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -224,6 +225,7 @@ class Population:
         self._episode_return = np.zeros(self.K)
         self._episode_length = np.zeros(self.K, dtype=np.int64)
         self.last_update: dict[str, th.Tensor] | None = None
+        self.env_seconds = 0.0  # time spent stepping the members' environments (what overlapping could save)
 
     def _nets(self) -> list[StackedMLP]:
         return [n for n in (self.actor, self.critic, self.critic_target, self.value, self.value_target) if n]
@@ -459,6 +461,7 @@ class Population:
             rewards = np.empty(self.K, np.float32)
             dones = np.zeros(self.K, np.float32)
             self.num_timesteps += 1
+            started = time.perf_counter()
             for k, env in enumerate(envs):
                 o, r, terminated, truncated, _ = env.step(actions[k])
                 o = np.asarray(o, np.float32).reshape(-1)
@@ -473,6 +476,7 @@ class Population:
                     self._episode_return[k], self._episode_length[k] = 0.0, 0
                     o = np.asarray(env.reset()[0], np.float32).reshape(-1)
                 next_obs[k] = o
+            self.env_seconds += time.perf_counter() - started
             self._add(obs, stored, scaled, rewards, dones)
             self._last_obs = next_obs
             if self.kind == "mirl" and self.num_timesteps > self.learning_starts:

@@ -62,6 +62,8 @@ class Entry(BaseModel):
     agent: AgentInfo
     versions: dict[str, str]
     machine: str
+    trainer: Literal["sb3", "population"] = "sb3"  # how the agent trained (entries before population training: sb3)
+    precision: Literal["fp32", "bf16"] = "fp32"
     budget: dict[str, int]
     submitted: str
     per_seed: dict[str, dict[str, dict[str, float]]]  # {domain: {split: {seed: mean return}}}
@@ -169,6 +171,7 @@ def submit(
     if target.exists() and not replace:
         raise ValueError(f"an entry named {name!r} is already on the {suite!r} board ({target}); pass --replace")
 
+    trainer = resolved.get("training", {}).get("trainer", {}).get(agent, "sb3")
     per_seed: dict[str, dict[str, dict[str, float]]] = {}
     for domain, by_agent in scoring.seed_scores(data["episodes"]).items():
         if agent in by_agent:
@@ -185,6 +188,8 @@ def submit(
         agent=AgentInfo(name=agent, source=_source(agent), config=resolved["agents"][agent]),
         versions=info["versions"],
         machine=machine or f"{socket.gethostname()}: {os.cpu_count() or 1} cores",
+        trainer=trainer,
+        precision=resolved["training"]["precision"] if trainer == "population" else "fp32",
         budget={d: p["steps"] for d, p in resolved["domains"].items()},
         submitted=datetime.now(UTC).isoformat(timespec="seconds"),
         per_seed=per_seed,
@@ -367,6 +372,13 @@ def _ci(entry: Entry, domain: str, split: str) -> str:
     return "" if cell is None else f" [{cell.ci_low:.1f}, {cell.ci_high:.1f}]"
 
 
+def _trained(entry: Entry) -> str:
+    """How the entry trained, when not the per-job SB3 path in fp32."""
+    if entry.trainer == "sb3" and entry.precision == "fp32":
+        return ""
+    return f" ({entry.trainer}, {entry.precision})"
+
+
 def md(text: object) -> str:
     """User text in a Markdown table cell: HTML escaped, ``|`` and backticks escaped, one line."""
     escaped = html.escape(str(text), quote=False).replace("|", "\\|").replace("`", "\\`")
@@ -399,7 +411,7 @@ def markdown(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str,
             lines.append(
                 f"| {rank} | {md(name)} | {md(e.agent.name)} | {seeds} | "
                 + " | ".join(values)
-                + f" | {e.budget.get(domain, 0):,} steps | {md(e.machine)} |"
+                + f" | {e.budget.get(domain, 0):,} steps | {md(e.machine)}{_trained(e)} |"
             )
         traced = [(n, e) for n, e in entries.items() if e.traces.get(domain)]
         if traced:

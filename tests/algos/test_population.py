@@ -194,3 +194,44 @@ def test_settings_the_population_does_not_implement_are_refused():
         Population([algos.make("sac", env, seed=0), algos.make("sac", env, seed=1, gamma=0.9)])
     with pytest.raises(ValueError, match="unknown precision 'fp8'"):
         Population([algos.make("sac", env, seed=0)], precision="fp8")
+
+
+def updated_members(precision, device="cpu", value_network=True):
+    """Three CLAC members after one update on the same batch and noise, in the given precision and device."""
+    env = domains.make("pybullet/double_pendulum", split="train", seed=0)
+    models = [algos.make("clac", env, seed=k, value_network=value_network) for k in range(K)]
+    rng = np.random.default_rng(0)
+    for m in models:
+        m.marginal.update(th.tensor(rng.normal(size=1), dtype=th.float32), th.tensor([0.5]))
+    population = Population(models, precision=precision, device=device)
+    g = th.Generator().manual_seed(0)
+
+    def randn(*shape):
+        return th.randn(*shape, generator=g).to(device)
+
+    batch = Batch(
+        randn(K, B, 9), randn(K, B, 1).tanh(), randn(K, B, 9), randn(K, B, 1), th.zeros(K, B, 1, device=device)
+    )
+    population.update(batch, (randn(K, B, 1), randn(K, B, 1)))
+    return population, [parameters(population.export(k, m)) for k, m in enumerate(models)], models
+
+
+def test_bf16_keeps_master_weights_and_outputs_in_fp32_and_moves_at_most_an_adam_step_from_fp32():
+    _, exact, _ = updated_members("fp32")
+    bf16, rounded, models = updated_members("bf16")
+    assert all(p.dtype == th.float32 for p in bf16.actor.parameters())
+    mean, log_std = bf16.policy(th.randn(K, 4, 9))
+    assert mean.dtype == log_std.dtype == th.float32  # the output layers run in fp32
+    lr = models[0].lr_schedule(1)
+    for a, b in zip(exact, rounded, strict=True):
+        worst = max(float((a[n] - b[n]).abs().max()) for n in a if n != "log_coef")
+        assert 0 < worst <= 2 * lr * 1.001  # bf16 can flip an Adam step's sign, never more
+        assert any(not th.equal(a[n], b[n]) for n in a)
+
+
+@pytest.mark.skipif(not th.cuda.is_available(), reason="needs CUDA")
+def test_a_cuda_population_updates_as_the_cpu_one():
+    _, cpu, _ = updated_members("fp32")
+    _, cuda, _ = updated_members("fp32", device="cuda")
+    for a, b in zip(cpu, cuda, strict=True):
+        assert max(float((a[n] - b[n].cpu()).abs().max()) for n in a) < 1e-4

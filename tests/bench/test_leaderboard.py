@@ -57,6 +57,9 @@ def test_submitted_entries_verify(boards):
     assert entry["machine"] == "test machine" and entry["budget"] == {"nchain": 200, "pybullet/double_pendulum": 200}
     assert set(entry["per_seed"]["nchain"]) == {"train", "random", "extreme"}
     assert set(entry["per_seed"]["nchain"]["extreme"]) == {"0", "1"}
+    assert (entry["trainer"], entry["precision"]) == ("sb3", "fp32")  # a plug-in trains per job
+    clac = json.loads((boards / "smoke" / "clac.json").read_text())
+    assert (clac["trainer"], clac["precision"]) == ("population", "fp32")  # the built-ins' default
 
 
 def test_a_hand_edited_score_fails_verify_naming_the_entry(boards):
@@ -206,6 +209,7 @@ def test_the_committed_boards_verify():
     entries, _ = leaderboard.read_board(root, "quick")
     assert sorted(entries) == ["clac", "mirl", "sac"]
     assert all(e.overrides["scale"] == 1.0 for e in entries.values())
+    assert all((e.trainer, e.precision) == ("population", "fp32") for e in entries.values())  # the default trainer
     paper, _ = leaderboard.read_board(root, "paper")
     assert paper == {}
 
