@@ -414,6 +414,19 @@ class Population:
         self.marginal_var = th.where(started, new_var, var)
         self.marginal_count = self.marginal_count + 1
 
+    def predict(self, obs: np.ndarray) -> np.ndarray:
+        """Every member's deterministic action (``tanh`` of the policy's mean, in the environment's units) for
+        its observation ``[K, obs]``, as ``model.predict(obs, deterministic=True)`` gives it; in float32 whatever
+        the training precision (the master weights), so a bf16 run is evaluated on the weights it learned."""
+        autocast, self.actor.autocast = self.actor.autocast, None
+        try:
+            with th.no_grad():
+                mean, _ = self.policy(self._obs_tensor(obs))
+        finally:
+            self.actor.autocast = autocast
+        scaled = th.tanh(mean[:, 0]).float().cpu().numpy()
+        return (self.low + 0.5 * (scaled + 1.0) * (self.high - self.low)).astype(np.float32)
+
     def unscale(self, scaled: np.ndarray) -> np.ndarray:
         return self.low + 0.5 * (scaled + 1.0) * (self.high - self.low)
 

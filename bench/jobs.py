@@ -316,18 +316,98 @@ def run_population(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
     start = time.perf_counter()
     population, models, members = train_population(pjob, Path(run_dir), notes)
     train_wall = time.perf_counter() - start
+    t0 = time.perf_counter()
+    evaluated = evaluate_population(population, models, pjob.jobs, [env for env, _ in members], Path(run_dir))
+    eval_wall = time.perf_counter() - t0
     results = []
-    for job, model, (env, curve) in zip(pjob.jobs, models, members, strict=True):
-        t0 = time.perf_counter()
-        episodes = evaluate(model, job, env, Path(run_dir))
+    for job, episodes, (_, curve) in zip(pjob.jobs, evaluated, members, strict=True):
         results.append(
             {
                 "job_id": job.job_id,
                 "steps": int(population.num_timesteps),
-                "wall_s": train_wall / len(pjob.jobs) + time.perf_counter() - t0,
+                "wall_s": (train_wall + eval_wall) / len(pjob.jobs),
                 "curve": curve,
                 "episodes": episodes,
                 "notes": notes if not results else [],
             }
         )
     return {"job_id": pjob.job_id, "members": results, "steps": sum(r["steps"] for r in results)}
+
+
+def evaluate_population(
+    population: Any, models: list, jobs: tuple[Job, ...], train_envs: list, run_dir: Path | None = None
+) -> list[list[dict[str, Any]]]:
+    """:func:`evaluate` for every member at once: the members meet each draw together, one environment each,
+    and one stacked forward of the population's policy gives all their deterministic actions per step.
+
+    The same draws, episode seeds, step limit, failure rules and traces as :func:`evaluate` (a traced
+    episode's policy statistics come from the member's exported model); the actions are the population's
+    float32 forward, equal to the exported model's ``predict`` up to float rounding.
+    """
+    import domains
+
+    first = jobs[0]
+    envs = [domains.make(j.domain, seed=j.seed) for j in jobs]
+    if first.domain == "nchain":  # the chain each member was trained on in the final block
+        for env, train_env in zip(envs, train_envs, strict=True):
+            env.unwrapped.base_hidden_values = train_env.unwrapped.base_hidden_values.copy()
+    episodes: list[list[dict[str, Any]]] = [[] for _ in jobs]
+    for split in first.splits:
+        manifest = domains.eval_manifest(first.domain, split, first.eval_episodes, seed=first.eval_seed)
+        recordings = [f"traces/{j.job_id}-{split}.rrd" for j in jobs]
+        tracers = [
+            traces.EpisodeTrace(run_dir / r, j.job_id, split) if j.trace and run_dir else None
+            for j, r in zip(jobs, recordings, strict=True)
+        ]
+        for idx, draw in enumerate(manifest):
+            seed = int(stream_seed(first.eval_seed, split, idx).generate_state(1)[0])
+            started = [env.reset(seed=seed, options={"params": draw}) for env in envs]
+            obs = [o for o, _ in started]
+            traced = [t is not None and idx < j.trace for t, j in zip(tracers, jobs, strict=True)]
+            for k, (env, (_, info)) in enumerate(zip(envs, started, strict=True)):
+                if traced[k]:
+                    tracers[k].start(idx, env, info)
+            totals, lengths = [0.0] * len(jobs), [0] * len(jobs)
+            errors: list[str | None] = [None] * len(jobs)
+            running = [True] * len(jobs)
+            while any(running):
+                actions = population.predict(np.stack([np.asarray(o, np.float32).reshape(-1) for o in obs]))
+                for k, env in enumerate(envs):
+                    if not running[k]:
+                        continue
+                    stats = traces.policy_stats(models[k], obs[k]) if traced[k] else None
+                    action = actions[k].reshape(env.action_space.shape)
+                    if not np.all(np.isfinite(action)):
+                        errors[k] = f"the agent's action at step {lengths[k] + 1} is {action.tolist()}"
+                        running[k] = False
+                        continue
+                    obs[k], reward, terminated, truncated, _ = env.step(action)
+                    totals[k] += float(reward)
+                    lengths[k] += 1
+                    if traced[k]:
+                        tracers[k].step(lengths[k], env, action, float(reward), stats)
+                    if not math.isfinite(totals[k]):
+                        errors[k] = f"the return became {totals[k]} at step {lengths[k]} (reward {float(reward)})"
+                    if errors[k] or terminated or truncated or lengths[k] >= MAX_EVAL_STEPS:
+                        running[k] = False
+            for k, (_, info) in enumerate(started):
+                if traced[k]:
+                    tracers[k].end()
+                episodes[k].append(
+                    {
+                        "split": split,
+                        "idx": idx,
+                        "return": totals[k] if errors[k] is None else None,
+                        "length": lengths[k],
+                        "params": info["params"],
+                        "physics": info["physics"],
+                        "trace": recordings[k] if traced[k] else None,
+                        "error": errors[k],
+                    }
+                )
+        for tracer in tracers:
+            if tracer is not None:
+                tracer.close()
+    for env in envs:
+        env.close()
+    return episodes
