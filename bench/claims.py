@@ -144,15 +144,23 @@ def training_area(rows: list[dict], steps: int) -> float:
 # --- the claims ------------------------------------------------------------------------------------
 
 
-def nchain_claim(curves: list[dict], plan: dict[str, Any]) -> dict[str, Any]:
+def nchain_quantities(curves: list[dict], plan: dict[str, Any]) -> dict[str, dict[str, dict[int, float]]]:
+    """``{quantity: {agent: {seed: value}}}`` of claim 1 from the N-chain's training curves."""
     steps, blocks = plan["steps"], plan.get("blocks", 1)
     start = steps - steps // blocks
-    by = _by(curves, "nchain")
     per: dict[str, dict[str, dict[int, float]]] = {"steps_to_within_5pct": {}, "final_block_reward_per_step": {}}
-    for agent, seeds in by.items():
+    for agent, seeds in _by(curves, "nchain").items():
         measured = {s: recovery(rows, start, steps) for s, rows in seeds.items()}
         per["steps_to_within_5pct"][agent] = {s: m[0] for s, m in measured.items()}
         per["final_block_reward_per_step"][agent] = {s: m[1] for s, m in measured.items()}
+    return per
+
+
+def nchain_claim(curves: list[dict], plan: dict[str, Any]) -> dict[str, Any]:
+    return nchain_verdicts(nchain_quantities(curves, plan))
+
+
+def nchain_verdicts(per: dict[str, dict[str, dict[int, float]]]) -> dict[str, Any]:
     comparisons = []
     for other in OTHERS:
         for quantity, sign in (("steps_to_within_5pct", -1.0), ("final_block_reward_per_step", 1.0)):
@@ -180,13 +188,73 @@ def robot_claim(seed_scores: dict[str, dict[str, dict[int, float]]], domain: str
     return {"claim": 2, "domain": domain, "statement": STATEMENTS[2], "comparisons": comparisons}
 
 
-def training_claim(curves: list[dict], domain: str, steps: int) -> dict[str, Any]:
+def training_areas(curves: list[dict], domain: str, steps: int) -> dict[str, dict[int, float]]:
+    """``{agent: {seed: area}}`` of claim 3 from a domain's training curves."""
     by = _by(curves, domain)
-    area = {agent: {s: training_area(rows, steps) for s, rows in seeds.items()} for agent, seeds in by.items()}
+    return {agent: {s: training_area(rows, steps) for s, rows in seeds.items()} for agent, seeds in by.items()}
+
+
+def training_claim(curves: list[dict], domain: str, steps: int) -> dict[str, Any]:
+    return training_verdict(training_areas(curves, domain, steps), domain)
+
+
+def training_verdict(area: dict[str, dict[int, float]], domain: str) -> dict[str, Any]:
     est = paired_interval(area.get(REFERENCE, {}), area.get(BASELINE, {}), ratio_of_means)
     verdict = side(est[1], est[2], *SIMILAR)
     comparisons = [_comparison("training area, CLAC / SAC", BASELINE, est, verdict)]
     return {"claim": 3, "domain": domain, "statement": STATEMENTS[3], "comparisons": comparisons}
+
+
+def is_robot(domain: str) -> bool:
+    return domain.partition("/")[2] in ("ant", "double_pendulum")
+
+
+def training_summary(
+    curves: list[dict], resolved: dict[str, Any], agent: str
+) -> dict[str, dict[str, dict[str, float]]]:
+    """What a leaderboard entry keeps of one agent's training curves for the claims, per domain and seed:
+    ``training_area`` (claim 3) on the robots, the final block's recovery (claim 1) on the N-chain."""
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for domain, plan in resolved["domains"].items():
+        if domain == "nchain" and plan.get("blocks", 1) > 1:
+            per = nchain_quantities(curves, plan)
+            out[domain] = {q: {str(s): v for s, v in by.get(agent, {}).items()} for q, by in per.items()}
+        elif is_robot(domain):
+            areas = training_areas(curves, domain, plan["steps"]).get(agent, {})
+            out[domain] = {"training_area": {str(s): v for s, v in areas.items()}}
+    return out
+
+
+def from_entries(
+    per_seed: dict[str, dict[str, dict[str, dict[str, float]]]],
+    training: dict[str, dict[str, dict[str, dict[str, float]]]],
+    domains: list[str],
+) -> list[dict[str, Any]]:
+    """The claims from leaderboard entries: ``per_seed[agent][domain][split][seed]`` (evaluation) and
+    ``training[agent][domain][quantity][seed]`` (:func:`training_summary`), for the domains given."""
+
+    def ints(values: dict[str, float]) -> dict[int, float]:
+        return {int(s): v for s, v in values.items()}
+
+    out = []
+    for domain in domains:
+        if domain == "nchain":
+            quantities = ("steps_to_within_5pct", "final_block_reward_per_step")
+            per = {q: {a: ints(t.get(domain, {}).get(q, {})) for a, t in training.items()} for q in quantities}
+            if any(per[q] for q in quantities):
+                out.append(nchain_verdicts(per))
+        elif is_robot(domain):
+            scores = {
+                a: {split: ints(seeds) for split, seeds in p[domain].items()}
+                for a, p in per_seed.items()
+                if domain in p
+            }
+            out.append(robot_claim(scores, domain))
+            areas = {a: ints(t.get(domain, {}).get("training_area", {})) for a, t in training.items()}
+            out.append(training_verdict(areas, domain))
+    for claim in out:
+        claim["verdict"] = overall([c["verdict"] for c in claim["comparisons"] if c["verdict"] is not None])
+    return sorted(out, key=lambda c: (c["claim"], c["domain"]))
 
 
 def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
@@ -199,7 +267,7 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
             if plan.get("blocks", 1) > 1:
                 out.append(nchain_claim(data["curves"], plan))
             continue
-        if domain.partition("/")[2] not in ("ant", "double_pendulum"):
+        if not is_robot(domain):
             continue
         out.append(robot_claim(seed_scores.get(domain, {}), domain))
         out.append(training_claim(data["curves"], domain, plan["steps"]))

@@ -22,8 +22,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from bench import scoring
-from bench.report import load
+from bench import claims, scoring
+from bench.report import PAPER_SUITES, load
 from bench.suite import COEF_PARAM, list_suites, load_suite, resolve
 
 SCHEMA_VERSION = 1
@@ -69,6 +69,8 @@ class Entry(BaseModel):
     per_seed: dict[str, dict[str, dict[str, float]]]  # {domain: {split: {seed: mean return}}}
     scores: dict[str, dict[str, Cell]]  # {domain: {split: summary}}
     traces: dict[str, list[str]] = Field(default_factory=dict)  # {domain: [recordings, relative to the run directory]}
+    # {domain: {quantity: {seed: value}}}: what the paper's claims need of the training curves (bench.claims)
+    training: dict[str, dict[str, dict[str, float]]] = Field(default_factory=dict)
 
 
 def suite_hash(resolved: dict[str, Any]) -> str:
@@ -83,6 +85,12 @@ def suite_hash(resolved: dict[str, Any]) -> str:
 def official_resolved(suite: str) -> dict[str, Any] | None:
     """The official suite as resolved at full budget, or ``None`` for a board of a suite capbench does not ship."""
     return resolve(load_suite(suite)).resolved if suite in list_suites() else None
+
+
+def restricted(official: dict[str, Any], domains: Any) -> dict[str, Any]:
+    """The official suite cut down to ``domains``: the protocol a per-domain entry must match."""
+    keep = set(domains)
+    return {**official, "domains": {d: p for d, p in official["domains"].items() if d in keep}}
 
 
 def official_hash(suite: str) -> str | None:
@@ -147,25 +155,25 @@ def submit(
             f"#{first['idx']}: {first['reason']}); a run with failed episodes cannot be ranked fairly"
         )
     suite = info["suite"]
-    official = official_hash(suite)
+    official = official_resolved(suite)
     if official is not None:
         if resolved["scale"] != 1.0:
             raise ValueError(
                 f"the run is scaled (--scale {resolved['scale']:g}); the official {suite!r} board takes "
                 "full-budget runs only"
             )
-        required = resolve(load_suite(suite)).resolved["domains"]
-        missing = [d for d in required if d not in resolved["domains"]]
-        if missing:
-            raise ValueError(f"the run is not the official {suite!r} suite: it leaves out {', '.join(missing)}")
-        for domain, plan in required.items():
-            have = resolved["domains"].get(domain, {}).get("seeds", 0)
-            if have < plan["seeds"]:
-                raise ValueError(f"{domain}: the run has {have} seeds; the {suite!r} suite requires {plan['seeds']}")
-        if suite_hash(resolved) != official:
+        foreign = [d for d in resolved["domains"] if d not in official["domains"]]
+        if foreign:
+            raise ValueError(f"{', '.join(foreign)}: not a domain of the official {suite!r} suite")
+        for domain in resolved["domains"]:  # a run of some of the suite's domains is an entry for those
+            have, need = resolved["domains"][domain].get("seeds", 0), official["domains"][domain]["seeds"]
+            if have < need:
+                raise ValueError(f"{domain}: the run has {have} seeds; the {suite!r} suite requires {need}")
+        expected = suite_hash(restricted(official, resolved["domains"]))
+        if suite_hash(resolved) != expected:
             raise ValueError(
                 f"the run is not the official {suite!r} suite (its domains, budgets or evaluation differ: suite hash "
-                f"{suite_hash(resolved)} vs {official}); submit to a board of its own name"
+                f"{suite_hash(resolved)} vs {expected}); submit to a board of its own name"
             )
     target = board_dir(root, suite) / f"{name}.json"
     if target.exists() and not replace:
@@ -195,6 +203,7 @@ def submit(
         per_seed=per_seed,
         scores={d: summarise(p) for d, p in per_seed.items()},
         traces=_traces(data["episodes"], agent),
+        training=claims.training_summary(data["curves"], resolved, agent),
     )
     problems = entry_problems(entry, suite, official_resolved(suite))
     if problems:
@@ -251,13 +260,17 @@ def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) ->
     if entry.suite != suite:
         found.append(f"it is an entry of suite {entry.suite!r}, not {suite!r}")
     if official is not None:
-        if entry.suite_hash != suite_hash(official):
-            found.append(f"suite hash {entry.suite_hash} is not the official {suite!r} suite's {suite_hash(official)}")
+        mine = [d for d in official["domains"] if d in entry.per_seed]
+        expected = suite_hash(restricted(official, mine))
+        if entry.suite_hash != expected:
+            which = "" if len(mine) == len(official["domains"]) else f" for its domains ({', '.join(mine) or 'none'})"
+            found.append(f"suite hash {entry.suite_hash} is not the official {suite!r} suite's{which}: {expected}")
+        if not mine:
+            found.append(f"it has results for none of the official {suite!r} suite's domains")
         if entry.overrides.get("scale") != 1.0:
             found.append(f"it was run at --scale {entry.overrides.get('scale')}; the board takes full budgets only")
         for domain, plan in official["domains"].items():
-            if domain not in entry.per_seed:
-                found.append(f"{domain}: no results (the official suite runs it)")
+            if domain not in entry.per_seed:  # a per-domain entry: that domain shows as "not run"
                 continue
             if entry.budget.get(domain) != plan["steps"]:
                 found.append(f"{domain}: budget {entry.budget.get(domain)} steps, the suite's is {plan['steps']}")
@@ -394,8 +407,9 @@ def markdown(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str,
         "",
     ]
     if not entries:
-        lines.append("No entries yet: this board starts empty until a full run of the suite is submitted.")
-    for domain in domains_of(entries):
+        lines.append("No entries yet: this board starts empty until a run of the suite's domains is submitted.")
+    shown = domains_of(entries)
+    for domain in shown:
         lines += [
             f"## {md(domain)}",
             "",
@@ -420,6 +434,12 @@ def markdown(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str,
                 f"- {md(n)} (run {md(e.run_hash)}): " + ", ".join(md(t) for t in e.traces[domain]) for n, e in traced
             ]
         lines.append("")
+    for domain in not_run(suite, entries):
+        lines += [f"## {md(domain)}", "", "Not run: no entry has results for this domain of the suite yet.", ""]
+    for group, found in board_claims(suite, entries):
+        block = claims.markdown(found)
+        block[1] += f" (entries {md(group)})"
+        lines += [*block, ""]
     if left_out:
         lines += [
             "## Entries left out",
@@ -430,6 +450,35 @@ def markdown(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str,
         lines += [f"- {md(n)}: {md('; '.join(p))}" for n, p in sorted(left_out.items())]
         lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def not_run(suite: str, entries: dict[str, Entry]) -> list[str]:
+    """The official suite's domains that no entry has results for (a board of per-domain entries)."""
+    official = official_resolved(suite)
+    shown = domains_of(entries)
+    return [d for d in (official or {}).get("domains", {}) if d not in shown]
+
+
+def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[dict[str, Any]]]]:
+    """On a paper suite's board, the paper's claims computed from the built-in agents' entries, one set per
+    (trainer, precision) that has exactly one entry of CLAC and of at least one of SAC and MIRL."""
+    if suite not in PAPER_SUITES:
+        return []
+    groups: dict[tuple[str, str], dict[str, list[tuple[str, Entry]]]] = {}
+    for name, e in sorted(entries.items()):
+        if e.agent.name in (claims.REFERENCE, *claims.OTHERS):
+            groups.setdefault((e.trainer, e.precision), {}).setdefault(e.agent.name, []).append((name, e))
+    out = []
+    for (trainer, precision), by_agent in sorted(groups.items()):
+        chosen = {a: items[0] for a, items in by_agent.items() if len(items) == 1}
+        if claims.REFERENCE not in chosen or not set(claims.OTHERS) & set(chosen):
+            continue
+        per_seed = {a: e.per_seed for a, (_, e) in chosen.items()}
+        training = {a: e.training for a, (_, e) in chosen.items()}
+        shown = [d for d in domains_of(dict(chosen.values())) if d in chosen[claims.REFERENCE][1].per_seed]
+        label = ", ".join(f"{n} ({a})" for a, (n, _) in sorted(chosen.items())) + f"; {trainer}, {precision}"
+        out.append((label, claims.from_entries(per_seed, training, shown)))
+    return out
 
 
 def _bars_svg(entries: list[tuple[str, Entry]], domain: str) -> str:
@@ -537,6 +586,27 @@ def page(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str, lis
             out.append("<tr>" + "".join(cells) + "</tr>")
         out.append("</tbody></table>")
         out.append(_bars_svg(ranked, domain))
+    for domain in not_run(suite, entries):
+        out.append(
+            f"<h2>{html.escape(domain)}</h2><p>Not run: no entry has results for this domain of the suite yet.</p>"
+        )
+    for group, found in board_claims(suite, entries):
+        out.append(f"<h2>The paper's claims, computed as the paper states them (entries {html.escape(group)})</h2>")
+        for claim in found:
+            out.append(
+                f"<h3>Claim {claim['claim']}, {html.escape(claim['domain'])}: {claim['verdict']}</h3>"
+                f"<p>{html.escape(claim['statement'])}</p><table><tr><th>quantity</th><th>versus</th>"
+                "<th>estimate [95% CI]</th><th>seeds</th><th>verdict</th></tr>"
+            )
+            for c in claim["comparisons"]:
+                value = (
+                    "n/a" if c["estimate"] is None else f"{c['estimate']:.3g} [{c['ci_low']:.3g}, {c['ci_high']:.3g}]"
+                )
+                out.append(
+                    f"<tr><td>{html.escape(c['quantity'])}</td><td>{html.escape(c['versus'])}</td><td>{value}</td>"
+                    f"<td>{c['n_seeds']}</td><td>{c['verdict'] or '-'}</td></tr>"
+                )
+            out.append("</table>")
     if left_out:
         out.append("<h2>Entries left out</h2><p>These entries do not verify and are not ranked:</p><ul>")
         out += [f"<li>{html.escape(n)}: {html.escape('; '.join(p))}</li>" for n, p in sorted(left_out.items())]

@@ -6,6 +6,7 @@ import shutil
 import sqlite3
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -130,10 +131,56 @@ def test_refusals(boards, run_dir, tmp_path):
     (few_dir,) = (tmp_path / "few").iterdir()
     refused(["submit", str(few_dir), "--name", "z", *root], "the run has 1 seeds; the 'smoke' suite requires 2")
 
-    other = bench("run", "--suite", "smoke", "--agents", "sac", "--domains", "nchain", "--out", str(tmp_path / "other"))
+    changed = tmp_path / "smoke.toml"  # the official name with another protocol (3 draws on the N-chain, not 2)
+    changed.write_text(
+        (Path(__file__).resolve().parents[2] / "bench" / "suites" / "smoke.toml")
+        .read_text()
+        .replace("eval_episodes = 2\nblocks = 2", "eval_episodes = 3\nblocks = 2")
+    )
+    other = bench(
+        "run", "--suite", str(changed), "--agents", "sac", "--domains", "nchain", "--out", str(tmp_path / "o")
+    )
     assert other.returncode == 0, other.stderr
-    (other_dir,) = (tmp_path / "other").iterdir()
+    (other_dir,) = (tmp_path / "o").iterdir()
     refused(["submit", str(other_dir), "--name", "z", *root], "is not the official 'smoke' suite")
+
+
+def test_a_run_of_some_of_the_suites_domains_is_an_entry_for_those(tmp_path):
+    """The official protocol for the domains it ran; the board shows the others as not run."""
+    out, root = tmp_path / "runs", tmp_path / "boards"
+    result = bench("run", "--suite", "smoke", "--agents", "sac", "--domains", "nchain", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    (run,) = out.iterdir()
+    assert cli("submit", str(run), "--name", "sac-chain", "--boards", str(root)).returncode == 0
+    verified = cli("leaderboard", "verify", "smoke", "--boards", str(root))
+    assert verified.returncode == 0, verified.stderr
+    assert cli("leaderboard", "show", "smoke", "--boards", str(root)).returncode == 0
+    readme = (root / "smoke" / "README.md").read_text()
+    assert "## nchain" in readme and "sac-chain" in readme.split("## pybullet/double_pendulum")[0]
+    assert "## pybullet/double_pendulum\n\nNot run: no entry has results for this domain" in readme
+    entry = json.loads((root / "smoke" / "sac-chain.json").read_text())
+    entry["budget"]["nchain"] = 100  # the domain it has must still follow the protocol
+    (root / "smoke" / "sac-chain.json").write_text(json.dumps(entry))
+    broken = cli("leaderboard", "verify", "smoke", "--boards", str(root))
+    assert broken.returncode == 1 and "nchain: budget 100 steps, the suite's is 200" in broken.stderr
+
+
+def test_a_paper_suites_board_shows_the_claims_from_its_entries(boards, monkeypatch):
+    """On the boards of the paper suites the three claims are computed from the CLAC / SAC / MIRL entries
+    (smoke stands in for a paper suite here: a real one takes hours to run)."""
+    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    entry = json.loads((boards / "smoke" / "clac.json").read_text())
+    assert set(entry["training"]) == {"nchain", "pybullet/double_pendulum"}
+    assert set(entry["training"]["nchain"]) == {"steps_to_within_5pct", "final_block_reward_per_step"}
+    assert set(entry["training"]["pybullet/double_pendulum"]["training_area"]) == {"0", "1"}
+    assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
+    readme = (boards / "smoke" / "README.md").read_text()
+    assert (
+        "## The paper's claims, computed as the paper states them (entries clac (clac), sac (sac); population" in readme
+    )
+    for claim in ("Claim 1, nchain", "Claim 2, pybullet/double_pendulum", "Claim 3, pybullet/double_pendulum"):
+        assert f"**{claim}: " in readme, claim
+    assert "Claim 2, pybullet/double_pendulum" in (boards / "smoke" / "index.html").read_text()
 
 
 def test_show_ranks_and_writes_markdown_and_html(boards):
@@ -235,7 +282,7 @@ def test_verify_checks_the_protocol_as_submit_does(boards):
     assert result.returncode == 1
     assert "entry 'sac' does not hold" in result.stderr
     assert "nchain/extreme: 1 seeds (0); the suite requires seeds 0-1" in result.stderr
-    assert "nchain: no results (the official suite runs it)" in result.stderr
+    assert "is not the official 'smoke' suite's for its domains (pybullet/double_pendulum)" in result.stderr
     assert "nchain: budget 100 steps, the suite's is 200" in result.stderr
 
 
