@@ -215,6 +215,7 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
         f"{len(failed)} failed, {len(pending)} not finished. Versions: "
         + ", ".join(f"{k} {v}" for k, v in info["versions"].items())
     )
+    lines += ["", f"Training: {training_line(resolved)}."]
     if failed:
         lines += ["", "Failed jobs (rerun the same `bench run` command to retry them): " + ", ".join(failed)]
     broken = data.get("failed_episodes", [])
@@ -276,6 +277,20 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
         lines += [f"![{p.stem}](figures/{p.name})" for p in figures_written]
     lines.append("")
     return "\n".join(lines)
+
+
+def training_line(resolved: dict[str, Any]) -> str:
+    """How the run's agents trained: as populations (precision, device) or one SB3 process per job."""
+    training = resolved.get("training")
+    trainers = training["trainer"] if training else dict.fromkeys(resolved["agents"], "sb3")
+    populations = [a for a, t in trainers.items() if t == "population"]
+    per_job = [a for a, t in trainers.items() if t == "sb3"]
+    parts = []
+    if populations:
+        parts.append(f"{', '.join(populations)} as populations ({training['precision']}, {training['device']})")
+    if per_job:
+        parts.append(f"{', '.join(per_job)} one SB3 process per job")
+    return "; ".join(parts)
 
 
 def write_report(run_dir: Path) -> dict[str, Any]:
