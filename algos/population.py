@@ -414,17 +414,26 @@ class Population:
         self.marginal_var = th.where(started, new_var, var)
         self.marginal_count = self.marginal_count + 1
 
-    def predict(self, obs: np.ndarray) -> np.ndarray:
-        """Every member's deterministic action (``tanh`` of the policy's mean, in the environment's units) for
-        its observation ``[K, obs]``, as ``model.predict(obs, deterministic=True)`` gives it; in float32 whatever
-        the training precision (the master weights), so a bf16 run is evaluated on the weights it learned."""
+    def seed_noise(self, seeds: Sequence[int]) -> None:
+        """Re-seed only the members' torch generators (the policy's noise), e.g. for a stochastic evaluation."""
+        self.generators = [th.Generator(device=self.device).manual_seed(int(s)) for s in seeds]
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """Every member's action for its observation ``[K, obs]``, in the environment's units, as
+        ``model.predict(obs, deterministic)`` gives it: ``tanh`` of the policy's mean, or of a sample
+        ``mean + std * eps`` with ``eps`` from the member's own torch generator (:meth:`seed_noise`). In
+        float32 whatever the training precision (the master weights), so a bf16 run is evaluated on the
+        weights it learned."""
         autocast, self.actor.autocast = self.actor.autocast, None
         try:
             with th.no_grad():
-                mean, _ = self.policy(self._obs_tensor(obs))
+                mean, log_std = self.policy(self._obs_tensor(obs))
+                mean, log_std = mean[:, 0], log_std[:, 0]
+                if not deterministic:
+                    mean = mean + self._noise(1)[:, 0] * (th.ones_like(mean) * log_std.exp())
         finally:
             self.actor.autocast = autocast
-        scaled = th.tanh(mean[:, 0]).float().cpu().numpy()
+        scaled = th.tanh(mean).float().cpu().numpy()
         return (self.low + 0.5 * (scaled + 1.0) * (self.high - self.low)).astype(np.float32)
 
     def unscale(self, scaled: np.ndarray) -> np.ndarray:

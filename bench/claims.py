@@ -260,7 +260,9 @@ def from_entries(
 def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
     """Every claim this run can speak to, each ``{"claim", "domain", "statement", "comparisons", "verdict"}``."""
     resolved = data["info"]["resolved"]
-    seed_scores = scoring.seed_scores(data["episodes"])
+    by_mode = {"deterministic": scoring.seed_scores(data["episodes"])}
+    if data.get("stochastic_episodes"):
+        by_mode["stochastic"] = scoring.seed_scores(data["stochastic_episodes"])
     out = []
     for domain, plan in resolved["domains"].items():
         if domain == "nchain":
@@ -269,11 +271,13 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
             continue
         if not is_robot(domain):
             continue
-        out.append(robot_claim(seed_scores.get(domain, {}), domain))
+        for mode, seed_scores in by_mode.items():  # claim 2 in each evaluation mode the run has
+            out.append({**robot_claim(seed_scores.get(domain, {}), domain), "mode": mode})
         out.append(training_claim(data["curves"], domain, plan["steps"]))
     for claim in out:
+        claim.setdefault("mode", "training")  # claims 1 and 3 read the training curves, not an evaluation
         claim["verdict"] = overall([c["verdict"] for c in claim["comparisons"] if c["verdict"] is not None])
-    return sorted(out, key=lambda c: (c["claim"], c["domain"]))
+    return sorted(out, key=lambda c: (c["claim"], c["domain"], c["mode"]))
 
 
 def markdown(found: list[dict[str, Any]]) -> list[str]:
@@ -283,7 +287,13 @@ def markdown(found: list[dict[str, Any]]) -> list[str]:
         "wholly on the claimed side (claim 3: inside [0.9, 1.1]) and contradicts it when wholly on the other."
     )
     for claim in found:
-        lines += ["", f"**Claim {claim['claim']}, {claim['domain']}: {claim['verdict']}.** {claim['statement']}", ""]
+        mode = claim.get("mode", "training")
+        how = "training curves" if mode == "training" else f"{mode} evaluation"
+        lines += [
+            "",
+            f"**Claim {claim['claim']}, {claim['domain']} ({how}): {claim['verdict']}.** {claim['statement']}",
+            "",
+        ]
         lines += ["| quantity | versus | estimate [95% CI] | seeds | verdict |", "|---|---|---|---|---|"]
         for c in claim["comparisons"]:
             interval = (

@@ -151,56 +151,76 @@ def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any,
     return agent, curve, time.perf_counter() - start
 
 
+def noise_seed(eval_seed: int, split: str, idx: int) -> int:
+    """The seed of a stochastic evaluation episode's action noise: from the draw, so the same for every agent."""
+    return int(stream_seed(eval_seed, split, idx, "capbench/eval-noise").generate_state(1)[0])
+
+
 def evaluate(agent: Any, job: Job, train_env: Any, run_dir: Path | None = None) -> list[dict[str, Any]]:
-    """One deterministic episode per manifest draw of every split; the first ``job.trace`` of each are traced."""
+    """One episode per manifest draw of every split, in each of the job's evaluation modes.
+
+    ``deterministic``: the policy's mean action (``predict(deterministic=True)``); the first
+    ``job.trace`` episodes of each split are traced. ``stochastic``: an action sampled from the
+    policy (``predict(deterministic=False)``) with torch's generator seeded from the draw
+    (:func:`noise_seed`) at the episode's start, so the episode is reproducible and every agent
+    meets the same draw with the same noise stream.
+    """
+    import torch as th
+
     import domains
 
     episodes = []
     env = domains.make(job.domain, seed=job.seed)
     if job.domain == "nchain":  # the chain the agent was trained on in the final block
         env.unwrapped.base_hidden_values = train_env.unwrapped.base_hidden_values.copy()
-    for split in job.splits:
-        manifest = domains.eval_manifest(job.domain, split, job.eval_episodes, seed=job.eval_seed)
-        recording = f"traces/{job.job_id}-{split}.rrd"
-        tracer = traces.EpisodeTrace(run_dir / recording, job.job_id, split) if job.trace and run_dir else None
-        for idx, draw in enumerate(manifest):
-            seed = int(stream_seed(job.eval_seed, split, idx).generate_state(1)[0])
-            obs, info = env.reset(seed=seed, options={"params": draw})
-            traced = tracer is not None and idx < job.trace
-            if traced:
-                tracer.start(idx, env, info)
-            total, length, done, error = 0.0, 0, False, None
-            while not done and length < MAX_EVAL_STEPS:
-                stats = traces.policy_stats(agent, obs) if traced else None
-                action, _ = agent.predict(obs, deterministic=True)
-                if not np.all(np.isfinite(action)):
-                    error = f"the agent's action at step {length + 1} is {np.asarray(action).tolist()}"
-                    break
-                obs, reward, terminated, truncated, _ = env.step(action)
-                total += float(reward)
-                length += 1
-                done = terminated or truncated
+    for mode in job.eval_modes:
+        deterministic = mode == "deterministic"
+        for split in job.splits:
+            manifest = domains.eval_manifest(job.domain, split, job.eval_episodes, seed=job.eval_seed)
+            recording = f"traces/{job.job_id}-{split}.rrd"
+            traced_split = job.trace and run_dir and deterministic
+            tracer = traces.EpisodeTrace(run_dir / recording, job.job_id, split) if traced_split else None
+            for idx, draw in enumerate(manifest):
+                seed = int(stream_seed(job.eval_seed, split, idx).generate_state(1)[0])
+                obs, info = env.reset(seed=seed, options={"params": draw})
+                if not deterministic:
+                    th.manual_seed(noise_seed(job.eval_seed, split, idx))
+                traced = tracer is not None and idx < job.trace
                 if traced:
-                    tracer.step(length, env, action, float(reward), stats)
-                if not math.isfinite(total):
-                    error = f"the return became {total} at step {length} (reward {float(reward)})"
-                    break
-            if traced:
-                tracer.end()
-            episodes.append(
-                {
-                    "split": split,
-                    "idx": idx,
-                    "return": total if error is None else None,
-                    "length": length,
-                    "params": info["params"],
-                    "physics": info["physics"],
-                    "trace": recording if traced else None,
-                    "error": error,
-                }
-            )
-        if tracer is not None:
-            tracer.close()
+                    tracer.start(idx, env, info)
+                total, length, done, error = 0.0, 0, False, None
+                while not done and length < MAX_EVAL_STEPS:
+                    stats = traces.policy_stats(agent, obs) if traced else None
+                    action, _ = agent.predict(obs, deterministic=deterministic)
+                    if not np.all(np.isfinite(action)):
+                        error = f"the agent's action at step {length + 1} is {np.asarray(action).tolist()}"
+                        break
+                    obs, reward, terminated, truncated, _ = env.step(action)
+                    total += float(reward)
+                    length += 1
+                    done = terminated or truncated
+                    if traced:
+                        tracer.step(length, env, action, float(reward), stats)
+                    if not math.isfinite(total):
+                        error = f"the return became {total} at step {length} (reward {float(reward)})"
+                        break
+                if traced:
+                    tracer.end()
+                episodes.append(
+                    {
+                        "mode": mode,
+                        "split": split,
+                        "idx": idx,
+                        "return": total if error is None else None,
+                        "length": length,
+                        "params": info["params"],
+                        "physics": info["physics"],
+                        "trace": recording if traced else None,
+                        "error": error,
+                    }
+                )
+            if tracer is not None:
+                tracer.close()
     env.close()
     return episodes
 
@@ -352,17 +372,20 @@ def evaluate_population(
         for env, train_env in zip(envs, train_envs, strict=True):
             env.unwrapped.base_hidden_values = train_env.unwrapped.base_hidden_values.copy()
     episodes: list[list[dict[str, Any]]] = [[] for _ in jobs]
-    for split in first.splits:
+    for mode, split in [(m, sp) for m in first.eval_modes for sp in first.splits]:
+        deterministic = mode == "deterministic"
         manifest = domains.eval_manifest(first.domain, split, first.eval_episodes, seed=first.eval_seed)
         recordings = [f"traces/{j.job_id}-{split}.rrd" for j in jobs]
         tracers = [
-            traces.EpisodeTrace(run_dir / r, j.job_id, split) if j.trace and run_dir else None
+            traces.EpisodeTrace(run_dir / r, j.job_id, split) if j.trace and run_dir and deterministic else None
             for j, r in zip(jobs, recordings, strict=True)
         ]
         for idx, draw in enumerate(manifest):
             seed = int(stream_seed(first.eval_seed, split, idx).generate_state(1)[0])
             started = [env.reset(seed=seed, options={"params": draw}) for env in envs]
             obs = [o for o, _ in started]
+            if not deterministic:  # every member's noise stream starts from the draw, as evaluate() seeds torch
+                population.seed_noise([noise_seed(first.eval_seed, split, idx)] * len(jobs))
             traced = [t is not None and idx < j.trace for t, j in zip(tracers, jobs, strict=True)]
             for k, (env, (_, info)) in enumerate(zip(envs, started, strict=True)):
                 if traced[k]:
@@ -371,7 +394,8 @@ def evaluate_population(
             errors: list[str | None] = [None] * len(jobs)
             running = [True] * len(jobs)
             while any(running):
-                actions = population.predict(np.stack([np.asarray(o, np.float32).reshape(-1) for o in obs]))
+                stacked = np.stack([np.asarray(o, np.float32).reshape(-1) for o in obs])
+                actions = population.predict(stacked, deterministic=deterministic)
                 for k, env in enumerate(envs):
                     if not running[k]:
                         continue
@@ -395,6 +419,7 @@ def evaluate_population(
                     tracers[k].end()
                 episodes[k].append(
                     {
+                        "mode": mode,
                         "split": split,
                         "idx": idx,
                         "return": totals[k] if errors[k] is None else None,

@@ -68,6 +68,9 @@ class Entry(BaseModel):
     submitted: str
     per_seed: dict[str, dict[str, dict[str, float]]]  # {domain: {split: {seed: mean return}}}
     scores: dict[str, dict[str, Cell]]  # {domain: {split: summary}}
+    # the same, evaluated with actions sampled from the policy (suites with eval_modes = [..., "stochastic"])
+    per_seed_stochastic: dict[str, dict[str, dict[str, float]]] = Field(default_factory=dict)
+    scores_stochastic: dict[str, dict[str, Cell]] = Field(default_factory=dict)
     traces: dict[str, list[str]] = Field(default_factory=dict)  # {domain: [recordings, relative to the run directory]}
     # {domain: {quantity: {seed: value}}}: what the paper's claims need of the training curves (bench.claims)
     training: dict[str, dict[str, dict[str, float]]] = Field(default_factory=dict)
@@ -180,12 +183,16 @@ def submit(
         raise ValueError(f"an entry named {name!r} is already on the {suite!r} board ({target}); pass --replace")
 
     trainer = resolved.get("training", {}).get("trainer", {}).get(agent, "sb3")
-    per_seed: dict[str, dict[str, dict[str, float]]] = {}
-    for domain, by_agent in scoring.seed_scores(data["episodes"]).items():
-        if agent in by_agent:
-            per_seed[domain] = {
-                split: {str(s): v for s, v in seeds.items()} for split, seeds in by_agent[agent].items()
-            }
+
+    def agents_seeds(episodes: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, float]]]:
+        out: dict[str, dict[str, dict[str, float]]] = {}
+        for domain, by_agent in scoring.seed_scores(episodes).items():
+            if agent in by_agent:
+                out[domain] = {split: {str(s): v for s, v in seeds.items()} for split, seeds in by_agent[agent].items()}
+        return out
+
+    per_seed = agents_seeds(data["episodes"])
+    per_seed_stochastic = agents_seeds(data.get("stochastic_episodes", []))
     entry = Entry(
         name=name,
         description=description,
@@ -202,6 +209,8 @@ def submit(
         submitted=datetime.now(UTC).isoformat(timespec="seconds"),
         per_seed=per_seed,
         scores={d: summarise(p) for d, p in per_seed.items()},
+        per_seed_stochastic=per_seed_stochastic,
+        scores_stochastic={d: summarise(p) for d, p in per_seed_stochastic.items()},
         traces=_traces(data["episodes"], agent),
         training=claims.training_summary(data["curves"], resolved, agent),
     )
@@ -286,34 +295,51 @@ def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) ->
                     )
         for domain in set(entry.per_seed) - set(official["domains"]):
             found.append(f"{domain}: not a domain of the official {suite!r} suite")
-    if set(entry.scores) != set(entry.per_seed):
-        found.append("its scores and per-seed data cover different domains")
-    for domain, per_seed in entry.per_seed.items():
+    found += _data_problems(entry.per_seed, entry.scores, "")
+    if entry.per_seed_stochastic or entry.scores_stochastic:
+        if set(entry.per_seed_stochastic) != set(entry.per_seed):
+            found.append("its stochastic evaluation covers other domains than its deterministic one")
+        for domain, splits in entry.per_seed_stochastic.items():
+            for split, seeds in splits.items():
+                if set(seeds) != set(entry.per_seed.get(domain, {}).get(split, {})):
+                    found.append(f"stochastic {domain}/{split}: other seeds than its deterministic evaluation")
+        found += _data_problems(entry.per_seed_stochastic, entry.scores_stochastic, "stochastic ")
+    return found
+
+
+def _data_problems(
+    per_seeds: dict[str, dict[str, dict[str, float]]], scores: dict[str, dict[str, Cell]], label: str
+) -> list[str]:
+    """Finite per-seed numbers, and every stored summary recomputed from them."""
+    found = []
+    if set(scores) != set(per_seeds):
+        found.append(f"its {label}scores and per-seed data cover different domains")
+    for domain, per_seed in per_seeds.items():
         bad = [
             f"{split}/seed {s} = {v}" for split, seeds in per_seed.items() for s, v in seeds.items() if not _finite(v)
         ]
         if bad:
-            found.append(f"{domain}: non-finite per-seed scores ({', '.join(bad[:4])})")
+            found.append(f"{label}{domain}: non-finite per-seed scores ({', '.join(bad[:4])})")
             continue
         if any(not seeds for seeds in per_seed.values()):
-            found.append(f"{domain}: a split without any seed")
+            found.append(f"{label}{domain}: a split without any seed")
             continue
         recomputed = summarise(per_seed)
-        stored = entry.scores.get(domain, {})
+        stored = scores.get(domain, {})
         for split, cell in recomputed.items():
             if split not in stored:
-                found.append(f"{domain}/{split}: no stored score")
+                found.append(f"{label}{domain}/{split}: no stored score")
                 continue
             for stat in STATS:
                 a, b = getattr(stored[split], stat), cell[stat]
                 if not _finite(b) and not _finite(a) and stat == "gap":
                     continue  # no train split to measure a gap from: NaN on both sides
                 if not _finite(a):
-                    found.append(f"{domain}/{split}/{stat}: stored {a}, not a finite number")
+                    found.append(f"{label}{domain}/{split}/{stat}: stored {a}, not a finite number")
                 elif not abs(a - b) <= TOLERANCE * max(1.0, abs(b)):
-                    found.append(f"{domain}/{split}/{stat}: stored {a} but the per-seed data give {b}")
+                    found.append(f"{label}{domain}/{split}/{stat}: stored {a} but the per-seed data give {b}")
         for split in set(stored) - set(recomputed):
-            found.append(f"{domain}/{split}: a score without per-seed data")
+            found.append(f"{label}{domain}/{split}: a score without per-seed data")
     return found
 
 
@@ -474,10 +500,11 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
         if claims.REFERENCE not in chosen or not set(claims.OTHERS) & set(chosen):
             continue
         per_seed = {a: e.per_seed for a, (_, e) in chosen.items()}
+        stochastic = {a: e.per_seed_stochastic for a, (_, e) in chosen.items() if e.per_seed_stochastic}
         training = {a: e.training for a, (_, e) in chosen.items()}
         shown = [d for d in domains_of(dict(chosen.values())) if d in chosen[claims.REFERENCE][1].per_seed]
         label = ", ".join(f"{n} ({a})" for a, (n, _) in sorted(chosen.items())) + f"; {trainer}, {precision}"
-        out.append((label, claims.from_entries(per_seed, training, shown)))
+        out.append((label, claims.from_entries(per_seed, training, shown, stochastic)))
     return out
 
 
@@ -594,7 +621,7 @@ def page(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str, lis
         out.append(f"<h2>The paper's claims, computed as the paper states them (entries {html.escape(group)})</h2>")
         for claim in found:
             out.append(
-                f"<h3>Claim {claim['claim']}, {html.escape(claim['domain'])}: {claim['verdict']}</h3>"
+                f"<h3>Claim {claim['claim']}, {html.escape(claim['domain'])} ({claim['mode']}): {claim['verdict']}</h3>"
                 f"<p>{html.escape(claim['statement'])}</p><table><tr><th>quantity</th><th>versus</th>"
                 "<th>estimate [95% CI]</th><th>seeds</th><th>verdict</th></tr>"
             )

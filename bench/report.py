@@ -32,7 +32,8 @@ def load(run_dir: Path) -> dict[str, Any]:
         return {
             "info": info,
             "jobs": store.jobs(),
-            "episodes": store.episodes(),
+            "episodes": store.episodes("deterministic"),
+            "stochastic_episodes": store.episodes("stochastic"),
             "curves": store.curves(),
             "failed_episodes": store.failed_episodes(),
             "notes": store.notes(),
@@ -261,6 +262,39 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
                 ),
             ]
     lines += engines_side_by_side(table)
+    if data.get("stochastic_episodes"):
+        sampled = scoring.scores(data["stochastic_episodes"])
+        sampled_paired = scoring.improvements(data["stochastic_episodes"], paired=True)
+        lines += [
+            "",
+            "## Scores, stochastic evaluation",
+            "",
+            "The same draws with actions sampled from each policy, the noise seeded from the draw (the same for "
+            "every agent): the authors' CLAC always sampled at test time, their SAC took its mean action.",
+        ]
+        for domain, agents in sampled.items():
+            lines += [
+                "",
+                f"### {domain} (stochastic)",
+                "",
+                "| agent | split | mean | std | IQM [95% CI] | gap | seeds |",
+            ]
+            lines.append("|---|---|---|---|---|---|---|")
+            for agent, splits in agents.items():
+                for split, c in splits.items():
+                    lines.append(
+                        f"| {agent} | {split} | {_fmt(c['mean'])} | {_fmt(c['std'])} | {_fmt(c['iqm'])} "
+                        f"[{_fmt(c['ci_low'])}, {_fmt(c['ci_high'])}] | {_fmt(c['gap'])} | {c['n_seeds']} |"
+                    )
+            if domain in sampled_paired:
+                lines += [
+                    "",
+                    "Probability that CLAC beats each agent, seed against the same seed: "
+                    + "; ".join(
+                        f"{split}: " + ", ".join(f"vs {o} {p:.2f}" for o, p in others.items())
+                        for split, others in sampled_paired[domain].items()
+                    ),
+                ]
     if info["suite"] in PAPER_SUITES:
         lines += claims.markdown(claims.claims(data))
     if traces:
@@ -303,25 +337,27 @@ def write_report(run_dir: Path) -> dict[str, Any]:
     written = figures(data, run_dir)
     (Path(run_dir) / "report.md").write_text(markdown(data, written, trace_listing(run_dir)))
     scores: dict[str, Any] = scoring.scores(data["episodes"])
+    if data.get("stochastic_episodes"):  # the same {domain: {agent: {split: ...}}}, agents sampling their policy
+        scores["stochastic"] = scoring.scores(data["stochastic_episodes"])
     if data["info"]["suite"] in PAPER_SUITES:
         scores["claims"] = claims.claims(data)
     return scores
 
 
 def export_csv(run_dir: Path, path: Path) -> None:
-    """Every evaluation episode, one row each, with its factors as columns."""
+    """Every evaluation episode, one row each, with its mode and its factors as columns."""
     import csv
 
     data = load(run_dir)
-    params = sorted({k for e in data["episodes"] for k in e["params"]})
+    rows = [{**e, "mode": "deterministic"} for e in data["episodes"]]
+    rows += [{**e, "mode": "stochastic"} for e in data["stochastic_episodes"]]
+    params = sorted({k for e in rows for k in e["params"]})
+    columns = ("job_id", "domain", "agent", "seed", "split", "idx", "return", "length", "mode")
     with open(path, "w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(["job_id", "domain", "agent", "seed", "split", "idx", "return", "length", *params])
-        for e in data["episodes"]:
-            writer.writerow(
-                [e[k] for k in ("job_id", "domain", "agent", "seed", "split", "idx", "return", "length")]
-                + [e["params"].get(k) for k in params]
-            )
+        writer.writerow([*columns, *params])
+        for e in rows:
+            writer.writerow([e[k] for k in columns] + [e["params"].get(k) for k in params])
 
 
 def trace_listing(run_dir: Path) -> list[dict[str, Any]]:

@@ -40,11 +40,12 @@ CREATE TABLE IF NOT EXISTS curves (
 CREATE TABLE IF NOT EXISTS episodes (
     job_id TEXT NOT NULL, split TEXT NOT NULL, idx INTEGER NOT NULL, episode_return REAL NOT NULL,
     length INTEGER NOT NULL, params TEXT NOT NULL, physics TEXT NOT NULL, trace TEXT,
-    PRIMARY KEY (job_id, split, idx)
+    mode TEXT NOT NULL DEFAULT 'deterministic', PRIMARY KEY (job_id, split, idx, mode)
 );
 CREATE TABLE IF NOT EXISTS failed_episodes (
     job_id TEXT NOT NULL, split TEXT NOT NULL, idx INTEGER NOT NULL, length INTEGER NOT NULL,
-    reason TEXT NOT NULL, params TEXT NOT NULL, physics TEXT NOT NULL, PRIMARY KEY (job_id, split, idx)
+    reason TEXT NOT NULL, params TEXT NOT NULL, physics TEXT NOT NULL,
+    mode TEXT NOT NULL DEFAULT 'deterministic', PRIMARY KEY (job_id, split, idx, mode)
 );
 CREATE TABLE IF NOT EXISTS notes (job_id TEXT NOT NULL, note TEXT NOT NULL, created REAL NOT NULL);
 CREATE INDEX IF NOT EXISTS curves_job ON curves (job_id);
@@ -102,9 +103,27 @@ class Store:
             self.db.execute("PRAGMA journal_mode=WAL")
             self.db.execute("PRAGMA synchronous=NORMAL")
             self.db.executescript(SCHEMA)
+            self._add_modes()
             self.db.execute("PRAGMA quick_check").fetchall()
         except sqlite3.Error as err:
             raise _explain(self.path, err) from None
+
+    def _add_modes(self) -> None:
+        """A store written before evaluation modes: rebuild its episode tables with ``mode`` in the key (every
+        episode it holds was deterministic), in one transaction, losing nothing."""
+        for table in ("episodes", "failed_episodes"):
+            columns = [r[1] for r in self.db.execute(f"PRAGMA table_info({table})")]
+            if "mode" in columns:
+                continue
+            create = SCHEMA[SCHEMA.index(f"CREATE TABLE IF NOT EXISTS {table} (") :].split(";")[0]
+            with self.db:
+                self.db.execute(f"ALTER TABLE {table} RENAME TO {table}_before_modes")
+                self.db.execute(create)
+                names = ", ".join(columns)
+                self.db.execute(
+                    f"INSERT INTO {table} ({names}, mode) SELECT {names}, 'deterministic' FROM {table}_before_modes"
+                )
+                self.db.execute(f"DROP TABLE {table}_before_modes")
 
     def close(self) -> None:
         self.db.close()
@@ -163,15 +182,16 @@ class Store:
             for e in result["episodes"]:
                 reason = _failure(e)
                 params, physics = json.dumps(e["params"]), json.dumps(e["physics"])
+                mode = e.get("mode", "deterministic")
                 if reason is None:
                     self.db.execute(
-                        "INSERT INTO episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                        (job_id, e["split"], e["idx"], e["return"], e["length"], params, physics, e.get("trace")),
+                        "INSERT INTO episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                        (job_id, e["split"], e["idx"], e["return"], e["length"], params, physics, e.get("trace"), mode),
                     )
                 else:
                     self.db.execute(
-                        "INSERT INTO failed_episodes VALUES (?, ?, ?, ?, ?, ?, ?)",
-                        (job_id, e["split"], e["idx"], e["length"], reason, params, physics),
+                        "INSERT INTO failed_episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                        (job_id, e["split"], e["idx"], e["length"], reason, params, physics, mode),
                     )
             self.db.executemany(
                 "INSERT INTO notes VALUES (?, ?, ?)", [(job_id, n, time.time()) for n in result.get("notes", [])]
@@ -200,10 +220,13 @@ class Store:
         return [{**dict(zip(keys, r, strict=True)), "config": json.loads(r[-1])} for r in rows]
 
     @_guarded
-    def episodes(self) -> list[dict[str, Any]]:
+    def episodes(self, mode: str = "deterministic") -> list[dict[str, Any]]:
+        """The scored evaluation episodes of one mode (``deterministic`` or ``stochastic``)."""
         rows = self.db.execute(
             "SELECT e.job_id, j.domain, j.agent, j.seed, e.split, e.idx, e.episode_return, e.length, e.params, "
-            "e.physics, e.trace FROM episodes e JOIN jobs j USING (job_id) ORDER BY e.job_id, e.split, e.idx"
+            "e.physics, e.trace FROM episodes e JOIN jobs j USING (job_id) WHERE e.mode = ? "
+            "ORDER BY e.job_id, e.split, e.idx",
+            (mode,),
         )
         keys = ("job_id", "domain", "agent", "seed", "split", "idx", "return", "length", "params", "physics", "trace")
         out = []
@@ -225,10 +248,10 @@ class Store:
     @_guarded
     def failed_episodes(self) -> list[dict[str, Any]]:
         rows = self.db.execute(
-            "SELECT f.job_id, j.domain, j.agent, j.seed, f.split, f.idx, f.length, f.reason "
-            "FROM failed_episodes f JOIN jobs j USING (job_id) ORDER BY f.job_id, f.split, f.idx"
+            "SELECT f.job_id, j.domain, j.agent, j.seed, f.split, f.idx, f.length, f.reason, f.mode "
+            "FROM failed_episodes f JOIN jobs j USING (job_id) ORDER BY f.job_id, f.mode, f.split, f.idx"
         )
-        keys = ("job_id", "domain", "agent", "seed", "split", "idx", "length", "reason")
+        keys = ("job_id", "domain", "agent", "seed", "split", "idx", "length", "reason", "mode")
         return [dict(zip(keys, r, strict=True)) for r in rows]
 
     @_guarded

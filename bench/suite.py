@@ -18,7 +18,7 @@ import tomllib
 from dataclasses import asdict, dataclass, field
 from importlib import metadata, resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError, field_validator
 
@@ -66,11 +66,23 @@ class SuiteModel(BaseModel):
     seeds: PositiveInt = 1
     checkpoints: PositiveInt = 1
     eval_seed: int = Field(default=0, ge=0)
+    eval_modes: list[Literal["deterministic", "stochastic"]] = Field(
+        default_factory=lambda: ["deterministic"],
+        description="how each draw is evaluated: the policy's mean action, and/or a sample from the policy "
+        "seeded from the draw (the authors' CLAC always sampled)",
+    )
     value_network: bool = False
     trace: int = Field(default=0, ge=0)
     agent_defaults: dict[str, Any] = Field(default_factory=dict)
     agents: dict[str, dict[str, Any]]
     domains: dict[str, DomainPlanModel]
+
+    @field_validator("eval_modes")
+    @classmethod
+    def _modes(cls, value: list[str]) -> list[str]:
+        if not value or len(set(value)) != len(value):
+            raise ValueError("must name deterministic and/or stochastic, each once")
+        return sorted(value)  # deterministic first
 
     @field_validator("agents", "domains")
     @classmethod
@@ -97,13 +109,15 @@ class Job:
     eval_seed: int
     trace: int
     block_warmup: bool = False
+    eval_modes: tuple[str, ...] = ("deterministic",)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Job:
-        return cls(**{**data, "splits": tuple(data["splits"])})
+        modes = tuple(data.get("eval_modes", ("deterministic",)))
+        return cls(**{**data, "splits": tuple(data["splits"]), "eval_modes": modes})
 
 
 @dataclass(frozen=True)
@@ -366,6 +380,7 @@ def resolve(
                         eval_seed=suite.eval_seed,
                         trace=traced,
                         block_warmup=plan.block_warmup,
+                        eval_modes=tuple(suite.eval_modes),
                     )
                 )
     owners: dict[str, str] = {}
@@ -386,6 +401,8 @@ def resolve(
         "domains": resolved_domains,
         "agents": copy.deepcopy({a: agent_kwargs(suite, a, t, None) for a, t in chosen_agents.items()}),
     }
+    if suite.eval_modes != ["deterministic"]:  # a key added later: in the identity only when it changes anything
+        resolved["eval_modes"] = list(suite.eval_modes)
     if training is not None:  # absent on the per-job path, so its runs keep the hashes they always had
         resolved["training"] = training
     return Plan(suite.name, suite.description, scale, resolved, tuple(jobs), device=device)

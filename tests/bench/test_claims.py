@@ -114,6 +114,24 @@ def test_the_report_section_names_each_claim_and_verdict():
         {a: (lambda s: (100.0, 90.0, 100.0)) for a in ("clac", "sac", "mirl")},
     )
     text = "\n".join(claims.markdown(sorted(found.values(), key=lambda c: c["claim"])))
-    assert "**Claim 1, nchain: supported.**" in text
-    assert "**Claim 2, pybullet/double_pendulum: inconclusive.**" in text
+    assert "**Claim 1, nchain (training curves): supported.**" in text
+    assert "**Claim 2, pybullet/double_pendulum (deterministic evaluation): inconclusive.**" in text
     assert "| steps_to_within_5pct (other - CLAC) | sac | 475 [475, 475] | 8 | supported |" in text
+
+
+def test_claim_2_is_judged_in_each_evaluation_mode_and_says_which():
+    """A run with stochastic evaluation gets claim 2 twice: CLAC keeps its return when sampling, not when greedy."""
+    episodes, stochastic, curves = [], [], []
+    for agent in ("clac", "sac", "mirl"):
+        for seed in range(SEEDS):
+            greedy, _ = robot(agent, seed, 100.0, 50.0 + seed % 2, 100.0)  # everyone loses half
+            sampled, c = robot(agent, seed, 100.0, (99.0 if agent == "clac" else 50.0) + seed % 2, 100.0)
+            episodes += greedy
+            stochastic += sampled
+            curves += c
+    plans = {"pybullet/double_pendulum": {"steps": STEPS, "blocks": 1}}
+    data = {"info": {"resolved": {"domains": plans}}, "episodes": episodes, "stochastic_episodes": stochastic}
+    found = claims.claims({**data, "curves": curves})
+    by_mode = {c["mode"]: c["verdict"] for c in found if c["claim"] == 2}
+    assert by_mode == {"deterministic": "inconclusive", "stochastic": "supported"}
+    assert {c["mode"] for c in found if c["claim"] == 3} == {"training"}

@@ -71,3 +71,48 @@ def test_block_warmup_is_on_in_the_paper_suite_only_for_the_n_chain():
         "pybullet/double_pendulum": False,
     }
     assert "block_warmup" not in resolve(load_suite("quick")).resolved["domains"]["nchain"]  # identity unchanged
+
+
+def test_stochastic_evaluation_is_reproducible_and_paired_across_agents(tmp_path):
+    """Sampled actions with torch seeded from each draw: the same episodes twice, and every agent's noise
+    stream starts from the same seed on the same draw."""
+    import torch as th
+
+    from bench.jobs import evaluate, noise_seed, train
+
+    plan = resolve(load_suite("smoke"), domain_ids=["pybullet/double_pendulum"], seeds=1, trainer="sb3")
+    job = next(j for j in plan.jobs if j.agent == "clac")
+    assert job.eval_modes == ("deterministic", "stochastic")
+    agent, _, _ = train(job, tmp_path)
+    first = evaluate(agent, job, agent.env.envs[0].env)
+    th.manual_seed(12345)  # whatever the global generator held before, the episodes are the same
+    again = evaluate(agent, job, agent.env.envs[0].env)
+    assert first == again
+    modes = {e["mode"] for e in first}
+    assert modes == {"deterministic", "stochastic"}
+    greedy = [e["return"] for e in first if e["mode"] == "deterministic"]
+    sampled = [e["return"] for e in first if e["mode"] == "stochastic"]
+    assert len(greedy) == len(sampled) == 3 * job.eval_episodes and greedy != sampled
+    assert noise_seed(0, "extreme", 1) == noise_seed(0, "extreme", 1) != noise_seed(0, "extreme", 0)
+
+
+def test_a_store_written_before_evaluation_modes_is_upgraded_without_losing_episodes(tmp_path):
+    import sqlite3
+
+    from bench.store import Store
+
+    path = tmp_path / "results.sqlite"
+    with sqlite3.connect(path) as db:  # the schema of the first landing: no mode column
+        db.execute(
+            "CREATE TABLE episodes (job_id TEXT NOT NULL, split TEXT NOT NULL, idx INTEGER NOT NULL, "
+            "episode_return REAL NOT NULL, length INTEGER NOT NULL, params TEXT NOT NULL, physics TEXT NOT NULL, "
+            "trace TEXT, PRIMARY KEY (job_id, split, idx))"
+        )
+        db.execute("INSERT INTO episodes VALUES ('j', 'train', 0, -5.0, 5, '{}', '{}', NULL)")
+    store = Store(path)
+    store.db.execute("INSERT INTO jobs (job_id, domain, agent, seed, config) VALUES ('j', 'nchain', 'sac', 0, '{}')")
+    assert [(e["job_id"], e["return"]) for e in store.episodes()] == [("j", -5.0)]
+    assert store.episodes("stochastic") == []
+    store.db.execute("INSERT INTO episodes VALUES ('j', 'train', 0, -7.0, 7, '{}', '{}', NULL, 'stochastic')")
+    assert [e["return"] for e in store.episodes("stochastic")] == [-7.0]
+    store.close()

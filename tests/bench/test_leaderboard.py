@@ -178,9 +178,14 @@ def test_a_paper_suites_board_shows_the_claims_from_its_entries(boards, monkeypa
     assert (
         "## The paper's claims, computed as the paper states them (entries clac (clac), sac (sac); population" in readme
     )
-    for claim in ("Claim 1, nchain", "Claim 2, pybullet/double_pendulum", "Claim 3, pybullet/double_pendulum"):
+    for claim in (
+        "Claim 1, nchain (training curves)",
+        "Claim 2, pybullet/double_pendulum (deterministic evaluation)",
+        "Claim 2, pybullet/double_pendulum (stochastic evaluation)",
+        "Claim 3, pybullet/double_pendulum (training curves)",
+    ):
         assert f"**{claim}: " in readme, claim
-    assert "Claim 2, pybullet/double_pendulum" in (boards / "smoke" / "index.html").read_text()
+    assert "Claim 2, pybullet/double_pendulum (stochastic)" in (boards / "smoke" / "index.html").read_text()
 
 
 def test_show_ranks_and_writes_markdown_and_html(boards):

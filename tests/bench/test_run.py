@@ -39,19 +39,23 @@ def smoke_run(tmp_path_factory):
 def test_smoke_scores_every_agent_domain_and_split(smoke_run):
     run_dir, scores = smoke_run
     suite = load_suite("smoke")
-    assert set(scores) == set(suite.domains)
-    for domain in suite.domains:
-        assert set(scores[domain]) == set(suite.agents)
-        for agent in suite.agents:
-            assert list(scores[domain][agent]) == ["train", "random", "extreme"]
-            for cell in scores[domain][agent].values():
-                assert set(cell) == {"mean", "std", "iqm", "ci_low", "ci_high", "gap", "n_seeds"}
-                assert cell["n_seeds"] == 2
-                assert cell["ci_low"] <= cell["iqm"] <= cell["ci_high"]
+    assert set(scores) == {*suite.domains, "stochastic"}  # both evaluation modes, the same shape
+    for table in (scores, scores["stochastic"]):
+        assert set(table) - {"stochastic"} == set(suite.domains)
+        for domain in suite.domains:
+            assert set(table[domain]) == set(suite.agents)
+            for agent in suite.agents:
+                assert list(table[domain][agent]) == ["train", "random", "extreme"]
+                for cell in table[domain][agent].values():
+                    assert set(cell) == {"mean", "std", "iqm", "ci_low", "ci_high", "gap", "n_seeds"}
+                    assert cell["n_seeds"] == 2
+                    assert cell["ci_low"] <= cell["iqm"] <= cell["ci_high"]
+    assert scores["stochastic"] != {d: scores[d] for d in suite.domains}  # sampling changes the returns
     with sqlite3.connect(run_dir / "results.sqlite") as db:
         assert db.execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0] == len(SMOKE.jobs)
         rows = db.execute(
-            "SELECT params, physics FROM episodes e JOIN jobs j USING (job_id) WHERE j.domain = ?",
+            "SELECT params, physics FROM episodes e JOIN jobs j USING (job_id) WHERE j.domain = ? "
+            "AND e.mode = 'deterministic'",
             ("pybullet/double_pendulum",),
         ).fetchall()
     assert len(rows) == 3 * 2 * 3 * 2  # agents x seeds x splits x draws
@@ -105,8 +109,8 @@ def test_csv_export(smoke_run, tmp_path):
     run_dir, _ = smoke_run
     assert bench("report", str(run_dir), "--csv", str(tmp_path / "e.csv")).returncode == 0
     lines = (tmp_path / "e.csv").read_text().splitlines()
-    assert lines[0].startswith("job_id,domain,agent,seed,split,idx,return,length")
-    assert len(lines) == 1 + len(SMOKE.jobs) * 3 * 2
+    assert lines[0].startswith("job_id,domain,agent,seed,split,idx,return,length,mode")
+    assert len(lines) == 1 + len(SMOKE.jobs) * 3 * 2 * 2  # jobs x splits x draws x modes
 
 
 def test_killed_run_resumes_to_the_same_scores(smoke_run, tmp_path):
