@@ -229,6 +229,7 @@ def from_entries(
     per_seed: dict[str, dict[str, dict[str, dict[str, float]]]],
     training: dict[str, dict[str, dict[str, dict[str, float]]]],
     domains: list[str],
+    per_seed_stochastic: dict[str, dict[str, dict[str, dict[str, float]]]] | None = None,
 ) -> list[dict[str, Any]]:
     """The claims from leaderboard entries: ``per_seed[agent][domain][split][seed]`` (evaluation) and
     ``training[agent][domain][quantity][seed]`` (:func:`training_summary`), for the domains given."""
@@ -244,17 +245,21 @@ def from_entries(
             if any(per[q] for q in quantities):
                 out.append(nchain_verdicts(per))
         elif is_robot(domain):
-            scores = {
-                a: {split: ints(seeds) for split, seeds in p[domain].items()}
-                for a, p in per_seed.items()
-                if domain in p
-            }
-            out.append(robot_claim(scores, domain))
+            modes = {"deterministic": per_seed, "stochastic": per_seed_stochastic or {}}
+            for mode, by_agent in modes.items():
+                scores = {
+                    a: {split: ints(seeds) for split, seeds in p[domain].items()}
+                    for a, p in by_agent.items()
+                    if domain in p
+                }
+                if scores or mode == "deterministic":
+                    out.append({**robot_claim(scores, domain), "mode": mode})
             areas = {a: ints(t.get(domain, {}).get("training_area", {})) for a, t in training.items()}
             out.append(training_verdict(areas, domain))
     for claim in out:
+        claim.setdefault("mode", "training")
         claim["verdict"] = overall([c["verdict"] for c in claim["comparisons"] if c["verdict"] is not None])
-    return sorted(out, key=lambda c: (c["claim"], c["domain"]))
+    return sorted(out, key=lambda c: (c["claim"], c["domain"], c["mode"]))
 
 
 def claims(data: dict[str, Any]) -> list[dict[str, Any]]:

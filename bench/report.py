@@ -226,7 +226,10 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
             f"Failed evaluation episodes ({len(broken)}; not scored, so the splits below average the others):",
             "",
         ]
-        lines += [f"- {e['job_id']} / {e['split']} #{e['idx']}: {e['reason']}" for e in broken]
+        lines += [
+            f"- {e['job_id']} / {e['split']} #{e['idx']} ({e.get('mode', 'deterministic')}): {e['reason']}"
+            for e in broken
+        ]
     if data.get("notes"):
         lines += ["", "Notes from the workers:", ""] + [f"- {n['note']}" for n in data["notes"]]
     lines.append("")

@@ -20,9 +20,16 @@ def hanging(env, seed=0, **overrides):
 class NaNActions(SAC):
     """Trains as SAC, then acts with NaN when evaluated: every evaluation episode is kept as failed, not scored."""
 
+    def learn(self, *args, **kwargs):
+        self._training = True  # SB3's collection acts through predict too: finite actions while training
+        try:
+            return super().learn(*args, **kwargs)
+        finally:
+            self._training = False
+
     def predict(self, observation, state=None, episode_start=None, deterministic=False):
         action, state = super().predict(observation, state, episode_start, deterministic)
-        return (action * float("nan") if deterministic else action), state
+        return (action if getattr(self, "_training", False) else action * float("nan")), state
 
 
 def nan_actions(env, seed=0, **overrides):

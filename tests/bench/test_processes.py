@@ -141,15 +141,16 @@ def test_episodes_with_non_finite_actions_are_kept_as_failed_and_never_scored(tm
     assert result.returncode == 0, result.stderr
     (run_dir,) = tmp_path.iterdir()
     with sqlite3.connect(run_dir / "results.sqlite") as db:
-        failed = db.execute("SELECT split, reason FROM failed_episodes").fetchall()
-        scored = db.execute("SELECT count(*) FROM episodes").fetchone()[0]
-    assert len(failed) == 3 * 2 and all("the agent's action at step 1 is [nan]" in r for _, r in failed)
-    assert scored == 3 * 2  # SAC's episodes
+        failed = db.execute("SELECT split, reason, mode FROM failed_episodes").fetchall()
+        scored = db.execute("SELECT mode, count(*) FROM episodes GROUP BY mode").fetchall()
+    assert len(failed) == 3 * 2 * 2 and all("the agent's action at step 1 is [nan]" in r for _, r, _ in failed)
+    assert {m for _, _, m in failed} == {"deterministic", "stochastic"}  # splits x draws x both modes
+    assert dict(scored) == {"deterministic": 3 * 2, "stochastic": 3 * 2}  # SAC's episodes
     scores = json.loads(bench("report", str(run_dir), "--json").stdout)
-    assert list(scores["nchain"]) == ["sac"]
-    assert "Failed evaluation episodes (6; not scored" in (run_dir / "report.md").read_text()
+    assert list(scores["nchain"]) == list(scores["stochastic"]["nchain"]) == ["sac"]
+    assert "Failed evaluation episodes (12; not scored" in (run_dir / "report.md").read_text()
     refused = bench("submit", str(run_dir), "--name", "x", "--agent", agent, "--boards", str(tmp_path / "boards"))
-    assert refused.returncode == 2 and "6 evaluation episodes of" in refused.stderr, refused.stderr
+    assert refused.returncode == 2 and "12 evaluation episodes of" in refused.stderr, refused.stderr
 
 
 def test_a_non_finite_return_reaching_the_store_is_a_failed_episode(tmp_path):
