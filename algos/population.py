@@ -185,7 +185,7 @@ class Population:
             self.value = StackedMLP([_linears(m.value_net) for m in models], activation)
             self.value_target = StackedMLP([_linears(m.value_net_target) for m in models], activation)
             self.value_target.requires_grad_(False)
-        for net in self._nets():
+        for _, net in self._named_nets():
             net.to(self.device)
             net.autocast = self.device.type if precision == "bf16" else None
 
@@ -204,7 +204,7 @@ class Population:
         self.coef_optimizer = None
         if self.automatic:
             self.log_coef.requires_grad_(True)
-            self.coef_optimizer = th.optim.Adam([self.log_coef], lr=float(first.lr_schedule(1)))
+            self.coef_optimizer = th.optim.Adam([self.log_coef], lr=self.lr)
         if self.kind != "sac":
             self.marginal_rate = float(first.marginal.rate)
             self.marginal_mean = th.stack([m.marginal.mean for m in models]).to(self.device)
@@ -226,9 +226,6 @@ class Population:
         self._episode_length = np.zeros(self.K, dtype=np.int64)
         self.last_update: dict[str, th.Tensor] | None = None
         self.env_seconds = 0.0  # time spent stepping the members' environments (what overlapping could save)
-
-    def _nets(self) -> list[StackedMLP]:
-        return [n for n in (self.actor, self.critic, self.critic_target, self.value, self.value_target) if n]
 
     # --- random numbers, per member -------------------------------------------------------------
 

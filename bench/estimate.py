@@ -26,14 +26,19 @@ CALIBRATION_STEPS = 60  # measured steps after the warm-up
 CALIBRATION_MEMBERS = 8
 
 
+def _small_buffer(job: Job) -> dict[str, Any]:
+    """The job's agent settings with a buffer no larger than a calibration fills (a fresh copy each call)."""
+    kwargs = copy.deepcopy(job.agent_kwargs)
+    kwargs["buffer_size"] = min(int(kwargs.get("buffer_size", 1_000_000)), 10_000)
+    return kwargs
+
+
 def _measure_sb3(job: Job) -> float:
     import algos
     import domains
 
     env = domains.make(job.domain, split="train", seed=0)
-    kwargs = copy.deepcopy(job.agent_kwargs)
-    kwargs["buffer_size"] = min(int(kwargs.get("buffer_size", 1_000_000)), 10_000)
-    agent = algos.make(job.agent, env, seed=0, **kwargs)
+    agent = algos.make(job.agent, env, seed=0, **_small_buffer(job))
     agent.learn(int(getattr(agent, "learning_starts", 100)) + 2)
     start = time.perf_counter()
     agent.learn(CALIBRATION_STEPS, reset_num_timesteps=False)
@@ -46,9 +51,7 @@ def _measure_population(job: Job, members: int, precision: str, device: str) -> 
     from algos.population import Population
 
     envs = [domains.make(job.domain, split="train", seed=k) for k in range(members)]
-    kwargs = copy.deepcopy(job.agent_kwargs)
-    kwargs["buffer_size"] = min(int(kwargs.get("buffer_size", 1_000_000)), 10_000)
-    models = [algos.make(job.agent, env, seed=k, **copy.deepcopy(kwargs)) for k, env in enumerate(envs)]
+    models = [algos.make(job.agent, env, seed=k, **_small_buffer(job)) for k, env in enumerate(envs)]
     population = Population(models, precision=precision, device=device)
     population.learn(envs, population.learning_starts + 2)
     start = time.perf_counter()

@@ -89,6 +89,26 @@ def _set_block(env: Any, job: Job, chunk: int) -> None:
         env.unwrapped.resample(np.random.default_rng(stream_seed(job.seed, block, "capbench/block")))
 
 
+def _resume_point(
+    loaded: checkpoints.Loaded | None, unit_id: str, chunks: int, notes: list[str]
+) -> tuple[int, dict[str, Any] | None, bool]:
+    """``(first chunk to train, progress to continue, rebuild)`` from :func:`checkpoints.load_latest`'s result.
+
+    What happened to damaged checkpoints goes into ``notes``. A checkpoint without its replay buffer
+    (a finished job's, before its final chunk) cannot be continued: the job starts over on a fresh
+    agent (``rebuild``).
+    """
+    if loaded is None:
+        return 0, None, False
+    notes.extend(f"{unit_id}: {note}" for note in loaded.notes)
+    if loaded.chunk >= 0 and not loaded.progress["has_replay"] and loaded.chunk < chunks - 1:
+        notes.append(f"{unit_id}: checkpoint chunk-{loaded.chunk} has no replay buffer; the job starts over")
+        return 0, None, True
+    if loaded.chunk >= 0:
+        return loaded.chunk + 1, loaded.progress, False
+    return 0, None, False
+
+
 def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any, list, float]:
     """Train (or resume) a job's agent; returns the agent, its training curve and the wall time spent.
 
@@ -124,16 +144,12 @@ def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any,
         return algos.make(job.agent, venv, seed=job.seed, **copy.deepcopy(job.agent_kwargs))
 
     agent, loaded = checkpoints.load_latest(root, build)
-    first = 0
-    if loaded is not None:
-        notes.extend(f"{job.job_id}: {note}" for note in loaded.notes)
-        if loaded.chunk >= 0 and not loaded.progress["has_replay"] and loaded.chunk < job.chunks - 1:
-            notes.append(f"{job.job_id}: checkpoint chunk-{loaded.chunk} has no replay buffer; the job starts over")
-            agent = build()
-        elif loaded.chunk >= 0:
-            first = loaded.chunk + 1
-            curve.extend(loaded.progress["curve"])
-            samples.extend(loaded.progress.get("samples", []))
+    first, progress, rebuild = _resume_point(loaded, job.job_id, job.chunks, notes)
+    if rebuild:
+        agent = build()
+    if progress is not None:
+        curve.extend(progress["curve"])
+        samples.extend(progress.get("samples", []))
     per_chunk = job.steps // job.chunks
     for chunk in range(first, job.chunks):
         steps = per_chunk if chunk < job.chunks - 1 else job.steps - per_chunk * (job.chunks - 1)
@@ -284,16 +300,12 @@ def train_population(pjob: PopulationJob, run_dir: Path, notes: list[str] | None
         return population
 
     population, loaded = checkpoints.load_latest(root, build)
-    first = 0
-    if loaded is not None:
-        notes.extend(f"{pjob.job_id}: {note}" for note in loaded.notes)
-        if loaded.chunk >= 0 and not loaded.progress["has_replay"] and loaded.chunk < first_job.chunks - 1:
-            notes.append(f"{pjob.job_id}: checkpoint chunk-{loaded.chunk} has no replay buffer; the job starts over")
-            population = build()
-        elif loaded.chunk >= 0:
-            first = loaded.chunk + 1
-            curves = loaded.progress["curves"]
-            samples = loaded.progress.get("samples", samples)
+    first, progress, rebuild = _resume_point(loaded, pjob.job_id, first_job.chunks, notes)
+    if rebuild:
+        population = build()
+    if progress is not None:
+        curves = progress["curves"]
+        samples = progress.get("samples", samples)
 
     def on_episode(k: int, timestep: int, episode_return: float, length: int) -> None:
         curves[k].append([timestep, episode_return, length])

@@ -16,6 +16,7 @@ import math
 import os
 import re
 import socket
+from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Literal
@@ -214,7 +215,7 @@ def submit(
         traces=_traces(data["episodes"], agent),
         training=claims.training_summary(data["curves"], resolved, agent),
     )
-    problems = entry_problems(entry, suite, official_resolved(suite))
+    problems = entry_problems(entry, suite, official)
     if problems:
         raise ValueError(f"the run cannot be an entry of the {suite!r} board: " + "; ".join(problems))
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -345,14 +346,13 @@ def _data_problems(
 
 def verify(root: Path, suite: str) -> dict[str, list[str]]:
     """``{entry: [problems]}`` for every entry that does not hold (empty when all do)."""
-    return _checked(suite, *read_board(root, suite))[1]
+    return _checked(suite, official_resolved(suite), *read_board(root, suite))[1]
 
 
 def _checked(
-    suite: str, entries: dict[str, Entry], unreadable: dict[str, str]
+    suite: str, official: dict[str, Any] | None, entries: dict[str, Entry], unreadable: dict[str, str]
 ) -> tuple[dict[str, Entry], dict[str, list[str]]]:
     """The entries that hold, and ``{entry: [problems]}`` for the others (those that did not parse too)."""
-    official = official_resolved(suite)
     problems: dict[str, list[str]] = {name: [why] for name, why in unreadable.items()}
     for name, entry in entries.items():
         if found := entry_problems(entry, suite, official):
@@ -424,7 +424,14 @@ def md(text: object) -> str:
     return " ".join(escaped.split())
 
 
-def markdown(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str, list[str]] | None = None) -> str:
+def markdown(
+    suite: str,
+    entries: dict[str, Entry],
+    by: str,
+    left_out: dict[str, list[str]] | None = None,
+    not_run: Sequence[str] = (),
+    found_claims: Sequence[tuple[str, list[dict[str, Any]]]] = (),
+) -> str:
     lines = [
         f"# Leaderboard: {md(suite)}",
         "",
@@ -460,9 +467,9 @@ def markdown(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str,
                 f"- {md(n)} (run {md(e.run_hash)}): " + ", ".join(md(t) for t in e.traces[domain]) for n, e in traced
             ]
         lines.append("")
-    for domain in not_run(suite, entries):
+    for domain in not_run:
         lines += [f"## {md(domain)}", "", "Not run: no entry has results for this domain of the suite yet.", ""]
-    for group, found in board_claims(suite, entries):
+    for group, found in found_claims:
         block = claims.markdown(found)
         block[1] += f" (entries {md(group)})"
         lines += [*block, ""]
@@ -478,9 +485,8 @@ def markdown(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str,
     return "\n".join(lines) + "\n"
 
 
-def not_run(suite: str, entries: dict[str, Entry]) -> list[str]:
+def domains_not_run(official: dict[str, Any] | None, entries: dict[str, Entry]) -> list[str]:
     """The official suite's domains that no entry has results for (a board of per-domain entries)."""
-    official = official_resolved(suite)
     shown = domains_of(entries)
     return [d for d in (official or {}).get("domains", {}) if d not in shown]
 
@@ -576,7 +582,14 @@ for (const table of document.querySelectorAll("table.board")) {
 """
 
 
-def page(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str, list[str]] | None = None) -> str:
+def page(
+    suite: str,
+    entries: dict[str, Entry],
+    by: str,
+    left_out: dict[str, list[str]] | None = None,
+    not_run: Sequence[str] = (),
+    found_claims: Sequence[tuple[str, list[dict[str, Any]]]] = (),
+) -> str:
     """A self-contained HTML page: sortable tables (click a header) and bar charts, no network needed."""
     out = [
         "<!doctype html><html><head><meta charset='utf-8'>",
@@ -613,11 +626,11 @@ def page(suite: str, entries: dict[str, Entry], by: str, left_out: dict[str, lis
             out.append("<tr>" + "".join(cells) + "</tr>")
         out.append("</tbody></table>")
         out.append(_bars_svg(ranked, domain))
-    for domain in not_run(suite, entries):
+    for domain in not_run:
         out.append(
             f"<h2>{html.escape(domain)}</h2><p>Not run: no entry has results for this domain of the suite yet.</p>"
         )
-    for group, found in board_claims(suite, entries):
+    for group, found in found_claims:
         out.append(f"<h2>The paper's claims, computed as the paper states them (entries {html.escape(group)})</h2>")
         for claim in found:
             out.append(
@@ -651,9 +664,11 @@ def render(
     an entry that does not verify is never ranked, so it cannot push the others around.
     """
     parse_metric(by)
-    entries, left_out = _checked(suite, *read_board(root, suite))
+    official = official_resolved(suite)
+    entries, left_out = _checked(suite, official, *read_board(root, suite))
     folder = board_dir(root, suite)
     readme, index = folder / "README.md", folder / "index.html"
-    readme.write_text(markdown(suite, entries, by, left_out))
-    index.write_text(page(suite, entries, by, left_out))
+    extra = {"not_run": domains_not_run(official, entries), "found_claims": board_claims(suite, entries)}  # once
+    readme.write_text(markdown(suite, entries, by, left_out, **extra))
+    index.write_text(page(suite, entries, by, left_out, **extra))
     return entries, readme, index, left_out

@@ -240,19 +240,7 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
         "across seeds, IQM with a 95% bootstrap interval over seeds, gap = train mean minus split mean."
     )
     for domain, agents in table.items():
-        lines += [
-            "",
-            f"### {domain}",
-            "",
-            "| agent | split | mean | std | IQM [95% CI] | gap | seeds |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for agent, splits in agents.items():
-            for split, s in splits.items():
-                lines.append(
-                    f"| {agent} | {split} | {_fmt(s['mean'])} | {_fmt(s['std'])} | {_fmt(s['iqm'])} "
-                    f"[{_fmt(s['ci_low'])}, {_fmt(s['ci_high'])}] | {_fmt(s['gap'])} | {s['n_seeds']} |"
-                )
+        lines += _score_table(domain, agents)
         if domain in better:
             lines += [
                 "",
@@ -276,19 +264,7 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
             "every agent): the authors' CLAC always sampled at test time, their SAC took its mean action.",
         ]
         for domain, agents in sampled.items():
-            lines += [
-                "",
-                f"### {domain} (stochastic)",
-                "",
-                "| agent | split | mean | std | IQM [95% CI] | gap | seeds |",
-            ]
-            lines.append("|---|---|---|---|---|---|---|")
-            for agent, splits in agents.items():
-                for split, c in splits.items():
-                    lines.append(
-                        f"| {agent} | {split} | {_fmt(c['mean'])} | {_fmt(c['std'])} | {_fmt(c['iqm'])} "
-                        f"[{_fmt(c['ci_low'])}, {_fmt(c['ci_high'])}] | {_fmt(c['gap'])} | {c['n_seeds']} |"
-                    )
+            lines += _score_table(f"{domain} (stochastic)", agents)
             if domain in sampled_paired:
                 lines += [
                     "",
@@ -314,6 +290,19 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
         lines += [f"![{p.stem}](figures/{p.name})" for p in figures_written]
     lines.append("")
     return "\n".join(lines)
+
+
+def _score_table(title: str, agents: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
+    """One domain's scores, ``{agent: {split: cell}}``, as a Markdown table under a ``###`` heading."""
+    lines = ["", f"### {title}", "", "| agent | split | mean | std | IQM [95% CI] | gap | seeds |"]
+    lines.append("|---|---|---|---|---|---|---|")
+    for agent, splits in agents.items():
+        for split, c in splits.items():
+            lines.append(
+                f"| {agent} | {split} | {_fmt(c['mean'])} | {_fmt(c['std'])} | {_fmt(c['iqm'])} "
+                f"[{_fmt(c['ci_low'])}, {_fmt(c['ci_high'])}] | {_fmt(c['gap'])} | {c['n_seeds']} |"
+            )
+    return lines
 
 
 def training_line(resolved: dict[str, Any]) -> str:

@@ -200,7 +200,7 @@ def run(
                         if unit_outcome["ok"] and not any(j.job_id in summary.failed for j in _members(unit))
                         else "FAILED"
                     )
-                    finished = sum(1 for u in todo if u.job_id in by_id and _settled(u, summary))
+                    finished = sum(1 for u in todo if _settled(u, summary))
                     console.print(
                         f"[{finished}/{len(todo)}] {unit_id} {mark}",
                         markup=False,

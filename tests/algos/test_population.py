@@ -20,6 +20,7 @@ import algos
 import algos.base
 import domains
 from algos.population import Batch, Population, UnsupportedModel
+from tests.algos.test_learning import evaluate
 
 K, B = 3, 64
 COEF = {"sac": "ent_coef", "clac": "mut_inf_coef", "mirl": "mut_inf_coef"}
@@ -141,17 +142,6 @@ def chain_population(agent, members=3, **extra):
     return envs, models, Population(models)
 
 
-def greedy_return(model, env):
-    obs, _ = env.reset(seed=1000)
-    total, done = 0.0, False
-    while not done:
-        action, _ = model.predict(obs, deterministic=True)
-        obs, reward, terminated, truncated, _ = env.step(action)
-        total += reward
-        done = terminated or truncated
-    return total
-
-
 @pytest.mark.parametrize("agent", ["sac", "clac", "mirl"])
 def test_every_member_of_a_population_learns_the_chain(agent):
     """As the SB3 agents do (tests/algos/test_learning.py): deterministic return >= -10 after 3,000 steps."""
@@ -161,7 +151,7 @@ def test_every_member_of_a_population_learns_the_chain(agent):
     for k, model in enumerate(models):
         exported = population.export(k, model)
         assert exported.num_timesteps == 3000
-        assert greedy_return(exported, envs[k]) >= -10.0, f"member {k}"
+        assert evaluate(exported, envs[k], episodes=1) >= -10.0, f"member {k}"  # one greedy episode, seed 1000
         assert episodes[k] and episodes[k][-1][0] <= 3000
     assert len({round(e[-1][1], 6) for e in map(list, episodes)} | {len(e) for e in episodes}) > 1  # members differ
 
