@@ -9,8 +9,9 @@ the paper's SAC-v1 form with a state-value network, the value target), the polic
 coefficient loss.
 
 Following sb3_contrib's CrossQ, only ``_setup_model``, ``train``, ``_sample_action`` /
-``_on_step`` and the save hooks are overridden; collection, replay, callbacks, VecEnvs,
-``predict``, ``save`` and ``load`` are SB3's own.
+``_on_step``, the save hooks and ``_setup_learn`` (for the logger alone, see
+:func:`silent_logger`) are overridden; collection, replay, callbacks, VecEnvs, ``predict``,
+``save`` and ``load`` are SB3's own.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 import torch as th
 from stable_baselines3 import SAC as SB3SAC
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.torch_layers import create_mlp
@@ -34,6 +36,19 @@ from algos.coefficient import Coefficient
 
 class NonFiniteError(FloatingPointError):
     """Training produced a NaN or infinity; raised before it can reach a checkpoint."""
+
+
+def silent_logger(model: Any) -> Logger | None:
+    """An in-memory logger for an SB3 model whose own would write nothing, else ``None``.
+
+    With ``verbose=0``, no ``tensorboard_log`` and no logger set, SB3's ``learn()`` writes nothing, yet
+    its ``configure()`` makes an empty ``/tmp/SB3-<time>`` directory on every call (thousands over a
+    suite). This logger records the same values (``logger.name_to_value``, read by training traces)
+    without a folder.
+    """
+    if getattr(model, "_custom_logger", True) or getattr(model, "verbose", 1) or model.tensorboard_log is not None:
+        return None
+    return Logger(folder=None, output_formats=[])
 
 
 class RegularisedSAC(SB3SAC):
@@ -200,6 +215,16 @@ class RegularisedSAC(SB3SAC):
                 "Check the environment's rewards and observations, or lower the learning rate."
             )
         return value
+
+    def _setup_learn(self, *args: Any, **kwargs: Any) -> Any:
+        logger = silent_logger(self)
+        if logger is None:
+            return super()._setup_learn(*args, **kwargs)
+        self._logger, self._custom_logger = logger, True  # SB3 keeps a custom logger instead of configuring one
+        try:
+            return super()._setup_learn(*args, **kwargs)
+        finally:
+            self._custom_logger = False  # as SB3 left it: a later verbose=1 learn() configures its own
 
     def _sample_action(
         self, learning_starts: int, action_noise: Any = None, n_envs: int = 1

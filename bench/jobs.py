@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from algos.base import NonFiniteError
+from algos.base import NonFiniteError, silent_logger
 from bench import checkpoints, traces
 from bench.suite import Job, PopulationJob
 from domains.splits import stream_seed
@@ -147,6 +147,8 @@ def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any,
     first, progress, rebuild = _resume_point(loaded, job.job_id, job.chunks, notes)
     if rebuild:
         agent = build()
+    if (logger := silent_logger(agent)) is not None:  # a plug-in's SB3 logger would litter /tmp
+        agent.set_logger(logger)
     if progress is not None:
         curve.extend(progress["curve"])
         samples.extend(progress.get("samples", []))

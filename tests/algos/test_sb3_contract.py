@@ -159,3 +159,19 @@ def test_the_value_network_form_trains_on_float64_observations(name):
     agent = algos.make(name, env, seed=0, value_network=True, **SMALL, **coef_kwargs(name))
     agent.learn(80)
     assert agent._n_updates == 80 - SMALL["learning_starts"]
+
+
+@pytest.mark.parametrize("name", ["sac", "clac", "mirl"])
+def test_a_silent_learn_leaves_no_log_folder_and_still_records(name, chain, tmp_path, monkeypatch, capsys):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where SB3's configure() makes /tmp/SB3-<time>
+    agent = algos.make(name, chain, seed=0, **SMALL)
+    agent.learn(80)
+    agent.learn(20, reset_num_timesteps=False)
+    assert list(tmp_path.glob("SB3-*")) == []  # SB3 alone leaves one empty SB3-<time> folder per learn()
+    assert "train/n_updates" in agent.logger.name_to_value  # what training traces read is still recorded
+    assert capsys.readouterr().out == ""
+    agent.verbose = 1  # a learn() that does write still gets SB3's own logger, printing to stdout
+    agent.learn(100, reset_num_timesteps=False, log_interval=1)
+    assert "ep_len_mean" in capsys.readouterr().out

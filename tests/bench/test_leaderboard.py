@@ -1,6 +1,7 @@
 """Leaderboards: submit, refuse, verify (a hand-edited score is caught), render, sort in a real browser."""
 
 import json
+import os
 import re
 import shutil
 import sqlite3
@@ -25,9 +26,13 @@ def bench(*args):
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     """A finished smoke run with the example outside agent beside CLAC and SAC."""
-    out = tmp_path_factory.mktemp("runs")
-    result = bench("run", "--suite", "smoke", "--agents", "clac,sac,examples.td3_agent:make_agent", "--out", str(out))
+    out, tmp = tmp_path_factory.mktemp("runs"), tmp_path_factory.mktemp("tmpdir")
+    args = ["run", "--suite", "smoke", "--agents", "clac,sac,examples.td3_agent:make_agent", "--out", str(out)]
+    result = subprocess.run(
+        [*BENCH, *args], capture_output=True, text=True, timeout=600, env={**os.environ, "TMPDIR": str(tmp)}
+    )
     assert result.returncode == 0, result.stderr
+    assert list(tmp.glob("SB3-*")) == []  # the plug-in's SB3 logger, left alone, makes a folder per learn()
     (path,) = out.iterdir()
     return path
 
