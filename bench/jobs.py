@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import math
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -109,6 +110,17 @@ def _resume_point(
     return 0, None, False
 
 
+def _log(unit_id: str, message: str) -> None:
+    """A line on the worker's stderr when it is a log file, not a terminal (there the driver draws a
+    progress bar): a background run's sign of life between units, which can take hours each."""
+    if not sys.stderr.isatty():
+        print(f"{unit_id}: {message}", file=sys.stderr, flush=True)
+
+
+def _log_checkpoint(unit_id: str, chunk: int, chunks: int, timesteps: int, started: float) -> None:
+    _log(unit_id, f"checkpoint {chunk + 1}/{chunks} at step {timesteps}, {time.perf_counter() - started:.0f} s")
+
+
 def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any, list, float]:
     """Train (or resume) a job's agent; returns the agent, its training curve and the wall time spent.
 
@@ -145,6 +157,8 @@ def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any,
 
     agent, loaded = checkpoints.load_latest(root, build)
     first, progress, rebuild = _resume_point(loaded, job.job_id, job.chunks, notes)
+    if first:
+        _log(job.job_id, f"resumed after checkpoint {first}/{job.chunks}")
     if rebuild:
         agent = build()
     if (logger := silent_logger(agent)) is not None:  # a plug-in's SB3 logger would litter /tmp
@@ -162,6 +176,7 @@ def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any,
             agent.learn(steps, callback=Curve(), reset_num_timesteps=chunk == 0)
         _check_curve(curve, job)
         checkpoints.save(root, chunk, agent, {"timesteps": agent.num_timesteps, "curve": curve, "samples": samples})
+        _log_checkpoint(job.job_id, chunk, job.chunks, agent.num_timesteps, start)
     if job.trace:
         traces.write_training(run_dir / "traces" / f"{job.job_id}-training.rrd", job.job_id, curve, samples)
     if job.blocks > 1:  # evaluate "train" on the final block's chain
@@ -249,6 +264,7 @@ def run_job(job_data: dict[str, Any], run_dir: str) -> dict[str, Any]:
     notes: list[str] = []
     agent, curve, wall = train(job, Path(run_dir), notes)
     start = time.perf_counter()
+    _log(job.job_id, "trained; evaluating")
     episodes = evaluate(agent, job, agent.env.envs[0].env, Path(run_dir))
     return {
         "job_id": job.job_id,
@@ -303,6 +319,8 @@ def train_population(pjob: PopulationJob, run_dir: Path, notes: list[str] | None
 
     population, loaded = checkpoints.load_latest(root, build)
     first, progress, rebuild = _resume_point(loaded, pjob.job_id, first_job.chunks, notes)
+    if first:
+        _log(pjob.job_id, f"resumed after checkpoint {first}/{first_job.chunks}")
     if rebuild:
         population = build()
     if progress is not None:
@@ -319,6 +337,7 @@ def train_population(pjob: PopulationJob, run_dir: Path, notes: list[str] | None
                 for k, values in enumerate(logs):
                     samples[k].append([timestep, values])
 
+    start = time.perf_counter()
     per_chunk = first_job.steps // first_job.chunks
     for chunk in range(first, first_job.chunks):
         steps = per_chunk if chunk < first_job.chunks - 1 else first_job.steps - per_chunk * (first_job.chunks - 1)
@@ -333,6 +352,7 @@ def train_population(pjob: PopulationJob, run_dir: Path, notes: list[str] | None
             _check_curve(curve, job)
         progress = {"timesteps": population.num_timesteps, "curves": curves, "samples": samples}
         checkpoints.save(root, chunk, population, progress)
+        _log_checkpoint(pjob.job_id, chunk, first_job.chunks, population.num_timesteps, start)
     models = built["models"]
     for k, job in enumerate(jobs):
         population.export(k, models[k])
@@ -350,6 +370,7 @@ def run_population(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
     start = time.perf_counter()
     population, models, members = train_population(pjob, Path(run_dir), notes)
     train_wall = time.perf_counter() - start
+    _log(pjob.job_id, "trained; evaluating")
     t0 = time.perf_counter()
     evaluated = evaluate_population(population, models, pjob.jobs, [env for env, _ in members], Path(run_dir))
     eval_wall = time.perf_counter() - t0

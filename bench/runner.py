@@ -168,9 +168,16 @@ def run(
             disable=not show,
         )
         start, steps_done = time.perf_counter(), 0
+        n_workers = min(workers, max(1, len(todo)))
+        if not show:  # a log file: say what this run will do (its workers add a line per checkpoint)
+            console.print(
+                f"{run_dir}: {len(todo)} of {len(units)} jobs to run, on {n_workers} workers",
+                markup=False,
+                highlight=False,
+                soft_wrap=True,
+            )
         with progress:
             task = progress.add_task(f"{escape(plan.suite)} jobs", total=len(todo), rate="", eta="?")
-            n_workers = min(workers, max(1, len(todo)))
             by_id = {u.job_id: u for u in todo}
             for unit_id, unit_outcome in _outcomes(todo, run_dir, executor, n_workers, address, job_timeout):
                 unit = by_id[unit_id]

@@ -33,6 +33,7 @@ def run_dir(tmp_path_factory):
     )
     assert result.returncode == 0, result.stderr
     assert list(tmp.glob("SB3-*")) == []  # the plug-in's SB3 logger, left alone, makes a folder per learn()
+    assert re.search(r"nchain-\S*td3\S*-s1: checkpoint 2/2 at step 200, ", result.stderr)  # a per-job unit's log line
     (path,) = out.iterdir()
     return path
 

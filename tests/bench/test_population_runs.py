@@ -81,6 +81,11 @@ def test_a_population_killed_mid_training_resumes_to_an_uninterrupted_runs_repor
     assert clean.returncode == 0, clean.stderr
     plan = resolve(load_suite("smoke"), domain_ids=["pybullet/double_pendulum"], agents=["clac"], seeds=3, scale=10.0)
     (unit,) = plan.units()
+    # without a terminal (a log file), a run says what it will do and each checkpoint as it is written
+    assert f"{tmp_path / 'clean' / plan.dirname}: 1 of 1 jobs to run, on 1 workers" in clean.stderr
+    for line in (f"{unit.job_id}: checkpoint 1/2 at step 1000, ", f"{unit.job_id}: checkpoint 2/2 at step 2000, "):
+        assert line in clean.stderr
+    assert f"{unit.job_id}: trained; evaluating" in clean.stderr
     run_dir = tmp_path / "killed" / plan.dirname
     proc = subprocess.Popen(
         [*BENCH, "run", *ARGS, "--out", str(tmp_path / "killed")],
@@ -100,6 +105,8 @@ def test_a_population_killed_mid_training_resumes_to_an_uninterrupted_runs_repor
         assert db.execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0] == 0
     resumed = bench("run", *ARGS, "--out", str(tmp_path / "killed"))
     assert resumed.returncode == 0, resumed.stderr
+    assert f"{unit.job_id}: resumed after checkpoint 1/2" in resumed.stderr
+    assert "checkpoint 1/2 at" not in resumed.stderr and f"{unit.job_id}: checkpoint 2/2 at step 2000" in resumed.stderr
     assert report_json(run_dir) == report_json(tmp_path / "clean" / plan.dirname)
     (final,) = (run_dir / "checkpoints" / unit.job_id).iterdir()  # the buffers are freed once stored
     assert sorted(p.name for p in final.iterdir()) == ["digests.json", "progress.json", "state.pt"]
