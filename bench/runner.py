@@ -77,8 +77,7 @@ class RunDirectoryLock:
 
 def prepare(plan: Plan, out: Path) -> tuple[Path, Store, RunDirectoryLock]:
     """The run directory of ``plan`` under ``out`` (or ``out`` itself if it is that run), locked, with its store."""
-    out = Path(out)
-    run_dir = out if (out / "results.sqlite").exists() else out / plan.dirname
+    run_dir = _run_dir(plan, out)
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
         probe = run_dir / ".write-test"
@@ -111,6 +110,11 @@ def prepare(plan: Plan, out: Path) -> tuple[Path, Store, RunDirectoryLock]:
         lock.release()
         raise
     return run_dir, store, lock
+
+
+def _run_dir(plan: Plan, out: Path) -> Path:
+    out = Path(out)
+    return out if (out / "results.sqlite").exists() else out / plan.dirname
 
 
 def _outcomes(
@@ -146,6 +150,9 @@ def run(
         raise ValueError(f"--job-timeout must be a positive number of seconds; got {job_timeout}")
     workers = workers or os.cpu_count() or 1
     check_plan(plan)  # a configuration error is one message now, not a failure of every job later
+    resuming = (_run_dir(plan, out) / "results.sqlite").exists()
+    if not resuming:  # every unit is to do: refuse before the run directory exists
+        check_memory(plan.units(), min(workers, len(plan.units())))
     run_dir, store, lock = prepare(plan, out)
     summary = RunSummary(run_dir)
     try:
@@ -153,7 +160,8 @@ def run(
         units = plan.units()
         todo = [u for u in units if any(status.get(j.job_id) != "done" for j in _members(u))]
         summary.skipped = [j.job_id for j in plan.jobs if status.get(j.job_id) == "done"]
-        check_memory(todo, min(workers, max(1, len(todo))))
+        if resuming:  # what is left of an earlier run
+            check_memory(todo, min(workers, max(1, len(todo))))
         total_steps = sum(j.steps for u in todo for j in _members(u) if status.get(j.job_id) != "done")
         console = console or Console(stderr=True)
         show = console.is_terminal

@@ -147,6 +147,12 @@ def test_buffers_that_do_not_fit_are_refused_with_the_need_and_the_fix():
         runner.check_memory(units, 2, available=need)
 
 
+def test_a_run_that_cannot_fit_is_refused_before_its_directory_exists(tmp_path, monkeypatch):
+    monkeypatch.setattr(runner, "_available_memory", lambda: 1024)  # 1 KiB free: smoke buffers need more
+    refused("run", "--suite", "smoke", "--out", str(tmp_path), says=["GiB is available", "--members-per-job N"])
+    assert not list(tmp_path.iterdir())
+
+
 def test_dry_run_prints_the_estimate_and_trains_nothing(tmp_path):
     result = cli("run", "--suite", "smoke", "--out", str(tmp_path), "--dry-run")
     text = " ".join(result.stdout.split())
