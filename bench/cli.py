@@ -226,6 +226,8 @@ def report_command(
     from bench import report
 
     scores = report.write_report(run_dir)
+    if (warning := report.unfinished(report.job_status(run_dir))) is not None:
+        _console(stderr=True).print(Text("note:", style="yellow"), f"{warning}.", soft_wrap=True)
     if csv is not None:
         report.export_csv(run_dir, csv)
     if as_json:

@@ -42,6 +42,26 @@ def load(run_dir: Path) -> dict[str, Any]:
         store.close()
 
 
+def unfinished(jobs: list[dict[str, Any]]) -> str | None:
+    """What a report must say first when some of the run's jobs are not done (``None`` when all are)."""
+    failed = sum(j["status"] == "failed" for j in jobs)
+    missing = sum(j["status"] != "done" for j in jobs)
+    if not missing:
+        return None
+    return (
+        f"the run is unfinished: {missing} of {len(jobs)} jobs are not done ({failed} failed), so its scores "
+        "and claims cover the finished jobs only; rerun the same `bench run` command to finish it"
+    )
+
+
+def job_status(run_dir: Path) -> list[dict[str, Any]]:
+    store = open_store(run_dir)
+    try:
+        return store.jobs()
+    finally:
+        store.close()
+
+
 def _binned(curves: list[dict], steps: int, start: int = 0, per_step: bool = False) -> tuple[np.ndarray, dict]:
     """Per seed, episodes ending in each of BINS windows of [start, steps]: mean return or reward per step."""
     edges = np.linspace(start, steps, BINS + 1)
@@ -196,6 +216,8 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
     lines = [f"# capbench report: {info['suite']} ({info['run_hash']})", ""]
     lines.append(info.get("description") or "")
     lines.append("")
+    if (warning := unfinished(jobs)) is not None:
+        lines += [f"**Note: {warning}.**", ""]
     scale = info["scale"]
     lines.append("## Budget actually used")
     lines.append("")

@@ -71,6 +71,7 @@ def test_report_and_figures(smoke_run):
     run_dir, _ = smoke_run
     report = (run_dir / "report.md").read_text()
     assert "Budget actually used" in report and "pybullet/double_pendulum" in report and "IQM" in report
+    assert "unfinished" not in report
     figures = sorted((run_dir / "figures").glob("*.png"))
     assert {f.name for f in figures} == {
         "nchain-training.png",
@@ -170,6 +171,10 @@ def test_a_failing_job_is_recorded_and_the_others_go_on(tmp_path):
         (error,) = db.execute("SELECT error FROM jobs WHERE status = 'failed'").fetchone()
     assert sorted(status.values()) == ["done", "done", "done", "failed"]
     assert "Traceback" in error and "RuntimeError" in error
+    reported = bench("report", str(run_dir))  # a partial report is allowed, and says so first
+    says = "the run is unfinished: 1 of 4 jobs are not done (1 failed), so its scores and claims cover the finished"
+    assert reported.returncode == 0 and says in " ".join(reported.stderr.split())
+    assert says in (run_dir / "report.md").read_text().split("## Budget")[0]
 
 
 def test_the_dm_control_suite_runs_end_to_end_at_smoke_size(tmp_path):
