@@ -22,7 +22,7 @@ import copy
 import math
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -200,61 +200,105 @@ def evaluate(agent: Any, job: Job, train_env: Any, run_dir: Path | None = None) 
     """
     import torch as th
 
+    def act(obs: list, deterministic: bool) -> list[np.ndarray]:
+        return [agent.predict(obs[0], deterministic=deterministic)[0]]
+
+    return _evaluate((job,), _eval_envs((job,), [train_env]), act, th.manual_seed, [agent], run_dir)[0]
+
+
+def _eval_envs(jobs: tuple[Job, ...], train_envs: list) -> list:
+    """One evaluation environment per job; on the N-chain, with the chain it was trained on in the final block."""
     import domains
 
-    episodes = []
-    env = domains.make(job.domain, seed=job.seed)
-    if job.domain == "nchain":  # the chain the agent was trained on in the final block
-        env.unwrapped.base_hidden_values = train_env.unwrapped.base_hidden_values.copy()
-    for mode in job.eval_modes:
+    envs = [domains.make(j.domain, seed=j.seed) for j in jobs]
+    if jobs[0].domain == "nchain":
+        for env, train_env in zip(envs, train_envs, strict=True):
+            env.unwrapped.base_hidden_values = train_env.unwrapped.base_hidden_values.copy()
+    return envs
+
+
+def _evaluate(
+    jobs: tuple[Job, ...],
+    envs: list,
+    act: Callable[[list, bool], list[np.ndarray]],
+    seed_noise: Callable[[int], Any],
+    models: list,
+    run_dir: Path | None,
+) -> list[list[dict[str, Any]]]:
+    """The evaluation loop of both trainers: the jobs (one agent's, or a population's members) meet each
+    draw together, one environment each; ``act(observations, deterministic)`` gives the members' actions
+    at each step and ``seed_noise(seed)`` starts a stochastic episode's noise. The same draws, episode
+    seeds, step limit, failure rules and traces for every job; the environments are closed at the end.
+    """
+    import domains
+
+    first = jobs[0]
+    episodes: list[list[dict[str, Any]]] = [[] for _ in jobs]
+    for mode, split in [(m, sp) for m in first.eval_modes for sp in first.splits]:
         deterministic = mode == "deterministic"
-        for split in job.splits:
-            manifest = domains.eval_manifest(job.domain, split, job.eval_episodes, seed=job.eval_seed)
-            recording = f"traces/{job.job_id}-{split}.rrd"
-            traced_split = job.trace and run_dir and deterministic
-            tracer = traces.EpisodeTrace(run_dir / recording, job.job_id, split) if traced_split else None
-            for idx, draw in enumerate(manifest):
-                seed = int(stream_seed(job.eval_seed, split, idx).generate_state(1)[0])
-                obs, info = env.reset(seed=seed, options={"params": draw})
-                if not deterministic:
-                    th.manual_seed(noise_seed(job.eval_seed, split, idx))
-                traced = tracer is not None and idx < job.trace
-                if traced:
-                    tracer.start(idx, env, info)
-                total, length, done, error = 0.0, 0, False, None
-                while not done and length < MAX_EVAL_STEPS:
-                    stats = traces.policy_stats(agent, obs) if traced else None
-                    action, _ = agent.predict(obs, deterministic=deterministic)
+        manifest = domains.eval_manifest(first.domain, split, first.eval_episodes, seed=first.eval_seed)
+        recordings = [f"traces/{j.job_id}-{split}.rrd" for j in jobs]
+        tracers = [
+            traces.EpisodeTrace(run_dir / r, j.job_id, split) if j.trace and run_dir and deterministic else None
+            for j, r in zip(jobs, recordings, strict=True)
+        ]
+        for idx, draw in enumerate(manifest):
+            seed = int(stream_seed(first.eval_seed, split, idx).generate_state(1)[0])
+            started = [env.reset(seed=seed, options={"params": draw}) for env in envs]
+            obs = [o for o, _ in started]
+            if not deterministic:  # the noise stream starts from the draw: reproducible, and paired across agents
+                seed_noise(noise_seed(first.eval_seed, split, idx))
+            traced = [t is not None and idx < j.trace for t, j in zip(tracers, jobs, strict=True)]
+            for k, (env, (_, info)) in enumerate(zip(envs, started, strict=True)):
+                if traced[k]:
+                    tracers[k].start(idx, env, info)
+            totals, lengths = [0.0] * len(jobs), [0] * len(jobs)
+            errors: list[str | None] = [None] * len(jobs)
+            running = [True] * len(jobs)
+            while any(running):
+                stats = [
+                    traces.policy_stats(m, o) if t and r else None
+                    for m, o, t, r in zip(models, obs, traced, running, strict=True)
+                ]
+                actions = act(obs, deterministic)
+                for k, env in enumerate(envs):
+                    if not running[k]:
+                        continue
+                    action = actions[k]
                     if not np.all(np.isfinite(action)):
-                        error = f"the agent's action at step {length + 1} is {np.asarray(action).tolist()}"
-                        break
-                    obs, reward, terminated, truncated, _ = env.step(action)
-                    total += float(reward)
-                    length += 1
-                    done = terminated or truncated
-                    if traced:
-                        tracer.step(length, env, action, float(reward), stats)
-                    if not math.isfinite(total):
-                        error = f"the return became {total} at step {length} (reward {float(reward)})"
-                        break
-                if traced:
-                    tracer.end()
-                episodes.append(
+                        errors[k] = f"the agent's action at step {lengths[k] + 1} is {np.asarray(action).tolist()}"
+                        running[k] = False
+                        continue
+                    obs[k], reward, terminated, truncated, _ = env.step(action)
+                    totals[k] += float(reward)
+                    lengths[k] += 1
+                    if traced[k]:
+                        tracers[k].step(lengths[k], env, action, float(reward), stats[k])
+                    if not math.isfinite(totals[k]):
+                        errors[k] = f"the return became {totals[k]} at step {lengths[k]} (reward {float(reward)})"
+                    if errors[k] or terminated or truncated or lengths[k] >= MAX_EVAL_STEPS:
+                        running[k] = False
+            for k, (_, info) in enumerate(started):
+                if traced[k]:
+                    tracers[k].end()
+                episodes[k].append(
                     {
                         "mode": mode,
                         "split": split,
                         "idx": idx,
-                        "return": total if error is None else None,
-                        "length": length,
+                        "return": totals[k] if errors[k] is None else None,
+                        "length": lengths[k],
                         "params": info["params"],
                         "physics": info["physics"],
-                        "trace": recording if traced else None,
-                        "error": error,
+                        "trace": recordings[k] if traced[k] else None,
+                        "error": errors[k],
                     }
                 )
+        for tracer in tracers:
             if tracer is not None:
                 tracer.close()
-    env.close()
+    for env in envs:
+        env.close()
     return episodes
 
 
@@ -392,82 +436,19 @@ def run_population(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
 def evaluate_population(
     population: Any, models: list, jobs: tuple[Job, ...], train_envs: list, run_dir: Path | None = None
 ) -> list[list[dict[str, Any]]]:
-    """:func:`evaluate` for every member at once: the members meet each draw together, one environment each,
-    and one stacked forward of the population's policy gives all their deterministic actions per step.
-
-    The same draws, episode seeds, step limit, failure rules and traces as :func:`evaluate` (a traced
-    episode's policy statistics come from the member's exported model); the actions are the population's
-    float32 forward, equal to the exported model's ``predict`` up to float rounding.
+    """:func:`evaluate` for every member at once: one stacked forward of the population's policy gives all
+    the members' actions per step (a traced episode's policy statistics come from the member's exported
+    model); the actions are the population's float32 forward, equal to the exported model's ``predict``
+    up to float rounding. Each member's noise stream starts from the draw, as :func:`evaluate` seeds torch.
     """
-    import domains
+    envs = _eval_envs(jobs, train_envs)
 
-    first = jobs[0]
-    envs = [domains.make(j.domain, seed=j.seed) for j in jobs]
-    if first.domain == "nchain":  # the chain each member was trained on in the final block
-        for env, train_env in zip(envs, train_envs, strict=True):
-            env.unwrapped.base_hidden_values = train_env.unwrapped.base_hidden_values.copy()
-    episodes: list[list[dict[str, Any]]] = [[] for _ in jobs]
-    for mode, split in [(m, sp) for m in first.eval_modes for sp in first.splits]:
-        deterministic = mode == "deterministic"
-        manifest = domains.eval_manifest(first.domain, split, first.eval_episodes, seed=first.eval_seed)
-        recordings = [f"traces/{j.job_id}-{split}.rrd" for j in jobs]
-        tracers = [
-            traces.EpisodeTrace(run_dir / r, j.job_id, split) if j.trace and run_dir and deterministic else None
-            for j, r in zip(jobs, recordings, strict=True)
-        ]
-        for idx, draw in enumerate(manifest):
-            seed = int(stream_seed(first.eval_seed, split, idx).generate_state(1)[0])
-            started = [env.reset(seed=seed, options={"params": draw}) for env in envs]
-            obs = [o for o, _ in started]
-            if not deterministic:  # every member's noise stream starts from the draw, as evaluate() seeds torch
-                population.seed_noise([noise_seed(first.eval_seed, split, idx)] * len(jobs))
-            traced = [t is not None and idx < j.trace for t, j in zip(tracers, jobs, strict=True)]
-            for k, (env, (_, info)) in enumerate(zip(envs, started, strict=True)):
-                if traced[k]:
-                    tracers[k].start(idx, env, info)
-            totals, lengths = [0.0] * len(jobs), [0] * len(jobs)
-            errors: list[str | None] = [None] * len(jobs)
-            running = [True] * len(jobs)
-            while any(running):
-                stacked = np.stack([np.asarray(o, np.float32).reshape(-1) for o in obs])
-                actions = population.predict(stacked, deterministic=deterministic)
-                for k, env in enumerate(envs):
-                    if not running[k]:
-                        continue
-                    stats = traces.policy_stats(models[k], obs[k]) if traced[k] else None
-                    action = actions[k].reshape(env.action_space.shape)
-                    if not np.all(np.isfinite(action)):
-                        errors[k] = f"the agent's action at step {lengths[k] + 1} is {action.tolist()}"
-                        running[k] = False
-                        continue
-                    obs[k], reward, terminated, truncated, _ = env.step(action)
-                    totals[k] += float(reward)
-                    lengths[k] += 1
-                    if traced[k]:
-                        tracers[k].step(lengths[k], env, action, float(reward), stats)
-                    if not math.isfinite(totals[k]):
-                        errors[k] = f"the return became {totals[k]} at step {lengths[k]} (reward {float(reward)})"
-                    if errors[k] or terminated or truncated or lengths[k] >= MAX_EVAL_STEPS:
-                        running[k] = False
-            for k, (_, info) in enumerate(started):
-                if traced[k]:
-                    tracers[k].end()
-                episodes[k].append(
-                    {
-                        "mode": mode,
-                        "split": split,
-                        "idx": idx,
-                        "return": totals[k] if errors[k] is None else None,
-                        "length": lengths[k],
-                        "params": info["params"],
-                        "physics": info["physics"],
-                        "trace": recordings[k] if traced[k] else None,
-                        "error": errors[k],
-                    }
-                )
-        for tracer in tracers:
-            if tracer is not None:
-                tracer.close()
-    for env in envs:
-        env.close()
-    return episodes
+    def act(obs: list, deterministic: bool) -> list[np.ndarray]:
+        stacked = np.stack([np.asarray(o, np.float32).reshape(-1) for o in obs])
+        actions = population.predict(stacked, deterministic=deterministic)
+        return [a.reshape(env.action_space.shape) for a, env in zip(actions, envs, strict=True)]
+
+    def seed_noise(seed: int) -> None:
+        population.seed_noise([seed] * len(jobs))
+
+    return _evaluate(jobs, envs, act, seed_noise, models, run_dir)
