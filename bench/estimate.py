@@ -3,10 +3,12 @@
 For every domain of the plan it measures, on this machine and now, the training speed of one
 built-in agent with the suite's settings (after its warm-up): one SB3 process, and a population of
 ``min(seeds, 8)`` members in each precision. The three agents cost about the same per step (the
-same networks; CLAC and MIRL add a marginal), so one agent's speed stands for all. The wall time
-of each trainer is then the longest worker's share when the run's units are dealt to ``workers``
-processes, longest first. Evaluation and the workers' start-up are not included; with several
-workers on a busy machine, expect each to run somewhat slower than measured alone.
+same networks; CLAC and MIRL add a marginal), so one agent's speed stands for all. With several
+workers, as many processes measure at once (each timed stretch starts together), since that is
+how the run trains: on this 2-core machine one process alone ran the paper pendulum's population
+at 211 member-steps/s and each of two at once at about 139. The wall time of each trainer is then
+the longest worker's share when the run's units are dealt to ``workers`` processes, longest first.
+Evaluation and the workers' start-up are not included.
 """
 
 from __future__ import annotations
@@ -33,19 +35,20 @@ def _small_buffer(job: Job) -> dict[str, Any]:
     return kwargs
 
 
-def _measure_sb3(job: Job) -> float:
+def _measure_sb3(job: Job, barrier: Any = None) -> float:
     import algos
     import domains
 
     env = domains.make(job.domain, split="train", seed=0)
     agent = algos.make(job.agent, env, seed=0, **_small_buffer(job))
     agent.learn(int(getattr(agent, "learning_starts", 100)) + 2)
+    _together(barrier)
     start = time.perf_counter()
     agent.learn(CALIBRATION_STEPS, reset_num_timesteps=False)
     return CALIBRATION_STEPS / (time.perf_counter() - start)
 
 
-def _measure_population(job: Job, members: int, precision: str, device: str) -> float:
+def _measure_population(job: Job, members: int, precision: str, device: str, barrier: Any = None) -> float:
     import algos
     import domains
     from algos.population import Population
@@ -54,18 +57,53 @@ def _measure_population(job: Job, members: int, precision: str, device: str) -> 
     models = [algos.make(job.agent, env, seed=k, **_small_buffer(job)) for k, env in enumerate(envs)]
     population = Population(models, precision=precision, device=device)
     population.learn(envs, population.learning_starts + 2)
+    _together(barrier)
     start = time.perf_counter()
     population.learn(envs, CALIBRATION_STEPS)
     return members * CALIBRATION_STEPS / (time.perf_counter() - start)
 
 
-def calibrate(plan: Plan) -> dict[str, dict[str, float]]:
-    """``{domain: {"sb3": steps/s, "population fp32": member-steps/s, "population bf16": ...}}`` measured now."""
-    import torch as th
+def _together(barrier: Any) -> None:
+    """Start a timed stretch with every other calibrating process (none: measuring alone)."""
+    if barrier is not None:
+        barrier.wait()
+
+
+def calibrate(plan: Plan, workers: int = 1) -> dict[str, dict[str, float]]:
+    """``{domain: {"sb3": steps/s, "population fp32": member-steps/s, "population bf16": ...}}`` measured now,
+    per process, with ``workers`` processes measuring at once (the median of theirs)."""
+    if workers <= 1:
+        return _calibrate(plan)
+    import multiprocessing
+    import statistics
+
+    ctx = multiprocessing.get_context("spawn")  # as the local executor starts its workers
+    # a barrier reaches a process only as it starts (initargs), never through the task queue
+    with ctx.Pool(workers, initializer=_share_barrier, initargs=(ctx.Barrier(workers),)) as pool:
+        measured = pool.map(_calibrate_shared, [plan] * workers, chunksize=1)
+    return {
+        domain: {key: statistics.median(m[domain][key] for m in measured) for key in rates}
+        for domain, rates in measured[0].items()
+    }
+
+
+_BARRIER: list[Any] = [None]
+
+
+def _share_barrier(barrier: Any) -> None:
+    _BARRIER[0] = barrier
+
+
+def _calibrate_shared(plan: Plan) -> dict[str, dict[str, float]]:
+    return _calibrate(plan, _BARRIER[0])
+
+
+def _calibrate(plan: Plan, barrier: Any = None) -> dict[str, dict[str, float]]:
 
     from algos.registry import BUILTIN
+    from bench.jobs import worker_torch
 
-    th.set_num_threads(1)
+    worker_torch()  # as the run's workers: one thread, denormals flushed
     rates: dict[str, dict[str, float]] = {}
     for job in plan.jobs:
         if job.domain in rates:
@@ -73,12 +111,12 @@ def calibrate(plan: Plan) -> dict[str, dict[str, float]]:
         same = [j for j in plan.jobs if j.domain == job.domain]
         builtin = next((j for j in same if j.agent in BUILTIN), None)
         reference = builtin or job
-        rates[job.domain] = {"sb3": _measure_sb3(reference)}
+        rates[job.domain] = {"sb3": _measure_sb3(reference, barrier)}
         if builtin is not None:
             members = min(CALIBRATION_MEMBERS, max(sum(1 for j in same if j.agent == builtin.agent), 1))
             for precision in ("fp32", "bf16"):
                 rates[job.domain][f"population {precision}"] = _measure_population(
-                    builtin, members, precision, plan.device
+                    builtin, members, precision, plan.device, barrier
                 )
     return rates
 
@@ -104,7 +142,7 @@ def estimate(
 ) -> dict[str, Any]:
     """The dry run's figures: per domain its jobs, steps and buffer memory, and each trainer's wall time."""
     workers = workers or os.cpu_count() or 1
-    rates = calibrate(plan) if rates is None else rates
+    rates = calibrate(plan, workers) if rates is None else rates
     units = plan.units()
     by_domain: dict[str, Any] = {}
     for job in plan.jobs:
@@ -132,7 +170,8 @@ def estimate(
 
 def print_estimate(plan: Plan, workers: int | None, console: Console) -> dict[str, Any]:
     console.print(
-        f"measuring this machine's training speed for {plan.suite} (one agent per domain, a few seconds each)"
+        f"measuring this machine's training speed for {plan.suite} (one agent per domain, a few seconds each, "
+        f"{workers or os.cpu_count() or 1} processes at once as the run's workers would)"
     )
     figures = estimate(plan, workers)
     table = Table(title=f"{plan.suite} (dry run: nothing trained, no run directory written)", title_justify="left")
@@ -150,7 +189,10 @@ def print_estimate(plan: Plan, workers: int | None, console: Console) -> dict[st
             f"{r['population bf16']:.0f}" if "population bf16" in r else "-",
         )
     console.print(table)
-    console.print("steps/s: member env steps per second of whole training, measured now on one core")
+    console.print(
+        f"steps/s: member env steps per second of whole training per worker, measured now with "
+        f"{figures['workers']} at once"
+    )
     total = sum(row["steps"] for row in figures["domains"].values())
     console.print(
         f"{len(plan.jobs)} jobs in {figures['units']} units, {total:,} training steps, {figures['workers']} workers"

@@ -110,6 +110,18 @@ def _resume_point(
     return 0, None, False
 
 
+def worker_torch() -> None:
+    """Torch as a training worker runs it: one thread (parallelism comes from processes), and denormal
+    floats flushed to zero. Adam's first moment of a unit whose gradient stays zero decays by 0.9 a
+    step into the denormal range, where x86 arithmetic is many times slower: 30K steps into the paper
+    pendulum's population a third of those moments were denormal, and flushing them made its steps
+    1.5x faster with the network weights bit-identical (docs/agents.md)."""
+    import torch as th
+
+    th.set_num_threads(1)
+    th.set_flush_denormal(True)
+
+
 def _log(unit_id: str, message: str) -> None:
     """A line on the worker's stderr when it is a log file, not a terminal (there the driver draws a
     progress bar): a background run's sign of life between units, which can take hours each."""
@@ -128,13 +140,12 @@ def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any,
     ``notes``. With tracing on (``job.trace > 0``) it also writes ``traces/<job>-train.rrd``: the
     curve and the agent's logged quantities, sampled at most about MAX_TRAINING_POINTS times.
     """
-    import torch as th
     from stable_baselines3.common.callbacks import BaseCallback
 
     import algos
 
     notes = [] if notes is None else notes
-    th.set_num_threads(1)
+    worker_torch()
     env, venv = _train_env(job)
     root = _checkpoint_dir(run_dir, job)
     curve: list[list[float]] = []
@@ -332,14 +343,13 @@ def train_population(pjob: PopulationJob, run_dir: Path, notes: list[str] | None
     every chunk, in the same data-only format. Returns the population, its members' SB3 models (built
     from the job, filled by ``export`` after training) and their environments.
     """
-    import torch as th
 
     import algos
     import domains
     from algos.population import Population
 
     notes = [] if notes is None else notes
-    th.set_num_threads(1)
+    worker_torch()
     jobs = pjob.jobs
     first_job = jobs[0]
     envs = [domains.make(j.domain, split="train", seed=j.seed) for j in jobs]

@@ -116,3 +116,21 @@ def test_a_store_written_before_evaluation_modes_is_upgraded_without_losing_epis
     store.db.execute("INSERT INTO episodes VALUES ('j', 'train', 0, -7.0, 7, '{}', '{}', NULL, 'stochastic')")
     assert [e["return"] for e in store.episodes("stochastic")] == [-7.0]
     store.close()
+
+
+def test_a_worker_trains_on_one_thread_with_denormals_flushed():
+    """Denormal Adam moments (units whose gradient stays zero) cost a long run 1.5x (docs/agents.md)."""
+    import torch as th
+
+    from bench.jobs import worker_torch
+
+    threads = th.get_num_threads()
+    try:
+        th.set_flush_denormal(False)  # torch's default (an in-process job earlier in this session sets it)
+        assert th.tensor([1e-40]).mul(1.0).item() != 0.0
+        worker_torch()
+        assert th.get_num_threads() == 1
+        assert th.tensor([1e-40]).mul(1.0).item() == 0.0
+    finally:
+        th.set_flush_denormal(False)
+        th.set_num_threads(threads)

@@ -154,10 +154,15 @@ def test_a_run_that_cannot_fit_is_refused_before_its_directory_exists(tmp_path, 
 
 
 def test_dry_run_prints_the_estimate_and_trains_nothing(tmp_path):
-    result = cli("run", "--suite", "smoke", "--out", str(tmp_path), "--dry-run")
+    result = cli("run", "--suite", "smoke", "--out", str(tmp_path), "--dry-run", "--workers", "2")
     text = " ".join(result.stdout.split())
     assert result.returncode == 0, result.stderr
-    for words in ("12 jobs in 6 units", "estimated wall time, sb3:", "estimated wall time, population fp32:"):
+    for words in (
+        "12 jobs in 6 units",
+        "measured now with 2 at once",  # the speed of a worker while the others train too
+        "estimated wall time, sb3:",
+        "estimated wall time, population fp32:",
+    ):
         assert words in text, text
     assert "<- this run" in text
     assert not list(tmp_path.iterdir())
