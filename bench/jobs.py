@@ -126,7 +126,7 @@ def _log(unit_id: str, message: str) -> None:
     """A line on the worker's stderr when it is a log file, not a terminal (there the driver draws a
     progress bar): a background run's sign of life between units, which can take hours each."""
     if not sys.stderr.isatty():
-        print(f"{unit_id}: {message}", file=sys.stderr, flush=True)
+        print(f"{time.strftime('%H:%M:%S')} {unit_id}: {message}", file=sys.stderr, flush=True)
 
 
 def _log_checkpoint(unit_id: str, chunk: int, chunks: int, timesteps: int, started: float) -> None:

@@ -179,7 +179,8 @@ def run(
         n_workers = min(workers, max(1, len(todo)))
         if not show:  # a log file: say what this run will do (its workers add a line per checkpoint)
             console.print(
-                f"{run_dir}: {len(todo)} of {len(units)} jobs to run, on {n_workers} workers",
+                f"{time.strftime('%H:%M:%S')} {run_dir}: {len(todo)} of {len(units)} jobs to run, "
+                f"on {n_workers} workers",
                 markup=False,
                 highlight=False,
                 soft_wrap=True,
@@ -217,7 +218,7 @@ def run(
                     )
                     finished = sum(1 for u in todo if _settled(u, summary))
                     console.print(
-                        f"[{finished}/{len(todo)}] {unit_id} {mark}",
+                        f"{time.strftime('%H:%M:%S')} [{finished}/{len(todo)}] {unit_id} {mark}",
                         markup=False,
                         highlight=False,
                     )

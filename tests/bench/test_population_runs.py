@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -86,6 +87,7 @@ def test_a_population_killed_mid_training_resumes_to_an_uninterrupted_runs_repor
     for line in (f"{unit.job_id}: checkpoint 1/2 at step 1000, ", f"{unit.job_id}: checkpoint 2/2 at step 2000, "):
         assert line in clean.stderr
     assert f"{unit.job_id}: trained; evaluating" in clean.stderr
+    assert re.search(rf"^\d\d:\d\d:\d\d {unit.job_id}: checkpoint 2/2 ", clean.stderr, re.M)  # the time of day first
     run_dir = tmp_path / "killed" / plan.dirname
     proc = subprocess.Popen(
         [*BENCH, "run", *ARGS, "--out", str(tmp_path / "killed")],

@@ -126,8 +126,11 @@ def test_killed_run_resumes_to_the_same_scores(smoke_run, tmp_path):
     done, deadline = 0, time.time() + 300
     while time.time() < deadline and proc.poll() is None:
         if store.exists():
-            with sqlite3.connect(store) as db:
-                done = db.execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0]
+            try:
+                with sqlite3.connect(store) as db:
+                    done = db.execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0]
+            except sqlite3.OperationalError:  # the file exists a moment before its tables (seen on a loaded machine)
+                pass
             if done >= 3:
                 break
         time.sleep(0.2)
