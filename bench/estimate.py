@@ -4,9 +4,10 @@ For every domain of the plan it measures, on this machine and now, the training 
 built-in agent with the suite's settings (after its warm-up): one SB3 process, and a population of
 ``min(seeds, 8)`` members in each precision. The three agents cost about the same per step (the
 same networks; CLAC and MIRL add a marginal), so one agent's speed stands for all. With several
-workers, as many processes measure at once (each timed stretch starts together), since that is
-how the run trains: on this 2-core machine one process alone ran the paper pendulum's population
-at 211 member-steps/s and each of two at once at about 139. The wall time of each trainer is then
+workers, as many processes measure at once (each timed stretch starts together), set up as the
+workers are (one torch thread, denormals flushed), since that is how the run trains (on this
+2-core machine the paper pendulum's population calibrated at 207 member-steps/s alone, 190 with
+two at once, and ran at about 208 per worker). The wall time of each trainer is then
 the longest worker's share when the run's units are dealt to ``workers`` processes, longest first.
 Evaluation and the workers' start-up are not included.
 """
@@ -99,7 +100,6 @@ def _calibrate_shared(plan: Plan) -> dict[str, dict[str, float]]:
 
 
 def _calibrate(plan: Plan, barrier: Any = None) -> dict[str, dict[str, float]]:
-
     from algos.registry import BUILTIN
     from bench.jobs import worker_torch
 
