@@ -268,8 +268,22 @@ def test_the_committed_boards_verify():
     assert sorted(entries) == ["clac", "mirl", "sac"]
     assert all(e.overrides["scale"] == 1.0 for e in entries.values())
     assert all((e.trainer, e.precision) == ("population", "fp32") for e in entries.values())  # the default trainer
-    paper, _ = leaderboard.read_board(root, "paper")
-    assert paper == {}
+    result = cli("leaderboard", "verify", "paper", "--boards", str(root))
+    assert result.returncode == 0, result.stderr
+    paper, _ = leaderboard.read_board(root, "paper")  # the pendulum at the paper's budget: 20 seeds x 50K steps
+    assert sorted(paper) == ["clac", "mirl", "sac"]
+    for entry in paper.values():
+        assert entry.budget == {"pybullet/double_pendulum": 50_000} and entry.overrides["scale"] == 1.0
+        assert (entry.trainer, entry.precision) == ("population", "bf16")
+        for per_seed in (entry.per_seed, entry.per_seed_stochastic):
+            assert {split: len(seeds) for split, seeds in per_seed["pybullet/double_pendulum"].items()} == {
+                "train": 20,
+                "random": 20,
+                "extreme": 20,
+            }
+    readme = (root / "paper" / "README.md").read_text()
+    assert readme.count("Not run: no entry has results") == 2  # the N-chain and Ant
+    assert "**Claim 2, pybullet/double_pendulum (deterministic evaluation)" in readme and "**Claim 3, " in readme
 
 
 def rewrite(path, change):
