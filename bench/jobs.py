@@ -95,9 +95,9 @@ def _resume_point(
 ) -> tuple[int, dict[str, Any] | None, bool]:
     """``(first chunk to train, progress to continue, rebuild)`` from :func:`checkpoints.load_latest`'s result.
 
-    What happened to damaged checkpoints goes into ``notes``. A checkpoint without its replay buffer
-    (a finished job's, before its final chunk) cannot be continued: the job starts over on a fresh
-    agent (``rebuild``).
+    What happened to damaged checkpoints goes into ``notes``, a resume into the log. A checkpoint
+    without its replay buffer (a finished job's, before its final chunk) cannot be continued: the
+    job starts over on a fresh agent (``rebuild``).
     """
     if loaded is None:
         return 0, None, False
@@ -106,6 +106,7 @@ def _resume_point(
         notes.append(f"{unit_id}: checkpoint chunk-{loaded.chunk} has no replay buffer; the job starts over")
         return 0, None, True
     if loaded.chunk >= 0:
+        _log(unit_id, f"resumed after checkpoint {loaded.chunk + 1}/{chunks}")
         return loaded.chunk + 1, loaded.progress, False
     return 0, None, False
 
@@ -168,8 +169,6 @@ def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any,
 
     agent, loaded = checkpoints.load_latest(root, build)
     first, progress, rebuild = _resume_point(loaded, job.job_id, job.chunks, notes)
-    if first:
-        _log(job.job_id, f"resumed after checkpoint {first}/{job.chunks}")
     if rebuild:
         agent = build()
     if (logger := silent_logger(agent)) is not None:  # a plug-in's SB3 logger would litter /tmp
@@ -373,8 +372,6 @@ def train_population(pjob: PopulationJob, run_dir: Path, notes: list[str] | None
 
     population, loaded = checkpoints.load_latest(root, build)
     first, progress, rebuild = _resume_point(loaded, pjob.job_id, first_job.chunks, notes)
-    if first:
-        _log(pjob.job_id, f"resumed after checkpoint {first}/{first_job.chunks}")
     if rebuild:
         population = build()
     if progress is not None:

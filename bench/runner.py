@@ -150,18 +150,19 @@ def run(
         raise ValueError(f"--job-timeout must be a positive number of seconds; got {job_timeout}")
     workers = workers or os.cpu_count() or 1
     check_plan(plan)  # a configuration error is one message now, not a failure of every job later
+    units = plan.units()
     resuming = (_run_dir(plan, out) / "results.sqlite").exists()
     if not resuming:  # every unit is to do: refuse before the run directory exists
-        check_memory(plan.units(), min(workers, len(plan.units())))
+        check_memory(units, min(workers, len(units)))
     run_dir, store, lock = prepare(plan, out)
     summary = RunSummary(run_dir)
     try:
         status = store.status()
-        units = plan.units()
         todo = [u for u in units if any(status.get(j.job_id) != "done" for j in _members(u))]
         summary.skipped = [j.job_id for j in plan.jobs if status.get(j.job_id) == "done"]
+        n_workers = min(workers, max(1, len(todo)))
         if resuming:  # what is left of an earlier run
-            check_memory(todo, min(workers, max(1, len(todo))))
+            check_memory(todo, n_workers)
         total_steps = sum(j.steps for u in todo for j in _members(u) if status.get(j.job_id) != "done")
         console = console or Console(stderr=True)
         show = console.is_terminal
@@ -176,7 +177,6 @@ def run(
             disable=not show,
         )
         start, steps_done = time.perf_counter(), 0
-        n_workers = min(workers, max(1, len(todo)))
         if not show:  # a log file: say what this run will do (its workers add a line per checkpoint)
             console.print(
                 f"{time.strftime('%H:%M:%S')} {run_dir}: {len(todo)} of {len(units)} jobs to run, "
