@@ -44,8 +44,20 @@ def _intervals(union: list[list[float]]) -> str:
     return " U ".join(f"{lo:g}" if lo == hi else f"[{lo:g}, {hi:g}]" for lo, hi in union)
 
 
+def _version(value: bool) -> None:
+    if value:
+        from importlib import metadata
+
+        typer.echo(f"capbench {metadata.version('capbench')} (Python {sys.version.split()[0]})")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print capbench's version and exit.")
+    ] = False,
+) -> None:
     """capbench: generalisation of continuous-control agents under physical-parameter shift."""
 
 
@@ -62,6 +74,7 @@ def domains_command(
             d: {
                 "params": {n: {"nominal": p["nominal"], "field": p["field"]} for n, p in desc["params"].items()},
                 "splits": desc["splits"],
+                **({"unavailable": desc["unavailable"]} if desc["unavailable"] else {}),
             }
             for d, desc in described.items()
         }
@@ -78,11 +91,13 @@ def domains_command(
         for name, p in desc["params"].items():
             table.add_row(
                 name,
-                _fmt(p["nominal"]),
+                "n/a" if p["nominal"] is None else _fmt(p["nominal"]),
                 p["field"],
                 *(_intervals(desc["splits"][s][name]) if name in desc["splits"][s] else "-" for s in desc["splits"]),
             )
         console.print(table)
+        if desc["unavailable"]:
+            console.print(Text("unavailable here:", style="yellow"), desc["unavailable"], soft_wrap=True)
     console.print("Split values are factors of each engine's nominal (1.0 = as shipped).")
 
 
@@ -259,16 +274,28 @@ board_app = typer.Typer(help="Show or verify a suite's leaderboard.", no_args_is
 app.add_typer(board_app, name="leaderboard")
 
 
+_READ_BOARDS_HELP = (
+    "The leaderboards folder (default: ./leaderboards if there is one, else the boards shipped with capbench)."
+)
+
+
+def _read_boards(boards: Path | None) -> tuple[Path, bool]:
+    from bench import leaderboard
+
+    return (boards, True) if boards is not None else leaderboard.default_boards()
+
+
 @board_app.command("show")
 def leaderboard_show(
     suite: Annotated[str, typer.Argument(help="The suite whose board to show.")],
     by: Annotated[str, typer.Option("--by", help="<split>.<mean|iqm|gap|std> to rank by.")] = "extreme.iqm",
-    boards: Annotated[Path, typer.Option("--boards", help="The leaderboards folder.")] = Path("leaderboards"),
+    boards: Annotated[Path | None, typer.Option("--boards", help=_READ_BOARDS_HELP)] = None,
 ) -> None:
-    """Print the ranking and write the board's README.md and index.html."""
+    """Print the ranking and write the board's README.md and index.html (not into the shipped boards)."""
     from bench import leaderboard
 
-    entries, readme, index, left_out = leaderboard.render(boards, suite, by)
+    boards, writable = _read_boards(boards)
+    entries, readme, index, left_out = leaderboard.render(boards, suite, by, write=writable)
     console = _console()
     for domain in leaderboard.domains_of(entries):
         table = Table(title=f"{suite} / {domain}, ranked by {by}", title_justify="left")
@@ -282,17 +309,25 @@ def leaderboard_show(
         console.print(f"the {suite!r} board has no verified entries yet")
     for name, problems in left_out.items():
         _console(stderr=True).print(Text("left out", style="yellow"), f"{name}: {'; '.join(problems)}", soft_wrap=True)
-    console.print(f"wrote {readme} and {index}", soft_wrap=True)
+    if writable:
+        console.print(f"wrote {readme} and {index}", soft_wrap=True)
+    else:
+        console.print(
+            f"read the boards shipped with capbench ({boards}), which are not written; copy {boards / suite} "
+            "into a folder of yours and pass --boards to render its pages there",
+            soft_wrap=True,
+        )
 
 
 @board_app.command("verify")
 def leaderboard_verify(
     suite: Annotated[str, typer.Argument(help="The suite whose board to verify.")],
-    boards: Annotated[Path, typer.Option("--boards", help="The leaderboards folder.")] = Path("leaderboards"),
+    boards: Annotated[Path | None, typer.Option("--boards", help=_READ_BOARDS_HELP)] = None,
 ) -> None:
     """Recompute every entry's scores from its per-seed data; exit 1 naming each entry that does not hold."""
     from bench import leaderboard
 
+    boards, _ = _read_boards(boards)
     problems = leaderboard.verify(boards, suite)
     console = _console(stderr=True)
     entries, _ = leaderboard.read_board(boards, suite)

@@ -121,6 +121,34 @@ def board_dir(root: Path, suite: str) -> Path:
     return Path(root) / suite
 
 
+def shipped_boards() -> Path | None:
+    """The committed leaderboards as this capbench carries them: read-only data, never written.
+
+    An installed wheel has them at ``bench/leaderboards/`` (copied there by setup.py); a checkout
+    (an editable install) at ``leaderboards/`` beside the packages. None if neither is there.
+    """
+    package = Path(__file__).resolve().parent
+    for candidate in (package / "leaderboards", package.parent / "leaderboards"):
+        if candidate.is_dir() and (candidate.parent == package or (package.parent / "pyproject.toml").is_file()):
+            return candidate
+    return None
+
+
+def default_boards() -> tuple[Path, bool]:
+    """Where ``show`` and ``verify`` read when no ``--boards`` is given, and whether they may write there.
+
+    ``./leaderboards`` if the working directory has one (a checkout, or your own boards), writable;
+    else the boards shipped with capbench, read-only.
+    """
+    here = Path("leaderboards")
+    if here.is_dir():
+        return here, True
+    shipped = shipped_boards()
+    if shipped is None:
+        raise ValueError("no ./leaderboards here and this capbench carries none; name a folder with --boards")
+    return shipped, False
+
+
 def submit(
     run_dir: Path,
     name: str,
@@ -656,9 +684,9 @@ def page(
 
 
 def render(
-    root: Path, suite: str, by: str = "extreme.iqm"
+    root: Path, suite: str, by: str = "extreme.iqm", write: bool = True
 ) -> tuple[dict[str, Entry], Path, Path, dict[str, list[str]]]:
-    """Write the board's README.md and index.html from the entries that verify.
+    """Write the board's README.md and index.html from the entries that verify (unless ``write`` is False).
 
     Returns those entries, the two paths and ``{entry: [problems]}`` for each entry left out:
     an entry that does not verify is never ranked, so it cannot push the others around.
@@ -669,6 +697,7 @@ def render(
     folder = board_dir(root, suite)
     readme, index = folder / "README.md", folder / "index.html"
     extra = {"not_run": domains_not_run(official, entries), "found_claims": board_claims(suite, entries)}  # once
-    readme.write_text(markdown(suite, entries, by, left_out, **extra))
-    index.write_text(page(suite, entries, by, left_out, **extra))
+    if write:
+        readme.write_text(markdown(suite, entries, by, left_out, **extra))
+        index.write_text(page(suite, entries, by, left_out, **extra))
     return entries, readme, index, left_out

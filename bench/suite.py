@@ -8,6 +8,7 @@ resolved suite always lands in the same place and a second ``bench run`` resumes
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import difflib
 import hashlib
@@ -209,13 +210,27 @@ class Plan:
         return f"{self.suite}-{self.hash}"
 
 
+# A distribution that may be had under another name: what the run identity records for it then.
+# (On Python 3.12+ the PyBullet engine is the fork pybullet-arm64, docs/install.md.)
+ALTERNATIVES = {"pybullet": ("pybullet-arm64",)}
+
+
 def versions() -> dict[str, str]:
+    """The versions that make a run's identity: a run made on other versions never resumes into it.
+
+    A distribution had under another name is recorded as ``"<name> <version>"``, e.g. ``pybullet``:
+    ``"pybullet-arm64 3.2.8"``; one that is missing altogether as ``"absent"``.
+    """
     out = {}
     for dist in VERSIONED:
         try:
             out[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
             out[dist] = "absent"
+            for other in ALTERNATIVES.get(dist, ()):
+                with contextlib.suppress(metadata.PackageNotFoundError):
+                    out[dist] = f"{other} {metadata.version(other)}"
+                    break
     return out
 
 
@@ -481,6 +496,9 @@ def check_plan(plan: Plan) -> None:
     import algos
     import domains as domains_layer
 
+    for domain_id in dict.fromkeys(job.domain for job in plan.jobs):
+        if (why := domains_layer.unavailable(domain_id)) is not None:
+            raise ValueError(f"{why}; leave it out with --domains (the suite's other domains run as usual)")
     checked: set[tuple[str, str]] = set()
     for job in plan.jobs:
         if (job.domain, job.agent) in checked:

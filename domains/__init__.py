@@ -13,7 +13,20 @@ Every domain is also a gymnasium id: ``gymnasium.make("capbench/pybullet-ant-v0"
 from domains.domain import Domain
 from domains.env import ParametrisedEnv
 from domains.parameters import FACTOR_RANGE, Parameter
-from domains.registry import describe, eval_manifest, get, gym_id, list_domains, make, register, splits
+from domains.registry import (
+    DomainUnavailable,
+    Requirement,
+    available_domains,
+    describe,
+    eval_manifest,
+    get,
+    gym_id,
+    list_domains,
+    make,
+    register,
+    splits,
+    unavailable,
+)
 from domains.splits import SPLIT_NAMES, Split
 
 # Each module registers its domains on import; this order is the order of list_domains().
@@ -25,9 +38,12 @@ __all__ = [
     "FACTOR_RANGE",
     "SPLIT_NAMES",
     "Domain",
+    "DomainUnavailable",
     "Parameter",
     "ParametrisedEnv",
+    "Requirement",
     "Split",
+    "available_domains",
     "describe",
     "eval_manifest",
     "get",
@@ -36,4 +52,5 @@ __all__ = [
     "make",
     "register",
     "splits",
+    "unavailable",
 ]

@@ -26,6 +26,7 @@ move the servo's set-points. The cartpole's actuator is a motor, so its force sc
 from __future__ import annotations
 
 import os
+import sys
 from typing import Any
 
 import gymnasium as gym
@@ -34,8 +35,22 @@ import numpy as np
 from domains.domain import Domain
 from domains.mujoco_tasks import FRICTION, GRAVITY, _read_gear, _settle, _write_gear, mass_parameter
 from domains.parameters import Parameter
-from domains.registry import register
+from domains.registry import Requirement, register
 from domains.splits import ant_splits, band_splits
+
+
+def _dm_control_missing() -> str:
+    if sys.version_info >= (3, 13):
+        return (
+            f"dm-control {DM_CONTROL_VERSION} does not install on Python {sys.version_info[0]}.{sys.version_info[1]} "
+            "(its dependency labmaze has no wheel there and its source build needs Bazel), so capbench leaves it out; "
+            "run the dmc/* domains under Python 3.11 or 3.12"
+        )
+    return f"install it with `pip install dm-control=={DM_CONTROL_VERSION}` (capbench's dependencies include it here)"
+
+
+DM_CONTROL_VERSION = "1.0.52"
+DM_CONTROL = Requirement("dm_control", _dm_control_missing)
 
 
 def _import_suite() -> Any:
@@ -142,7 +157,7 @@ def _write_servo_gain(u: Any, values: np.ndarray) -> None:
     u.model.actuator_biasprm[:, 1] = -values
 
 
-@register("dmc/double_pendulum")
+@register("dmc/double_pendulum", requires=DM_CONTROL)
 def double_pendulum() -> Domain:
     return Domain(
         id="dmc/double_pendulum",
@@ -165,7 +180,7 @@ def double_pendulum() -> Domain:
     )
 
 
-@register("dmc/ant")
+@register("dmc/ant", requires=DM_CONTROL)
 def ant() -> Domain:
     return Domain(
         id="dmc/ant",

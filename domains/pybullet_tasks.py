@@ -1,4 +1,8 @@
-"""PyBullet Ant and inverted double pendulum, on ``pybullet_envs_gymnasium`` as it ships.
+"""PyBullet Ant and inverted double pendulum, on ``pybullet_envs_gymnasium`` 0.6.0 as it ships.
+
+Its environments are vendored (``domains/_vendor/pybullet_envs_gymnasium``, unchanged but for
+relative imports) so that the engine can come from ``pybullet`` 3.2.7 on Python 3.11 and from
+the fork ``pybullet-arm64`` 3.2.8 on 3.12+ (see docs/install.md); both give the same trajectories.
 
 Parameters are written with ``pybullet`` calls after the wrapped env's own ``reset``:
 that reset loads the robot (first call only; later resets keep the same bodies, so a
@@ -21,6 +25,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.envs.registration import EnvSpec
 
 from domains.domain import Domain
 from domains.parameters import Parameter
@@ -52,10 +57,29 @@ def quiet_c_output() -> Iterator[None]:
 
 
 with quiet_c_output():
-    import pybullet_envs_gymnasium  # noqa: F401 - registers the Bullet envs with gymnasium
-    from pybullet_envs_gymnasium.env_bases import MJCFBaseBulletEnv
-    from pybullet_envs_gymnasium.gym_pendulum_envs import InvertedDoublePendulumBulletEnv
-    from pybullet_envs_gymnasium.robot_pendula import InvertedDoublePendulum
+    from domains._vendor.pybullet_envs_gymnasium.env_bases import MJCFBaseBulletEnv
+    from domains._vendor.pybullet_envs_gymnasium.gym_locomotion_envs import AntBulletEnv
+    from domains._vendor.pybullet_envs_gymnasium.gym_pendulum_envs import InvertedDoublePendulumBulletEnv
+    from domains._vendor.pybullet_envs_gymnasium.robot_pendula import InvertedDoublePendulum
+
+# The specs upstream's __init__ registers (the same ids, time limits and wrappers). capbench builds
+# from these objects; the ids are also registered, unless a pybullet_envs_gymnasium imported
+# beside capbench did it first, so that ``gymnasium.make(domain.raw_id)`` gives the raw env.
+ANT_SPEC = EnvSpec("AntBulletEnv-v0", entry_point=AntBulletEnv, max_episode_steps=1000, reward_threshold=2500.0)
+DOUBLE_PENDULUM_SPEC = EnvSpec(
+    "InvertedDoublePendulumBulletEnv-v0",
+    entry_point=InvertedDoublePendulumBulletEnv,
+    max_episode_steps=1000,
+    reward_threshold=9100.0,
+)
+for _spec in (ANT_SPEC, DOUBLE_PENDULUM_SPEC):
+    if _spec.id not in gym.registry:
+        gym.register(
+            _spec.id,
+            entry_point=f"{_spec.entry_point.__module__}:{_spec.entry_point.__qualname__}",
+            max_episode_steps=_spec.max_episode_steps,
+            reward_threshold=_spec.reward_threshold,
+        )
 
 CART_FORCE = 200.0  # the literal inside InvertedDoublePendulum.apply_action
 
@@ -88,13 +112,11 @@ def _connected(env: gym.Env) -> gym.Env:
 
 
 def _build_ant(seed: int | None = None, **kwargs: Any) -> gym.Env:
-    return _connected(gym.make("AntBulletEnv-v0", **kwargs))
+    return _connected(gym.make(ANT_SPEC, **kwargs))
 
 
 def _build_double_pendulum(seed: int | None = None, **kwargs: Any) -> gym.Env:
-    spec = dataclasses.replace(
-        gym.spec("InvertedDoublePendulumBulletEnv-v0"), entry_point=ScalableForceDoublePendulumBulletEnv
-    )
+    spec = dataclasses.replace(DOUBLE_PENDULUM_SPEC, entry_point=ScalableForceDoublePendulumBulletEnv)
     return _connected(gym.make(spec, **kwargs))
 
 

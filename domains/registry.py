@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -15,18 +17,36 @@ from domains.splits import Split, stream_seed
 
 _DOMAINS: dict[str, Domain] = {}
 _LOADERS: dict[str, Callable[[], Domain]] = {}
+_REQUIRES: dict[str, Requirement] = {}
 
 
-def register(domain_id: str) -> Callable[[Callable[[], Domain]], Callable[[], Domain]]:
+@dataclass(frozen=True)
+class Requirement:
+    """A module a domain's engine needs that may be missing on some installs, and what to tell the user then."""
+
+    module: str
+    missing: Callable[[], str]  # why it is missing here and what to do, e.g. which Python versions have it
+
+
+class DomainUnavailable(ValueError):
+    """The domain is registered but its engine cannot run in this installation (the message says why)."""
+
+
+def register(
+    domain_id: str, requires: Requirement | None = None
+) -> Callable[[Callable[[], Domain]], Callable[[], Domain]]:
     """Register a domain factory under ``domain_id`` (and a gymnasium id, see :func:`gym_id`).
 
-    The factory runs on first use.
+    The factory runs on first use. ``requires`` names an engine module that may be absent (the
+    declaration, its parameters' names and its splits stay readable; building it is refused).
     """
 
     def decorate(factory: Callable[[], Domain]) -> Callable[[], Domain]:
         if domain_id in _LOADERS:
             raise ValueError(f"domain {domain_id!r} is registered twice")
         _LOADERS[domain_id] = factory
+        if requires is not None:
+            _REQUIRES[domain_id] = requires
         gym.register(
             id=gym_id(domain_id),
             entry_point="domains.registry:_make_for_gymnasium",
@@ -44,8 +64,23 @@ def gym_id(domain_id: str) -> str:
 
 
 def list_domains() -> list[str]:
-    """Every registered domain id."""
+    """Every registered domain id, whether or not its engine is installed here (see :func:`unavailable`)."""
     return list(_LOADERS)
+
+
+def unavailable(domain_id: str) -> str | None:
+    """Why ``domain_id``'s engine cannot run in this installation (naming what to do), or None if it can."""
+    get(domain_id)
+    requirement = _REQUIRES.get(domain_id)
+    if requirement is None or importlib.util.find_spec(requirement.module) is not None:
+        return None
+    needs = f"domain {domain_id!r} needs the module {requirement.module!r}"
+    return f"{needs}, which is not installed: {requirement.missing()}"
+
+
+def available_domains() -> list[str]:
+    """The registered domains whose engine is installed here."""
+    return [d for d in _LOADERS if unavailable(d) is None]
 
 
 def get(domain_id: str) -> Domain:
@@ -76,6 +111,8 @@ def make(
     win over a split's draw). ``seed`` seeds the first reset and the spaces.
     """
     domain = get(domain_id)
+    if (why := unavailable(domain_id)) is not None:
+        raise DomainUnavailable(why)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0):
         raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
     seed = None if seed is None else int(seed)
@@ -108,18 +145,27 @@ def eval_manifest(domain_id: str, split: str, n: int, seed: int = 0) -> list[Dra
 
 
 def describe(domain_id: str) -> dict[str, Any]:
-    """The domain's parameters (nominal read from the engine, field) and splits, as JSON-ready data."""
+    """The domain's parameters (nominal read from the engine, field) and splits, as JSON-ready data.
+
+    A domain whose engine is not installed here is described from its declaration: nominals are
+    None and ``unavailable`` says why (otherwise it is None).
+    """
     domain = get(domain_id)
-    env = make(domain_id, seed=0)
-    try:
-        _, info = env.reset(seed=0)
-    finally:
-        env.close()
+    why = unavailable(domain_id)
+    physics: dict[str, Any] = {}
+    if why is None:
+        env = make(domain_id, seed=0)
+        try:
+            _, info = env.reset(seed=0)
+        finally:
+            env.close()
+        physics = info["physics"]
     return {
         "engine": domain.engine,
         "wraps": domain.raw_id,
+        "unavailable": why,
         "params": {
-            p.name: {"nominal": info["physics"][p.name], "field": p.field, "scales": p.scales, "kind": p.kind}
+            p.name: {"nominal": physics.get(p.name), "field": p.field, "scales": p.scales, "kind": p.kind}
             for p in domain.parameters
         },
         "splits": {name: s.to_json() for name, s in domain.splits.items()},

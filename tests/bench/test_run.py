@@ -2,10 +2,12 @@
 
 import json
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
 import sys
+import tempfile
 import time
 
 import pytest
@@ -142,11 +144,22 @@ def test_killed_run_resumes_to_the_same_scores(smoke_run, tmp_path):
     assert report_json(tmp_path / SMOKE.dirname) == clean
 
 
-def test_ray_executor_gives_the_same_scores_as_local(tmp_path):
+@pytest.fixture
+def ray_temp_dir(monkeypatch):
+    """A short folder for the local Ray cluster's sessions, removed afterwards: Ray's socket paths under
+    the test's own (deep) temporary directory would pass the 107-character limit of a Unix socket."""
+    folder = tempfile.mkdtemp(prefix="capbench-ray-", dir="/tmp")
+    monkeypatch.setenv("RAY_TMPDIR", folder)
+    yield folder
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+def test_ray_executor_gives_the_same_scores_as_local(tmp_path, ray_temp_dir):
     pytest.importorskip("ray")
     args = ["--suite", "smoke", "--domains", "nchain", "--agents", "clac,sac"]
     local = bench("run", *args, "--out", str(tmp_path / "local"), "--workers", "2")
     ray = bench("run", *args, "--out", str(tmp_path / "ray"), "--executor", "ray", "--workers", "2")
+    assert os.listdir(ray_temp_dir)  # the cluster's session went there, not to /tmp/ray
     assert local.returncode == 0, local.stderr
     assert ray.returncode == 0, ray.stderr
     (local_dir,) = (tmp_path / "local").iterdir()

@@ -6,6 +6,9 @@ import pytest
 import domains
 
 DMC = ["dmc/ant", "dmc/double_pendulum"]
+# (tests parametrised by domain_id are skipped where dm_control is missing by tests/conftest.py)
+MISSING = domains.unavailable("dmc/ant")
+needs_dm_control = pytest.mark.skipif(MISSING is not None, reason=str(MISSING))
 
 
 @pytest.mark.parametrize(
@@ -53,6 +56,7 @@ def test_mass_scales_mass_and_inertia_together(domain_id, body):
     np.testing.assert_allclose(info["physics"][name], np.r_[1.1 * m0, 1.1 * i0])
 
 
+@needs_dm_control
 def test_quadruped_force_scales_the_servo_gain_in_gain_and_bias():
     env = domains.make("dmc/ant", params={"force": 0.9})
     _, info = env.reset(seed=0)
@@ -63,6 +67,7 @@ def test_quadruped_force_scales_the_servo_gain_in_gain_and_bias():
     assert info["physics"]["force"] == pytest.approx([900.0] * 12)
 
 
+@needs_dm_control
 def test_a_half_applied_servo_gain_is_an_error():
     import dataclasses
 

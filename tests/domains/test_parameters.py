@@ -37,7 +37,7 @@ def same(a, b):
 
 @pytest.fixture(scope="module")
 def nominal_rollouts():
-    return {d: rollout(domains.make(d), seed=0) for d in ROBOTS}
+    return {d: rollout(domains.make(d), seed=0) for d in ROBOTS if domains.unavailable(d) is None}
 
 
 @pytest.mark.parametrize("domain_id, name", ROBOT_PARAMS)

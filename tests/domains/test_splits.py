@@ -7,6 +7,8 @@ import domains
 from domains import Split
 from domains.splits import band_splits
 
+pytestmark = pytest.mark.declaration  # splits need no engine: run for every domain on every Python
+
 ROBOTS = [d for d in domains.list_domains() if d != "nchain"]
 
 
