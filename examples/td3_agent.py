@@ -2,8 +2,11 @@
 
 Run a suite with it, then submit it to the suite's leaderboard:
 
-    bench run --suite smoke --agents examples.td3_agent:make_agent
-    bench submit runs/smoke-<hash> --name td3-example --agent examples.td3_agent:make_agent
+    bench run --suite smoke --agents bench.examples.td3_agent:make_agent
+    bench submit runs/smoke-<hash> --name td3-example --agent bench.examples.td3_agent:make_agent
+
+capbench's wheel ships this file as ``bench.examples.td3_agent`` (from a checkout,
+``examples.td3_agent`` names it too, as a module under the working directory).
 
 Any callable with the signature of ``algos.make`` for one name works: it receives the
 environment, the seed and the suite's overrides for this agent (its table in the suite).
