@@ -216,7 +216,10 @@ def test_show_ranks_and_writes_markdown_and_html(boards):
 def test_the_page_sorts_in_headless_chromium(boards):
     webdriver = pytest.importorskip("selenium.webdriver")
     if shutil.which("chromium") is None or shutil.which("chromedriver") is None:
-        pytest.skip("Debian's chromium and chromium-driver are not installed (.ci/run installs them)")
+        pytest.skip(
+            "Debian's chromium and chromium-driver are not installed: as root, `apt-get install chromium "
+            "chromium-driver` (what .ci/run does when it runs as root), then rerun this test"
+        )
     assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
     from selenium.webdriver.chrome.service import Service
     from selenium.webdriver.common.by import By
