@@ -23,7 +23,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from bench import claims, scoring
+from bench import claims, safefs, scoring
 from bench.report import PAPER_SUITES, load
 from bench.suite import COEF_PARAM, list_suites, load_suite, resolve
 
@@ -118,7 +118,8 @@ def _source(agent: str) -> str:
 
 
 def board_dir(root: Path, suite: str) -> Path:
-    return Path(root) / suite
+    """``root/<suite>``; the suite name (from the command line or a run's store) must be a plain name."""
+    return Path(root) / safefs.plain_name("the board (suite) name", suite)
 
 
 def shipped_boards() -> Path | None:
@@ -247,7 +248,8 @@ def submit(
     if problems:
         raise ValueError(f"the run cannot be an entry of the {suite!r} board: " + "; ".join(problems))
     target.parent.mkdir(parents=True, exist_ok=True)
-    target.write_text(entry.model_dump_json(indent=2) + "\n")
+    safefs.check_tree(target.parent, "board folder")
+    safefs.write_text(target, entry.model_dump_json(indent=2) + "\n")
     return target
 
 
@@ -698,6 +700,7 @@ def render(
     readme, index = folder / "README.md", folder / "index.html"
     extra = {"not_run": domains_not_run(official, entries), "found_claims": board_claims(suite, entries)}  # once
     if write:
-        readme.write_text(markdown(suite, entries, by, left_out, **extra))
-        index.write_text(page(suite, entries, by, left_out, **extra))
+        safefs.check_tree(folder, "board folder")
+        safefs.write_text(readme, markdown(suite, entries, by, left_out, **extra))
+        safefs.write_text(index, page(suite, entries, by, left_out, **extra))
     return entries, readme, index, left_out

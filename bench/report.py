@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import math
 from collections import defaultdict
 from pathlib import Path
@@ -9,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from bench import claims, scoring
+from bench import claims, safefs, scoring
 from bench.store import Store
 
 PAPER_SUITES = ("paper", "cross-sim", "dm-control")  # the suites whose reports judge the paper's claims
@@ -94,7 +95,7 @@ def figures(data: dict[str, Any], run_dir: Path) -> list[Path]:
     resolved = info["resolved"]
     budget_note = "" if info["scale"] == 1.0 else f" (budget scaled x{info['scale']:g})"
     out_dir = Path(run_dir) / "figures"
-    out_dir.mkdir(exist_ok=True)
+    out_dir.mkdir(exist_ok=True)  # write_report checked that no link is in the way
     written = []
     table = scoring.scores(data["episodes"])
     curves_by: dict[tuple, list] = defaultdict(list)
@@ -149,8 +150,10 @@ def _save(fig: Any, ax: Any, path: Path) -> Path:
     if ax.get_legend_handles_labels()[0]:  # a short run may have no finished training episode to plot
         ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    image = io.BytesIO()
+    fig.savefig(image, dpi=100, format=path.suffix.lstrip(".") or "png")
     plt.close(fig)
+    safefs.write_bytes(path, image.getvalue())
     return path
 
 
@@ -347,9 +350,10 @@ def write_report(run_dir: Path) -> dict[str, Any]:
     For the suites that reproduce the paper the scores also hold ``"claims"``: each claim's comparisons
     and verdict (:mod:`bench.claims`), beside the ``{domain: {agent: {split: ...}}}`` entries.
     """
+    safefs.check_tree(Path(run_dir), "run directory")  # one someone sent you may hold links (report.md -> ~/.bashrc)
     data = load(run_dir)
     written = figures(data, run_dir)
-    (Path(run_dir) / "report.md").write_text(markdown(data, written, trace_listing(run_dir)))
+    safefs.write_text(Path(run_dir) / "report.md", markdown(data, written, trace_listing(run_dir)))
     scores: dict[str, Any] = scoring.scores(data["episodes"])
     if data.get("stochastic_episodes"):  # the same {domain: {agent: {split: ...}}}, agents sampling their policy
         scores["stochastic"] = scoring.scores(data["stochastic_episodes"])

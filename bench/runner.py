@@ -22,7 +22,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from bench import checkpoints, executors
+from bench import checkpoints, executors, safefs
 from bench.store import Store, StoreError
 from bench.suite import Job, Plan, PopulationJob, check_plan, versions
 
@@ -53,7 +53,7 @@ class RunDirectoryLock:
 
     def __init__(self, run_dir: Path) -> None:
         self.path = Path(run_dir) / LOCK
-        self.file = self.path.open("a+")
+        self.file = safefs.open_no_follow(self.path)  # never truncates a file a planted link points to
         try:
             fcntl.flock(self.file, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -78,10 +78,11 @@ class RunDirectoryLock:
 def prepare(plan: Plan, out: Path) -> tuple[Path, Store, RunDirectoryLock]:
     """The run directory of ``plan`` under ``out`` (or ``out`` itself if it is that run), locked, with its store."""
     run_dir = _run_dir(plan, out)
+    safefs.check_tree(run_dir, "run directory")  # one someone sent you may hold links (report.md -> ~/.bashrc)
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
         probe = run_dir / ".write-test"
-        probe.write_text("ok")
+        safefs.write_text(probe, "ok")
         probe.unlink()
     except OSError as err:
         raise ValueError(
@@ -99,9 +100,10 @@ def prepare(plan: Plan, out: Path) -> tuple[Path, Store, RunDirectoryLock]:
             )
         if existing is None:
             store.init_run(plan.hash, plan.suite, plan.description, plan.scale, plan.resolved, versions())
-            (run_dir / "suite.toml").write_text(
+            safefs.write_text(
+                run_dir / "suite.toml",
                 f"# {plan.suite} as resolved for run {plan.hash} (scale {plan.scale}; unset keys omitted)\n"
-                + tomli_w.dumps(_without_none(plan.resolved))
+                + tomli_w.dumps(_without_none(plan.resolved)),
             )
         store.add_jobs(plan.jobs)
     except BaseException:

@@ -160,7 +160,7 @@ def test_bad_options(tmp_path, args, says):
         (["run", "--suite", "[bold]mine[/].toml"], "[bold]mine[/].toml"),
         (["report", "runs/[/]"], "runs/[/]"),
         (["domains", "[red]ant"], "[red]ant"),
-        (["leaderboard", "show", "[/]"], "no leaderboard for suite '[/]'"),
+        (["leaderboard", "show", "[/]"], "the board (suite) name '[/]' is not a plain name"),
     ],
 )
 def test_user_text_is_printed_as_text_never_as_markup(args, literal):
