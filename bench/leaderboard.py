@@ -21,14 +21,18 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from bench import claims, safefs, scoring
 from bench.report import PAPER_SUITES, load
 from bench.suite import COEF_PARAM, list_suites, load_suite, resolve
+from domains import SPLIT_NAMES
 
 SCHEMA_VERSION = 1
 NAME = re.compile(r"^[a-z0-9][a-z0-9._-]{0,63}$")
+SEED_KEY = re.compile(r"^(0|[1-9][0-9]{0,8})$")
+MAX_SEEDS = 10_000  # per split: the paper's suites use 8-20
+MAX_ENTRY_BYTES = 8 * 1024 * 1024  # the committed entries are 6-9 KB; 10,000 seeds fit with room to spare
 STATS = ("mean", "std", "iqm", "ci_low", "ci_high", "gap", "n_seeds")
 TOLERANCE = 1e-9
 
@@ -75,6 +79,19 @@ class Entry(BaseModel):
     traces: dict[str, list[str]] = Field(default_factory=dict)  # {domain: [recordings, relative to the run directory]}
     # {domain: {quantity: {seed: value}}}: what the paper's claims need of the training curves (bench.claims)
     training: dict[str, dict[str, dict[str, float]]] = Field(default_factory=dict)
+
+    @field_validator("per_seed", "per_seed_stochastic", "training")
+    @classmethod
+    def _seed_keys(cls, value: dict[str, dict[str, dict[str, float]]]) -> dict[str, dict[str, dict[str, float]]]:
+        """Seeds are keyed by their non-negative integer (as text), at most ``MAX_SEEDS`` of them per split."""
+        for domain, by_split in value.items():
+            for split, seeds in by_split.items():
+                bad = [k for k in seeds if not SEED_KEY.match(k)]
+                if bad:
+                    raise ValueError(f"{domain} / {split}: seed {bad[0]!r} is not a non-negative integer")
+                if len(seeds) > MAX_SEEDS:
+                    raise ValueError(f"{domain} / {split}: {len(seeds)} seeds, more than a board takes ({MAX_SEEDS})")
+        return value
 
 
 def suite_hash(resolved: dict[str, Any]) -> str:
@@ -248,7 +265,6 @@ def submit(
     if problems:
         raise ValueError(f"the run cannot be an entry of the {suite!r} board: " + "; ".join(problems))
     target.parent.mkdir(parents=True, exist_ok=True)
-    safefs.check_tree(target.parent, "board folder")
     safefs.write_text(target, entry.model_dump_json(indent=2) + "\n")
     return target
 
@@ -262,12 +278,22 @@ def _traces(episodes: list[dict[str, Any]], agent: str) -> dict[str, list[str]]:
 
 
 def read_board(root: Path, suite: str) -> tuple[dict[str, Entry], dict[str, str]]:
-    """Every entry of a board that parses, and for each file that does not, why."""
+    """Every entry of a board that parses, and for each file that does not, why (one bad file breaks nothing else).
+
+    An entry is a regular file (not a link, a folder or a device) of at most ``MAX_ENTRY_BYTES``.
+    """
     entries, problems = {}, {}
     folder = board_dir(root, suite)
     if not folder.is_dir():
         raise ValueError(f"no leaderboard for suite {suite!r} under {str(root)!r}")
     for path in sorted(folder.glob("*.json")):
+        if path.is_symlink() or not path.is_file():
+            problems[path.stem] = "not a regular file (a link, a folder or a device); an entry is a plain JSON file"
+            continue
+        size = path.stat().st_size
+        if size > MAX_ENTRY_BYTES:
+            problems[path.stem] = f"too large ({size} bytes; an entry is at most {MAX_ENTRY_BYTES})"
+            continue
         try:
             entry = Entry.model_validate_json(path.read_text())
         except ValidationError as err:
@@ -394,9 +420,12 @@ def _checked(
 
 
 def parse_metric(by: str) -> tuple[str, str]:
+    """``(split, statistic)`` of ``--by``; ``ValueError`` (before anything is written) for an unknown one."""
     split, _, stat = by.partition(".")
     if stat not in ("mean", "iqm", "gap", "std") or not split:
         raise ValueError(f"--by must be <split>.<mean|iqm|gap|std>, e.g. extreme.iqm; got {by!r}")
+    if split not in SPLIT_NAMES:
+        raise ValueError(f"--by {by!r}: unknown split {split!r}; a board ranks by one of {', '.join(SPLIT_NAMES)}")
     return split, stat
 
 
@@ -700,7 +729,6 @@ def render(
     readme, index = folder / "README.md", folder / "index.html"
     extra = {"not_run": domains_not_run(official, entries), "found_claims": board_claims(suite, entries)}  # once
     if write:
-        safefs.check_tree(folder, "board folder")
         safefs.write_text(readme, markdown(suite, entries, by, left_out, **extra))
         safefs.write_text(index, page(suite, entries, by, left_out, **extra))
     return entries, readme, index, left_out

@@ -358,3 +358,44 @@ def test_markdown_boards_escape_html_and_table_pipes(boards):
     assert len(cells) == len(header.split("|"))  # no cell was split by a pipe in the text
     html = (boards / "smoke" / "index.html").read_text()
     assert "<script>alert" not in html and "&lt;script&gt;alert(1)&lt;/script&gt;|evil" in html
+
+
+def test_one_bad_file_is_left_out_with_its_reason_and_the_rest_render(boards):
+    board = boards / "smoke"
+    entry = json.loads((board / "sac.json").read_text())
+    entry["name"] = "x-seed"
+    entry["per_seed"]["nchain"]["train"]["x"] = entry["per_seed"]["nchain"]["train"].pop("0")
+    (board / "x-seed.json").write_text(json.dumps(entry))  # once `invalid literal for int()` for every entry
+    many = json.loads((board / "sac.json").read_text())
+    many["name"] = "many-seeds"
+    many["per_seed"]["nchain"]["train"] = {str(s): 1.0 for s in range(leaderboard.MAX_SEEDS + 1)}
+    (board / "many-seeds.json").write_text(json.dumps(many))
+    with (board / "huge.json").open("w") as f:  # once read whole into memory
+        f.write('{"name": "huge", "description": "' + " " * leaderboard.MAX_ENTRY_BYTES + '"}')
+    (board / "zero.json").symlink_to("/dev/zero")  # once a MemoryError
+    (board / "folder.json").mkdir()
+    verify = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    text = " ".join(verify.stderr.split())
+    assert verify.returncode == 1 and "Traceback" not in text
+    assert "entry 'x-seed' does not hold" in text and "seed 'x' is not a non-negative integer" in text
+    assert "entry 'many-seeds' does not hold" in text and "more than a board takes" in text
+    assert "entry 'huge' does not hold: too large" in text
+    assert "entry 'zero' does not hold: not a regular file" in text
+    assert "entry 'folder' does not hold: not a regular file" in text
+    for good in ("'clac'", "'sac'", "'td3-example'"):
+        assert good not in text
+    show = cli("leaderboard", "show", "smoke", "--boards", str(boards))
+    assert show.returncode == 0, show.stderr
+    readme = (board / "README.md").read_text()
+    assert all(f"| {name} |" in readme for name in ("clac", "sac", "td3-example"))
+    for bad in ("x-seed", "many-seeds", "huge", "zero", "folder"):
+        assert f"left out {bad}:" in " ".join(show.stderr.split())
+
+
+def test_an_unknown_ranking_split_is_refused_before_anything_is_written(boards):
+    assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
+    before = {p.name: p.read_bytes() for p in (boards / "smoke").iterdir()}
+    result = cli("leaderboard", "show", "smoke", "--by", "medium.iqm", "--boards", str(boards))
+    assert result.returncode == 2
+    assert "unknown split 'medium'" in result.stderr and "train, random, extreme" in result.stderr
+    assert {p.name: p.read_bytes() for p in (boards / "smoke").iterdir()} == before
