@@ -550,9 +550,29 @@ def domains_not_run(official: dict[str, Any] | None, entries: dict[str, Entry]) 
     return [d for d in (official or {}).get("domains", {}) if d not in shown]
 
 
+def _seed_count(entry: Entry) -> int:
+    return sum(len(seeds) for by_split in entry.per_seed.values() for seeds in by_split.values())
+
+
+def _claims_choice(items: list[tuple[str, Entry]]) -> tuple[tuple[str, Entry], list[str]]:
+    """Of one agent's entries in one (trainer, precision) group, the one the claims use, and the others' names.
+
+    The rule (docs/submitting.md), never the file order: the most seeds, then the newest submission,
+    then the first name in alphabetical order.
+    """
+    ranked = sorted(items, key=lambda item: item[0])  # the last tie-break: the name
+    ranked.sort(key=lambda item: item[1].submitted, reverse=True)  # stable: newest first among equal seeds
+    ranked.sort(key=lambda item: _seed_count(item[1]), reverse=True)
+    return ranked[0], [name for name, _ in ranked[1:]]
+
+
 def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[dict[str, Any]]]]:
     """On a paper suite's board, the paper's claims computed from the built-in agents' entries, one set per
-    (trainer, precision) that has exactly one entry of CLAC and of at least one of SAC and MIRL."""
+    (trainer, precision) that has an entry of CLAC and of at least one of SAC and MIRL.
+
+    Where an agent has several entries in a group, :func:`_claims_choice` picks one and the label says
+    which, and which were not used.
+    """
     if suite not in PAPER_SUITES:
         return []
     groups: dict[tuple[str, str], dict[str, list[tuple[str, Entry]]]] = {}
@@ -561,7 +581,9 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
             groups.setdefault((e.trainer, e.precision), {}).setdefault(e.agent.name, []).append((name, e))
     out = []
     for (trainer, precision), by_agent in sorted(groups.items()):
-        chosen = {a: items[0] for a, items in by_agent.items() if len(items) == 1}
+        chosen, unused = {}, {}
+        for a, items in by_agent.items():
+            chosen[a], unused[a] = _claims_choice(items)
         if claims.REFERENCE not in chosen or not set(claims.OTHERS) & set(chosen):
             continue
         per_seed = {a: e.per_seed for a, (_, e) in chosen.items()}
@@ -569,7 +591,14 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
         training = {a: e.training for a, (_, e) in chosen.items()}
         shown = [d for d in domains_of(dict(chosen.values())) if d in chosen[claims.REFERENCE][1].per_seed]
         label = ", ".join(f"{n} ({a})" for a, (n, _) in sorted(chosen.items())) + f"; {trainer}, {precision}"
-        out.append((label, claims.from_entries(per_seed, training, shown, stochastic)))
+        notes = [
+            f"{', '.join(names)} also {a}, not used (the claims take the entry with the most seeds, then the newest)"
+            for a, names in sorted(unused.items())
+            if names
+        ]
+        out.append(
+            (label + "".join(f"; {n}" for n in notes), claims.from_entries(per_seed, training, shown, stochastic))
+        )
     return out
 
 

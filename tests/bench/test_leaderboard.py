@@ -399,3 +399,19 @@ def test_an_unknown_ranking_split_is_refused_before_anything_is_written(boards):
     assert result.returncode == 2
     assert "unknown split 'medium'" in result.stderr and "train, random, extreme" in result.stderr
     assert {p.name: p.read_bytes() for p in (boards / "smoke").iterdir()} == before
+
+
+def test_a_second_entry_of_an_agent_is_shown_and_the_claims_say_which_they_used(boards, monkeypatch):
+    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    board = boards / "smoke"
+    copy = json.loads((board / "sac.json").read_text())
+    copy["name"], copy["submitted"] = "a-sac-copy", "2020-01-01T00:00:00+00:00"  # older, first in file order
+    (board / "a-sac-copy.json").write_text(json.dumps(copy))
+    result = cli("leaderboard", "show", "smoke", "--boards", str(boards))
+    assert result.returncode == 0, result.stderr
+    readme = (board / "README.md").read_text()
+    assert "| a-sac-copy |" in readme and "| sac |" in readme  # both ranked
+    heading = " ".join(line for line in readme.splitlines() if line.startswith("## The paper's claims"))
+    assert "sac (sac)" in heading  # once SAC was silently dropped from the claims
+    assert "a-sac-copy also sac, not used (the claims take the entry with the most seeds, then the newest)" in heading
+    assert "**Claim 2, pybullet/double_pendulum (deterministic evaluation): " in readme
