@@ -153,7 +153,7 @@ class Population:
         for m in models:
             if kind_of(m) != self.kind:
                 raise UnsupportedModel("a population's members must be one agent")
-            _check_supported(m)
+            check_supported(m)
             if _settings(m) != _settings(first):
                 raise UnsupportedModel("a population's members must share every setting except their seed")
         self.device = th.device(device)
@@ -713,7 +713,8 @@ def _settings(model: RegularisedSAC) -> tuple:
     )
 
 
-def _check_supported(model: RegularisedSAC) -> None:
+def check_supported(model: RegularisedSAC) -> None:
+    """``UnsupportedModel`` naming every setting of ``model`` the population trainer does not implement."""
     from stable_baselines3.common.buffers import ReplayBuffer
     from stable_baselines3.common.torch_layers import FlattenExtractor
 

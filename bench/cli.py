@@ -101,8 +101,14 @@ def domains_command(
     console.print("Split values are factors of each engine's nominal (1.0 = as shipped).")
 
 
-def _split_list(value: str | None) -> list[str] | None:
-    return [v.strip() for v in value.split(",") if v.strip()] if value else None
+def _split_list(value: str | None, option: str) -> list[str] | None:
+    """The names of a comma-separated option, or None if it was not given; one given empty is an error."""
+    if value is None:
+        return None
+    names = [v.strip() for v in value.split(",") if v.strip()]
+    if not names:
+        raise ValueError(f"{option} {value!r} names nothing; give comma-separated names, or leave it out for all")
+    return names
 
 
 @app.command("suites")
@@ -189,8 +195,8 @@ def run_command(
         load_suite(suite),
         scale=scale,
         seeds=seeds,
-        agents=_split_list(agents),
-        domain_ids=_split_list(domain_ids),
+        agents=_split_list(agents, "--agents"),
+        domain_ids=_split_list(domain_ids, "--domains"),
         trace=trace,
         trainer=trainer,
         precision=precision,
@@ -199,7 +205,9 @@ def run_command(
     )
     if dry_run:
         from bench import estimate
+        from bench.suite import check_plan
 
+        check_plan(plan)  # the estimate is of a run that would start: the same checks first
         estimate.print_estimate(plan, workers, _console())
         return
     console = _console(stderr=True)

@@ -100,6 +100,7 @@ def _calibrate_shared(plan: Plan) -> dict[str, dict[str, float]]:
 
 
 def _calibrate(plan: Plan, barrier: Any = None) -> dict[str, dict[str, float]]:
+    from algos.population import UnsupportedModel
     from algos.registry import BUILTIN
     from bench.jobs import worker_torch
 
@@ -115,9 +116,12 @@ def _calibrate(plan: Plan, barrier: Any = None) -> dict[str, dict[str, float]]:
         if builtin is not None:
             members = min(CALIBRATION_MEMBERS, max(sum(1 for j in same if j.agent == builtin.agent), 1))
             for precision in ("fp32", "bf16"):
-                rates[job.domain][f"population {precision}"] = _measure_population(
-                    builtin, members, precision, plan.device, barrier
-                )
+                try:
+                    rates[job.domain][f"population {precision}"] = _measure_population(
+                        builtin, members, precision, plan.device, barrier
+                    )
+                except UnsupportedModel:  # settings only the per-job trainer has: no population figure ("-")
+                    break
     return rates
 
 

@@ -31,14 +31,22 @@ SUITE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")  # letters, digits,
 VERSIONED = ("capbench", "stable-baselines3", "torch", "gymnasium", "pybullet", "mujoco", "dm-control", "numpy")
 
 
-class DomainPlanModel(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+# Ceilings that keep a typo from becoming a run that never ends (the paper's largest budget is 1M
+# steps and 20 seeds); strict types keep `seeds = true` or `steps = "10"` from passing as numbers.
+MAX_STEPS = 1_000_000_000
+MAX_SEEDS = 10_000
 
-    steps: PositiveInt = Field(description="training steps per job")
+
+class DomainPlanModel(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    steps: PositiveInt = Field(le=MAX_STEPS, description="training steps per job")
     coef: float | None = Field(
         default=None, gt=0, allow_inf_nan=False, description="alpha / beta for every built-in agent"
     )
-    seeds: PositiveInt | None = Field(default=None, description="seeds for this domain (else the suite's)")
+    seeds: PositiveInt | None = Field(
+        default=None, le=MAX_SEEDS, description="seeds for this domain (else the suite's)"
+    )
     eval_episodes: PositiveInt = Field(default=10, description="parameter draws per split, one episode each")
     splits: list[str] = Field(default_factory=lambda: ["train", "random", "extreme"])
     blocks: PositiveInt = Field(default=1, description="N-chain: resample the hidden values between blocks")
@@ -60,11 +68,11 @@ class DomainPlanModel(BaseModel):
 
 
 class SuiteModel(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
     name: str = Field(pattern=SUITE_NAME.pattern, description="a plain name: it names the run directory")
     description: str = ""
-    seeds: PositiveInt = 1
+    seeds: PositiveInt = Field(default=1, le=MAX_SEEDS)
     checkpoints: PositiveInt = 1
     eval_seed: int = Field(default=0, ge=0)
     eval_modes: list[Literal["deterministic", "stochastic"]] = Field(
@@ -352,8 +360,8 @@ def resolve(
     if trace is not None and trace < 0:
         raise ValueError(f"--trace must be 0 or more episodes per job and split; got {trace}")
     traced = suite.trace if trace is None else trace
-    if seeds is not None and seeds < 1:
-        raise ValueError(f"--seeds must be at least 1; got {seeds}")
+    if seeds is not None and not 1 <= seeds <= MAX_SEEDS:
+        raise ValueError(f"--seeds must be between 1 and {MAX_SEEDS}; got {seeds}")
     chosen_domains = dict(suite.domains)
     if domain_ids:
         unknown = [d for d in domain_ids if d not in chosen_domains]
@@ -463,6 +471,8 @@ def _device_type(device: str) -> str:
         raise ValueError(f"unknown --device {device!r}; use cpu, cuda or cuda:N") from None
     if parsed.type not in ("cpu", "cuda"):
         raise ValueError(f"--device {device!r}: capbench trains on cpu or cuda; use cpu, cuda or cuda:N")
+    if parsed.type == "cpu" and parsed.index not in (None, 0):  # torch takes cpu:7 and runs on the one CPU device
+        raise ValueError(f"--device {device!r}: torch has one CPU device; use --device cpu")
     if parsed.type == "cuda":
         if not th.cuda.is_available():
             raise ValueError(
@@ -519,7 +529,7 @@ def check_plan(plan: Plan) -> None:
         if job.agent in algos.registry.BUILTIN:
             env = domains_layer.make(job.domain, split="train", seed=0)
             try:
-                algos.make(job.agent, env, seed=0, **copy.deepcopy(job.agent_kwargs))  # SB3 edits policy_kwargs
+                model = algos.make(job.agent, env, seed=0, **copy.deepcopy(job.agent_kwargs))  # SB3 edits policy_kwargs
             except Exception as err:  # any constructor error here is the suite's configuration
                 raise ValueError(
                     f"agent {job.agent!r} cannot be built for {job.domain} with the suite's settings "
@@ -527,6 +537,13 @@ def check_plan(plan: Plan) -> None:
                 ) from None
             finally:
                 env.close()
+            if plan.trainer(job.agent) == "population":  # once every job failed in the workers, "rerun to retry"
+                from algos.population import UnsupportedModel, check_supported
+
+                try:
+                    check_supported(model)
+                except UnsupportedModel as err:
+                    raise ValueError(f"agent {job.agent!r} on {job.domain}: {err}") from None
 
 
 def agent_kwargs(suite: SuiteModel, agent: str, table: dict[str, Any], coef: float | None) -> dict[str, Any]:

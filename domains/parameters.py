@@ -8,6 +8,7 @@ back. A ``value`` parameter (the N-chain's hidden values) is written as given.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -41,16 +42,28 @@ class Parameter:
 def check_factor(name: str, value: Any) -> float:
     """A factor must be a finite number inside :data:`FACTOR_RANGE`."""
     lo, hi = FACTOR_RANGE
+    outside = ValueError(
+        f"factor for {name!r} must be a finite positive number in [{lo}, {hi}] "
+        f"(a multiple of the engine's nominal, 1.0 = as shipped); got {_short(value)}"
+    )
     try:
         factor = float(value)
+    except OverflowError:  # an integer beyond any float, e.g. 10**400
+        raise outside from None
     except (TypeError, ValueError):
-        raise ValueError(f"factor for {name!r} must be a number; got {value!r}") from None
+        raise ValueError(f"factor for {name!r} must be a number; got {_short(value)}") from None
     if isinstance(value, bool) or not math.isfinite(factor) or not lo <= factor <= hi:
-        raise ValueError(
-            f"factor for {name!r} must be a finite positive number in [{lo}, {hi}] "
-            f"(a multiple of the engine's nominal, 1.0 = as shipped); got {value!r}"
-        )
+        raise outside
     return factor
+
+
+def _short(value: Any) -> str:
+    """``repr(value)``, cut to 60 characters (an integer of 400 digits is named, not printed whole)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an integer past Python's 4300-digit conversion limit
+        return f"an integer of more than {sys.get_int_max_str_digits()} digits"
+    return text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"
 
 
 def validate_params(

@@ -68,6 +68,13 @@ def test_unknown_executor():
             'name = "x"\n[agents.sac]\n[domains.nchain]\nsteps = 10\nsplits = ["train", "hard"]\n',
             ["unknown split 'hard'"],
         ),
+        # strict types: once `seeds = true` ran 1 seed, `steps = "10"` 10 steps, 2**63 - 1 steps until killed
+        ('name = "x"\nseeds = true\n[agents.sac]\n[domains.nchain]\nsteps = 10\n', ["seeds (line 2)", "integer"]),
+        ('name = "x"\n[agents.sac]\n[domains.nchain]\nsteps = "10"\n', ["steps (line 4)", "valid integer"]),
+        (
+            'name = "x"\n[agents.sac]\n[domains.nchain]\nsteps = 9223372036854775807\n',
+            ["steps (line 4)", "less than or equal to 1000000000"],
+        ),
     ],
 )
 def test_malformed_suites(tmp_path, text, says):
@@ -123,6 +130,10 @@ SMALL = 'name = "x"\n[agents.sac]\n[domains.nchain]\nsteps = 10\n'
         (SMALL.replace('"x"', '"../../escaped"'), ["name (line 1): must be a plain name"]),
         (SMALL + "splits = []\n", ["domains.nchain.splits (line 5)", "at least one split"]),
         (SMALL + 'splits = ["train", "train"]\n', ["domains.nchain.splits (line 5)", "'train' more than once"]),
+        # what the population trainer (the built-ins' default) does not implement: once every job failed in the workers
+        (SMALL.replace("[agents.sac]", "[agents.sac]\ntrain_freq = 2"), ["train_freq", "use --trainer sb3"]),
+        (SMALL.replace("[agents.sac]", "[agents.sac]\nuse_sde = true"), ["use_sde", "use --trainer sb3"]),
+        (SMALL.replace("[agents.sac]", "[agents.sac]\ngradient_steps = 0"), ["gradient_steps 0", "--trainer sb3"]),
     ],
 )
 def test_the_whole_plan_is_checked_before_the_first_job(tmp_path, text, says):
@@ -131,12 +142,24 @@ def test_the_whole_plan_is_checked_before_the_first_job(tmp_path, text, says):
     out = tmp_path / "runs"
     refused("run", "--suite", str(path), "--out", str(out), says=says)
     assert not out.exists()  # nothing started, nothing written
+    refused("run", "--suite", str(path), "--out", str(out), "--dry-run", says=says)  # once a traceback or a pass
+
+
+def test_a_setting_only_the_per_job_trainer_has_runs_there(tmp_path):
+    path = tmp_path / "suite.toml"
+    path.write_text(SMALL.replace("[agents.sac]", "[agents.sac]\ntrain_freq = 2"))
+    result = cli("run", "--suite", str(path), "--trainer", "sb3", "--out", str(tmp_path / "runs"), "--dry-run")
+    assert result.returncode == 0, result.stderr
 
 
 @pytest.mark.parametrize(
     "args, says",
     [
         (["--scale", "inf"], ["--scale must be a finite positive number; got inf"]),
+        (["--seeds", "100000000"], ["--seeds must be between 1 and 10000; got 100000000"]),  # once a hang
+        (["--device", "cpu:7"], ["--device 'cpu:7': torch has one CPU device"]),
+        (["--agents", ","], ["--agents ',' names nothing"]),  # once every agent ran
+        (["--domains", " "], ["--domains ' ' names nothing"]),
         (["--scale", "nan"], ["--scale must be a finite positive number; got nan"]),
         (["--workers", "0"], ["--workers must be at least 1; got 0"]),
         (["--job-timeout", "0"], ["--job-timeout must be a positive number of seconds"]),

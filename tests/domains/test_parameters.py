@@ -174,6 +174,8 @@ def test_a_parameter_that_does_not_take_effect_raises():
         ({"domain_id": "mujoco/ant", "params": {"gravity": float("nan")}}, "'gravity' must be a finite positive"),
         ({"domain_id": "mujoco/ant", "params": {"gravity": float("inf")}}, "'gravity' must be a finite positive"),
         ({"domain_id": "mujoco/ant", "params": {"force": 0.0}}, "'force' must be a finite positive"),
+        # once an OverflowError traceback; the message names the number without printing 400 digits
+        ({"domain_id": "mujoco/ant", "params": {"friction": 10**400}}, r"must be a finite .* \(401 characters\)"),
         ({"domain_id": "mujoco/ant", "params": {"force": 1e6}}, r"\[0.01, 10.0\]"),
         ({"domain_id": "mujoco/ant", "params": {"force": "strong"}}, "'force' must be a number; got 'strong'"),
         ({"domain_id": "mujoco/ant", "params": [1.0]}, "must be a mapping"),
