@@ -41,6 +41,10 @@ def _load_path(path: str) -> AgentFactory:
         module = importlib.import_module(module_name)
     except ImportError as err:
         raise ValueError(f"agent {path!r}: cannot import module {module_name!r} ({err})") from err
+    except Exception as err:  # the module's own code failed: name it and its exception, not a traceback
+        raise ValueError(
+            f"agent {path!r}: importing module {module_name!r} raised {type(err).__name__}: {err}; fix the module"
+        ) from err
     try:
         factory = getattr(module, attr)
     except AttributeError:

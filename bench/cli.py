@@ -392,12 +392,24 @@ def trace_command(
 def main() -> None:
     """Entry point of the ``bench`` script: bad input exits 2 with a one-line message naming it.
 
-    Typer itself answers usage errors (unknown option, missing argument) with exit status 2.
+    Typer itself answers usage errors (unknown option, missing argument) with exit status 2. An
+    ``OSError`` on a path the user named (``--csv`` into a missing folder, ``--boards`` naming a file,
+    a read-only board) is exit 2 naming the path.
     """
     try:
         app()
     except ValueError as err:
         _console(stderr=True).print(Text("error:", style="bold red"), str(err), soft_wrap=True)
+        sys.exit(2)
+    except OSError as err:  # a path the user named: missing folder, a file where a folder should be, no permission
+        where = f" {str(err.filename)!r}" if err.filename else ""
+        if err.filename2:
+            where += f" -> {str(err.filename2)!r}"
+        _console(stderr=True).print(
+            Text("error:", style="bold red"),
+            f"{err.strerror or err}:{where}; check the path (and that you may write there), then rerun",
+            soft_wrap=True,
+        )
         sys.exit(2)
 
 

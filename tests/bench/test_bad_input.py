@@ -222,3 +222,30 @@ def test_block_warmup_needs_blocks(tmp_path):
     path = tmp_path / "suite.toml"
     path.write_text(SMALL + "block_warmup = true\n")
     refused("run", "--suite", str(path), says=["'block_warmup' needs 'blocks' > 1"])
+
+
+def test_an_agent_module_that_raises_at_import_is_named_with_its_exception():
+    refused(
+        "run",
+        "--suite",
+        "smoke",
+        "--agents",
+        "tests.bench.raising_agent:make_agent",
+        says=["importing module 'tests.bench.raising_agent' raised RuntimeError: this module is broken on purpose"],
+    )
+
+
+def test_paths_that_cannot_be_written_are_named(tmp_path):
+    suite = tmp_path / "suite.toml"
+    suite.write_text(SMALL)
+    first = cli("run", "--suite", str(suite), "--out", str(tmp_path / "runs"))
+    assert first.returncode == 0, first.stderr
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    missing = tmp_path / "no" / "such" / "folder" / "episodes.csv"
+    refused("report", str(run_dir), "--csv", str(missing), says=["No such file or directory", str(missing)])
+    a_file = tmp_path / "boards.txt"
+    a_file.write_text("not a folder")
+    refused(
+        "submit", str(run_dir), "--name", "mine", "--boards", str(a_file), says=["Not a directory", "check the path"]
+    )
+    assert a_file.read_text() == "not a folder"
