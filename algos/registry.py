@@ -34,9 +34,13 @@ def list_agents() -> list[str]:
 
 def _load_path(path: str) -> AgentFactory:
     module_name, _, attr = path.partition(":")
-    # As `uvicorn module:app` does: modules in the working directory are importable by path.
-    if os.getcwd() not in sys.path:
-        sys.path.insert(0, os.getcwd())
+    # Modules in the working directory are importable by path, as with `uvicorn module:app`, but only
+    # while this import runs: left on the path, a bench.py or torch.py there would shadow capbench's own
+    # modules in this process and in the workers, which start with this process's path.
+    cwd = os.getcwd()
+    added = cwd not in sys.path
+    if added:
+        sys.path.append(cwd)
     try:
         module = importlib.import_module(module_name)
     except ImportError as err:
@@ -45,6 +49,9 @@ def _load_path(path: str) -> AgentFactory:
         raise ValueError(
             f"agent {path!r}: importing module {module_name!r} raised {type(err).__name__}: {err}; fix the module"
         ) from err
+    finally:
+        if added and cwd in sys.path:
+            sys.path.remove(cwd)
     try:
         factory = getattr(module, attr)
     except AttributeError:

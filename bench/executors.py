@@ -20,6 +20,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import socket
 import threading
 import time
 import traceback
@@ -121,6 +122,31 @@ def local(
                     )
 
 
+RAY_CONNECT_TIMEOUT_S = 10.0
+
+
+def check_ray_address(address: str | None, timeout: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """Refuse a ``host:port`` (or ``ray://host:port``) Ray address nothing answers on within ``timeout`` seconds.
+
+    Ray's own connection attempts retry for minutes; this fails in seconds with a message saying what
+    to do. ``auto`` (and no address: a local cluster) is left to Ray.
+    """
+    if not address or address == "auto":
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        raise ValueError(f"--address {address!r}: give host:port (e.g. 10.0.0.5:6379), ray://host:port or auto")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            pass
+    except OSError as err:
+        raise ValueError(
+            f"--address {address!r}: no Ray cluster answers there ({err.strerror or err}; waited up to {timeout:g} s); "
+            "start one (`ray start --head` on that machine) or check the address, then rerun"
+        ) from None
+
+
 def ray(
     jobs: Sequence[Job | PopulationJob],
     run_dir: str,
@@ -134,10 +160,14 @@ def ray(
         raise ValueError("--executor ray needs Ray: pip install 'capbench[ray]'") from None
     started_here = not ray_lib.is_initialized()
     if started_here:
-        if address:
-            ray_lib.init(address=address, log_to_driver=False)
-        else:
-            ray_lib.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        check_ray_address(address)
+        try:
+            if address:
+                ray_lib.init(address=address, log_to_driver=False)
+            else:
+                ray_lib.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        except ConnectionError as err:  # e.g. `auto` with no cluster running
+            raise ValueError(f"--executor ray: cannot start or join a Ray cluster: {err}") from None
     try:
         task = ray_lib.remote(num_cpus=1, max_retries=0)(run_job_safely)
         pending = {task.remote(job.to_dict(), run_dir, job_timeout): job.job_id for job in jobs}

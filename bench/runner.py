@@ -151,6 +151,8 @@ def run(
     if job_timeout is not None and not (math.isfinite(job_timeout) and job_timeout > 0):
         raise ValueError(f"--job-timeout must be a positive number of seconds; got {job_timeout}")
     workers = workers or os.cpu_count() or 1
+    if executor == "ray":
+        executors.check_ray_address(address)  # before the run directory exists; Ray itself retries for minutes
     check_plan(plan)  # a configuration error is one message now, not a failure of every job later
     units = plan.units()
     resuming = (_run_dir(plan, out) / "results.sqlite").exists()

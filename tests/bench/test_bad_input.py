@@ -1,5 +1,6 @@
 """Bad input to bench run: a clear message, exit 2, nothing stored lost."""
 
+import os
 import sqlite3
 import subprocess
 import sys
@@ -249,3 +250,41 @@ def test_paths_that_cannot_be_written_are_named(tmp_path):
         "submit", str(run_dir), "--name", "mine", "--boards", str(a_file), says=["Not a directory", "check the path"]
     )
     assert a_file.read_text() == "not a folder"
+
+
+def test_a_ray_address_nothing_answers_on_is_refused_in_seconds(tmp_path):
+    pytest.importorskip("ray")
+    out = tmp_path / "runs"
+    refused(
+        "run",
+        "--suite",
+        "smoke",
+        "--executor",
+        "ray",
+        "--address",
+        "127.0.0.1:1",  # once over 150 s of Ray's own retries, deaf to SIGTERM
+        "--out",
+        str(out),
+        says=["--address '127.0.0.1:1': no Ray cluster answers there", "ray start --head"],
+    )
+    assert not out.exists()
+    refused("run", "--suite", "smoke", "--executor", "ray", "--address", "nowhere", says=["give host:port"])
+
+
+def test_modules_in_the_working_directory_never_shadow_capbench_in_the_workers(tmp_path):
+    (tmp_path / "bench.py").write_text("raise SystemExit('a bench.py of the user was imported instead of capbench')\n")
+    (tmp_path / "my_agent.py").write_text(
+        "from stable_baselines3 import TD3\n\n\ndef make(env, seed=0, **kw):\n"
+        "    return TD3('MlpPolicy', env, seed=seed, learning_starts=20, policy_kwargs={'net_arch': [16]})\n"
+    )
+    args = ["run", "--suite", "smoke", "--domains", "nchain", "--seeds", "1", "--agents", "my_agent:make"]
+    result = subprocess.run(
+        [sys.executable, "-c", "from bench.cli import main; main()", *args, "--out", "runs"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "PYTHONSAFEPATH": "1"},  # as the `bench` script: the working directory is not on the path
+    )
+    assert result.returncode == 0, result.stderr
+    assert "0 failed" in result.stderr
