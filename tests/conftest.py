@@ -36,21 +36,25 @@ def pytest_unconfigure(config: pytest.Config) -> None:
         shutil.rmtree(config.stash[_HOME], ignore_errors=True)
 
 
+def _temporary_files_into(patch: pytest.MonkeyPatch, scratch) -> None:
+    """Python's ``tempfile`` (this process) and ``TMPDIR`` (its subprocesses) into ``scratch``."""
+    patch.setenv("TMPDIR", str(scratch))
+    patch.setattr(tempfile, "tempdir", str(scratch))
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _session_temporary_directory(tmp_path_factory):
     """For what module- and session-scoped fixtures run (they start before any test's own fixture)."""
     scratch = tmp_path_factory.mktemp("session-tmpdir")
     with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("TMPDIR", str(scratch))
-        patch.setattr(tempfile, "tempdir", str(scratch))
+        _temporary_files_into(patch, scratch)
         yield scratch
 
 
 @pytest.fixture(autouse=True)
 def _own_temporary_directory(tmp_path_factory, monkeypatch):
     scratch = tmp_path_factory.mktemp("tmpdir")
-    monkeypatch.setenv("TMPDIR", str(scratch))
-    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    _temporary_files_into(monkeypatch, scratch)
     return scratch
 
 

@@ -7,6 +7,7 @@ dependency on Python 3.12 and 3.13.
 """
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -95,7 +96,7 @@ def test_the_wheel_carries_the_suites_boards_and_example_agent(installed):
     version = _run(bin_dir / "bench", "--version", cwd=empty, env=env)
     assert version.stdout.startswith("capbench 0.1.0 (Python ")
     suites = _run(bin_dir / "bench", "suites", "--json", cwd=empty, env=env)
-    assert {"paper", "cross-sim", "dm-control", "quick", "smoke"} <= set(__import__("json").loads(suites.stdout))
+    assert {"paper", "cross-sim", "dm-control", "quick", "smoke"} <= set(json.loads(suites.stdout))
 
 
 def test_the_shipped_boards_verify_and_show_from_an_empty_directory_without_being_written(installed):
@@ -131,5 +132,5 @@ def test_a_smoke_run_with_the_shipped_example_agent_from_an_empty_directory(inst
     )
     (run_dir,) = (empty / "runs").iterdir()
     report = _run(bin_dir / "bench", "report", str(run_dir), "--json", cwd=empty, env=env)
-    scores = __import__("json").loads(report.stdout)
+    scores = json.loads(report.stdout)
     assert set(scores["nchain"]) == {"clac", agents.split(",")[1]}
