@@ -35,7 +35,7 @@ import numpy as np
 import torch as th
 from torch import nn
 
-from algos import losses
+from algos import losses, policy
 from algos.base import NonFiniteError, RegularisedSAC
 from algos.clac import CLAC
 from algos.information import information, update_marginal
@@ -100,10 +100,8 @@ class StackedMLP(nn.Module):
                 for w, b in zip(self.weights[:last], self.biases[:last], strict=True):
                     x = self.activation(th.baddbmm(b, x, w))
             x = x.float()
-        else:
-            for w, b in zip(self.weights[:last], self.biases[:last], strict=True):
-                x = self.activation(th.baddbmm(b, x, w))
-        return th.baddbmm(self.biases[last], x, self.weights[last])
+            return th.baddbmm(self.biases[last], x, self.weights[last])
+        return policy.forward(x, list(self.weights), list(self.biases), self.activation)
 
     def write(self, index: int, layers: Sequence[nn.Linear]) -> None:
         """Copy network ``index`` of the stack into ``layers`` (an SB3 module's Linear layers)."""
@@ -416,22 +414,45 @@ class Population:
         self.generators = [th.Generator(device=self.device).manual_seed(int(s)) for s in seeds]
 
     def predict(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
-        """Every member's action for its observation ``[K, obs]``, in the environment's units, as
-        ``model.predict(obs, deterministic)`` gives it: ``tanh`` of the policy's mean, or of a sample
-        ``mean + std * eps`` with ``eps`` from the member's own torch generator (:meth:`seed_noise`). In
-        float32 whatever the training precision (the master weights), so a bf16 run is evaluated on the
-        weights it learned."""
+        """Every member's action for its observation ``[K, obs]``, in the environment's units:
+        ``tanh`` of the policy's mean, or of a sample ``mean + std * eps`` with ``eps`` from the member's
+        own torch generator (:meth:`seed_noise`). In float32 whatever the training precision (the master
+        weights), so a bf16 run is evaluated on the weights it learned; the arithmetic is
+        :class:`algos.policy.PolicyStack`'s, so :meth:`policies` evaluated there give the same actions."""
         autocast, self.actor.autocast = self.actor.autocast, None
         try:
             with th.no_grad():
-                mean, log_std = self.policy(self._obs_tensor(obs))
-                mean, log_std = mean[:, 0], log_std[:, 0]
-                if not deterministic:
-                    mean = mean + self._noise(1)[:, 0] * (th.ones_like(mean) * log_std.exp())
+                out = self.actor(self._obs_tensor(obs))
+                return policy.actions(
+                    out,
+                    "squashed_gaussian",
+                    self.action_dim,
+                    deterministic,
+                    lambda: self._noise(1)[:, 0],
+                    self.low,
+                    self.high,
+                )
         finally:
             self.actor.autocast = autocast
-        scaled = th.tanh(mean).float().cpu().numpy()
-        return (self.low + 0.5 * (scaled + 1.0) * (self.high - self.low)).astype(np.float32)
+
+    def policies(self) -> list[policy.Policy]:
+        """Every member's actor as data (:class:`algos.policy.Policy`), as it stands now."""
+        activation = policy.activation_name(self.actor.activation)
+        low, high = self.low.astype(np.float32), self.high.astype(np.float32)
+        with th.no_grad():
+            weights = [w.detach().cpu().float().numpy() for w in self.actor.weights]
+            biases = [b.detach().cpu().float().numpy() for b in self.actor.biases]
+        return [
+            policy.Policy(
+                tuple(np.ascontiguousarray(w[k]) for w in weights),
+                tuple(b[k, 0].copy() for b in biases),
+                activation,
+                "squashed_gaussian",
+                low,
+                high,
+            )
+            for k in range(self.K)
+        ]
 
     def unscale(self, scaled: np.ndarray) -> np.ndarray:
         return self.low + 0.5 * (scaled + 1.0) * (self.high - self.low)

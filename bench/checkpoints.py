@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import re
 import shutil
@@ -185,9 +186,7 @@ def _chunks(root: Path) -> list[tuple[int, Path]]:
 
 
 def _read(path: Path, agent: Any) -> dict[str, Any]:
-    """Check the digests, then fill ``agent``; return the progress record."""
-    import pickle
-
+    """Check the digests and the values, then fill ``agent``; return the progress record."""
     import torch as th
 
     try:
@@ -210,6 +209,9 @@ def _read(path: Path, agent: Any) -> dict[str, Any]:
         if REPLAY in expected:
             with np.load(path / REPLAY, allow_pickle=False) as replay:
                 arrays = {key: replay[key] for key in replay.files}
+        impossible = _impossible(progress, path, agent)
+        if impossible:
+            raise CheckpointError(f"it holds impossible values: {impossible}")
         if _is_population(agent):
             agent.restore(tensors, progress["attributes"], arrays, progress["buffer"] if arrays is not None else None)
         else:
@@ -219,9 +221,52 @@ def _read(path: Path, agent: Any) -> dict[str, Any]:
         progress["has_replay"] = REPLAY in expected
     except CheckpointError:
         raise
-    except (OSError, ValueError, KeyError, TypeError, RuntimeError, pickle.UnpicklingError) as err:
+    except Exception as err:  # whatever a damaged file raises (zipfile's BadZipFile, torch's, ...)
         raise CheckpointError(f"it does not load: {type(err).__name__}: {err}") from None
     return progress
+
+
+def _count(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _impossible(progress: Any, path: Path, agent: Any) -> str | None:
+    """What in a checkpoint's progress record cannot be (a digest can be recomputed over edited files):
+    counters that are not non-negative integers, another chunk's number, a buffer position outside the
+    buffer, a training curve with a non-finite or malformed point. ``None`` when all is possible."""
+    if not isinstance(progress, dict) or not isinstance(progress.get("attributes"), dict):
+        return "the progress record is not a mapping with attributes"
+    match = CHUNK.match(path.name)
+    if match is None or progress.get("chunk") != int(match.group(1)):
+        return f"chunk {progress.get('chunk')!r} in the folder {path.name}"
+    timesteps = progress.get("timesteps")
+    attributes = progress["attributes"]
+    counted = (
+        attributes.get("num_timesteps") if _is_population(agent) else attributes.get("plain", {}).get("num_timesteps")
+    )
+    if not _count(timesteps) or (counted is not None and counted != timesteps):
+        return f"timesteps {timesteps!r} (the agent's counter: {counted!r})"
+    size = agent.buffer_size if _is_population(agent) else agent.replay_buffer.buffer_size
+    position = progress.get("buffer")
+    if not isinstance(position, dict):
+        return "no buffer position"
+    pos, rows, full = position.get("pos"), position.get("rows"), position.get("full")
+    if not (_count(pos) and _count(rows) and isinstance(full, bool) and pos <= size and rows <= size):
+        return f"buffer position {pos!r} / rows {rows!r} / full {full!r} in a buffer of {size}"
+    if (full and rows != size) or (not full and rows not in (pos, pos + 1)):
+        return f"buffer rows {rows} do not match its position {pos} (full: {full})"
+    curves = progress.get("curves", [progress.get("curve", [])])
+    for curve in curves if isinstance(curves, list) else [None]:
+        if not isinstance(curve, list):
+            return "a training curve that is not a list"
+        for point in curve:
+            if (
+                not isinstance(point, list)
+                or len(point) != 3
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in point)
+            ):
+                return f"a training-curve point {str(point)[:60]}"
+    return None
 
 
 def set_aside(path: Path) -> Path:

@@ -293,25 +293,30 @@ def _read_boards(boards: Path | None) -> tuple[Path, bool]:
     return (boards, True) if boards is not None else leaderboard.default_boards()
 
 
+_SAMPLE_HELP = "Draws per domain, mode and split whose episodes are re-run from each entry's policies."
+
+
 @board_app.command("show")
 def leaderboard_show(
     suite: Annotated[str, typer.Argument(help="The suite whose board to show.")],
     by: Annotated[str, typer.Option("--by", help="<split>.<mean|iqm|gap|std> to rank by.")] = "extreme.iqm",
     boards: Annotated[Path | None, typer.Option("--boards", help=_READ_BOARDS_HELP)] = None,
+    sample: Annotated[int, typer.Option("--sample", help=_SAMPLE_HELP, min=1)] = 1,
 ) -> None:
     """Print the ranking and write the board's README.md and index.html (not into the shipped boards)."""
     from bench import leaderboard
 
     boards, writable = _read_boards(boards)
-    entries, readme, index, left_out = leaderboard.render(boards, suite, by, write=writable)
+    entries, readme, index, left_out = leaderboard.render(boards, suite, by, write=writable, sample=sample)
     console = _console()
     for domain in leaderboard.domains_of(entries):
         table = Table(title=f"{suite} / {domain}, ranked by {by}", title_justify="left")
-        for column in ("rank", "entry", "agent", *(f"{s} {m}" for s, m in leaderboard.COLUMNS)):
+        for column in ("rank", "entry", "agent", *(f"{s} {m}" for s, m in leaderboard.COLUMNS), "checked"):
             table.add_column(column)
         for rank, (name, e) in enumerate(leaderboard.ranking(entries, domain, by), 1):
             values = [leaderboard._cell(e, domain, s, m) for s, m in leaderboard.COLUMNS]
-            table.add_row(str(rank), name, e.agent.name, *("n/a" if v is None else f"{v:.2f}" for v in values))
+            cells = ("n/a" if v is None else f"{v:.2f}" for v in values)
+            table.add_row(str(rank), name, e.agent.name, *cells, leaderboard.checked_label(e))
         console.print(table)
     if not entries:
         console.print(f"the {suite!r} board has no verified entries yet")
@@ -331,21 +336,39 @@ def leaderboard_show(
 def leaderboard_verify(
     suite: Annotated[str, typer.Argument(help="The suite whose board to verify.")],
     boards: Annotated[Path | None, typer.Option("--boards", help=_READ_BOARDS_HELP)] = None,
+    sample: Annotated[int, typer.Option("--sample", help=_SAMPLE_HELP, min=1)] = 2,
+    full: Annotated[bool, typer.Option("--full", help="Re-run every evaluation episode of every entry.")] = False,
+    sample_seed: Annotated[
+        int | None, typer.Option("--sample-seed", help="Choose the sampled draws from this seed (to repeat a check).")
+    ] = None,
 ) -> None:
-    """Recompute every entry's scores from its per-seed data; exit 1 naming each entry that does not hold."""
+    """Check every entry: its scores against its per-seed data and episodes, then its policies re-run on a
+    sample of the frozen draws (--full: all); exit 1 naming each entry that does not hold."""
     from bench import leaderboard
 
     boards, _ = _read_boards(boards)
-    problems = leaderboard.verify(boards, suite)
+    result = leaderboard.verify(boards, suite, None if full else sample, sample_seed)
     console = _console(stderr=True)
-    entries, _ = leaderboard.read_board(boards, suite)
-    if problems:
-        for name, found in problems.items():
+    for name, count in result.rerun.items():
+        console.print(f"{name}: {count} episodes re-run from its policies gave the stored returns", soft_wrap=True)
+    for name, why in result.unverified.items():
+        console.print(Text(f"{name}: ", style="yellow"), why, soft_wrap=True)
+    if result.problems:
+        for name, found in result.problems.items():
             console.print(Text(f"entry {name!r} does not hold:", style="red"))
             for problem in found:
                 console.print(f"  {problem}", highlight=False, soft_wrap=True)
         raise typer.Exit(1)
-    console.print(f"{suite}: {len(entries)} entries verified")
+    how = (
+        "every draw"
+        if full
+        else f"{sample} random draws per domain, mode and split (--sample-seed {result.sample_seed})"
+    )
+    console.print(
+        f"{suite}: {len(result.rerun) + len(result.unverified)} entries verified "
+        f"({len(result.rerun)} re-run on {how}, {len(result.unverified)} unverified)",
+        soft_wrap=True,
+    )
 
 
 @app.command("trace")

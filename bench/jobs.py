@@ -10,9 +10,11 @@ resumed gives exactly the results of one that never stopped.
 The model's tensors, its counters and the filled part of its replay buffer are checkpointed as data
 (:mod:`bench.checkpoints`); the agent itself is always rebuilt from the job, never from the files.
 
-Evaluation is deterministic (the policy's mean action) on the frozen manifest of each split:
-one episode per draw, the same draws for every agent and seed. An episode whose action or
-return is not finite is kept as a failed episode with its reason, not scored.
+Evaluation runs on the frozen manifest of each split: one episode per draw, the same draws for every
+agent and seed, with the policy's mean action (and, where the suite asks, a sample from it). The actor
+is exported as data to ``policies/<job>.npz`` and evaluated from that (:mod:`bench.policies`), so
+the stored returns are those of the policy the run keeps. An episode whose action or return is not
+finite is kept as a failed episode with its reason, not scored.
 """
 
 from __future__ import annotations
@@ -199,21 +201,54 @@ def noise_seed(eval_seed: int, split: str, idx: int) -> int:
     return int(stream_seed(eval_seed, split, idx, "capbench/eval-noise").generate_state(1)[0])
 
 
-def evaluate(agent: Any, job: Job, train_env: Any, run_dir: Path | None = None) -> list[dict[str, Any]]:
+def evaluate(
+    agent: Any, job: Job, train_env: Any, run_dir: Path | None = None, notes: list[str] | None = None
+) -> list[dict[str, Any]]:
     """One episode per manifest draw of every split, in each of the job's evaluation modes.
 
-    ``deterministic``: the policy's mean action (``predict(deterministic=True)``); the first
-    ``job.trace`` episodes of each split are traced. ``stochastic``: an action sampled from the
-    policy (``predict(deterministic=False)``) with torch's generator seeded from the draw
-    (:func:`noise_seed`) at the episode's start, so the episode is reproducible and every agent
-    meets the same draw with the same noise stream.
+    The agent's actor is exported as data (:func:`algos.policy.export`), written to
+    ``policies/<job>.npz`` and evaluated from there (:class:`algos.policy.PolicyStack`, the arithmetic
+    the population trainer and ``bench leaderboard verify`` use): ``deterministic`` is the policy's mean
+    action, ``stochastic`` a sample ``mean + std * eps`` with ``eps`` from a torch generator seeded from
+    the draw (:func:`noise_seed`), so the episode is reproducible and every agent meets the same draw
+    with the same noise stream. An agent capbench cannot export is evaluated through its own
+    ``predict(obs, deterministic)`` (torch's global generator seeded the same way), and a note says its
+    run keeps no policies. The first ``job.trace`` episodes of each split are traced (deterministic mode).
     """
     import torch as th
 
-    def act(obs: list, deterministic: bool) -> list[np.ndarray]:
-        return [agent.predict(obs[0], deterministic=deterministic)[0]]
+    from algos import policy as policies_data
+    from bench import policies
 
-    return _evaluate((job,), _eval_envs((job,), [train_env]), act, th.manual_seed, [agent], run_dir)[0]
+    envs = _eval_envs((job,), [train_env])
+    try:
+        exported = policies_data.export(agent)
+    except policies_data.PolicyError as err:
+        if notes is not None:
+            notes.append(
+                f"{job.job_id}: evaluated through the agent's own predict(); capbench cannot keep its policy as "
+                f"data ({err}), so leaderboard entries of this run are unverified"
+            )
+
+        def act(obs: list, deterministic: bool) -> list[np.ndarray]:
+            return [agent.predict(obs[0], deterministic=deterministic)[0]]
+
+        return _evaluate((job,), envs, act, th.manual_seed, [agent], run_dir)[0]
+    if run_dir is not None:
+        policies.write(run_dir, job.job_id, exported)
+    stack = policies_data.PolicyStack([exported])
+    return _evaluate((job,), envs, stack_actor(stack, envs), stack.seed_noise_all, [agent], run_dir)[0]
+
+
+def stack_actor(stack: Any, envs: list) -> Callable[[list, bool], list[np.ndarray]]:
+    """The ``act`` of :func:`_evaluate` for a :class:`algos.policy.PolicyStack` of one member per environment."""
+
+    def act(obs: list, deterministic: bool) -> list[np.ndarray]:
+        stacked = np.stack([np.asarray(o, np.float32).reshape(-1) for o in obs])
+        actions = stack.predict(stacked, deterministic=deterministic)
+        return [a.reshape(env.action_space.shape) for a, env in zip(actions, envs, strict=True)]
+
+    return act
 
 
 def _eval_envs(jobs: tuple[Job, ...], train_envs: list) -> list:
@@ -234,11 +269,13 @@ def _evaluate(
     seed_noise: Callable[[int], Any],
     models: list,
     run_dir: Path | None,
+    chosen: set[tuple[str, str, int]] | None = None,
 ) -> list[list[dict[str, Any]]]:
     """The evaluation loop of both trainers: the jobs (one agent's, or a population's members) meet each
     draw together, one environment each; ``act(observations, deterministic)`` gives the members' actions
     at each step and ``seed_noise(seed)`` starts a stochastic episode's noise. The same draws, episode
     seeds, step limit, failure rules and traces for every job; the environments are closed at the end.
+    ``chosen`` (``bench leaderboard verify``'s sample) limits it to those ``(mode, split, draw)``.
     """
     import domains
 
@@ -253,6 +290,8 @@ def _evaluate(
             for j, r in zip(jobs, recordings, strict=True)
         ]
         for idx, draw in enumerate(manifest):
+            if chosen is not None and (mode, split, idx) not in chosen:
+                continue
             seed = int(stream_seed(first.eval_seed, split, idx).generate_state(1)[0])
             started = [env.reset(seed=seed, options={"params": draw}) for env in envs]
             obs = [o for o, _ in started]
@@ -278,6 +317,8 @@ def _evaluate(
                     if not np.all(np.isfinite(action)):
                         errors[k] = f"the agent's action at step {lengths[k] + 1} is {np.asarray(action).tolist()}"
                         running[k] = False
+                        if traced[k]:
+                            tracers[k].fail(lengths[k] + 1, action, errors[k], stats[k])
                         continue
                     obs[k], reward, terminated, truncated, _ = env.step(action)
                     totals[k] += float(reward)
@@ -286,6 +327,8 @@ def _evaluate(
                         tracers[k].step(lengths[k], env, action, float(reward), stats[k])
                     if not math.isfinite(totals[k]):
                         errors[k] = f"the return became {totals[k]} at step {lengths[k]} (reward {float(reward)})"
+                        if traced[k]:
+                            tracers[k].fail(lengths[k], None, errors[k], None)
                     if errors[k] or terminated or truncated or lengths[k] >= MAX_EVAL_STEPS:
                         running[k] = False
             for k, (_, info) in enumerate(started):
@@ -319,7 +362,7 @@ def run_job(job_data: dict[str, Any], run_dir: str) -> dict[str, Any]:
     agent, curve, wall = train(job, Path(run_dir), notes)
     start = time.perf_counter()
     _log(job.job_id, "trained; evaluating")
-    episodes = evaluate(agent, job, agent.env.envs[0].env, Path(run_dir))
+    episodes = evaluate(agent, job, agent.env.envs[0].env, Path(run_dir), notes)
     return {
         "job_id": job.job_id,
         "steps": int(agent.num_timesteps),
@@ -443,19 +486,18 @@ def run_population(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
 def evaluate_population(
     population: Any, models: list, jobs: tuple[Job, ...], train_envs: list, run_dir: Path | None = None
 ) -> list[list[dict[str, Any]]]:
-    """:func:`evaluate` for every member at once: one stacked forward of the population's policy gives all
-    the members' actions per step (a traced episode's policy statistics come from the member's exported
-    model); the actions are the population's float32 forward, equal to the exported model's ``predict``
-    up to float rounding. Each member's noise stream starts from the draw, as :func:`evaluate` seeds torch.
+    """:func:`evaluate` for every member at once: the members' actors, exported as data and written to
+    ``policies/<job>.npz``, evaluated together (one stacked float32 forward per step, the arithmetic of
+    :meth:`Population.predict <algos.population.Population.predict>`); a traced episode's policy
+    statistics come from the member's exported model. Each member's noise stream starts from the draw.
     """
+    from algos.policy import PolicyStack
+    from bench import policies
+
+    members = population.policies()
+    if run_dir is not None:
+        for job, member in zip(jobs, members, strict=True):
+            policies.write(run_dir, job.job_id, member)
     envs = _eval_envs(jobs, train_envs)
-
-    def act(obs: list, deterministic: bool) -> list[np.ndarray]:
-        stacked = np.stack([np.asarray(o, np.float32).reshape(-1) for o in obs])
-        actions = population.predict(stacked, deterministic=deterministic)
-        return [a.reshape(env.action_space.shape) for a, env in zip(actions, envs, strict=True)]
-
-    def seed_noise(seed: int) -> None:
-        population.seed_noise([seed] * len(jobs))
-
-    return _evaluate(jobs, envs, act, seed_noise, models, run_dir)
+    stack = PolicyStack(members)
+    return _evaluate(jobs, envs, stack_actor(stack, envs), stack.seed_noise_all, models, run_dir)

@@ -1,10 +1,17 @@
-"""Leaderboards: validated entries per suite, ranked, rendered, and verifiable from their own data.
+"""Leaderboards: validated entries per suite, ranked, rendered, and checked against their own policies.
 
 An entry (``leaderboards/<suite>/<name>.json``) is data only: JSON checked against
 :class:`Entry`; reading one never imports or runs anything. It holds the agent and its
-configuration, the suite's identity, versions, every seed's per-split mean return and the
-harness's summary scores. ``verify`` recomputes every summary from the per-seed data, so a
-hand-edited score is caught.
+configuration, the suite's identity and protocol, versions, every evaluation episode's return,
+every seed's per-split mean return and the harness's summary scores; beside it,
+``<name>.policies.npz`` holds each seed's final actor as data (:mod:`bench.policies`).
+
+``verify`` recomputes every summary from the per-seed data and every per-seed mean from the
+episodes, then re-runs a sample of the episodes (``full``: all of them) from the stored policies
+on the frozen draws and requires the stored returns. It proves that these policies give these
+numbers on these draws; it cannot prove they were trained by the stated protocol (a rerun of the
+suite does that). An entry without policies (schema 1, or an agent capbench cannot keep as data)
+is ranked as *unverified* and takes no part in the paper's claims.
 """
 
 from __future__ import annotations
@@ -14,21 +21,28 @@ import html
 import json
 import math
 import os
+import random
 import re
 import socket
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from bench import claims, safefs, scoring
+from bench import claims, policies, safefs, scoring
 from bench.report import PAPER_SUITES, load
 from bench.suite import COEF_PARAM, list_suites, load_suite, resolve
 from domains import SPLIT_NAMES
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: episodes, protocol and policies; 1: per-seed means only (shown as unverified)
+MODES = ("deterministic", "stochastic")
+RETURN_TOLERANCE = 1e-6  # relative: a re-run episode's return against the stored one (equal bits on the same versions)
+DEFAULT_SAMPLE = 2  # draws per (domain, mode, split) that `verify` re-runs without --full
+SHOW_SAMPLE = 1  # ... and that `show` re-runs before it ranks an entry
 NAME = re.compile(r"^[a-z0-9][a-z0-9._-]{0,63}$")
 SEED_KEY = re.compile(r"^(0|[1-9][0-9]{0,8})$")
 MAX_SEEDS = 10_000  # per split: the paper's suites use 8-20
@@ -55,9 +69,20 @@ class AgentInfo(BaseModel):
     config: dict[str, Any]
 
 
+class PolicyArchive(BaseModel):
+    """Where an entry's policies are and how they were evaluated: ``groups`` are the seeds a run evaluated
+    together (a population's members, or one seed per job), which verify re-evaluates the same way."""
+
+    model_config = ConfigDict(extra="forbid")
+    file: str
+    sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
+    bytes: int = Field(ge=0, le=policies.MAX_ARCHIVE_BYTES)
+    groups: dict[str, list[list[int]]]
+
+
 class Entry(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    schema_version: Literal[1] = SCHEMA_VERSION
+    schema_version: Literal[1, 2] = SCHEMA_VERSION
     name: str = Field(pattern=NAME.pattern)
     description: str = ""
     suite: str
@@ -79,6 +104,21 @@ class Entry(BaseModel):
     traces: dict[str, list[str]] = Field(default_factory=dict)  # {domain: [recordings, relative to the run directory]}
     # {domain: {quantity: {seed: value}}}: what the paper's claims need of the training curves (bench.claims)
     training: dict[str, dict[str, dict[str, float]]] = Field(default_factory=dict)
+    # schema 2: the resolved protocol (what suite_hash hashes), every episode's return
+    # {mode: {domain: {split: {seed: [return of draw 0, 1, ...]}}}}, and the policies' archive
+    protocol: dict[str, Any] = Field(default_factory=dict)
+    episodes: dict[str, dict[str, dict[str, dict[str, list[float]]]]] = Field(default_factory=dict)
+    policies: PolicyArchive | None = None
+    unverified_reason: str = ""  # schema 2 without policies: why the run kept none
+
+    @field_validator("episodes")
+    @classmethod
+    def _episode_keys(cls, value: dict[str, dict[str, dict[str, dict[str, list[float]]]]]) -> dict:
+        for mode, by_domain in value.items():
+            if mode not in MODES:
+                raise ValueError(f"unknown evaluation mode {mode!r}; known: {', '.join(MODES)}")
+            cls._seed_keys(by_domain)
+        return value
 
     @field_validator("per_seed", "per_seed_stochastic", "training")
     @classmethod
@@ -96,11 +136,33 @@ class Entry(BaseModel):
 
 def suite_hash(resolved: dict[str, Any]) -> str:
     """The identity of a suite's protocol, whatever agents ran it and however they trained: domains, budgets,
-    evaluation, scale (an entry records its trainer and precision beside it)."""
-    protocol = {
-        k: v for k, v in resolved.items() if k not in ("agents", "trace", "training")
-    }  # tracing changes no score
-    return hashlib.sha256(json.dumps(protocol, sort_keys=True).encode()).hexdigest()[:12]
+    evaluation, scale (an entry records its trainer and precision beside it; tracing changes no score)."""
+    return hashlib.sha256(json.dumps(protocol_of(resolved), sort_keys=True).encode()).hexdigest()[:12]
+
+
+def protocol_of(resolved: dict[str, Any]) -> dict[str, Any]:
+    """What :func:`suite_hash` hashes: the resolved suite without its agents, tracing and training."""
+    return {k: v for k, v in resolved.items() if k not in ("agents", "trace", "training")}
+
+
+def ranked(entry: Entry) -> tuple[dict[str, dict[str, dict[str, float]]], dict[str, dict[str, Cell]], str]:
+    """``(per_seed, scores, mode)`` a board ranks the entry by: the deterministic evaluation, or the
+    stochastic one for a run that evaluated only that way."""
+    if entry.per_seed or not entry.per_seed_stochastic:
+        return entry.per_seed, entry.scores, "deterministic"
+    return entry.per_seed_stochastic, entry.scores_stochastic, "stochastic"
+
+
+def carries_policies(entry: Entry) -> bool:
+    return entry.schema_version >= 2 and entry.policies is not None
+
+
+def trust_note(entry: Entry) -> str:
+    """Empty for an entry whose policies are re-run; otherwise why its numbers are taken on trust."""
+    if carries_policies(entry):
+        return ""
+    why = "a schema-1 entry" if entry.schema_version == 1 else entry.unverified_reason or "the run kept none"
+    return f"unverified: per-seed numbers taken on trust (no policies to re-run: {why})"
 
 
 def official_resolved(suite: str) -> dict[str, Any] | None:
@@ -240,6 +302,15 @@ def submit(
 
     per_seed = agents_seeds(data["episodes"])
     per_seed_stochastic = agents_seeds(data.get("stochastic_episodes", []))
+    if not per_seed and not per_seed_stochastic:
+        raise ValueError(f"the run has no scored evaluation episode of {agent!r}")
+    episodes = {
+        mode: _episode_returns(data[key], agent)
+        for mode, key in (("deterministic", "episodes"), ("stochastic", "stochastic_episodes"))
+        if data.get(key)
+    }
+    archive, archive_info, why_not = _policies_of(run_dir, mine, resolved, agent)
+    target_archive = board_dir(root, suite) / f"{name}.policies.npz"
     entry = Entry(
         name=name,
         description=description,
@@ -260,13 +331,63 @@ def submit(
         scores_stochastic={d: summarise(p) for d, p in per_seed_stochastic.items()},
         traces=_traces(data["episodes"], agent),
         training=claims.training_summary(data["curves"], resolved, agent),
+        protocol=protocol_of(resolved),
+        episodes=episodes,
+        policies=None if archive is None else PolicyArchive(file=target_archive.name, **archive_info),
+        unverified_reason=why_not,
     )
     problems = entry_problems(entry, suite, official)
     if problems:
         raise ValueError(f"the run cannot be an entry of the {suite!r} board: " + "; ".join(problems))
     target.parent.mkdir(parents=True, exist_ok=True)
+    if archive is not None:
+        safefs.write_bytes(target_archive, archive)
+    elif target_archive.exists() or target_archive.is_symlink():
+        target_archive.unlink()  # --replace: an older entry's policies must not pass for this one's
     safefs.write_text(target, entry.model_dump_json(indent=2) + "\n")
     return target
+
+
+def _episode_returns(rows: list[dict[str, Any]], agent: str) -> dict[str, dict[str, dict[str, list[float]]]]:
+    """``{domain: {split: {seed: [return by draw]}}}`` of the agent's scored episodes (the store's order)."""
+    out: dict[str, dict[str, dict[str, list[float]]]] = {}
+    for e in sorted(
+        (e for e in rows if e["agent"] == agent), key=lambda e: (e["domain"], e["split"], e["seed"], e["idx"])
+    ):
+        out.setdefault(e["domain"], {}).setdefault(e["split"], {}).setdefault(str(e["seed"]), []).append(e["return"])
+    return out
+
+
+def policy_groups(resolved: dict[str, Any], agent: str, seeds: Sequence[int]) -> list[list[int]]:
+    """The seeds a run of ``resolved`` evaluated together: a population's members (``members_per_job`` at
+    a time, in seed order), or each seed on its own on the per-job path (:meth:`bench.suite.Plan.units`)."""
+    training = resolved.get("training") or {}
+    ordered = sorted(seeds)
+    if training.get("trainer", {}).get(agent, "sb3") != "population":
+        return [[s] for s in ordered]
+    size = training.get("members_per_job") or len(ordered)
+    return [ordered[i : i + size] for i in range(0, len(ordered), size)]
+
+
+def _policies_of(
+    run_dir: Path, jobs: list[dict[str, Any]], resolved: dict[str, Any], agent: str
+) -> tuple[bytes | None, dict[str, Any], str]:
+    """``(archive, its PolicyArchive fields, "")`` of the agent's policies in the run, or ``(None, {}, why)``
+    when the run does not hold every one of them (an older run, or an agent capbench cannot export)."""
+    from algos.policy import PolicyError
+
+    by_domain: dict[str, dict[int, Any]] = {}
+    for job in jobs:
+        try:
+            found = policies.read(run_dir, job["job_id"])
+        except (PolicyError, OSError) as err:
+            raise ValueError(f"{policies.path_of(run_dir, job['job_id'])}: {err}") from None
+        if found is None:
+            return None, {}, f"the run has no {policies.FOLDER}/{job['job_id']}.npz"
+        by_domain.setdefault(job["domain"], {})[int(job["seed"])] = found
+    data = policies.archive(by_domain)
+    groups = {d: policy_groups(resolved, agent, list(seeds)) for d, seeds in by_domain.items()}
+    return data, {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data), "groups": groups}, ""
 
 
 def _traces(episodes: list[dict[str, Any]], agent: str) -> dict[str, list[str]]:
@@ -323,10 +444,11 @@ def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) ->
     the per-seed data, and every summary recomputed from the per-seed data.
     """
     found = []
+    results, _, _ = ranked(entry)
     if entry.suite != suite:
         found.append(f"it is an entry of suite {entry.suite!r}, not {suite!r}")
     if official is not None:
-        mine = [d for d in official["domains"] if d in entry.per_seed]
+        mine = [d for d in official["domains"] if d in results]
         expected = suite_hash(restricted(official, mine))
         if entry.suite_hash != expected:
             which = "" if len(mine) == len(official["domains"]) else f" for its domains ({', '.join(mine) or 'none'})"
@@ -336,11 +458,11 @@ def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) ->
         if entry.overrides.get("scale") != 1.0:
             found.append(f"it was run at --scale {entry.overrides.get('scale')}; the board takes full budgets only")
         for domain, plan in official["domains"].items():
-            if domain not in entry.per_seed:  # a per-domain entry: that domain shows as "not run"
+            if domain not in results:  # a per-domain entry: that domain shows as "not run"
                 continue
             if entry.budget.get(domain) != plan["steps"]:
                 found.append(f"{domain}: budget {entry.budget.get(domain)} steps, the suite's is {plan['steps']}")
-            splits = entry.per_seed[domain]
+            splits = results[domain]
             if set(splits) != set(plan["splits"]):
                 found.append(f"{domain}: splits {sorted(splits)}, the suite's are {sorted(plan['splits'])}")
             seeds = {str(s) for s in range(plan["seeds"])}
@@ -350,17 +472,97 @@ def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) ->
                         f"{domain}/{split}: {len(per_seed)} seeds ({', '.join(sorted(per_seed)) or 'none'}); "
                         f"the suite requires seeds 0-{plan['seeds'] - 1}"
                     )
-        for domain in set(entry.per_seed) - set(official["domains"]):
+        for domain in set(results) - set(official["domains"]):
             found.append(f"{domain}: not a domain of the official {suite!r} suite")
-    found += _data_problems(entry.per_seed, entry.scores, "")
+        if entry.agent.source == "builtin" and entry.agent.name in official["agents"]:
+            expected_config = official["agents"][entry.agent.name]
+            if entry.agent.config != expected_config:
+                found.append(
+                    f"the built-in agent {entry.agent.name!r} ran with {json.dumps(entry.agent.config, sort_keys=True)}"
+                    f"; the official {suite!r} suite's is {json.dumps(expected_config, sort_keys=True)} (a changed "
+                    "built-in belongs on a board of its own suite, or under a plug-in name)"
+                )
+    if entry.per_seed or entry.scores:
+        found += _data_problems(entry.per_seed, entry.scores, "")
     if entry.per_seed_stochastic or entry.scores_stochastic:
-        if set(entry.per_seed_stochastic) != set(entry.per_seed):
+        if entry.per_seed and set(entry.per_seed_stochastic) != set(entry.per_seed):
             found.append("its stochastic evaluation covers other domains than its deterministic one")
         for domain, splits in entry.per_seed_stochastic.items():
             for split, seeds in splits.items():
-                if set(seeds) != set(entry.per_seed.get(domain, {}).get(split, {})):
+                if entry.per_seed and set(seeds) != set(entry.per_seed.get(domain, {}).get(split, {})):
                     found.append(f"stochastic {domain}/{split}: other seeds than its deterministic evaluation")
         found += _data_problems(entry.per_seed_stochastic, entry.scores_stochastic, "stochastic ")
+    if not results:
+        found.append("it has no results")
+    if entry.schema_version >= 2:
+        found += _schema2_problems(entry)
+    elif entry.protocol or entry.episodes or entry.policies is not None or entry.unverified_reason:
+        found.append("a schema-1 entry cannot carry a protocol, episodes or policies (those are schema 2)")
+    return found
+
+
+def _schema2_problems(entry: Entry) -> list[str]:
+    """Schema 2: the protocol is the one the suite hash names, and every per-seed mean is its episodes' mean."""
+    found = []
+    protocol = entry.protocol
+    try:
+        own_hash = suite_hash(protocol)
+        plans = protocol["domains"]
+        modes = list(protocol.get("eval_modes", ["deterministic"]))
+        for d, plan in plans.items():
+            if not isinstance(plan["eval_episodes"], int) or not isinstance(plan["splits"], list):
+                raise TypeError(d)
+    except (KeyError, TypeError, AttributeError) as err:
+        return [f"its protocol is malformed ({type(err).__name__}: {err})"]
+    if own_hash != entry.suite_hash:
+        found.append(f"its protocol hashes to {own_hash}, not its suite hash {entry.suite_hash}")
+    for mode, (per_seeds, label) in {
+        "deterministic": (entry.per_seed, ""),
+        "stochastic": (entry.per_seed_stochastic, "stochastic "),
+    }.items():
+        stored = entry.episodes.get(mode, {})
+        if (mode in modes) != bool(per_seeds) or (mode in modes) != bool(stored):
+            found.append(f"its protocol's evaluation modes are {modes}, but its {mode} episodes and scores disagree")
+            continue
+        if mode not in modes:
+            continue
+        if set(per_seeds) != set(plans) or set(stored) != set(plans):
+            found.append(
+                f"{label}results cover {sorted(per_seeds)}, episodes {sorted(stored)}; the protocol {sorted(plans)}"
+            )
+            continue
+        for domain, by_split in per_seeds.items():
+            n = plans[domain]["eval_episodes"]
+            for split, seeds in by_split.items():
+                returns = stored.get(domain, {}).get(split, {})
+                if set(returns) != set(seeds):
+                    found.append(
+                        f"{label}{domain}/{split}: episodes for seeds {sorted(returns)}, scores for {sorted(seeds)}"
+                    )
+                    continue
+                for seed, value in seeds.items():
+                    values = returns[seed]
+                    if len(values) != n or not all(_finite(v) for v in values):
+                        found.append(
+                            f"{label}{domain}/{split}/seed {seed}: {len(values)} episodes, not {n} finite returns"
+                        )
+                    elif not abs(float(np.mean(values)) - value) <= TOLERANCE * max(1.0, abs(value)):
+                        found.append(
+                            f"{label}{domain}/{split}/seed {seed}: stored mean {value} but its episodes give "
+                            f"{float(np.mean(values))}"
+                        )
+    if entry.policies is not None:
+        archive = entry.policies
+        if archive.file != f"{entry.name}.policies.npz":
+            found.append(f"its policies file is {archive.file!r}, not {entry.name}.policies.npz beside it")
+        results, _, _ = ranked(entry)
+        for domain in set(results) | set(archive.groups):
+            seeds = sorted(int(s) for s in next(iter(results.get(domain, {}).values()), {}))
+            grouped = sorted(s for group in archive.groups.get(domain, []) for s in group)
+            if grouped != seeds:
+                found.append(f"{domain}: policies grouped for seeds {grouped}, results for {seeds}")
+    elif not entry.unverified_reason:
+        found.append("a schema-2 entry without policies must say why (unverified_reason)")
     return found
 
 
@@ -400,15 +602,129 @@ def _data_problems(
     return found
 
 
-def verify(root: Path, suite: str) -> dict[str, list[str]]:
-    """``{entry: [problems]}`` for every entry that does not hold (empty when all do)."""
-    return _checked(suite, official_resolved(suite), *read_board(root, suite))[1]
+def read_policies(folder: Path, entry: Entry) -> dict[str, dict[int, Any]]:
+    """The entry's policies from ``folder/<name>.policies.npz``, checked against the entry's digest;
+    ``ValueError`` saying what is wrong (missing, a link, too large, edited, not an archive)."""
+    from algos.policy import PolicyError
+
+    assert entry.policies is not None
+    path = folder / entry.policies.file
+    if path.is_symlink() or not path.is_file():
+        raise ValueError(f"its policies file {path.name} is missing or not a regular file")
+    size = path.stat().st_size
+    if size != entry.policies.bytes or size > policies.MAX_ARCHIVE_BYTES:
+        raise ValueError(f"its policies file {path.name} has {size} bytes; the entry says {entry.policies.bytes}")
+    data = path.read_bytes()
+    if hashlib.sha256(data).hexdigest() != entry.policies.sha256:
+        raise ValueError(f"its policies file {path.name} does not match the entry's digest (edited or replaced)")
+    try:
+        return policies.unarchive(data)
+    except PolicyError as err:
+        raise ValueError(f"its policies file {path.name}: {err}") from None
+
+
+@dataclass
+class Rerun:
+    """What re-running an entry's episodes found: the problems (empty: every return matched) and what was run."""
+
+    problems: list[str] = field(default_factory=list)
+    episodes: int = 0
+
+
+def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random) -> Rerun:
+    """Re-run ``sample`` random draws of every (domain, mode, split) of each seed (``None``: every draw) from
+    the entry's policies, grouped as the run evaluated them, and compare the returns with the stored ones."""
+    from algos.policy import PolicyError
+
+    out = Rerun()
+    try:
+        stored_policies = read_policies(folder, entry)
+    except ValueError as err:
+        out.problems.append(str(err))
+        return out
+    protocol = entry.protocol
+    assert entry.policies is not None
+    for domain, groups in sorted(entry.policies.groups.items()):
+        plan = protocol["domains"][domain]
+        n = plan["eval_episodes"]
+        chosen = None
+        if sample is not None:
+            chosen = {
+                (mode, split, idx)
+                for mode in entry.episodes
+                for split in plan["splits"]
+                for idx in rng.sample(range(n), min(sample, n))
+            }
+        have = stored_policies.get(domain, {})
+        for group in groups:
+            missing = [s for s in group if s not in have]
+            if missing:
+                out.problems.append(f"{domain}: no policy for seeds {missing} in the archive")
+                continue
+            try:
+                again = policies.reevaluate(protocol, domain, {s: have[s] for s in group}, chosen)
+            except (PolicyError, ValueError, RuntimeError) as err:
+                out.problems.append(f"{domain}: its policies do not run ({type(err).__name__}: {err})")
+                continue
+            mismatches = []
+            for mode, by_split in again.items():
+                for split, by_seed in by_split.items():
+                    for seed, by_idx in by_seed.items():
+                        for idx, value in by_idx.items():
+                            out.episodes += 1
+                            want = entry.episodes[mode][domain][split][str(seed)][idx]
+                            if value is None or not abs(value - want) <= RETURN_TOLERANCE * max(1.0, abs(want)):
+                                mismatches.append(
+                                    f"{mode} {split} seed {seed} draw {idx}: re-run {value}, stored {want}"
+                                )
+            if mismatches:
+                out.problems.append(
+                    f"{domain}: {len(mismatches)} re-run episodes do not give the stored returns "
+                    f"({'; '.join(mismatches[:3])}{'; ...' if len(mismatches) > 3 else ''})"
+                )
+    return out
+
+
+@dataclass
+class Verification:
+    """:func:`verify`'s findings: ``problems`` per entry that does not hold, and for the others that
+    hold, ``unverified`` (why their numbers are taken on trust) or ``rerun`` (how many episodes matched)."""
+
+    problems: dict[str, list[str]]
+    unverified: dict[str, str]
+    rerun: dict[str, int]
+    sample: int | None
+    sample_seed: int
+
+
+def verify(root: Path, suite: str, sample: int | None = DEFAULT_SAMPLE, sample_seed: int | None = None) -> Verification:
+    """Check every entry of a board: the data checks, then ``sample`` re-run draws per (domain, mode, split)
+    of each seed from the entry's policies (``None``: all of them). The draws are chosen at random from
+    ``sample_seed`` (a fresh one when ``None``; the result says which, to repeat a check)."""
+    if sample is not None and sample < 1:
+        raise ValueError(f"--sample must be at least 1 draw per split; got {sample}")
+    seed = random.SystemRandom().randrange(2**32) if sample_seed is None else sample_seed
+    official = official_resolved(suite)
+    entries, problems = _checked(suite, official, *read_board(root, suite))
+    folder = board_dir(root, suite)
+    unverified, reran = {}, {}
+    for name, entry in sorted(entries.items()):
+        if not carries_policies(entry):
+            unverified[name] = trust_note(entry)
+            continue
+        result = rerun(folder, entry, sample, random.Random(f"{seed}/{name}"))
+        if result.problems:
+            problems[name] = result.problems
+        else:
+            reran[name] = result.episodes
+    return Verification(problems, unverified, reran, sample, seed)
 
 
 def _checked(
     suite: str, official: dict[str, Any] | None, entries: dict[str, Entry], unreadable: dict[str, str]
 ) -> tuple[dict[str, Entry], dict[str, list[str]]]:
-    """The entries that hold, and ``{entry: [problems]}`` for the others (those that did not parse too)."""
+    """The entries that pass the data checks, and ``{entry: [problems]}`` for the others (those that did
+    not parse too)."""
     problems: dict[str, list[str]] = {name: [why] for name, why in unreadable.items()}
     for name, entry in entries.items():
         if found := entry_problems(entry, suite, official):
@@ -432,11 +748,11 @@ def parse_metric(by: str) -> tuple[str, str]:
 def ranking(entries: dict[str, Entry], domain: str, by: str = "extreme.iqm") -> list[tuple[str, Entry]]:
     """Entries with scores on ``domain``, best first (highest return; smallest gap or std)."""
     split, stat = parse_metric(by)
-    scored = [(n, e) for n, e in entries.items() if split in e.scores.get(domain, {})]
+    scored = [(n, e) for n, e in entries.items() if split in ranked(e)[1].get(domain, {})]
     lower_is_better = stat in ("gap", "std")
 
     def key(item: tuple[str, Entry]) -> tuple[bool, float, str]:
-        value = getattr(item[1].scores[domain][split], stat)
+        value = getattr(ranked(item[1])[1][domain][split], stat)
         if not _finite(value):  # never reorders the others: a NaN sorts after every number
             return True, 0.0, item[0]
         return False, value if lower_is_better else -value, item[0]
@@ -447,7 +763,7 @@ def ranking(entries: dict[str, Entry], domain: str, by: str = "extreme.iqm") -> 
 def domains_of(entries: dict[str, Entry]) -> list[str]:
     seen: list[str] = []
     for e in entries.values():
-        seen += [d for d in e.scores if d not in seen]
+        seen += [d for d in ranked(e)[1] if d not in seen]
     return seen
 
 
@@ -461,12 +777,12 @@ COLUMNS = (
 
 
 def _cell(entry: Entry, domain: str, split: str, stat: str) -> float | None:
-    cell = entry.scores.get(domain, {}).get(split)
+    cell = ranked(entry)[1].get(domain, {}).get(split)
     return None if cell is None else getattr(cell, stat)
 
 
 def _ci(entry: Entry, domain: str, split: str) -> str:
-    cell = entry.scores.get(domain, {}).get(split)
+    cell = ranked(entry)[1].get(domain, {}).get(split)
     return "" if cell is None else f" [{cell.ci_low:.1f}, {cell.ci_high:.1f}]"
 
 
@@ -475,6 +791,13 @@ def _trained(entry: Entry) -> str:
     if entry.trainer == "sb3" and entry.precision == "fp32":
         return ""
     return f" ({entry.trainer}, {entry.precision})"
+
+
+def checked_label(entry: Entry) -> str:
+    """The board's ``checked`` column: ``re-run`` (its policies give its numbers) or ``on trust``; and the
+    evaluation mode when a board ranks it by its stochastic evaluation."""
+    label = "re-run" if carries_policies(entry) else "on trust"
+    return label if ranked(entry)[2] == "deterministic" else f"{label}, stochastic"
 
 
 def md(text: object) -> str:
@@ -505,19 +828,22 @@ def markdown(
         lines += [
             f"## {md(domain)}",
             "",
-            "| rank | entry | agent | seeds | " + " | ".join(f"{s} {m}" for s, m in COLUMNS) + " | budget | machine |",
-            "|---" * (len(COLUMNS) + 6) + "|",
+            "| rank | entry | agent | seeds | "
+            + " | ".join(f"{s} {m}" for s, m in COLUMNS)
+            + " | checked | budget | machine |",
+            "|---" * (len(COLUMNS) + 7) + "|",
         ]
         for rank, (name, e) in enumerate(ranking(entries, domain, by), 1):
             values = []
             for split, stat in COLUMNS:
                 v = _cell(e, domain, split, stat)
                 values.append("n/a" if v is None else f"{v:.2f}" + (_ci(e, domain, split) if stat == "iqm" else ""))
-            seeds = e.scores[domain][next(iter(e.scores[domain]))].n_seeds
+            scores = ranked(e)[1][domain]
+            seeds = scores[next(iter(scores))].n_seeds
             lines.append(
                 f"| {rank} | {md(name)} | {md(e.agent.name)} | {seeds} | "
                 + " | ".join(values)
-                + f" | {e.budget.get(domain, 0):,} steps | {md(e.machine)}{_trained(e)} |"
+                + f" | {checked_label(e)} | {e.budget.get(domain, 0):,} steps | {md(e.machine)}{_trained(e)} |"
             )
         traced = [(n, e) for n, e in entries.items() if e.traces.get(domain)]
         if traced:
@@ -528,6 +854,18 @@ def markdown(
         lines.append("")
     for domain in not_run:
         lines += [f"## {md(domain)}", "", "Not run: no entry has results for this domain of the suite yet.", ""]
+    trusted = sorted((n, trust_note(e)) for n, e in entries.items() if not carries_policies(e))
+    if trusted:
+        lines += [
+            "## Unverified entries",
+            "",
+            "These entries carry no policies, so `bench leaderboard verify` cannot re-run their episodes: their "
+            "per-seed numbers are taken on trust. They are ranked, marked `on trust`, and take no part in the "
+            "paper's claims; a rerun of the suite and a new submission makes them verifiable.",
+            "",
+        ]
+        lines += [f"- {md(n)}: {md(why)}" for n, why in trusted]
+        lines.append("")
     for group, found in found_claims:
         block = claims.markdown(found)
         block[1] += f" (entries {md(group)})"
@@ -551,7 +889,7 @@ def domains_not_run(official: dict[str, Any] | None, entries: dict[str, Entry]) 
 
 
 def _seed_count(entry: Entry) -> int:
-    return sum(len(seeds) for by_split in entry.per_seed.values() for seeds in by_split.values())
+    return sum(len(seeds) for by_split in ranked(entry)[0].values() for seeds in by_split.values())
 
 
 def _claims_choice(items: list[tuple[str, Entry]]) -> tuple[tuple[str, Entry], list[str]]:
@@ -567,8 +905,9 @@ def _claims_choice(items: list[tuple[str, Entry]]) -> tuple[tuple[str, Entry], l
 
 
 def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[dict[str, Any]]]]:
-    """On a paper suite's board, the paper's claims computed from the built-in agents' entries, one set per
-    (trainer, precision) that has an entry of CLAC and of at least one of SAC and MIRL.
+    """On a paper suite's board, the paper's claims computed from the built-in agents' entries that carry
+    policies (an unverified entry takes no part), one set per (trainer, precision) that has an entry of CLAC
+    and of at least one of SAC and MIRL.
 
     Where an agent has several entries in a group, :func:`_claims_choice` picks one and the label says
     which, and which were not used.
@@ -577,7 +916,7 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
         return []
     groups: dict[tuple[str, str], dict[str, list[tuple[str, Entry]]]] = {}
     for name, e in sorted(entries.items()):
-        if e.agent.name in (claims.REFERENCE, *claims.OTHERS):
+        if e.agent.name in (claims.REFERENCE, *claims.OTHERS) and carries_policies(e):
             groups.setdefault((e.trainer, e.precision), {}).setdefault(e.agent.name, []).append((name, e))
     out = []
     for (trainer, precision), by_agent in sorted(groups.items()):
@@ -606,7 +945,7 @@ def _bars_svg(entries: list[tuple[str, Entry]], domain: str) -> str:
     """Grouped bars (train / random / extreme mean) with std error bars, as inline SVG."""
     splits = ("train", "random", "extreme")
     colours = ("#4c72b0", "#dd8452", "#55a868")
-    cells = [(n, [e.scores[domain].get(s) for s in splits]) for n, e in entries]
+    cells = [(n, [ranked(e)[1][domain].get(s) for s in splits]) for n, e in entries]
     values = [c.mean + c.std for _, cs in cells for c in cs if c] + [c.mean - c.std for _, cs in cells for c in cs if c]
     if not values:
         return ""
@@ -693,15 +1032,16 @@ def page(
     if not entries:
         out.append("<p>No entries yet.</p>")
     for domain in domains_of(entries):
-        ranked = ranking(entries, domain, by)
+        order = ranking(entries, domain, by)
         out.append(
             f"<h2>{html.escape(domain)}</h2><table class='board' id='board-{html.escape(domain)}'><thead><tr>"
             "<th>rank</th><th>entry</th><th>agent</th><th>seeds</th>"
             + "".join(f"<th>{s} {m}</th>" for s, m in COLUMNS)
-            + "</tr></thead><tbody>"
+            + "<th>checked</th></tr></thead><tbody>"
         )
-        for rank, (name, e) in enumerate(ranked, 1):
-            seeds = e.scores[domain][next(iter(e.scores[domain]))].n_seeds
+        for rank, (name, e) in enumerate(order, 1):
+            scores = ranked(e)[1][domain]
+            seeds = scores[next(iter(scores))].n_seeds
             cells = [
                 f"<td>{rank}</td>",
                 f"<td>{html.escape(name)}</td>",
@@ -711,9 +1051,10 @@ def page(
             for split, stat in COLUMNS:
                 v = _cell(e, domain, split, stat)
                 cells.append("<td data-value=''>n/a</td>" if v is None else f"<td data-value='{v!r}'>{v:.2f}</td>")
+            cells.append(f"<td>{html.escape(checked_label(e))}</td>")
             out.append("<tr>" + "".join(cells) + "</tr>")
         out.append("</tbody></table>")
-        out.append(_bars_svg(ranked, domain))
+        out.append(_bars_svg(order, domain))
     for domain in not_run:
         out.append(
             f"<h2>{html.escape(domain)}</h2><p>Not run: no entry has results for this domain of the suite yet.</p>"
@@ -735,6 +1076,14 @@ def page(
                     f"<td>{c['n_seeds']}</td><td>{c['verdict'] or '-'}</td></tr>"
                 )
             out.append("</table>")
+    trusted = sorted((n, trust_note(e)) for n, e in entries.items() if not carries_policies(e))
+    if trusted:
+        out.append(
+            "<h2>Unverified entries</h2><p>No policies to re-run: their per-seed numbers are taken on trust; "
+            "they take no part in the paper's claims.</p><ul>"
+        )
+        out += [f"<li>{html.escape(n)}: {html.escape(why)}</li>" for n, why in trusted]
+        out.append("</ul>")
     if left_out:
         out.append("<h2>Entries left out</h2><p>These entries do not verify and are not ranked:</p><ul>")
         out += [f"<li>{html.escape(n)}: {html.escape('; '.join(p))}</li>" for n, p in sorted(left_out.items())]
@@ -744,16 +1093,20 @@ def page(
 
 
 def render(
-    root: Path, suite: str, by: str = "extreme.iqm", write: bool = True
+    root: Path, suite: str, by: str = "extreme.iqm", write: bool = True, sample: int | None = SHOW_SAMPLE
 ) -> tuple[dict[str, Entry], Path, Path, dict[str, list[str]]]:
     """Write the board's README.md and index.html from the entries that verify (unless ``write`` is False).
 
-    Returns those entries, the two paths and ``{entry: [problems]}`` for each entry left out:
-    an entry that does not verify is never ranked, so it cannot push the others around.
+    Returns those entries, the two paths and ``{entry: [problems]}`` for each entry left out: an entry
+    that fails the data checks, or whose policies do not give its numbers on ``sample`` re-run draws per
+    (domain, mode, split), is never ranked, so it cannot push the others around.
     """
     parse_metric(by)
+    checked = verify(root, suite, sample)
+    entries_all, _ = read_board(root, suite)
+    entries = {n: e for n, e in entries_all.items() if n not in checked.problems}
+    left_out = checked.problems
     official = official_resolved(suite)
-    entries, left_out = _checked(suite, official, *read_board(root, suite))
     folder = board_dir(root, suite)
     readme, index = folder / "README.md", folder / "index.html"
     extra = {"not_run": domains_not_run(official, entries), "found_claims": board_claims(suite, entries)}  # once

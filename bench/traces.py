@@ -195,6 +195,7 @@ class EpisodeTrace:
         self.poses: dict[str, tuple[list, list, list]] = {}
         self.agent_steps: list[int] = []
         self.agent_positions: list[list[float]] = []
+        self.failure: tuple[int, str] | None = None
         for name, value in info["params"].items():
             rec.log(f"{prefix}/params/{name}", rr.Scalars(np.atleast_1d(value)), static=True)
         for name, value in info["physics"].items():
@@ -239,6 +240,16 @@ class EpisodeTrace:
             self.agent_steps.append(t)
             self.agent_positions.append([float(env.unwrapped.state), 0.0, 0.3])
 
+    def fail(self, t: int, action: Any, reason: str, stats: dict[str, Any] | None) -> None:
+        """The episode failed at step ``t`` (a non-finite action, or a return that stopped being finite):
+        the attempted action (a non-finite value shows as a gap), the policy's statistics there, and the
+        reason as an error message at ``episode/<k>/failure``: a failed episode's trace shows where it broke."""
+        if action is not None:
+            self._scalar(f"{self.prefix}/action", t, np.nan_to_num(np.asarray(action, float), nan=np.nan))
+        for name, value in (stats or {}).items():
+            self._scalar(f"{self.prefix}/{name}", t, value)
+        self.failure = (t, reason)
+
     def _scalar(self, entity: str, t: int, value: Any) -> None:
         steps, values = self.scalars.setdefault(entity, ([], []))
         steps.append(t)
@@ -268,6 +279,11 @@ class EpisodeTrace:
             )
         if self.scene is not None and len(self.path_points) > 1:
             rec.log(f"{self.prefix}/scene/torso_path", rr.LineStrips3D([np.array(self.path_points)]))
+        if self.failure is not None:
+            t, reason = self.failure
+            rec.set_time("step", sequence=t)
+            rec.log(f"{self.prefix}/failure", rr.TextLog(reason, level=rr.TextLogLevel.ERROR))
+            rec.reset_time()
 
     def close(self) -> None:
         self.rec.flush()

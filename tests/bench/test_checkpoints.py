@@ -96,6 +96,55 @@ def test_a_pickle_behind_a_valid_digest_is_refused_by_weights_only(tmp_path, cle
     assert resumed["notes"][-1].endswith("resumed from the earlier checkpoint chunk-0")
 
 
+def _rewrite(chunk, name, data):
+    """Replace a checkpoint file and recompute its digest, as someone who edits a run directory can."""
+    (chunk / name).write_bytes(data)
+    digests = json.loads((chunk / "digests.json").read_text())
+    digests[name] = checkpoints._sha256(chunk / name)
+    (chunk / "digests.json").write_text(json.dumps(digests))
+
+
+def _truncate_replay(chunk):
+    _rewrite(chunk, "replay.npz", (chunk / "replay.npz").read_bytes()[:200])
+
+
+def _edit_progress(change):
+    def edit(chunk):
+        progress = json.loads((chunk / "progress.json").read_text())
+        change(progress)
+        _rewrite(chunk, "progress.json", json.dumps(progress).encode())
+
+    return edit
+
+
+IMPOSSIBLE = {
+    "truncated replay": (_truncate_replay, "it does not load: BadZipFile"),
+    "infinite timesteps": (_edit_progress(lambda p: p.update(timesteps=float("inf"))), "timesteps inf"),
+    "counter disagrees": (
+        _edit_progress(lambda p: p["attributes"]["plain"].update(num_timesteps=10**12)),
+        "the agent's counter: 1000000000000",
+    ),
+    "position past the end": (
+        _edit_progress(lambda p: p["buffer"].update(pos=10**9)),
+        "buffer position 1000000000",
+    ),
+    "a NaN in the curve": (_edit_progress(lambda p: p["curve"].append([5, float("nan"), 3])), "training-curve point"),
+}
+
+
+@pytest.mark.parametrize("case", IMPOSSIBLE)
+def test_a_checkpoint_that_passes_its_digest_but_cannot_be_is_set_aside(tmp_path, clean, case):
+    """Digests catch damage, not edits: a checkpoint that fails to load or holds impossible values behind
+    recomputed digests is set aside like a corrupt one, and the job resumes from the one before it."""
+    result, source = clean
+    change, says = IMPOSSIBLE[case]
+    resumed, root = resume_with(tmp_path, source, lambda root: change(root / "chunk-1"))
+    assert resumed["notes"][0].startswith(f"{JOB.job_id}: checkpoint chunk-1 set aside as chunk-1.bad-0"), resumed
+    assert says in resumed["notes"][0], resumed["notes"][0]
+    assert same_results(resumed, result)
+    assert (root / "chunk-1.bad-0").is_dir()
+
+
 def test_a_damaged_checkpoint_falls_back_to_the_one_before(tmp_path, clean):
     result, source = clean
 

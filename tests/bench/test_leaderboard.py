@@ -406,6 +406,8 @@ def test_a_second_entry_of_an_agent_is_shown_and_the_claims_say_which_they_used(
     board = boards / "smoke"
     copy = json.loads((board / "sac.json").read_text())
     copy["name"], copy["submitted"] = "a-sac-copy", "2020-01-01T00:00:00+00:00"  # older, first in file order
+    copy["policies"]["file"] = "a-sac-copy.policies.npz"
+    shutil.copy(board / "sac.policies.npz", board / "a-sac-copy.policies.npz")
     (board / "a-sac-copy.json").write_text(json.dumps(copy))
     result = cli("leaderboard", "show", "smoke", "--boards", str(boards))
     assert result.returncode == 0, result.stderr

@@ -137,9 +137,17 @@ def test_a_job_past_its_time_limit_fails_and_the_others_finish(tmp_path):
 
 def test_episodes_with_non_finite_actions_are_kept_as_failed_and_never_scored(tmp_path):
     agent = "tests.bench.odd_agents:nan_actions"
-    result = bench("run", *SMALL, "--agents", f"{agent},sac", "--out", str(tmp_path))
+    result = bench("run", *SMALL, "--agents", f"{agent},sac", "--trace", "1", "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr
     (run_dir,) = tmp_path.iterdir()
+    assert "evaluated through the agent's own predict()" in (run_dir / "report.md").read_text()
+    # the failed episode's trace shows where it broke: the NaN action at step 1 and the reason
+    from bench import traces
+
+    data = traces.read(run_dir / "traces" / "nchain-tests-bench-odd-agents-nan-actions-s0-extreme.rrd")
+    (failure,) = data["/episode/0/failure"]["steps"].values()
+    assert "the agent's action at step 1 is [nan]" in failure["TextLog:text"]
+    assert 1 in data["/episode/0/action"]["steps"]
     with sqlite3.connect(run_dir / "results.sqlite") as db:
         failed = db.execute("SELECT split, reason, mode FROM failed_episodes").fetchall()
         scored = db.execute("SELECT mode, count(*) FROM episodes GROUP BY mode").fetchall()

@@ -1,0 +1,175 @@
+"""Trained policies as files, and re-running an entry's evaluation episodes from them.
+
+Every job writes its final actor to ``policies/<job_id>.npz`` in the run directory before it is
+evaluated, and is evaluated *from that file's contents* (:class:`algos.policy.PolicyStack`), on
+either trainer. So the returns a run stores are, by construction, the returns of the policies it
+keeps, and ``bench submit`` can put those policies into a leaderboard entry (one archive per
+entry, ``<name>.policies.npz`` beside ``<name>.json``), where ``bench leaderboard verify`` re-runs
+a sample of the episodes (:func:`reevaluate`) and compares.
+
+An agent whose actor is not one capbench can export as data (:func:`algos.policy.export`: the
+SAC and TD3 families with dense networks) is evaluated through its own ``predict`` as before; its
+run keeps no policies, and its entries are shown as unverified.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from algos.policy import Policy, PolicyError, PolicyStack, from_bytes, to_bytes
+from bench import safefs
+from bench.suite import Job
+
+FOLDER = "policies"
+MAX_ARCHIVE_BYTES = 256 * 1024 * 1024  # an entry's archive: 20 seeds of the paper's 256x256 actor are ~5.5 MB
+
+
+def path_of(run_dir: Path, job_id: str) -> Path:
+    return Path(run_dir) / FOLDER / f"{job_id}.npz"
+
+
+def write(run_dir: Path, job_id: str, policy: Policy) -> None:
+    """``policies/<job_id>.npz``, written atomically and without following links."""
+    target = path_of(run_dir, job_id)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    safefs.write_bytes(target, to_bytes(policy.to_arrays(), {"activation": policy.activation, "head": policy.head}))
+
+
+def read(run_dir: Path, job_id: str) -> Policy | None:
+    """The job's policy, or ``None`` if the run has none for it (an older run, or an agent capbench cannot
+    export); :class:`algos.policy.PolicyError` if the file is there but is not a policy."""
+    path = path_of(run_dir, job_id)
+    if not path.exists() and not path.is_symlink():
+        return None
+    if path.is_symlink() or not path.is_file():
+        raise PolicyError(f"{path} is not a regular file")
+    with safefs.open_no_follow(path, flags=0, mode="rb") as f:  # type: ignore[call-overload]
+        arrays, meta = from_bytes(f.read())
+    return Policy.from_arrays(arrays, str(meta.get("activation")), str(meta.get("head")))
+
+
+# --- an entry's archive ----------------------------------------------------------------------------
+
+
+def _prefix(domain_index: int, seed: int) -> str:
+    return f"d{domain_index}.s{seed}."
+
+
+def archive(by_domain: dict[str, dict[int, Policy]]) -> bytes:
+    """One entry's policies ``{domain: {seed: policy}}`` as one ``.npz``."""
+    order = sorted(by_domain)
+    arrays: dict[str, np.ndarray] = {}
+    forms = {}
+    for i, domain in enumerate(order):
+        seeds = by_domain[domain]
+        first = next(iter(seeds.values()))
+        forms[domain] = {"activation": first.activation, "head": first.head, "seeds": sorted(seeds)}
+        for seed, policy in seeds.items():
+            arrays |= policy.to_arrays(_prefix(i, seed))
+    return to_bytes(arrays, {"domains": order, "forms": forms})
+
+
+def unarchive(data: bytes) -> dict[str, dict[int, Policy]]:
+    """:func:`archive`'s input back; :class:`PolicyError` naming what does not fit."""
+    arrays, meta = from_bytes(data)
+    order, forms = meta.get("domains"), meta.get("forms")
+    if not isinstance(order, list) or not isinstance(forms, dict) or set(order) != set(forms):
+        raise PolicyError("the archive's index (domains and forms) is malformed")
+    out: dict[str, dict[int, Policy]] = {}
+    used: set[str] = set()
+    for i, domain in enumerate(order):
+        form = forms[domain]
+        if not isinstance(form, dict) or not isinstance(form.get("seeds"), list):
+            raise PolicyError(f"{domain}: the archive's form is malformed")
+        out[domain] = {}
+        for seed in form["seeds"]:
+            if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+                raise PolicyError(f"{domain}: seed {seed!r} is not a non-negative integer")
+            prefix = _prefix(i, seed)
+            mine = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
+            used |= {prefix + k for k in mine}
+            try:
+                out[domain][seed] = Policy.from_arrays(mine, str(form.get("activation")), str(form.get("head")))
+            except PolicyError as err:
+                raise PolicyError(f"{domain} / seed {seed}: {err}") from None
+    if extra := sorted(set(arrays) - used):
+        raise PolicyError(f"the archive holds arrays no policy uses ({', '.join(extra[:3])})")
+    return out
+
+
+# --- re-running evaluation episodes ---------------------------------------------------------------
+
+
+def eval_jobs(protocol: dict[str, Any], domain: str, seeds: Sequence[int]) -> tuple[Job, ...]:
+    """The evaluation side of the jobs of ``seeds`` on ``domain`` under a resolved suite's protocol
+    (no agent: only what decides the episodes: draws, episode seeds, modes, and the N-chain's final block)."""
+    plan = protocol["domains"][domain]
+    blocks = int(plan.get("blocks", 1))
+    steps = int(plan["steps"])
+    return tuple(
+        Job(
+            job_id=f"verify-s{seed}",
+            domain=domain,
+            agent="-",
+            seed=int(seed),
+            steps=steps,
+            chunks=blocks if blocks > 1 else min(int(protocol["checkpoints"]), steps),
+            blocks=blocks,
+            agent_kwargs={},
+            splits=tuple(plan["splits"]),
+            eval_episodes=int(plan["eval_episodes"]),
+            eval_seed=int(protocol["eval_seed"]),
+            trace=0,
+            block_warmup=bool(plan.get("block_warmup", False)),
+            eval_modes=tuple(protocol.get("eval_modes", ["deterministic"])),
+        )
+        for seed in seeds
+    )
+
+
+def reevaluate(
+    protocol: dict[str, Any],
+    domain: str,
+    group: dict[int, Policy],
+    chosen: set[tuple[str, str, int]] | None = None,
+) -> dict[str, dict[str, dict[int, dict[int, float | None]]]]:
+    """Re-run episodes of ``group`` (``{seed: policy}``, evaluated together as the run evaluated them) on
+    ``domain``: ``{mode: {split: {seed: {draw: return or None if it failed}}}}``. ``chosen`` limits it to
+    those ``(mode, split, draw)``; ``None`` re-runs every one."""
+    import domains
+    from bench import jobs as job_code
+
+    job_code.worker_torch()
+    seeds = sorted(group)
+    jobs = eval_jobs(protocol, domain, seeds)
+    train_envs = []
+    for job in jobs:  # the N-chain is evaluated on the chain of the job's final block
+        env = domains.make(domain, split="train", seed=job.seed)
+        if job.blocks > 1:
+            job_code._set_block(env, job, job.chunks - 1)
+        train_envs.append(env)
+    stack = PolicyStack([group[s] for s in seeds])
+    try:
+        envs = job_code._eval_envs(jobs, train_envs)
+        for env in envs:
+            space = env.observation_space.shape, env.action_space.shape
+            if space != ((group[seeds[0]].obs_dim,), (group[seeds[0]].action_dim,)):
+                raise PolicyError(
+                    f"{domain}: the policies take {group[seeds[0]].obs_dim} observations and give "
+                    f"{group[seeds[0]].action_dim} actions; the domain's spaces are {space[0]} and {space[1]}"
+                )
+        episodes = job_code._evaluate(
+            jobs, envs, job_code.stack_actor(stack, envs), stack.seed_noise_all, [None] * len(jobs), None, chosen
+        )
+    finally:
+        for env in train_envs:
+            env.close()
+    out: dict[str, dict[str, dict[int, dict[int, float | None]]]] = {}
+    for seed, rows in zip(seeds, episodes, strict=True):
+        for e in rows:
+            out.setdefault(e["mode"], {}).setdefault(e["split"], {}).setdefault(seed, {})[e["idx"]] = e["return"]
+    return out
