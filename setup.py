@@ -1,6 +1,6 @@
 """The one build step pyproject.toml cannot state: the committed leaderboards go into the wheel.
 
-``leaderboards/<suite>/*.json|md|html`` are data, not a package; they are copied to
+``leaderboards/<suite>/*.json|npz|md|html`` are data, not a package; they are copied to
 ``bench/leaderboards/<suite>/`` in the build, where ``bench.leaderboard.shipped_boards`` finds
 them in an installed capbench. Everything else is configured in pyproject.toml.
 """
@@ -10,7 +10,7 @@ from pathlib import Path
 from setuptools import setup
 from setuptools.command.build_py import build_py
 
-BOARD_FILES = (".json", ".md", ".html")
+BOARD_FILES = (".json", ".npz", ".md", ".html")  # .npz: the entries' policies
 
 
 class BuildPyWithBoards(build_py):

@@ -351,8 +351,11 @@ def leaderboard_verify(
     console = _console(stderr=True)
     for name, count in result.rerun.items():
         console.print(f"{name}: {count} episodes re-run from its policies gave the stored returns", soft_wrap=True)
+    for name, notes in result.skipped.items():
+        for note in notes:
+            console.print(Text(f"{name}:", style="yellow"), note, soft_wrap=True)
     for name, why in result.unverified.items():
-        console.print(Text(f"{name}: ", style="yellow"), why, soft_wrap=True)
+        console.print(Text(f"{name}:", style="yellow"), why, soft_wrap=True)
     if result.problems:
         for name, found in result.problems.items():
             console.print(Text(f"entry {name!r} does not hold:", style="red"))

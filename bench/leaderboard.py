@@ -511,7 +511,11 @@ def _schema2_problems(entry: Entry) -> list[str]:
         modes = list(protocol.get("eval_modes", ["deterministic"]))
         for d, plan in plans.items():
             if not isinstance(plan["eval_episodes"], int) or not isinstance(plan["splits"], list):
-                raise TypeError(d)
+                raise TypeError(f"{d}: eval_episodes and splits")
+            if not all(isinstance(plan.get(k, 1), int) for k in ("steps", "blocks")):
+                raise TypeError(f"{d}: steps and blocks")
+        if not all(isinstance(protocol[k], int) for k in ("checkpoints", "eval_seed")):
+            raise TypeError("checkpoints and eval_seed")
     except (KeyError, TypeError, AttributeError) as err:
         return [f"its protocol is malformed ({type(err).__name__}: {err})"]
     if own_hash != entry.suite_hash:
@@ -629,6 +633,7 @@ class Rerun:
 
     problems: list[str] = field(default_factory=list)
     episodes: int = 0
+    skipped: list[str] = field(default_factory=list)  # domains whose engine this installation lacks
 
 
 def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random) -> Rerun:
@@ -644,7 +649,17 @@ def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random) ->
         return out
     protocol = entry.protocol
     assert entry.policies is not None
+    import domains
+
     for domain, groups in sorted(entry.policies.groups.items()):
+        try:
+            missing_engine = domains.unavailable(domain)
+        except ValueError as err:
+            out.problems.append(f"{domain}: {err}")
+            continue
+        if missing_engine is not None:
+            out.skipped.append(f"{domain} not re-run here: {missing_engine}")
+            continue
         plan = protocol["domains"][domain]
         n = plan["eval_episodes"]
         chosen = None
@@ -663,7 +678,7 @@ def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random) ->
                 continue
             try:
                 again = policies.reevaluate(protocol, domain, {s: have[s] for s in group}, chosen)
-            except (PolicyError, ValueError, RuntimeError) as err:
+            except (PolicyError, ValueError, RuntimeError, KeyError, TypeError) as err:
                 out.problems.append(f"{domain}: its policies do not run ({type(err).__name__}: {err})")
                 continue
             mismatches = []
@@ -695,6 +710,7 @@ class Verification:
     rerun: dict[str, int]
     sample: int | None
     sample_seed: int
+    skipped: dict[str, list[str]] = field(default_factory=dict)
 
 
 def verify(root: Path, suite: str, sample: int | None = DEFAULT_SAMPLE, sample_seed: int | None = None) -> Verification:
@@ -707,7 +723,7 @@ def verify(root: Path, suite: str, sample: int | None = DEFAULT_SAMPLE, sample_s
     official = official_resolved(suite)
     entries, problems = _checked(suite, official, *read_board(root, suite))
     folder = board_dir(root, suite)
-    unverified, reran = {}, {}
+    unverified, reran, skipped = {}, {}, {}
     for name, entry in sorted(entries.items()):
         if not carries_policies(entry):
             unverified[name] = trust_note(entry)
@@ -717,7 +733,9 @@ def verify(root: Path, suite: str, sample: int | None = DEFAULT_SAMPLE, sample_s
             problems[name] = result.problems
         else:
             reran[name] = result.episodes
-    return Verification(problems, unverified, reran, sample, seed)
+        if result.skipped:
+            skipped[name] = result.skipped
+    return Verification(problems, unverified, reran, sample, seed, skipped)
 
 
 def _checked(

@@ -59,7 +59,10 @@ def write_bytes(path: Path, data: bytes) -> None:
     if path.parent.is_symlink():
         raise UnsafePath(f"{str(path.parent)!r} is a symbolic link; capbench does not write through links")
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+    except OSError as err:  # a read-only folder, a full disk: name the file the user asked for, not the temporary
+        raise OSError(err.errno, err.strerror, str(path)) from None
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)

@@ -104,7 +104,7 @@ def test_the_shipped_boards_verify_and_show_from_an_empty_directory_without_bein
     shipped = purelib / "bench" / "leaderboards" / "quick"
     before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in shipped.iterdir()}
     verified = _run(bin_dir / "bench", "leaderboard", "verify", "quick", cwd=empty, env=env)
-    assert "quick: 3 entries verified" in verified.stderr
+    assert "quick: 3 entries verified (3 re-run" in verified.stderr  # their policies travel in the wheel too
     shown = _run(bin_dir / "bench", "leaderboard", "show", "quick", cwd=empty, env=env)
     assert "clac" in shown.stdout and "which are not written" in shown.stdout
     assert {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in shipped.iterdir()} == before

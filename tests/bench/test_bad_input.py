@@ -1,5 +1,6 @@
 """Bad input to bench run: a clear message, exit 2, nothing stored lost."""
 
+import contextlib
 import os
 import sqlite3
 import subprocess
@@ -250,6 +251,39 @@ def test_paths_that_cannot_be_written_are_named(tmp_path):
         "submit", str(run_dir), "--name", "mine", "--boards", str(a_file), says=["Not a directory", "check the path"]
     )
     assert a_file.read_text() == "not a folder"
+
+
+@contextlib.contextmanager
+def read_only(folder):
+    """``folder`` made unwritable: ``chattr +i`` (which binds root too), else ``chmod`` for other users."""
+    if os.geteuid() == 0:
+        made = subprocess.run(["chattr", "+i", str(folder)], capture_output=True)
+        if made.returncode != 0:
+            pytest.skip(f"chattr +i is not available here ({made.stderr.decode().strip()}): root writes anywhere")
+        try:
+            yield
+        finally:
+            subprocess.run(["chattr", "-i", str(folder)], check=True)
+    else:
+        folder.chmod(0o555)
+        try:
+            yield
+        finally:
+            folder.chmod(0o755)
+
+
+def test_a_read_only_board_folder_is_named_not_a_traceback(tmp_path):
+    suite = tmp_path / "suite.toml"
+    suite.write_text(SMALL)
+    assert cli("run", "--suite", str(suite), "--out", str(tmp_path / "runs")).returncode == 0
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    boards = tmp_path / "boards"
+    assert cli("submit", str(run_dir), "--name", "mine", "--boards", str(boards)).returncode == 0
+    (board,) = boards.iterdir()
+    with read_only(board):
+        refused("submit", str(run_dir), "--name", "other", "--boards", str(boards), says=[str(board), "check the path"])
+        refused("leaderboard", "show", board.name, "--boards", str(boards), says=[str(board / "README.md")])
+    assert sorted(p.name for p in board.iterdir()) == ["mine.json", "mine.policies.npz"]
 
 
 def test_a_ray_address_nothing_answers_on_is_refused_in_seconds(tmp_path):

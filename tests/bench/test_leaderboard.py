@@ -267,12 +267,16 @@ def test_the_committed_boards_verify():
     root = Path(__file__).resolve().parents[2] / "leaderboards"
     result = cli("leaderboard", "verify", "quick", "--boards", str(root))
     assert result.returncode == 0, result.stderr
+    for name in ("clac", "mirl", "sac"):  # the shipped quick entries carry policies and re-run to their numbers
+        assert f"{name}: 72 episodes re-run from its policies gave the stored returns" in result.stderr
     entries, _ = leaderboard.read_board(root, "quick")
     assert sorted(entries) == ["clac", "mirl", "sac"]
+    assert all(leaderboard.carries_policies(e) for e in entries.values())
     assert all(e.overrides["scale"] == 1.0 for e in entries.values())
     assert all((e.trainer, e.precision) == ("population", "fp32") for e in entries.values())  # the default trainer
     result = cli("leaderboard", "verify", "paper", "--boards", str(root))
     assert result.returncode == 0, result.stderr
+    assert "3 unverified" in result.stderr  # made before entries carried policies, and the run is gone
     paper, _ = leaderboard.read_board(root, "paper")  # the pendulum at the paper's budget: 20 seeds x 50K steps
     assert sorted(paper) == ["clac", "mirl", "sac"]
     for entry in paper.values():
@@ -286,7 +290,8 @@ def test_the_committed_boards_verify():
             }
     readme = (root / "paper" / "README.md").read_text()
     assert readme.count("Not run: no entry has results") == 2  # the N-chain and Ant
-    assert "**Claim 2, pybullet/double_pendulum (deterministic evaluation)" in readme and "**Claim 3, " in readme
+    assert "## Unverified entries" in readme and readme.count("| on trust |") == 3
+    assert "**Claim 2, " not in readme  # no claims from entries taken on trust (docs/results.md keeps the record)
 
 
 def rewrite(path, change):
@@ -417,3 +422,141 @@ def test_a_second_entry_of_an_agent_is_shown_and_the_claims_say_which_they_used(
     assert "sac (sac)" in heading  # once SAC was silently dropped from the claims
     assert "a-sac-copy also sac, not used (the claims take the entry with the most seeds, then the newest)" in heading
     assert "**Claim 2, pybullet/double_pendulum (deterministic evaluation): " in readme
+
+
+# --- entries are checked against their own policies (issue 18, class 2) ----------------------------
+
+
+def forge(path, change):
+    """Change an entry's episode returns and recompute everything made of them (per-seed means, summaries),
+    as a careful forger would: the entry agrees with itself in every number."""
+    import numpy as np
+
+    entry = json.loads(path.read_text())
+    for mode, per_seed_key, scores_key in (
+        ("deterministic", "per_seed", "scores"),
+        ("stochastic", "per_seed_stochastic", "scores_stochastic"),
+    ):
+        for domain, by_split in entry["episodes"].get(mode, {}).items():
+            for split, by_seed in by_split.items():
+                for seed, returns in by_seed.items():
+                    by_seed[seed] = [change(split, r) for r in returns]
+                    entry[per_seed_key][domain][split][seed] = float(np.mean(by_seed[seed]))
+            entry[scores_key][domain] = leaderboard.summarise(entry[per_seed_key][domain])
+    path.write_text(json.dumps(entry))
+
+
+def test_a_fabricated_entry_agreeing_with_itself_fails_verify_by_re_evaluation(boards, monkeypatch):
+    """3,000 added to CLAC's random and extreme returns, every mean and summary recomputed: once this
+    verified and flipped claim 2. Its policies do not give those returns."""
+    forge(boards / "smoke" / "clac.json", lambda split, r: r + 3000.0 if split != "train" else r)
+    result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert result.returncode == 1
+    text = " ".join(result.stderr.split())
+    assert "entry 'clac' does not hold" in text
+    assert "re-run episodes do not give the stored returns" in text
+    pairs = re.findall(r"re-run (-?[0-9.e+-]+), stored (-?[0-9.e+-]+)", text)
+    assert pairs and all(float(b) - float(a) == pytest.approx(3000.0) for a, b in pairs)
+    assert "sac: 48 episodes re-run from its policies gave the stored returns" in text
+    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
+    readme = (boards / "smoke" / "README.md").read_text()
+    assert "- clac: " in readme.split("## Entries left out")[1]  # left out, not ranked
+    assert "## The paper's claims" not in readme  # no CLAC entry left to compute them from
+
+
+def test_a_sampled_verify_states_its_draws_and_full_reruns_every_episode(boards):
+    sampled = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--sample", "1", "--sample-seed", "5")
+    assert sampled.returncode == 0, sampled.stderr
+    text = " ".join(sampled.stderr.split())
+    assert "1 random draws per domain, mode and split (--sample-seed 5)" in text
+    assert "clac: 24 episodes re-run" in text  # 2 domains x 2 modes x 3 splits x 2 seeds x 1 draw
+    full = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full")
+    assert full.returncode == 0 and "re-run on every draw" in " ".join(full.stderr.split())
+
+
+def test_edited_policies_fail_verify(boards):
+    policies_file = boards / "smoke" / "sac.policies.npz"
+    data = bytearray(policies_file.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    policies_file.write_bytes(bytes(data))
+    result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert result.returncode == 1 and "does not match the entry's digest" in result.stderr
+    # policies swapped for another entry's, with the digest and size updated to match
+    shutil.copy(boards / "smoke" / "clac.policies.npz", policies_file)
+    entry = json.loads((boards / "smoke" / "sac.json").read_text())
+    entry["policies"]["sha256"] = __import__("hashlib").sha256(policies_file.read_bytes()).hexdigest()
+    entry["policies"]["bytes"] = policies_file.stat().st_size
+    (boards / "smoke" / "sac.json").write_text(json.dumps(entry))
+    result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert result.returncode == 1 and "re-run episodes do not give the stored returns" in result.stderr
+
+
+def test_an_entry_without_policies_is_unverified_and_takes_no_part_in_the_claims(boards, monkeypatch):
+    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    path = boards / "smoke" / "clac.json"
+    entry = json.loads(path.read_text())
+    for key in ("protocol", "episodes", "policies", "unverified_reason"):
+        entry.pop(key)
+    entry["schema_version"] = 1  # as the entries made before policies were kept
+    path.write_text(json.dumps(entry))
+    (boards / "smoke" / "clac.policies.npz").unlink()
+    result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert result.returncode == 0, result.stderr
+    text = " ".join(result.stderr.split())
+    assert "clac: unverified: per-seed numbers taken on trust (no policies to re-run: a schema-1 entry)" in text
+    assert "3 entries verified (2 re-run" in text and "1 unverified)" in text
+    assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
+    readme = (boards / "smoke" / "README.md").read_text()
+    clac_row = next(line for line in readme.splitlines() if line.startswith("| ") and "| clac |" in line)
+    assert "| on trust |" in clac_row
+    assert "## Unverified entries" in readme
+    assert "## The paper's claims" not in readme  # the claims need a CLAC entry that carries policies
+
+
+def test_a_built_in_agent_must_run_with_the_official_suites_settings(boards, tmp_path):
+    """A weakened SAC (lr 0.5, 2 hidden units) in a suite file named smoke: same protocol, same hash, and
+    once accepted. The entry's config is compared with the shipped suite's."""
+    from importlib import resources
+
+    text = (resources.files("bench.suites") / "smoke.toml").read_text()
+    weak = tmp_path / "smoke.toml"
+    weak.write_text(
+        text.replace("[agents.sac]", "[agents.sac]\nlearning_rate = 0.5\npolicy_kwargs = { net_arch = [2] }")
+    )
+    out = tmp_path / "runs"
+    result = bench("run", "--suite", str(weak), "--agents", "sac", "--domains", "nchain", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    (run,) = out.iterdir()
+    refused(
+        ["submit", str(run), "--name", "weak-sac", "--boards", str(boards)],
+        "the built-in agent 'sac' ran with",
+    )
+    path = boards / "smoke" / "sac.json"
+    entry = json.loads(path.read_text())
+    entry["agent"]["config"]["learning_rate"] = 0.5
+    path.write_text(json.dumps(entry))
+    result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert result.returncode == 1 and "the official 'smoke' suite's is" in " ".join(result.stderr.split())
+
+
+def test_a_run_evaluated_only_stochastically_can_be_submitted(tmp_path):
+    suite = tmp_path / "stoch.toml"
+    suite.write_text(
+        'name = "stoch"\nseeds = 2\neval_modes = ["stochastic"]\n[agent_defaults]\n'
+        "policy_kwargs = { net_arch = [16, 16] }\nbatch_size = 16\nlearning_starts = 20\n"
+        "[agents.sac]\n[domains.nchain]\nsteps = 60\ncoef = 0.5\neval_episodes = 2\n"
+    )
+    out, root = tmp_path / "runs", tmp_path / "boards"
+    result = bench("run", "--suite", str(suite), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    (run,) = out.iterdir()
+    submitted = cli("submit", str(run), "--name", "sac", "--boards", str(root))
+    assert submitted.returncode == 0, submitted.stderr
+    entry = json.loads((root / "stoch" / "sac.json").read_text())
+    assert entry["per_seed"] == {} and set(entry["per_seed_stochastic"]["nchain"]) == {"train", "random", "extreme"}
+    verified = cli("leaderboard", "verify", "stoch", "--boards", str(root))
+    assert verified.returncode == 0, verified.stderr
+    assert cli("leaderboard", "show", "stoch", "--boards", str(root)).returncode == 0
+    readme = (root / "stoch" / "README.md").read_text()
+    assert "| re-run, stochastic |" in readme

@@ -10,6 +10,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from bench.runner import RunDirectoryLock
 from bench.suite import load_suite, resolve
 
@@ -83,7 +85,10 @@ def test_two_runs_started_together_one_runs_the_jobs(tmp_path):
         ]  # every job once
 
 
-def test_workers_die_with_their_driver(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
+def test_workers_die_with_their_driver(tmp_path, sig):
+    """Killed (SIGKILL) or asked to stop (SIGTERM, what `kill`, systemd and a batch scheduler send), the
+    driver is gone within seconds even while its jobs run on, and its workers follow it."""
     driver = subprocess.Popen(
         [
             *BENCH,
@@ -109,8 +114,8 @@ def test_workers_die_with_their_driver(tmp_path):
         workers = children(driver.pid)
         assert len(workers) >= 3, workers
         time.sleep(3)  # the workers are inside the jobs now, which never end by themselves
-        driver.send_signal(signal.SIGKILL)
-        driver.wait(timeout=30)
+        driver.send_signal(sig)
+        driver.wait(timeout=10)
         deadline = time.monotonic() + 20
         while any(alive(p) for p in workers) and time.monotonic() < deadline:
             time.sleep(0.2)
