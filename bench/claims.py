@@ -7,17 +7,26 @@
    area under the paper's Figure 1 curve, over its length).
 2. **Robots** (Ant, pendulum; every engine in the run): on random and extreme draws CLAC *keeps
    its training performance* while SAC and MIRL lose more. Per seed: the gap ``train - split``
-   of the seed's mean evaluation returns (and, reported beside it, ``split / train``).
+   of the seed's mean evaluation returns (SAC's and MIRL's minus CLAC's, paired), and CLAC's own
+   retention ``split / train`` (the mean over seeds), judged against ``RETAINED``: CLAC keeps its
+   training performance when it loses at most 10% (the same 10% band claim 3 reads as similar).
 3. **Training performance** of CLAC is *similar* to SAC's: the area under the training curve
    (mean episode return over the binned training curve), CLAC / SAC.
 
 Every comparison is paired where seeds pair (seed s of every agent met the same chains and the
 same frozen draws): a percentile bootstrap over seed indices (2,000 resamples, fixed seed) of the
 mean difference, or of the ratio of means, with its 95% interval. A comparison is *supported*
-when its interval lies wholly on the claimed side (for claim 3: inside [0.9, 1.1]),
-*contradicted* when it lies wholly on the other side (claim 3: wholly outside), and
-*inconclusive* when it straddles. A claim is supported when all its comparisons are,
-contradicted when any is, inconclusive otherwise; so is a claim with no data for a comparison.
+when its interval lies wholly on the claimed side (gaps: above 0; CLAC's retention: above 0.9;
+claim 3: inside [0.9, 1.1]), *contradicted* when it lies wholly on the other side (claim 3:
+wholly outside), and *inconclusive* when it straddles. A claim is supported when all its
+comparisons are, contradicted when any is, inconclusive otherwise; so is a claim with no data
+for a comparison. These rules and bands are the project's reading of the paper's words (it
+states no test): docs/fidelity.md. Claim 3 also says how many seeds would let its interval fit
+inside the band at the spread observed (:func:`seeds_for_band`).
+
+Where a run or board has a task on several engines (``pybullet/double_pendulum``,
+``mujoco/double_pendulum``, ``dmc/double_pendulum``), :func:`across_engines` puts each claim's
+comparisons per engine side by side, with a line saying where the engines agree.
 """
 
 from __future__ import annotations
@@ -36,6 +45,7 @@ REFERENCE, OTHERS, BASELINE = "clac", ("sac", "mirl"), "sac"
 NCHAIN_OPTIMAL = -(N_STATES - 1) / N_STATES  # perfect play: N steps, -1 each but the last
 WITHIN = 0.05
 SIMILAR = (0.9, 1.1)
+RETAINED = 0.9  # claim 2: CLAC "keeps its training performance" when split / train stays above this
 BINS = 20
 STATEMENTS = {
     1: "After the final resample, CLAC recovers near-optimal reward faster than SAC and MIRL.",
@@ -184,7 +194,10 @@ def robot_claim(seed_scores: dict[str, dict[str, dict[int, float]]], domain: str
             est = paired_interval(gaps.get(other, {}), gaps.get(REFERENCE, {}), mean_difference)
             comparisons.append(_comparison(f"{split} gap (other - CLAC)", other, est, side(est[1], est[2])))
         kept = paired_interval(ratios.get(REFERENCE, {}), None, lambda a, _: float(np.mean(a)))
-        comparisons.append(_comparison(f"{split} / train of CLAC itself", REFERENCE, kept, None))
+        verdict = side(kept[1], kept[2], RETAINED)
+        comparisons.append(
+            _comparison(f"{split} / train of CLAC itself (kept: > {RETAINED})", REFERENCE, kept, verdict)
+        )
     return {"claim": 2, "domain": domain, "statement": STATEMENTS[2], "comparisons": comparisons}
 
 
@@ -198,11 +211,94 @@ def training_claim(curves: list[dict], domain: str, steps: int) -> dict[str, Any
     return training_verdict(training_areas(curves, domain, steps), domain)
 
 
+def seeds_for_band(estimate: float, low: float, high: float, n: int, band: tuple[float, float] = SIMILAR) -> str:
+    """How many seeds would make "supported" reachable: the interval's half-width shrinks as 1/sqrt(seeds),
+    so at the observed spread it fits inside ``band`` around the same estimate from about
+    ``n * (half-width / room)**2`` seeds, ``room`` being the estimate's distance to the nearer bound."""
+    if not (n > 1 and np.isfinite(estimate) and np.isfinite(low) and np.isfinite(high)):
+        return "too few seeds to measure the spread"
+    room = min(estimate - band[0], band[1] - estimate)
+    if room <= 0:
+        return f"not reachable by more seeds: the estimate {estimate:.3g} lies outside [{band[0]}, {band[1]}]"
+    need = int(np.ceil(n * ((high - low) / 2 / room) ** 2))
+    if need <= n:
+        return f"{n} seeds suffice (the interval already fits the band)"
+    return (
+        f"about {need} seeds would fit the interval inside [{band[0]}, {band[1]}] at this spread and estimate "
+        f"(now {n}; half-width {(high - low) / 2:.3g}, room {room:.3g})"
+    )
+
+
 def training_verdict(area: dict[str, dict[int, float]], domain: str) -> dict[str, Any]:
     est = paired_interval(area.get(REFERENCE, {}), area.get(BASELINE, {}), ratio_of_means)
     verdict = side(est[1], est[2], *SIMILAR)
     comparisons = [_comparison("training area, CLAC / SAC", BASELINE, est, verdict)]
-    return {"claim": 3, "domain": domain, "statement": STATEMENTS[3], "comparisons": comparisons}
+    notes = [f"Seeds for a decision: {seeds_for_band(*est)}."]
+    return {"claim": 3, "domain": domain, "statement": STATEMENTS[3], "comparisons": comparisons, "notes": notes}
+
+
+def across_engines(found: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The claims of tasks run on several engines, side by side: per (claim, task, mode), each comparison's
+    estimate, interval and verdict per engine, each engine's verdict, and a summary of where they agree."""
+    groups: dict[tuple, dict[str, dict[str, Any]]] = defaultdict(dict)
+    for claim in found:
+        engine, _, task = claim["domain"].partition("/")
+        if task:
+            groups[(claim["claim"], task, claim.get("mode", "training"))][engine] = claim
+    out = []
+    for (number, task, mode), by_engine in sorted(groups.items()):
+        if len(by_engine) < 2:
+            continue
+        engines = sorted(by_engine)
+        rows: dict[tuple[str, str], dict[str, dict[str, Any]]] = {}
+        for engine in engines:
+            for c in by_engine[engine]["comparisons"]:
+                rows.setdefault((c["quantity"], c["versus"]), {})[engine] = c
+        verdicts = {e: by_engine[e]["verdict"] for e in engines}
+        distinct = set(verdicts.values())
+        if len(distinct) == 1:
+            summary = f"the engines agree: {distinct.pop()} on {', '.join(engines)}"
+        else:
+            summary = "the engines disagree: " + ", ".join(f"{e} {v}" for e, v in verdicts.items())
+        out.append(
+            {
+                "claim": number,
+                "task": task,
+                "mode": mode,
+                "engines": engines,
+                "verdicts": verdicts,
+                "summary": summary,
+                "rows": [{"quantity": q, "versus": v, "by_engine": cells} for (q, v), cells in rows.items()],
+            }
+        )
+    return out
+
+
+def _cell_text(c: dict[str, Any] | None) -> str:
+    if c is None:
+        return "not run"
+    if c["estimate"] is None:
+        return f"n/a ({c['verdict'] or 'no seeds'})"
+    return f"{c['estimate']:.3g} [{c['ci_low']:.3g}, {c['ci_high']:.3g}] {c['verdict'] or '-'}"
+
+
+def engines_markdown(side_by_side: list[dict[str, Any]]) -> list[str]:
+    """:func:`across_engines` as Markdown tables, one per claim, task and mode."""
+    lines: list[str] = []
+    for group in side_by_side:
+        how = "training curves" if group["mode"] == "training" else f"{group['mode']} evaluation"
+        engines = group["engines"]
+        lines += [
+            "",
+            f"**Claim {group['claim']}, {group['task']} ({how}) across engines:** {group['summary']}.",
+            "",
+            "| quantity | versus | " + " | ".join(engines) + " |",
+            "|---|---|" + "---|" * len(engines),
+        ]
+        for row in group["rows"]:
+            cells = " | ".join(_cell_text(row["by_engine"].get(e)) for e in engines)
+            lines.append(f"| {row['quantity']} | {row['versus']} | {cells} |")
+    return lines
 
 
 def is_robot(domain: str) -> bool:
@@ -289,7 +385,10 @@ def markdown(found: list[dict[str, Any]]) -> list[str]:
     lines = ["", "## The paper's claims, computed as the paper states them", ""]
     lines.append(
         "Paired bootstrap over seed indices, 95% intervals; a comparison supports the claim when its interval lies "
-        "wholly on the claimed side (claim 3: inside [0.9, 1.1]) and contradicts it when wholly on the other."
+        f"wholly on the claimed side (gaps: above 0; CLAC's own split / train: above {RETAINED}; claim 3: inside "
+        f"[{SIMILAR[0]}, {SIMILAR[1]}]) and contradicts it when wholly on the other; a claim is supported when every "
+        "comparison is, contradicted when any is. The bands are the project's reading of the paper "
+        "(docs/fidelity.md)."
     )
     for claim in found:
         mode = claim.get("mode", "training")
@@ -307,4 +406,10 @@ def markdown(found: list[dict[str, Any]]) -> list[str]:
                 else f"{c['estimate']:.3g} [{c['ci_low']:.3g}, {c['ci_high']:.3g}]"
             )
             lines.append(f"| {c['quantity']} | {c['versus']} | {interval} | {c['n_seeds']} | {c['verdict'] or '-'} |")
+        for note in claim.get("notes", []):
+            lines += ["", note]
+    side_by_side = across_engines(found)
+    if side_by_side:
+        lines += ["", "### The claims across engines"]
+        lines += engines_markdown(side_by_side)
     return lines

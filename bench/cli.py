@@ -259,6 +259,23 @@ def report_command(
         _console().print(f"wrote {run_dir / 'report.md'} and {run_dir / 'figures'}")
 
 
+@app.command("compare")
+def compare_command(
+    a: Annotated[
+        str, typer.Argument(help="A run directory, or a board folder (leaderboards/<suite>#trainer,precision).")
+    ],
+    b: Annotated[str, typer.Argument(help="The other side, of the same protocol.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the comparison as JSON.")] = False,
+) -> None:
+    """Two results of one protocol seed by seed: paired differences with CIs, failed seeds, claim verdicts."""
+    from bench import compare
+
+    result = compare.compare(compare.load_side(a), compare.load_side(b))
+    if not result["rows"]:
+        raise ValueError(f"{a!r} and {b!r} have no domain, agent and split in common to compare")
+    typer.echo(json.dumps(result, indent=2) if as_json else compare.markdown(result))
+
+
 @app.command("submit")
 def submit_command(
     run_dir: Annotated[Path, typer.Argument(help="A finished run directory.")],

@@ -1027,6 +1027,15 @@ for (const table of document.querySelectorAll("table.board")) {
 """
 
 
+CLAIM_RULES = (
+    "How a verdict is reached (the project's reading of the paper, docs/fidelity.md): paired bootstrap over "
+    "seed indices, 95% intervals; a gap comparison supports the claim when its interval lies above 0, CLAC's own "
+    f"split / train when it lies above {claims.RETAINED}, claim 3's ratio when it lies inside "
+    f"[{claims.SIMILAR[0]}, {claims.SIMILAR[1]}]; wholly on the other side contradicts, straddling is "
+    "inconclusive; a claim is supported when every comparison is, contradicted when any is."
+)
+
+
 def page(
     suite: str,
     entries: dict[str, Entry],
@@ -1094,6 +1103,21 @@ def page(
                     f"<td>{c['n_seeds']}</td><td>{c['verdict'] or '-'}</td></tr>"
                 )
             out.append("</table>")
+            out += [f"<p>{html.escape(note)}</p>" for note in claim.get("notes", [])]
+        for side_by_side in claims.across_engines(found):
+            engines = side_by_side["engines"]
+            out.append(
+                f"<h3>Claim {side_by_side['claim']}, {html.escape(side_by_side['task'])} ({side_by_side['mode']}) "
+                f"across engines</h3><p>{html.escape(side_by_side['summary'])}.</p><table class='engines'><tr>"
+                "<th>quantity</th><th>versus</th>" + "".join(f"<th>{html.escape(e)}</th>" for e in engines) + "</tr>"
+            )
+            for row in side_by_side["rows"]:
+                cells = "".join(f"<td>{html.escape(claims._cell_text(row['by_engine'].get(e)))}</td>" for e in engines)
+                out.append(
+                    f"<tr><td>{html.escape(row['quantity'])}</td><td>{html.escape(row['versus'])}</td>{cells}</tr>"
+                )
+            out.append("</table>")
+        out.append(f"<p>{html.escape(CLAIM_RULES)}</p>")
     trusted = sorted((n, trust_note(e)) for n, e in entries.items() if not carries_policies(e))
     if trusted:
         out.append(

@@ -359,6 +359,8 @@ def write_report(run_dir: Path) -> dict[str, Any]:
         scores["stochastic"] = scoring.scores(data["stochastic_episodes"])
     if data["info"]["suite"] in PAPER_SUITES:
         scores["claims"] = claims.claims(data)
+        if side_by_side := claims.across_engines(scores["claims"]):
+            scores["claims_across_engines"] = side_by_side
     return scores
 
 

@@ -64,8 +64,8 @@ def test_supported():
     assert {k: c["verdict"] for k, c in found.items()} == {1: "supported", 2: "supported", 3: "supported"}
     steps = next(c for c in found[1]["comparisons"] if c["quantity"].startswith("steps") and c["versus"] == "sac")
     assert steps["estimate"] == pytest.approx(500 - 25)  # SAC never recovers (500); CLAC within the first window (25)
-    kept = next(c for c in found[2]["comparisons"] if c["quantity"] == "extreme / train of CLAC itself")
-    assert kept["verdict"] is None and kept["estimate"] == pytest.approx(
+    kept = next(c for c in found[2]["comparisons"] if c["quantity"].startswith("extreme / train of CLAC itself"))
+    assert kept["verdict"] == "supported" and kept["estimate"] == pytest.approx(
         np.mean([(99 - s % 2) / 100 for s in range(8)])
     )
 
@@ -87,9 +87,9 @@ def test_inconclusive():
         # half the CLAC seeds recover, half the SAC and MIRL seeds do, paired against each other
         {"clac": lambda s: s % 2 == 0, "sac": lambda s: s % 2 == 1, "mirl": lambda s: s % 2 == 1},
         {
-            "clac": lambda s: (100.0, 80.0 + (10.0 if s % 2 else -10.0), 120.0 if s % 2 else 100.0),
-            "sac": lambda s: (100.0, 80.0, 100.0),
-            "mirl": lambda s: (100.0, 80.0, 100.0),
+            "clac": lambda s: (100.0, 90.0 + (10.0 if s % 2 else -10.0), 120.0 if s % 2 else 100.0),
+            "sac": lambda s: (100.0, 90.0, 100.0),
+            "mirl": lambda s: (100.0, 90.0, 100.0),
         },
     )
     assert {k: c["verdict"] for k, c in found.items()} == {1: "inconclusive", 2: "inconclusive", 3: "inconclusive"}
@@ -103,7 +103,7 @@ def test_a_claim_without_the_agents_it_compares_is_inconclusive():
         {a: (lambda s: (100.0, 90.0, 100.0)) for a in ("clac", "sac", "mirl")},
     )
     only_clac = claims.robot_claim({"clac": {"train": {0: 1.0}, "random": {0: 1.0}}}, "pybullet/ant")
-    assert all(c["n_seeds"] == 0 for c in only_clac["comparisons"] if c["verdict"] is not None)
+    assert all(c["n_seeds"] == 0 for c in only_clac["comparisons"] if c["versus"] != "clac")  # no SAC, no MIRL
     assert claims.overall([c["verdict"] for c in only_clac["comparisons"] if c["verdict"]]) == "inconclusive"
     assert found[2]["verdict"] == "inconclusive"  # identical agents: every difference is exactly 0
 
@@ -133,5 +133,73 @@ def test_claim_2_is_judged_in_each_evaluation_mode_and_says_which():
     data = {"info": {"resolved": {"domains": plans}}, "episodes": episodes, "stochastic_episodes": stochastic}
     found = claims.claims({**data, "curves": curves})
     by_mode = {c["mode"]: c["verdict"] for c in found if c["claim"] == 2}
-    assert by_mode == {"deterministic": "inconclusive", "stochastic": "supported"}
+    assert by_mode == {"deterministic": "contradicted", "stochastic": "supported"}  # greedy CLAC keeps half: not kept
     assert {c["mode"] for c in found if c["claim"] == 3} == {"training"}
+
+
+def test_clacs_own_retention_is_judged_against_its_band():
+    """Claim 2 judged whole: "CLAC keeps its training performance" is decided, not only printed. Losing 5%
+    keeps it, losing 30% does not, even when the others lose more still."""
+
+    def claim2(clac_split):
+        return run(
+            {a: (lambda s: True) for a in ("clac", "sac", "mirl")},
+            {
+                "clac": lambda s: (100.0, clac_split + s % 2, 100.0),
+                "sac": lambda s: (100.0, 20.0 + s % 2, 100.0),
+                "mirl": lambda s: (100.0, 20.0 + s % 2, 100.0),
+            },
+        )[2]
+
+    def kept(claim):
+        return {
+            c["quantity"].split(" ")[0]: c["verdict"] for c in claim["comparisons"] if "CLAC itself" in c["quantity"]
+        }
+
+    assert (
+        kept(claim2(95.0)) == {"random": "supported", "extreme": "supported"} and claim2(95.0)["verdict"] == "supported"
+    )
+    lost = claim2(70.0)
+    assert kept(lost) == {"random": "contradicted", "extreme": "contradicted"}
+    assert lost["verdict"] == "contradicted"  # the gaps alone (others lose more) would have supported it
+
+
+def test_claim_3_says_how_many_seeds_would_decide_it():
+    assert claims.seeds_for_band(1.0, 0.85, 1.15, 20) == (
+        "about 45 seeds would fit the interval inside [0.9, 1.1] at this spread and estimate (now 20; half-width 0.15, "
+        "room 0.1)"
+    )
+    assert claims.seeds_for_band(1.0, 0.95, 1.05, 20).startswith("20 seeds suffice")
+    assert "not reachable by more seeds" in claims.seeds_for_band(1.2, 1.1, 1.3, 20)
+    found = run(
+        {a: (lambda s: True) for a in ("clac", "sac", "mirl")},
+        {a: (lambda s: (100.0, 90.0, 100.0 + 10 * (s % 3))) for a in ("clac", "sac", "mirl")},
+    )
+    (note,) = found[3]["notes"]
+    assert note.startswith("Seeds for a decision: ")
+    assert note in "\n".join(claims.markdown([found[3]]))
+
+
+def test_claims_on_several_engines_are_put_side_by_side():
+    pendulum = {"clac": lambda s: (100.0, 99.0 - s % 2, 100.0), "sac": lambda s: (100.0, 50.0 + s % 2, 100.0)}
+    found = []
+    for engine, numbers in (("pybullet", pendulum), ("mujoco", {"clac": pendulum["sac"], "sac": pendulum["clac"]})):
+        episodes = []
+        for agent in ("clac", "sac"):
+            for seed in range(SEEDS):
+                e, _ = robot(agent, seed, *numbers[agent](seed))
+                episodes += [{**x, "domain": f"{engine}/double_pendulum"} for x in e]
+        scores = claims.scoring.seed_scores(episodes)[f"{engine}/double_pendulum"]
+        claim = {**claims.robot_claim(scores, f"{engine}/double_pendulum"), "mode": "deterministic"}
+        claim["verdict"] = claims.overall([c["verdict"] for c in claim["comparisons"] if c["verdict"]])
+        found.append(claim)
+    (group,) = claims.across_engines(found)
+    assert group["engines"] == ["mujoco", "pybullet"] and group["task"] == "double_pendulum"
+    assert group["verdicts"] == {"mujoco": "contradicted", "pybullet": "inconclusive"}  # MIRL missing: not supported
+    assert group["summary"] == "the engines disagree: mujoco contradicted, pybullet inconclusive"
+    text = "\n".join(claims.markdown(found))
+    assert "**Claim 2, double_pendulum (deterministic evaluation) across engines:** the engines disagree" in text
+    assert "| quantity | versus | mujoco | pybullet |" in text
+    side_by_side = text.split("### The claims across engines")[1].splitlines()
+    row = next(line for line in side_by_side if line.startswith("| extreme gap (other - CLAC) | sac |"))
+    assert "contradicted" in row and "supported" in row  # each engine's own verdict in its column

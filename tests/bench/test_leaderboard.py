@@ -560,3 +560,43 @@ def test_a_run_evaluated_only_stochastically_can_be_submitted(tmp_path):
     assert cli("leaderboard", "show", "stoch", "--boards", str(root)).returncode == 0
     readme = (root / "stoch" / "README.md").read_text()
     assert "| re-run, stochastic |" in readme
+
+
+# --- bench compare: two results of one protocol, seed by seed ---------------------------------------
+
+
+def test_compare_pairs_a_run_with_its_own_entries_and_finds_no_difference(run_dir, boards):
+    result = cli("compare", str(run_dir), str(boards / "smoke"), "--json")
+    assert result.returncode == 0, result.stderr
+    found = json.loads(result.stdout)
+    assert {r["agent"] for r in found["rows"]} == {"clac", "sac", "examples.td3_agent:make_agent"}
+    assert {r["mode"] for r in found["rows"]} == {"deterministic", "stochastic"}
+    assert all(r["difference"] == 0.0 and r["verdict"] == "same" and r["n_seeds"] == 2 for r in found["rows"])
+    assert found["claims"] and all(c["same"] for c in found["claims"])
+    text = cli("compare", str(run_dir), str(boards / "smoke")).stdout
+    assert "0 of 36 cells differ at 95%." in text
+
+
+def test_compare_finds_a_paired_difference_and_failed_seeds():
+    from bench import compare
+
+    def side(shift, failing=()):
+        seeds = {s: (10.0 if s in failing else 100.0 + s) + (shift if s not in failing else 0.0) for s in range(8)}
+        scores = {"deterministic": {"pybullet/double_pendulum": {"sac": {"train": seeds, "extreme": seeds}}}}
+        return {"label": f"shift {shift}", "scores": scores, "claims": []}
+
+    result = compare.compare(side(0.0), side(25.0))
+    cells = {r["split"]: r for r in result["rows"]}
+    assert cells["train"]["verdict"] == "differ" and cells["train"]["difference"] == pytest.approx(25.0)
+    assert cells["train"]["ci_low"] == pytest.approx(25.0)  # every seed moved by 25: no spread
+    failing = compare.compare(side(0.0), side(0.0, failing=(3,)))
+    assert failing["failures"] == [
+        {"domain": "pybullet/double_pendulum", "agent": "sac", "a_failed": [], "b_failed": [3]}
+    ]
+    assert {r["verdict"] for r in failing["rows"]} == {"same"}  # one seed's collapse: the interval holds 0
+    same = compare.compare(side(0.0), side(0.0))
+    assert all(r["verdict"] == "same" for r in same["rows"])
+
+
+def test_compare_names_an_input_it_cannot_read(tmp_path):
+    refused(["compare", str(tmp_path), str(tmp_path)], "is neither a run directory")

@@ -1,0 +1,196 @@
+"""Two results of the same protocol side by side, seed by seed: ``bench compare A B``.
+
+A and B are each a run directory, or a board folder with the entries of one trainer and precision
+(``leaderboards/paper#population,bf16``). Seed k of A and seed k of B share their initial weights,
+warm-up actions, minibatch stream and draws (docs/fidelity.md, "Common random numbers"), so the
+comparison is **paired**: per domain, agent, evaluation mode and split, the mean over common seeds
+of ``B - A`` with a 95% percentile bootstrap interval over seed indices (:func:`bench.claims.paired_interval`).
+
+Also per domain and agent, the seeds that **failed to learn** on each side: a seed fails when its
+train-split mean return is below ``FAILED`` (half) of that agent's median train return over seeds
+(robots, where returns are positive; the N-chain's returns are negative and are not judged). And
+every claim's verdict on each side, with whether they agree.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench import claims, scoring
+
+FAILED = 0.5
+
+
+def _seedwise(by_agent: dict[str, dict[str, dict[int, float]]]) -> dict[str, dict[str, dict[int, float]]]:
+    return {
+        a: {split: {int(s): float(v) for s, v in seeds.items()} for split, seeds in p.items()}
+        for a, p in by_agent.items()
+    }
+
+
+def load_side(spec: str) -> dict[str, Any]:
+    """``{"label", "scores": {mode: {domain: {agent: {split: {seed: value}}}}}, "claims": [...]}`` of a run
+    directory, or of a board's entries of one trainer and precision (``FOLDER#trainer,precision``)."""
+    path_text, _, group = spec.partition("#")
+    path = Path(path_text)
+    if (path / "results.sqlite").is_file():
+        if group:
+            raise ValueError(f"{spec!r}: '#trainer,precision' selects entries of a board, not part of a run")
+        from bench.report import load
+
+        data = load(path)
+        scores = {"deterministic": scoring.seed_scores(data["episodes"])}
+        if data.get("stochastic_episodes"):
+            scores["stochastic"] = scoring.seed_scores(data["stochastic_episodes"])
+        agents = {a for by_agent in scores["deterministic"].values() for a in by_agent}
+        found = claims.claims(data) if claims.REFERENCE in agents else []
+        return {"label": spec, "scores": scores, "claims": found}
+    if path.is_dir() and any(path.glob("*.json")):
+        return _board_side(path, group, spec)
+    raise ValueError(
+        f"{spec!r} is neither a run directory (with results.sqlite) nor a board folder of entries "
+        "(leaderboards/<suite>, optionally #trainer,precision)"
+    )
+
+
+def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
+    from bench import leaderboard
+
+    entries, problems = leaderboard._checked(
+        folder.name, leaderboard.official_resolved(folder.name), *leaderboard.read_board(folder.parent, folder.name)
+    )
+    if group:
+        trainer, _, precision = group.partition(",")
+        entries = {n: e for n, e in entries.items() if (e.trainer, e.precision) == (trainer, precision)}
+    by_agent: dict[str, Any] = {}
+    for name, e in sorted(entries.items()):
+        if e.agent.name in by_agent:
+            raise ValueError(
+                f"{spec!r}: two entries of agent {e.agent.name!r} ({by_agent[e.agent.name][0]}, {name}); "
+                "select one trainer and precision with #trainer,precision"
+            )
+        by_agent[e.agent.name] = (name, e)
+    if not by_agent:
+        raise ValueError(f"{spec!r}: no entry that verifies" + (f" ({', '.join(problems)} do not)" if problems else ""))
+    scores: dict[str, dict[str, dict[str, Any]]] = {}
+    for mode in ("deterministic", "stochastic"):
+        for agent, (_, e) in by_agent.items():
+            per_seed = e.per_seed if mode == "deterministic" else e.per_seed_stochastic
+            for domain, splits in per_seed.items():
+                scores.setdefault(mode, {}).setdefault(domain, {})[agent] = splits
+        scores[mode] = {d: _seedwise(by) for d, by in scores.get(mode, {}).items()}
+    per_seed = {a: e.per_seed for a, (_, e) in by_agent.items()}
+    stochastic = {a: e.per_seed_stochastic for a, (_, e) in by_agent.items() if e.per_seed_stochastic}
+    training = {a: e.training for a, (_, e) in by_agent.items()}
+    domains = sorted({d for _, e in by_agent.values() for d in e.per_seed})
+    found = claims.from_entries(per_seed, training, domains, stochastic) if claims.REFERENCE in by_agent else []
+    return {"label": spec, "scores": {m: s for m, s in scores.items() if s}, "claims": found}
+
+
+def failed_seeds(train: dict[int, float]) -> list[int]:
+    """Seeds whose train-split mean return is below ``FAILED`` of the agent's median (none when it is <= 0)."""
+    if not train:
+        return []
+    median = float(np.median(list(train.values())))
+    return sorted(s for s, v in train.items() if median > 0 and v < FAILED * median)
+
+
+def compare(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+    """The paired comparison of two sides from :func:`load_side`."""
+    rows, failures = [], []
+    for mode in sorted(set(a["scores"]) & set(b["scores"])):
+        for domain in sorted(set(a["scores"][mode]) & set(b["scores"][mode])):
+            for agent in sorted(set(a["scores"][mode][domain]) & set(b["scores"][mode][domain])):
+                mine, theirs = a["scores"][mode][domain][agent], b["scores"][mode][domain][agent]
+                for split in [s for s in ("train", "random", "extreme") if s in mine and s in theirs]:
+                    est = claims.paired_interval(theirs[split], mine[split], claims.mean_difference)
+                    common = sorted(set(mine[split]) & set(theirs[split]))
+                    rows.append(
+                        {
+                            "mode": mode,
+                            "domain": domain,
+                            "agent": agent,
+                            "split": split,
+                            "n_seeds": est[3],
+                            "a_mean": float(np.mean([mine[split][s] for s in common])) if common else None,
+                            "b_mean": float(np.mean([theirs[split][s] for s in common])) if common else None,
+                            "difference": est[0],
+                            "ci_low": est[1],
+                            "ci_high": est[2],
+                            "verdict": "differ" if claims.side(est[1], est[2]) != "inconclusive" else "same",
+                        }
+                    )
+                if mode == "deterministic" and claims.is_robot(domain) and "train" in mine and "train" in theirs:
+                    failures.append(
+                        {
+                            "domain": domain,
+                            "agent": agent,
+                            "a_failed": failed_seeds(mine["train"]),
+                            "b_failed": failed_seeds(theirs["train"]),
+                        }
+                    )
+    verdicts = []
+    b_claims = {(c["claim"], c["domain"], c.get("mode")): c for c in b["claims"]}
+    for c in a["claims"]:
+        other = b_claims.get((c["claim"], c["domain"], c.get("mode")))
+        if other is not None:
+            verdicts.append(
+                {
+                    "claim": c["claim"],
+                    "domain": c["domain"],
+                    "mode": c.get("mode"),
+                    "a": c["verdict"],
+                    "b": other["verdict"],
+                    "same": c["verdict"] == other["verdict"],
+                }
+            )
+    return {"a": a["label"], "b": b["label"], "rows": rows, "failures": failures, "claims": verdicts}
+
+
+def _number(x: float | None) -> str:
+    return "n/a" if x is None or not np.isfinite(x) else f"{x:.4g}"
+
+
+def markdown(result: dict[str, Any]) -> str:
+    lines = [
+        f"# {result['a']} (A) against {result['b']} (B), seed by seed",
+        "",
+        "Paired over common seeds: B - A of the seeds' mean returns, its mean and 95% bootstrap interval over seed "
+        "indices; `differ` where the interval excludes 0.",
+        "",
+        "| mode | domain | agent | split | seeds | A mean | B mean | B - A [95% CI] | |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in result["rows"]:
+        interval = f"{_number(r['difference'])} [{_number(r['ci_low'])}, {_number(r['ci_high'])}]"
+        lines.append(
+            f"| {r['mode']} | {r['domain']} | {r['agent']} | {r['split']} | {r['n_seeds']} | {_number(r['a_mean'])} | "
+            f"{_number(r['b_mean'])} | {interval} | {r['verdict']} |"
+        )
+    differ = sum(r["verdict"] == "differ" for r in result["rows"])
+    lines += ["", f"{differ} of {len(result['rows'])} cells differ at 95%.", ""]
+    if result["failures"]:
+        lines += [
+            f"Seeds that failed to learn (train return below {FAILED:g} of the agent's median):",
+            "",
+            "| domain | agent | A | B |",
+            "|---|---|---|---|",
+        ]
+        for f in result["failures"]:
+            lines.append(
+                f"| {f['domain']} | {f['agent']} | {', '.join(map(str, f['a_failed'])) or 'none'} | "
+                f"{', '.join(map(str, f['b_failed'])) or 'none'} |"
+            )
+        lines.append("")
+    if result["claims"]:
+        lines += ["| claim | domain | mode | A | B | same |", "|---|---|---|---|---|---|"]
+        for c in result["claims"]:
+            lines.append(
+                f"| {c['claim']} | {c['domain']} | {c['mode']} | {c['a']} | {c['b']} | {'yes' if c['same'] else 'no'} |"
+            )
+        same = sum(c["same"] for c in result["claims"])
+        lines += ["", f"{same} of {len(result['claims'])} claim verdicts are the same.", ""]
+    return "\n".join(lines)
