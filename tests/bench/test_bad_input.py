@@ -253,6 +253,15 @@ def test_paths_that_cannot_be_written_are_named(tmp_path):
     assert a_file.read_text() == "not a folder"
 
 
+def test_a_path_too_long_for_the_filesystem_is_named_not_a_traceback(tmp_path):
+    long = tmp_path / ("a" * 300)  # one component past the 255-byte limit
+    refused("run", "--suite", "smoke", "--out", str(long), says=["File name too long", "a" * 300])
+    refused("report", str(long), says=["File name too long"])
+    refused("submit", str(long), "--name", "x", says=["File name too long"])
+    refused("leaderboard", "show", "quick", "--boards", str(long), says=["File name too long"])
+    assert list(tmp_path.iterdir()) == []
+
+
 @contextlib.contextmanager
 def read_only(folder):
     """``folder`` made unwritable: ``chattr +i`` (which binds root too), else ``chmod`` for other users."""
