@@ -627,6 +627,11 @@ def read_policies(folder: Path, entry: Entry) -> dict[str, dict[int, Any]]:
         raise ValueError(f"its policies file {path.name}: {err}") from None
 
 
+# {(archive digest, protocol digest, domain, seeds): {(mode, split, draw): {seed: return}}}: episodes re-run
+# in this process, which the same policies on the same protocol and draw give again (``show`` after ``verify``)
+_EPISODES: dict[tuple, dict[tuple[str, str, int], dict[int, float | None]]] = {}
+
+
 @dataclass
 class Rerun:
     """What re-running an entry's episodes found: the problems (empty: every return matched) and what was run."""
@@ -662,36 +667,39 @@ def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random) ->
             continue
         plan = protocol["domains"][domain]
         n = plan["eval_episodes"]
-        chosen = None
-        if sample is not None:
-            chosen = {
-                (mode, split, idx)
-                for mode in entry.episodes
-                for split in plan["splits"]
-                for idx in rng.sample(range(n), min(sample, n))
-            }
+        draws = {
+            split: range(n) if sample is None else sorted(rng.sample(range(n), min(sample, n)))
+            for split in plan["splits"]
+        }
+        chosen = {(mode, split, idx) for mode in entry.episodes for split, idxs in draws.items() for idx in idxs}
         have = stored_policies.get(domain, {})
+        protocol_key = hashlib.sha256(json.dumps(protocol, sort_keys=True).encode()).hexdigest()
         for group in groups:
             missing = [s for s in group if s not in have]
             if missing:
                 out.problems.append(f"{domain}: no policy for seeds {missing} in the archive")
                 continue
+            # the same policies, protocol and draw give the same episode: re-run each one once per process
+            known = _EPISODES.setdefault((entry.policies.sha256, protocol_key, domain, tuple(group)), {})
+            todo = chosen - set(known)
             try:
-                again = policies.reevaluate(protocol, domain, {s: have[s] for s in group}, chosen)
+                again = policies.reevaluate(protocol, domain, {s: have[s] for s in group}, todo) if todo else {}
             except (PolicyError, ValueError, RuntimeError, KeyError, TypeError) as err:
                 out.problems.append(f"{domain}: its policies do not run ({type(err).__name__}: {err})")
                 continue
-            mismatches = []
             for mode, by_split in again.items():
                 for split, by_seed in by_split.items():
                     for seed, by_idx in by_seed.items():
                         for idx, value in by_idx.items():
-                            out.episodes += 1
-                            want = entry.episodes[mode][domain][split][str(seed)][idx]
-                            if value is None or not abs(value - want) <= RETURN_TOLERANCE * max(1.0, abs(want)):
-                                mismatches.append(
-                                    f"{mode} {split} seed {seed} draw {idx}: re-run {value}, stored {want}"
-                                )
+                            known.setdefault((mode, split, idx), {})[seed] = value
+            mismatches = []
+            for mode, split, idx in sorted(chosen):
+                for seed in group:
+                    value = known[(mode, split, idx)][seed]
+                    out.episodes += 1
+                    want = entry.episodes[mode][domain][split][str(seed)][idx]
+                    if value is None or not abs(value - want) <= RETURN_TOLERANCE * max(1.0, abs(want)):
+                        mismatches.append(f"{mode} {split} seed {seed} draw {idx}: re-run {value}, stored {want}")
             if mismatches:
                 out.problems.append(
                     f"{domain}: {len(mismatches)} re-run episodes do not give the stored returns "
