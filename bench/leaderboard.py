@@ -719,6 +719,7 @@ class Verification:
     sample: int | None
     sample_seed: int
     skipped: dict[str, list[str]] = field(default_factory=dict)
+    entries: dict[str, Entry] = field(default_factory=dict)  # the entries that hold, read once
 
 
 def verify(root: Path, suite: str, sample: int | None = DEFAULT_SAMPLE, sample_seed: int | None = None) -> Verification:
@@ -743,7 +744,8 @@ def verify(root: Path, suite: str, sample: int | None = DEFAULT_SAMPLE, sample_s
             reran[name] = result.episodes
         if result.skipped:
             skipped[name] = result.skipped
-    return Verification(problems, unverified, reran, sample, seed, skipped)
+    held = {n: e for n, e in entries.items() if n not in problems}
+    return Verification(problems, unverified, reran, sample, seed, skipped, held)
 
 
 def _checked(
@@ -1153,9 +1155,7 @@ def render(
     """
     parse_metric(by)
     checked = verify(root, suite, sample)
-    entries_all, _ = read_board(root, suite)
-    entries = {n: e for n, e in entries_all.items() if n not in checked.problems}
-    left_out = checked.problems
+    entries, left_out = checked.entries, checked.problems
     official = official_resolved(suite)
     folder = board_dir(root, suite)
     readme, index = folder / "README.md", folder / "index.html"
