@@ -1,12 +1,10 @@
-"""The actor-critic all three agents share: SB3's SAC with a pluggable regulariser.
+"""The actor-critic all three agents share, as a stable-baselines3 algorithm.
 
-The objective is ``E[sum_t r - coef * cost(s_t, a_t)]``. SAC's cost is ``log pi(a|s)``,
-CLAC's the information ``I(s, a)``; the coefficient is one :class:`Coefficient` object,
-fixed or automatic. Every loss is a pure function of :mod:`algos.losses` (shape-agnostic over
-a leading member axis, so a population can share them). The cost enters in three places,
-marked below with the equation of PAPER.md section 1 they implement: the soft target (or, in
-the paper's SAC-v1 form with a state-value network, the value target), the policy loss, and the
-coefficient loss.
+The objective is ``E[sum_t r - coef * cost(s_t, a_t)]``. What differs between the agents (the
+cost, the exploration, the marginal, MIRL's decay, the logged names) is each one's
+:class:`~algos.definition.Definition`; the coefficient is one :class:`Coefficient` object, fixed or
+automatic; the update is :func:`algos.update.gradient_step`, the same function the population
+trainer runs over K members (this class gives it a one-member view, :class:`_SingleAgent`).
 
 Following sb3_contrib's CrossQ, only ``_setup_model``, ``train``, ``_sample_action`` /
 ``_on_step``, the save hooks and ``_setup_learn`` (for the logger alone, see
@@ -18,11 +16,12 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 import torch as th
 from stable_baselines3 import SAC as SB3SAC
+from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.preprocessing import preprocess_obs
@@ -30,8 +29,10 @@ from stable_baselines3.common.torch_layers import create_mlp
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 
-from algos import losses
+from algos import update
 from algos.coefficient import Coefficient
+from algos.definition import Definition
+from algos.information import Marginal
 
 
 class NonFiniteError(FloatingPointError):
@@ -52,7 +53,7 @@ def silent_logger(model: Any) -> Logger | None:
 
 
 class RegularisedSAC(SB3SAC):
-    """SB3 SAC whose entropy term is replaced by ``coef * cost`` from :meth:`_regulariser`.
+    """SB3 SAC whose entropy term is replaced by ``coef * cost``, the cost its :attr:`definition`'s.
 
     :param value_network: ``False`` (default): SB3's modern form, twin critics with target
         critics and a soft target over ``Q'``. ``True``: the paper's Algorithm 1 (SAC "v1"):
@@ -61,27 +62,44 @@ class RegularisedSAC(SB3SAC):
         Same hidden layers as the critics; observations must be flat boxes.
     Every other parameter is SB3 SAC's (its defaults are already the paper's network settings:
     Adam 3e-4, gamma 0.99, buffer 1e6, 256x256 ReLU, batch 256, tau 0.005, learning_starts 100).
+
+    Its random numbers are drawn as the population trainer draws a member's (docs/agents.md): the
+    warm-up actions and the minibatch indices from ``self.rng`` (``numpy.random.default_rng(seed)``),
+    the policy's noise from ``self.generator`` (a torch generator seeded with ``seed``), MIRL's
+    exploration from ``self.exploration_rng``; ``set_random_seed`` re-seeds the first two. So member k
+    of a population and this agent built with seed k follow the same trajectory (tested).
     """
 
-    #: names under which the coefficient and the mean cost are logged (``train/<name>``)
-    coef_log_name: ClassVar[str] = "coef"
-    cost_log_name: ClassVar[str | None] = None
-
     coefficient: Coefficient
+    marginal: Marginal | None
     value_net: th.nn.Module | None
     value_net_target: th.nn.Module | None
+    rng: np.random.Generator
+    generator: th.Generator
 
     def __init__(self, policy: Any, env: Any, *, value_network: bool = False, **kwargs: Any) -> None:
         init_model = kwargs.pop("_init_setup_model", True)
+        if kwargs.get("use_sde"):
+            raise ValueError(
+                f"{type(self).__name__} does not support use_sde: its cost needs the pre-tanh Gaussian sample "
+                "of the policy, which gSDE does not draw"
+            )
         super().__init__(policy, env, _init_setup_model=False, **kwargs)
         self.value_network = bool(value_network)
         if init_model:
             self._setup_model()
 
-    # --- set-up -----------------------------------------------------------------------------
+    # --- the agent ---------------------------------------------------------------------------
+
+    @property
+    def definition(self) -> Definition:
+        """What makes this agent itself (:mod:`algos.definition`): its cost, exploration and hooks."""
+        raise NotImplementedError
 
     def _make_coefficient(self) -> Coefficient:
         raise NotImplementedError
+
+    # --- set-up -----------------------------------------------------------------------------
 
     def _setup_model(self) -> None:
         OffPolicyAlgorithm._setup_model(self)  # SB3 SAC's own would build its alpha; ours is below
@@ -89,6 +107,11 @@ class RegularisedSAC(SB3SAC):
         self.batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
         self.batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
         self.coefficient = self._make_coefficient()
+        definition = self.definition
+        rate = definition.marginal_rate
+        self.marginal = None if rate is None else Marginal(int(np.prod(self.action_space.shape)), rate, self.device)
+        if definition.explores_with_rng and not hasattr(self, "exploration_rng"):
+            self.exploration_rng = np.random.default_rng(self.seed)
         self.value_net = self.value_net_target = None
         self.value_optimizer: th.optim.Optimizer | None = None
         if self.value_network:
@@ -110,11 +133,25 @@ class RegularisedSAC(SB3SAC):
                 self.value_net.parameters(), lr=self.lr_schedule(1), **self.policy.optimizer_kwargs
             )
 
-    # --- the regulariser ---------------------------------------------------------------------
+    def set_random_seed(self, seed: int | None = None) -> None:
+        """SB3's seeding, plus the agent's own generators (the warm-up, minibatches and the policy's noise)."""
+        super().set_random_seed(seed)
+        self.rng = np.random.default_rng(seed)
+        self.generator = th.Generator(device=self.device)
+        if seed is None:
+            self.generator.seed()
+        else:
+            self.generator.manual_seed(seed)
 
-    def _regulariser(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """Reparameterised actions ``a ~ pi(.|s)`` (squashed) and their cost, shape ``[batch, 1]``."""
-        raise NotImplementedError
+    def _noise(self, batch: int) -> th.Tensor:
+        """``[batch, act]`` standard normal noise from the agent's generator (the reparameterised samples)."""
+        return th.randn(
+            batch,
+            int(np.prod(self.action_space.shape)),
+            generator=self.generator,
+            device=self.device,
+            dtype=self.actor.mu.weight.dtype,
+        )
 
     # --- training ----------------------------------------------------------------------------
 
@@ -126,86 +163,43 @@ class RegularisedSAC(SB3SAC):
 
         logs: dict[str, list[float]] = defaultdict(list)
         for gradient_step in range(gradient_steps):
-            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
-            for name, value in self._gradient_step(replay_data, gradient_step).items():
+            for name, value in self._gradient_step(self._sample_batch(batch_size), gradient_step).items():
                 logs[name].append(value)
         self._n_updates += gradient_steps
 
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         for name, values in logs.items():
             self.logger.record(f"train/{name}", float(np.mean(values)))
-        self._record_extra()
+        for name, value in self.definition.extra_logs(self.marginal).items():
+            self.logger.record(f"train/{name}", float(value.item()))
+
+    def _sample_batch(self, batch_size: int) -> ReplayBufferSamples:
+        """A minibatch, its indices drawn from ``self.rng`` as a population member draws them (SB3's plain
+        replay buffer); another buffer samples itself, with numpy's global generator."""
+        buffer = self.replay_buffer
+        assert buffer is not None
+        if type(buffer) is not ReplayBuffer or buffer.optimize_memory_usage:
+            return buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[return-value]
+        upper = buffer.buffer_size if buffer.full else buffer.pos
+        return buffer._get_samples(self.rng.integers(0, upper, size=batch_size), env=self._vec_normalize_env)
 
     def _gradient_step(self, replay_data: ReplayBufferSamples, gradient_step: int) -> dict[str, float]:
-        """One update of the coefficient, critics, value network (v1 form) and actor; returns the losses."""
-        out: dict[str, float] = {}
-        discounts = replay_data.discounts if replay_data.discounts is not None else self.gamma
-        if self.use_sde:
-            self.actor.reset_noise()
-
-        actions_pi, cost_pi = self._regulariser(replay_data.observations)
-        coef = self.coefficient.value
-        out[self.coef_log_name] = coef.item()
-        if self.cost_log_name is not None:
-            out[self.cost_log_name] = self._finite(cost_pi.mean().item(), self.cost_log_name)
-
-        coef_loss = self.coefficient.loss(cost_pi)  # PAPER 1, automatic coefficient: -log(coef) (cost - budget)
-        if coef_loss is not None:
-            out[f"{self.coef_log_name}_loss"] = self._finite(coef_loss.item(), f"{self.coef_log_name}_loss")
-            self.coefficient.step(coef_loss)
-
-        with th.no_grad():
-            if self.value_net_target is None:
-                next_actions, next_cost = self._regulariser(replay_data.next_observations)
-                next_qs = th.cat(self.critic_target(replay_data.next_observations, next_actions), dim=1)
-                next_q = losses.soft_value(next_qs, coef, next_cost)  # PAPER 1, soft target: min Q'(s', a') - coef cost
-            else:
-                next_q = self._value(self.value_net_target, replay_data.next_observations)  # PAPER 1, v1 form: V'(s')
-            target_q = losses.td_target(replay_data.rewards, replay_data.dones, discounts, next_q)
-        out["target_q"] = self._finite(target_q.mean().item(), "target_q")
-
-        current_q = self.critic(replay_data.observations, replay_data.actions)
-        critic_loss = losses.critic_loss(current_q, target_q)
-        out["critic_loss"] = self._finite(critic_loss.item(), "critic_loss")
-        self.critic.optimizer.zero_grad()
-        critic_loss.backward()
-        self.critic.optimizer.step()
-
-        q_pi = th.cat(self.critic(replay_data.observations, actions_pi), dim=1)
-
-        if self.value_net is not None:
-            assert self.value_optimizer is not None
-            with th.no_grad():
-                value_target = losses.soft_value(
-                    q_pi, coef, cost_pi
-                )  # PAPER 1, v1 form: V(s) <- min Q(s, a) - coef cost
-            value_loss = losses.value_loss(self._value(self.value_net, replay_data.observations), value_target)
-            out["value_loss"] = self._finite(value_loss.item(), "value_loss")
-            self.value_optimizer.zero_grad()
-            value_loss.backward()
-            self.value_optimizer.step()
-
-        actor_loss = losses.policy_loss(coef, cost_pi, losses.min_q(q_pi))  # PAPER 1, policy loss: E[coef cost - min Q]
-        out["actor_loss"] = self._finite(actor_loss.item(), "actor_loss")
-        self.actor.optimizer.zero_grad()
-        actor_loss.backward()
-        self.actor.optimizer.step()
-
-        if gradient_step % self.target_update_interval == 0:
-            if self.value_net is not None and self.value_net_target is not None:
-                polyak_update(self.value_net.parameters(), self.value_net_target.parameters(), self.tau)
-            else:
-                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
-                polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
-        return out
+        """One update of the coefficient, critics, value network (v1 form) and actor
+        (:func:`algos.update.gradient_step`); returns what it logs, under the definition's names (a
+        non-finite value stops training here)."""
+        out = update.gradient_step(_SingleAgent(self), replay_data, gradient_step, self.target_update_interval)
+        names = self.definition.log_names()
+        values = {}
+        for key, value in out.items():
+            values[names.get(key, key)] = self._finite(float(value.reshape(-1)[0].item()), names.get(key, key))
+        if "cost" not in names:  # SAC's log pi: checked, not logged
+            values.pop("cost", None)
+        return values
 
     def _value(self, net: th.nn.Module, obs: th.Tensor) -> th.Tensor:
         """``V(s)``, with the observations preprocessed as SB3's own networks see them (float32: the
         MuJoCo and dm_control domains observe float64)."""
         return net(preprocess_obs(obs, self.observation_space))
-
-    def _record_extra(self) -> None:
-        """Log what a subclass tracks beyond the losses (CLAC: its marginal)."""
 
     def _finite(self, value: float, quantity: str) -> float:
         if not math.isfinite(value):
@@ -229,8 +223,34 @@ class RegularisedSAC(SB3SAC):
     def _sample_action(
         self, learning_starts: int, action_noise: Any = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
-        action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
-        return self._checked_actions(action, buffer_action)
+        """The actions to collect with, drawn as a population member draws them: uniform in ``[-1, 1]``
+        from ``self.rng`` during the warm-up, then the definition's (the marginal first folds in the policy
+        in the states about to be acted in). Returns (environment actions, actions in ``[-1, 1]``)."""
+        if action_noise is not None:
+            raise ValueError(f"{type(self).__name__} explores as its definition says; action_noise is not supported")
+        act = int(np.prod(self.action_space.shape))
+        if self.num_timesteps < learning_starts or self._last_obs is None:
+            scaled = self.rng.uniform(-1.0, 1.0, (n_envs, act)).astype(np.float32)
+        else:
+            definition = self.definition
+            with th.no_grad():
+                obs_tensor, _ = self.policy.obs_to_tensor(self._last_obs)  # type: ignore[arg-type]
+                mean, log_std, _ = self.actor.get_action_dist_params(obs_tensor)
+                definition.observe(self.marginal, mean, th.exp(2.0 * log_std))
+                marginal = None
+                if self.marginal is not None:
+                    marginal = (self.marginal.mean.cpu().numpy(), self.marginal.std.cpu().numpy())
+                scaled = definition.explore(
+                    mean, log_std, lambda: self._noise(n_envs), marginal, getattr(self, "exploration_rng", None)
+                )
+        low = np.asarray(self.action_space.low, dtype=np.float64).reshape(-1)
+        high = np.asarray(self.action_space.high, dtype=np.float64).reshape(-1)
+        action = (low + 0.5 * (scaled + 1.0) * (high - low)).astype(np.float32)  # as the population unscales
+        return self._checked_actions(action.reshape((n_envs, *self.action_space.shape)), scaled)
+
+    def _on_step(self) -> None:
+        super()._on_step()
+        self.definition.after_step(self.coefficient, self.num_timesteps, self.learning_starts, self.n_envs)
 
     def _checked_actions(self, action: np.ndarray, buffer_action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if not np.all(np.isfinite(action)):
@@ -243,7 +263,15 @@ class RegularisedSAC(SB3SAC):
     # --- saving ------------------------------------------------------------------------------
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "coefficient", "value_net", "value_net_target", "value_optimizer"]
+        return [
+            *super()._excluded_save_params(),
+            "coefficient",
+            "marginal",
+            "generator",
+            "value_net",
+            "value_net_target",
+            "value_optimizer",
+        ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts = ["policy", "actor.optimizer", "critic.optimizer"]
@@ -251,4 +279,44 @@ class RegularisedSAC(SB3SAC):
             state_dicts.append("coefficient.optimizer")
         if self.value_net is not None:
             state_dicts += ["value_net", "value_net_target", "value_optimizer"]
-        return state_dicts, ["coefficient.log_value"]
+        variables = ["coefficient.log_value"]
+        if self.marginal is not None:
+            variables += ["marginal.mean", "marginal.var", "marginal.count"]
+        return state_dicts, variables
+
+
+class _SingleAgent:
+    """One agent's networks as :func:`algos.update.gradient_step` sees them (tensors ``[batch, ...]``)."""
+
+    def __init__(self, model: RegularisedSAC) -> None:
+        self.model = model
+        self.definition = model.definition
+        self.coefficient = model.coefficient
+        self.marginal = model.marginal
+        self.gamma = model.gamma
+        self.actor_optimizer = model.actor.optimizer
+        self.critic_optimizer = model.critic.optimizer
+        self.value_optimizer = model.value_optimizer
+
+    def policy(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        mean, log_std, _ = self.model.actor.get_action_dist_params(obs)
+        return mean, log_std
+
+    def noise(self, batch: int) -> th.Tensor:
+        return self.model._noise(batch)
+
+    def critics(self, obs: th.Tensor, actions: th.Tensor, target: bool = False) -> th.Tensor:
+        critic = self.model.critic_target if target else self.model.critic
+        return th.cat(critic(obs, actions), dim=1)
+
+    def value(self, obs: th.Tensor, target: bool = False) -> th.Tensor | None:
+        net = self.model.value_net_target if target else self.model.value_net
+        return None if net is None else self.model._value(net, obs)
+
+    def polyak(self) -> None:
+        model = self.model
+        if model.value_net is not None and model.value_net_target is not None:
+            polyak_update(model.value_net.parameters(), model.value_net_target.parameters(), model.tau)
+        else:
+            polyak_update(model.critic.parameters(), model.critic_target.parameters(), model.tau)
+            polyak_update(model.batch_norm_stats, model.batch_norm_stats_target, 1.0)

@@ -16,7 +16,12 @@ from algos import losses
 
 
 class Coefficient:
-    """A fixed coefficient (``spec`` a float) or an automatic one (``"auto"`` / ``"auto_<init>"``)."""
+    """A fixed coefficient (``spec`` a float) or an automatic one (``"auto"`` / ``"auto_<init>"``).
+
+    ``log_value`` has shape ``(1,)`` for one agent; :meth:`stack` makes one of K members, ``[K, 1, 1]``,
+    which broadcasts against per-member costs ``[K, batch, 1]``. Either way :meth:`loss` returns one loss
+    per member and :meth:`step` moves each member's coefficient by its own gradient (Adam is elementwise).
+    """
 
     def __init__(self, spec: float | str, budget: float | None, lr: float, device: th.device | str = "cpu") -> None:
         self.spec = spec
@@ -38,6 +43,20 @@ class Coefficient:
             self.log_value = th.full((1,), math.log(value) if value > 0 else -math.inf, device=device)
             self.optimizer = None
 
+    @classmethod
+    def stack(cls, coefficients: list[Coefficient], device: th.device | str = "cpu") -> Coefficient:
+        """K agents' coefficients as one of K members (``log_value`` ``[K, 1, 1]``, each its agent's value)."""
+        first = coefficients[0]
+        out = cls.__new__(cls)
+        out.spec, out.budget = first.spec, first.budget
+        out.log_value = th.stack([c.log_value.detach().reshape(1, 1) for c in coefficients]).to(device)
+        out.optimizer = None
+        if first.automatic:
+            assert first.optimizer is not None
+            out.log_value.requires_grad_(True)
+            out.optimizer = th.optim.Adam([out.log_value], lr=first.optimizer.param_groups[0]["lr"])
+        return out
+
     @property
     def automatic(self) -> bool:
         return self.optimizer is not None
@@ -48,15 +67,19 @@ class Coefficient:
         return th.exp(self.log_value.detach())
 
     def loss(self, cost: th.Tensor) -> th.Tensor | None:
-        """``-log(coef) * (cost - budget)``, averaged; ``None`` for a fixed coefficient."""
+        """``-log(coef) * (cost - budget)`` per member, the cost ``[..., batch, 1]``; ``None`` when fixed."""
         if self.optimizer is None:
             return None
-        return losses.coefficient_loss(self.log_value, cost.reshape(-1, 1), self.budget)  # one agent: [batch, 1]
+        assert self.budget is not None
+        if self.log_value.dim() == 1:  # one agent: its costs as a batch [batch, 1]
+            cost = cost.reshape(-1, 1)
+        return losses.coefficient_loss(self.log_value, cost, self.budget)
 
     def step(self, loss: th.Tensor) -> None:
+        """One Adam step on the members' losses (their sum: each member gets exactly its own gradient)."""
         assert self.optimizer is not None
         self.optimizer.zero_grad()
-        loss.backward()
+        loss.sum().backward()
         self.optimizer.step()
 
     def scale(self, factor: float) -> None:

@@ -52,34 +52,59 @@ def update_marginal(
 
 
 class Marginal:
-    """The marginal action distribution: a diagonal Gaussian over pre-tanh actions.
+    """The marginal action distribution: a diagonal Gaussian over pre-tanh actions, per member.
 
-    It starts at the first ``(mu, sigma^2)`` it is given (an all-zero start would give log
-    density ``-inf``), then follows :func:`update_marginal`. Its tensors (``mean``, ``var``,
-    ``count``) are saved and loaded with the model.
+    ``members=None`` is one agent's marginal (``mean`` and ``var`` shaped ``[action_dim]``, ``count`` a
+    scalar); ``members=K`` holds K members' side by side (``[K, action_dim]``, ``[K]``), as the
+    population trainer keeps them. Each starts at the first ``(mu, sigma^2)`` it is given (an all-zero
+    start would give log density ``-inf``), then follows :func:`update_marginal`. Its tensors
+    (``mean``, ``var``, ``count``) are saved and loaded with the model.
     """
 
-    def __init__(self, action_dim: int, rate: float, device: th.device | str = "cpu") -> None:
+    def __init__(
+        self,
+        action_dim: int,
+        rate: float,
+        device: th.device | str = "cpu",
+        members: int | None = None,
+        dtype: th.dtype | None = None,
+    ) -> None:
         if not 0.0 < rate <= 1.0:
             raise ValueError(f"marginal_lr must be in (0, 1]; got {rate}")
         self.rate = rate
-        self.mean = th.zeros(action_dim, device=device)
-        self.var = th.ones(action_dim, device=device)
-        self.count = th.zeros((), dtype=th.long, device=device)
+        lead = () if members is None else (members,)
+        self.mean = th.zeros((*lead, action_dim), device=device, dtype=dtype)
+        self.var = th.ones((*lead, action_dim), device=device, dtype=dtype)
+        self.count = th.zeros(lead, dtype=th.long, device=device)
+
+    @classmethod
+    def stack(cls, marginals: list[Marginal], device: th.device | str = "cpu") -> Marginal:
+        """K agents' marginals as one of K members (each member's values exactly its agent's)."""
+        first = marginals[0]
+        out = cls(first.mean.shape[-1], first.rate, device, members=len(marginals), dtype=first.mean.dtype)
+        out.mean = th.stack([m.mean for m in marginals]).to(device)
+        out.var = th.stack([m.var for m in marginals]).to(device)
+        out.count = th.stack([m.count for m in marginals]).to(device)
+        return out
 
     @property
     def started(self) -> bool:
-        return bool(self.count.item() > 0)
+        """Whether every member has seen a state."""
+        return bool((self.count > 0).all().item())
 
     def update(self, mean: th.Tensor, var: th.Tensor) -> None:
-        """Fold in the policy's pre-tanh mean and variance in one visited state (shape ``[action_dim]``)."""
+        """Fold in the policy's pre-tanh mean and variance in one visited state per member (shaped as ``mean``)."""
         mean, var = mean.detach().reshape(self.mean.shape), var.detach().reshape(self.var.shape)
-        if self.started:
-            self.mean, self.var = update_marginal(self.mean, self.var, mean, var, self.rate)
-        else:
-            self.mean, self.var = mean.clone(), var.clone()
-        self.count += 1
+        started = (self.count > 0).unsqueeze(-1)
+        new_mean, new_var = update_marginal(self.mean, self.var, mean, var, self.rate)
+        self.mean = th.where(started, new_mean, mean)
+        self.var = th.where(started, new_var, var)
+        self.count = self.count + 1
 
     @property
     def std(self) -> th.Tensor:
         return self.var.sqrt()
+
+    def member(self, k: int) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Member ``k``'s ``(mean, var, count)``, copies (what one agent's marginal holds)."""
+        return self.mean[k].detach().clone(), self.var[k].detach().clone(), self.count[k].detach().clone()

@@ -12,10 +12,8 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-import torch as th
-
 from algos.clac import CLAC
+from algos.definition import DecayingInformation, Definition
 
 
 class MIRL(CLAC):
@@ -35,25 +33,6 @@ class MIRL(CLAC):
         self.epsilon = epsilon
         super().__init__(policy, env, **kwargs)
 
-    def _setup_model(self) -> None:
-        super()._setup_model()
-        if not hasattr(self, "exploration_rng"):
-            self.exploration_rng = np.random.default_rng(self.seed)
-
-    def _on_step(self) -> None:
-        super()._on_step()
-        if self.num_timesteps > self.learning_starts:
-            self.coefficient.scale((1.0 - self.beta_decay) ** self.n_envs)
-
-    def _sample_action(
-        self, learning_starts: int, action_noise: Any = None, n_envs: int = 1
-    ) -> tuple[np.ndarray, np.ndarray]:
-        moments = self._update_marginal()
-        if moments is None:  # warm-up: SB3's uniform random actions
-            return super(CLAC, self)._sample_action(learning_starts, action_noise, n_envs)
-        mean, _ = moments
-        greedy = th.tanh(mean).cpu().numpy()
-        u = self.exploration_rng.normal(self.marginal.mean.cpu().numpy(), self.marginal.std.cpu().numpy(), greedy.shape)
-        explore = self.exploration_rng.random(n_envs) < self.epsilon
-        scaled = np.where(explore[:, None], np.tanh(u), greedy).astype(np.float32)
-        return self._checked_actions(self.policy.unscale_action(scaled), scaled)
+    @property
+    def definition(self) -> Definition:
+        return DecayingInformation(self.marginal_lr, self.beta_decay, self.epsilon)

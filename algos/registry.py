@@ -22,6 +22,9 @@ AgentFactory = Callable[..., BaseAlgorithm]
 
 BUILTIN: dict[str, type[BaseAlgorithm]] = {"clac": CLAC, "sac": SAC, "mirl": MIRL}
 
+#: each built-in agent's coefficient parameter (what a suite's per-domain ``coef`` sets)
+COEF_PARAM: dict[str, str] = {"sac": "ent_coef", "clac": "mut_inf_coef", "mirl": "mut_inf_coef"}
+
 
 def _plugins() -> dict[str, Any]:
     return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name not in BUILTIN}

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
-import torch as th
 
 from algos.base import RegularisedSAC
 from algos.coefficient import Coefficient
+from algos.definition import Definition, Entropy
 
 
 class SAC(RegularisedSAC):
@@ -24,11 +24,9 @@ class SAC(RegularisedSAC):
         2.0 for N-chain / Ant / pendulum) or ``"auto"`` / ``"auto_<init>"`` (tuned to
         ``target_entropy``). Default 0.2.
     :param target_entropy: the entropy target of the automatic alpha; ``"auto"`` is ``-dim(A)``
-    :param value_network: see :class:`~algos.base.RegularisedSAC`
-    :param kwargs: every other stable-baselines3 ``SAC`` parameter
+    :param value_network: the paper's state-value form, or SB3's (see :class:`~algos.base.RegularisedSAC`)
+    :param kwargs: any other argument of stable-baselines3's ``SAC``
     """
-
-    coef_log_name: ClassVar[str] = "ent_coef"
 
     def __init__(
         self,
@@ -50,6 +48,6 @@ class SAC(RegularisedSAC):
         # SB3's alpha loss -log(alpha) (log pi + H_target): cost log pi, budget -H_target
         return Coefficient(self.ent_coef, -self.target_entropy, self.lr_schedule(1), self.device)
 
-    def _regulariser(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        actions, log_prob = self.actor.action_log_prob(obs)
-        return actions, log_prob.reshape(-1, 1)
+    @property
+    def definition(self) -> Definition:
+        return Entropy()

@@ -144,28 +144,19 @@ def restore_buffer(buffer: Any, arrays: dict[str, np.ndarray], position: dict[st
 # --- writing and reading -------------------------------------------------------------------------
 
 
-def _is_population(agent: Any) -> bool:
-    from algos.population import Population
-
-    return isinstance(agent, Population)
-
-
-def save(root: Path, chunk: int, agent: Any, progress: dict[str, Any]) -> Path:
+def save(root: Path, chunk: int, trainer: Any, progress: dict[str, Any]) -> Path:
     """Write chunk ``chunk``'s checkpoint atomically (a temporary folder renamed into place).
 
-    ``agent`` is an SB3 agent or an :class:`algos.population.Population` (its stacked tensors, its
-    members' generator states and their buffers ``[K, rows, ...]``, in the same four files).
+    ``trainer`` is a :class:`bench.trainers.Trainer`: its ``state()`` gives the four parts (an SB3
+    agent's state dicts and plain attributes, or a population's stacked tensors and its members'
+    generator states; the replay rows and their position), written to the same four files.
     """
     import torch as th
 
     tmp = root / f"chunk-{chunk}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    if _is_population(agent):
-        tensors, attributes, arrays, position = agent.state()
-    else:
-        tensors, attributes = agent_state(agent)
-        arrays, position = buffer_arrays(agent.replay_buffer)
+    tensors, attributes, arrays, position = trainer.state()
     th.save(tensors, tmp / STATE)
     with (tmp / REPLAY).open("wb") as f:
         np.savez(f, **arrays)
@@ -212,12 +203,7 @@ def _read(path: Path, agent: Any) -> dict[str, Any]:
         impossible = _impossible(progress, path, agent)
         if impossible:
             raise CheckpointError(f"it holds impossible values: {impossible}")
-        if _is_population(agent):
-            agent.restore(tensors, progress["attributes"], arrays, progress["buffer"] if arrays is not None else None)
-        else:
-            restore_agent(agent, tensors, progress["attributes"])
-            if arrays is not None:
-                restore_buffer(agent.replay_buffer, arrays, progress["buffer"])
+        agent.restore(tensors, progress["attributes"], arrays, progress["buffer"] if arrays is not None else None)
         progress["has_replay"] = REPLAY in expected
     except CheckpointError:
         raise
@@ -241,12 +227,10 @@ def _impossible(progress: Any, path: Path, agent: Any) -> str | None:
         return f"chunk {progress.get('chunk')!r} in the folder {path.name}"
     timesteps = progress.get("timesteps")
     attributes = progress["attributes"]
-    counted = (
-        attributes.get("num_timesteps") if _is_population(agent) else attributes.get("plain", {}).get("num_timesteps")
-    )
+    counted = agent.counted_timesteps(attributes)
     if not _count(timesteps) or (counted is not None and counted != timesteps):
         return f"timesteps {timesteps!r} (the agent's counter: {counted!r})"
-    size = agent.buffer_size if _is_population(agent) else agent.replay_buffer.buffer_size
+    size = agent.buffer_size
     position = progress.get("buffer")
     if not isinstance(position, dict):
         return "no buffer position"
@@ -279,10 +263,11 @@ def set_aside(path: Path) -> Path:
 
 
 def load_latest(root: Path, make_agent: Any) -> tuple[Any, Loaded | None]:
-    """The agent resumed from the newest checkpoint that loads, or a new one (``None``) if none does.
+    """The trainer resumed from the newest checkpoint that loads, or a new one (``None``) if none does.
 
-    ``make_agent()`` builds the agent from the run's suite; each candidate checkpoint gets a fresh
-    one, so a half-restored agent never survives a failed load. Anything set aside is in the notes.
+    ``make_agent()`` builds the trainer (:mod:`bench.trainers`) from the run's suite; each candidate
+    checkpoint gets a fresh one, so a half-restored trainer never survives a failed load. Anything set aside
+    is in the notes.
     """
     notes: list[str] = []
     for chunk, path in reversed(_chunks(root)):

@@ -23,7 +23,7 @@ from rich.console import Console
 from rich.table import Table
 
 from bench import runner
-from bench.suite import Job, Plan, PopulationJob
+from bench.plan import Job, Plan, PopulationJob
 
 CALIBRATION_STEPS = 60  # measured steps after the warm-up
 CALIBRATION_MEMBERS = 8

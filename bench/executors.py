@@ -29,7 +29,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from bench.suite import Job, PopulationJob
+from bench.plan import Job, PopulationJob
 
 EXECUTORS = ("local", "ray")
 Outcome = dict[str, Any]

@@ -20,7 +20,6 @@ finite is kept as a failed episode with its reason, not scored.
 from __future__ import annotations
 
 import contextlib
-import copy
 import math
 import sys
 import time
@@ -30,30 +29,15 @@ from typing import Any
 
 import numpy as np
 
-from algos.base import NonFiniteError, silent_logger
-from bench import checkpoints, traces
-from bench.suite import Job, PopulationJob
+from algos.base import NonFiniteError
+from bench import checkpoints, traces, trainers
+from bench.plan import Job, PopulationJob
+from bench.trainers import Trainer, chunk_seed, set_block
 from domains.splits import stream_seed
 
+__all__ = ["chunk_seed", "evaluate", "evaluate_agent", "run_job", "run_population", "set_block", "train"]
+
 MAX_EVAL_STEPS = 1000  # PAPER.md 4: one episode of at most 1000 steps per draw
-
-
-def chunk_seed(seed: int, chunk: int) -> int:
-    return int(stream_seed(seed, chunk, "capbench/chunk").generate_state(1)[0] % (2**31 - 1))
-
-
-def _checkpoint_dir(run_dir: Path, job: Job) -> Path:
-    return run_dir / "checkpoints" / job.job_id
-
-
-def _train_env(job: Job) -> tuple[Any, Any]:
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    import domains
-
-    env = domains.make(job.domain, split="train", seed=job.seed)
-    return env, DummyVecEnv([lambda: Monitor(env)])
 
 
 def _check_curve(curve: list, job: Job) -> None:
@@ -81,15 +65,6 @@ def _block_warmup(agent: Any, job: Job, chunk: int) -> Iterator[None]:
         yield
     finally:
         agent.learning_starts = starts
-
-
-def _set_block(env: Any, job: Job, chunk: int) -> None:
-    """N-chain: the hidden values of the block this chunk belongs to (block 0: those of make(seed))."""
-    if job.blocks <= 1:
-        return
-    block = chunk * job.blocks // job.chunks
-    if block > 0:
-        env.unwrapped.resample(np.random.default_rng(stream_seed(job.seed, block, "capbench/block")))
 
 
 def _resume_point(
@@ -136,64 +111,73 @@ def _log_checkpoint(unit_id: str, chunk: int, chunks: int, timesteps: int, start
     _log(unit_id, f"checkpoint {chunk + 1}/{chunks} at step {timesteps}, {time.perf_counter() - started:.0f} s")
 
 
-def train(job: Job, run_dir: Path, notes: list[str] | None = None) -> tuple[Any, list, float]:
-    """Train (or resume) a job's agent; returns the agent, its training curve and the wall time spent.
+def train(
+    unit: Job | PopulationJob, run_dir: Path, notes: list[str] | None = None
+) -> tuple[Trainer, list[list[list[float]]], float]:
+    """Train (or resume) a unit, one job or a population job, chunk by chunk; returns its trainer
+    (:mod:`bench.trainers`), each member's training curve and the wall time spent.
 
-    What happened to damaged checkpoints (set aside, and where training resumed) is appended to
-    ``notes``. With tracing on (``job.trace > 0``) it also writes ``traces/<job>-train.rrd``: the
-    curve and the agent's logged quantities, sampled at most about MAX_TRAINING_POINTS times.
+    Every chunk starts the same way whether or not the process resumed from a checkpoint: the chunk's
+    seeds (:func:`chunk_seed`), its N-chain block, a new episode. After every chunk the trainer's state
+    is checkpointed. What happened to damaged checkpoints (set aside, and where training resumed) is
+    appended to ``notes``. With tracing on (``job.trace > 0``) it also writes
+    ``traces/<job>-training.rrd`` per member: the curve and the agent's logged quantities, sampled at
+    most about MAX_TRAINING_POINTS times.
     """
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    import algos
-
     notes = [] if notes is None else notes
     worker_torch()
-    env, venv = _train_env(job)
-    root = _checkpoint_dir(run_dir, job)
-    curve: list[list[float]] = []
-    samples: list = []
-    every = max(1, job.steps // traces.MAX_TRAINING_POINTS)
+    jobs = unit.jobs if isinstance(unit, PopulationJob) else (unit,)
+    first_job = jobs[0]
+    build = trainers.builder(unit)
+    root = run_dir / "checkpoints" / unit.job_id
+    curves: list[list[list[float]]] = [[] for _ in jobs]
+    samples: list[list] = [[] for _ in jobs]  # the agents' logged quantities, with tracing on
+    every = max(1, first_job.steps // traces.MAX_TRAINING_POINTS)
 
-    class Curve(BaseCallback):
-        def _on_step(self) -> bool:
-            for info in self.locals["infos"]:
-                if "episode" in info:
-                    curve.append([self.num_timesteps, float(info["episode"]["r"]), int(info["episode"]["l"])])
-            if job.trace:
-                traces.sample_logger(self.model, samples, every)
-            return True
+    trainer, loaded = checkpoints.load_latest(root, build)
+    first, progress, rebuild = _resume_point(loaded, unit.job_id, first_job.chunks, notes)
+    if rebuild:
+        trainer = build()
+    if progress is not None:
+        curves, samples = _progress_curves(progress, len(jobs))
+        if (note := trainer.resume_note(progress)) is not None:
+            notes.append(f"{unit.job_id}: {note}")
+
+    def on_episode(k: int, timestep: int, episode_return: float, length: int) -> None:
+        curves[k].append([timestep, episode_return, length])
+
+    def on_step(timestep: int) -> None:
+        if first_job.trace and (not samples[0] or timestep - samples[0][-1][0] >= every):
+            logs = trainer.logs()
+            if logs[0]:
+                for k, values in enumerate(logs):
+                    samples[k].append([timestep, values])
 
     start = time.perf_counter()
+    per_chunk = first_job.steps // first_job.chunks
+    for chunk in range(first, first_job.chunks):
+        steps = per_chunk if chunk < first_job.chunks - 1 else first_job.steps - per_chunk * (first_job.chunks - 1)
+        trainer.start_chunk(chunk)
+        with _block_warmup(trainer, first_job, chunk):
+            trainer.learn(steps, on_episode, on_step)
+        for job, curve in zip(jobs, curves, strict=True):
+            _check_curve(curve, job)
+        progress = {"timesteps": trainer.num_timesteps, "curves": curves, "samples": samples, "draws": trainers.DRAWS}
+        checkpoints.save(root, chunk, trainer, progress)
+        _log_checkpoint(unit.job_id, chunk, first_job.chunks, trainer.num_timesteps, start)
+    trainer.finish()
+    for job, curve, sampled in zip(jobs, curves, samples, strict=True):
+        if job.trace:
+            traces.write_training(run_dir / "traces" / f"{job.job_id}-training.rrd", job.job_id, curve, sampled)
+    return trainer, curves, time.perf_counter() - start
 
-    def build() -> Any:  # from the run's suite, never from anything a checkpoint names
-        return algos.make(job.agent, venv, seed=job.seed, **copy.deepcopy(job.agent_kwargs))
 
-    agent, loaded = checkpoints.load_latest(root, build)
-    first, progress, rebuild = _resume_point(loaded, job.job_id, job.chunks, notes)
-    if rebuild:
-        agent = build()
-    if (logger := silent_logger(agent)) is not None:  # a plug-in's SB3 logger would litter /tmp
-        agent.set_logger(logger)
-    if progress is not None:
-        curve.extend(progress["curve"])
-        samples.extend(progress.get("samples", []))
-    per_chunk = job.steps // job.chunks
-    for chunk in range(first, job.chunks):
-        steps = per_chunk if chunk < job.chunks - 1 else job.steps - per_chunk * (job.chunks - 1)
-        agent.set_random_seed(chunk_seed(job.seed, chunk))
-        agent._last_obs = None  # a new episode at every chunk start, resumed or not
-        _set_block(env, job, chunk)
-        with _block_warmup(agent, job, chunk):
-            agent.learn(steps, callback=Curve(), reset_num_timesteps=chunk == 0)
-        _check_curve(curve, job)
-        checkpoints.save(root, chunk, agent, {"timesteps": agent.num_timesteps, "curve": curve, "samples": samples})
-        _log_checkpoint(job.job_id, chunk, job.chunks, agent.num_timesteps, start)
-    if job.trace:
-        traces.write_training(run_dir / "traces" / f"{job.job_id}-training.rrd", job.job_id, curve, samples)
-    if job.blocks > 1:  # evaluate "train" on the final block's chain
-        _set_block(env, job, job.chunks - 1)
-    return agent, curve, time.perf_counter() - start
+def _progress_curves(progress: dict[str, Any], members: int) -> tuple[list, list]:
+    """The members' curves and samples from a progress record; a per-job checkpoint written before the
+    trainers shared one format holds ``curve`` and a flat ``samples`` list."""
+    if "curve" in progress:
+        return [progress["curve"]], [progress.get("samples", [])]
+    return progress["curves"], progress.get("samples", [[] for _ in range(members)])
 
 
 def noise_seed(eval_seed: int, split: str, idx: int) -> int:
@@ -201,43 +185,66 @@ def noise_seed(eval_seed: int, split: str, idx: int) -> int:
     return int(stream_seed(eval_seed, split, idx, "capbench/eval-noise").generate_state(1)[0])
 
 
-def evaluate(
-    agent: Any, job: Job, train_env: Any, run_dir: Path | None = None, notes: list[str] | None = None
-) -> list[dict[str, Any]]:
-    """One episode per manifest draw of every split, in each of the job's evaluation modes.
+def evaluate(trainer: Any, run_dir: Path | None = None, notes: list[str] | None = None) -> list[list[dict[str, Any]]]:
+    """One episode per manifest draw of every split, in each of the jobs' evaluation modes, for every
+    member of a trained unit at once (each member's list of episodes).
 
-    The agent's actor is exported as data (:func:`algos.policy.export`), written to
-    ``policies/<job>.npz`` and evaluated from there (:class:`algos.policy.PolicyStack`, the arithmetic
-    the population trainer and ``bench leaderboard verify`` use): ``deterministic`` is the policy's mean
-    action, ``stochastic`` a sample ``mean + std * eps`` with ``eps`` from a torch generator seeded from
-    the draw (:func:`noise_seed`), so the episode is reproducible and every agent meets the same draw
-    with the same noise stream. An agent capbench cannot export is evaluated through its own
-    ``predict(obs, deterministic)`` (torch's global generator seeded the same way), and a note says its
-    run keeps no policies. The first ``job.trace`` episodes of each split are traced (deterministic mode).
+    The members' actors are taken as data (``trainer.policies()``: :func:`algos.policy.export` for an
+    SB3 model, :meth:`Population.policies <algos.population.Population.policies>` for a population),
+    written to ``policies/<job>.npz`` and evaluated from there together (:class:`algos.policy.PolicyStack`,
+    one stacked float32 forward per step, the arithmetic ``bench leaderboard verify`` uses):
+    ``deterministic`` is the policy's mean action, ``stochastic`` a sample ``mean + std * eps`` with
+    ``eps`` from a torch generator seeded from the draw (:func:`noise_seed`), so the episode is
+    reproducible and every agent meets the same draw with the same noise stream. An agent capbench
+    cannot export is evaluated through its own ``predict(obs, deterministic)`` (torch's global generator
+    seeded the same way), and a note says its run keeps no policies. The first ``job.trace`` episodes of
+    each split are traced (deterministic mode), their policy statistics from the member's SB3 model.
     """
     import torch as th
 
     from algos import policy as policies_data
     from bench import policies
 
-    envs = _eval_envs((job,), [train_env])
+    jobs, models = trainer.jobs, trainer.models
+    envs = _eval_envs(jobs, trainer.envs)
     try:
-        exported = policies_data.export(agent)
+        members = trainer.policies()
     except policies_data.PolicyError as err:
         if notes is not None:
-            notes.append(
+            notes.extend(
                 f"{job.job_id}: evaluated through the agent's own predict(); capbench cannot keep its policy as "
                 f"data ({err}), so leaderboard entries of this run are unverified"
+                for job in jobs
             )
 
         def act(obs: list, deterministic: bool) -> list[np.ndarray]:
-            return [agent.predict(obs[0], deterministic=deterministic)[0]]
+            return [m.predict(o, deterministic=deterministic)[0] for m, o in zip(models, obs, strict=True)]
 
-        return _evaluate((job,), envs, act, th.manual_seed, [agent], run_dir)[0]
+        return _evaluate(jobs, envs, act, th.manual_seed, models, run_dir)
     if run_dir is not None:
-        policies.write(run_dir, job.job_id, exported)
-    stack = policies_data.PolicyStack([exported])
-    return _evaluate((job,), envs, stack_actor(stack, envs), stack.seed_noise_all, [agent], run_dir)[0]
+        for job, member in zip(jobs, members, strict=True):
+            policies.write(run_dir, job.job_id, member)
+    stack = policies_data.PolicyStack(members)
+    return _evaluate(jobs, envs, stack_actor(stack, envs), stack.seed_noise_all, models, run_dir)
+
+
+class _Trained:
+    """A trained SB3 agent seen as a one-member trainer, for :func:`evaluate`."""
+
+    def __init__(self, agent: Any, job: Job, train_env: Any) -> None:
+        self.jobs, self.models, self.envs = (job,), [agent], [train_env]
+
+    def policies(self) -> list[Any]:
+        from algos import policy
+
+        return [policy.export(self.models[0])]
+
+
+def evaluate_agent(
+    agent: Any, job: Job, train_env: Any, run_dir: Path | None = None, notes: list[str] | None = None
+) -> list[dict[str, Any]]:
+    """:func:`evaluate` of one trained SB3 agent (its episodes)."""
+    return evaluate(_Trained(agent, job, train_env), run_dir, notes)[0]
 
 
 def stack_actor(stack: Any, envs: list) -> Callable[[list, bool], list[np.ndarray]]:
@@ -355,149 +362,34 @@ def _evaluate(
     return episodes
 
 
-def run_job(job_data: dict[str, Any], run_dir: str) -> dict[str, Any]:
-    """The worker's entry point (local pool or Ray): plain data in, plain data out."""
-    job = Job.from_dict(job_data)
+def _run(unit: Job | PopulationJob, run_dir: str) -> list[dict[str, Any]]:
+    """Train and evaluate a unit; one result per member (its steps, wall time, curve, episodes, notes)."""
     notes: list[str] = []
-    agent, curve, wall = train(job, Path(run_dir), notes)
+    trainer, curves, train_wall = train(unit, Path(run_dir), notes)
+    _log(unit.job_id, "trained; evaluating")
     start = time.perf_counter()
-    _log(job.job_id, "trained; evaluating")
-    episodes = evaluate(agent, job, agent.env.envs[0].env, Path(run_dir), notes)
-    return {
-        "job_id": job.job_id,
-        "steps": int(agent.num_timesteps),
-        "wall_s": wall + time.perf_counter() - start,
-        "curve": curve,
-        "episodes": episodes,
-        "notes": notes,
-    }
+    evaluated = evaluate(trainer, Path(run_dir), notes)
+    wall = (train_wall + time.perf_counter() - start) / len(trainer.jobs)
+    return [
+        {
+            "job_id": job.job_id,
+            "steps": trainer.num_timesteps,
+            "wall_s": wall,
+            "curve": curve,
+            "episodes": episodes,
+            "notes": notes if k == 0 else [],
+        }
+        for k, (job, curve, episodes) in enumerate(zip(trainer.jobs, curves, evaluated, strict=True))
+    ]
 
 
-# --- population jobs ------------------------------------------------------------------------------
-
-
-def train_population(pjob: PopulationJob, run_dir: Path, notes: list[str] | None = None) -> tuple[Any, list, list]:
-    """Train (or resume) a population job: its members' seeds together, chunk by chunk as :func:`train` does.
-
-    Each member keeps what its per-job run would have: its own train-split environment seeded by its
-    seed, its chunk seeds (``chunk_seed(seed, chunk)`` re-seeds its generators and starts a new
-    episode), its N-chain blocks and block warm-up. The whole population is checkpointed after
-    every chunk, in the same data-only format. Returns the population, its members' SB3 models (built
-    from the job, filled by ``export`` after training) and their environments.
-    """
-
-    import algos
-    import domains
-    from algos.population import Population
-
-    notes = [] if notes is None else notes
-    worker_torch()
-    jobs = pjob.jobs
-    first_job = jobs[0]
-    envs = [domains.make(j.domain, split="train", seed=j.seed) for j in jobs]
-    root = run_dir / "checkpoints" / pjob.job_id
-    curves: list[list[list[float]]] = [[] for _ in jobs]
-    samples: list[list] = [[] for _ in jobs]  # the agents' logged quantities, with tracing on
-    every = max(1, first_job.steps // traces.MAX_TRAINING_POINTS)
-
-    built: dict[str, list] = {}
-
-    def build() -> Any:  # from the run's suite, never from anything a checkpoint names
-        models = [
-            algos.make(j.agent, env, seed=j.seed, **copy.deepcopy(j.agent_kwargs))
-            for j, env in zip(jobs, envs, strict=True)
-        ]
-        population = Population(models, precision=pjob.precision, device=pjob.device)
-        for m in models:
-            m.replay_buffer = None  # the population holds the members' buffers
-        built["models"] = models  # the members of the population returned last, the one that trains
-        return population
-
-    population, loaded = checkpoints.load_latest(root, build)
-    first, progress, rebuild = _resume_point(loaded, pjob.job_id, first_job.chunks, notes)
-    if rebuild:
-        population = build()
-    if progress is not None:
-        curves = progress["curves"]
-        samples = progress.get("samples", samples)
-
-    def on_episode(k: int, timestep: int, episode_return: float, length: int) -> None:
-        curves[k].append([timestep, episode_return, length])
-
-    def on_step(timestep: int) -> None:
-        if first_job.trace and (not samples[0] or timestep - samples[0][-1][0] >= every):
-            logs = population.logs()
-            if logs[0]:
-                for k, values in enumerate(logs):
-                    samples[k].append([timestep, values])
-
-    start = time.perf_counter()
-    per_chunk = first_job.steps // first_job.chunks
-    for chunk in range(first, first_job.chunks):
-        steps = per_chunk if chunk < first_job.chunks - 1 else first_job.steps - per_chunk * (first_job.chunks - 1)
-        seeds = [chunk_seed(j.seed, chunk) for j in jobs]
-        population.seed(seeds)
-        for env, job in zip(envs, jobs, strict=True):
-            _set_block(env, job, chunk)
-        population.start_episodes(envs, seeds)  # a new episode at every chunk start, resumed or not
-        with _block_warmup(population, first_job, chunk):
-            population.learn(envs, steps, on_episode=on_episode, on_step=on_step)
-        for job, curve in zip(jobs, curves, strict=True):
-            _check_curve(curve, job)
-        progress = {"timesteps": population.num_timesteps, "curves": curves, "samples": samples}
-        checkpoints.save(root, chunk, population, progress)
-        _log_checkpoint(pjob.job_id, chunk, first_job.chunks, population.num_timesteps, start)
-    models = built["models"]
-    for k, job in enumerate(jobs):
-        population.export(k, models[k])
-        if job.blocks > 1:  # evaluate "train" on the final block's chain
-            _set_block(envs[k], job, job.chunks - 1)
-        if job.trace:
-            traces.write_training(run_dir / "traces" / f"{job.job_id}-training.rrd", job.job_id, curves[k], samples[k])
-    return population, models, list(zip(envs, curves, strict=True))
+def run_job(job_data: dict[str, Any], run_dir: str) -> dict[str, Any]:
+    """The worker's entry point for one job (local pool or Ray): plain data in, plain data out."""
+    return _run(Job.from_dict(job_data), run_dir)[0]
 
 
 def run_population(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
     """A population job's entry point in a worker: one result per member, each as :func:`run_job` gives it."""
     pjob = PopulationJob.from_dict(data)
-    notes: list[str] = []
-    start = time.perf_counter()
-    population, models, members = train_population(pjob, Path(run_dir), notes)
-    train_wall = time.perf_counter() - start
-    _log(pjob.job_id, "trained; evaluating")
-    t0 = time.perf_counter()
-    evaluated = evaluate_population(population, models, pjob.jobs, [env for env, _ in members], Path(run_dir))
-    eval_wall = time.perf_counter() - t0
-    results = []
-    for job, episodes, (_, curve) in zip(pjob.jobs, evaluated, members, strict=True):
-        results.append(
-            {
-                "job_id": job.job_id,
-                "steps": int(population.num_timesteps),
-                "wall_s": (train_wall + eval_wall) / len(pjob.jobs),
-                "curve": curve,
-                "episodes": episodes,
-                "notes": notes if not results else [],
-            }
-        )
+    results = _run(pjob, run_dir)
     return {"job_id": pjob.job_id, "members": results, "steps": sum(r["steps"] for r in results)}
-
-
-def evaluate_population(
-    population: Any, models: list, jobs: tuple[Job, ...], train_envs: list, run_dir: Path | None = None
-) -> list[list[dict[str, Any]]]:
-    """:func:`evaluate` for every member at once: the members' actors, exported as data and written to
-    ``policies/<job>.npz``, evaluated together (one stacked float32 forward per step, the arithmetic of
-    :meth:`Population.predict <algos.population.Population.predict>`); a traced episode's policy
-    statistics come from the member's exported model. Each member's noise stream starts from the draw.
-    """
-    from algos.policy import PolicyStack
-    from bench import policies
-
-    members = population.policies()
-    if run_dir is not None:
-        for job, member in zip(jobs, members, strict=True):
-            policies.write(run_dir, job.job_id, member)
-    envs = _eval_envs(jobs, train_envs)
-    stack = PolicyStack(members)
-    return _evaluate(jobs, envs, stack_actor(stack, envs), stack.seed_noise_all, models, run_dir)

@@ -35,7 +35,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from bench import claims, policies, safefs, scoring
 from bench.report import PAPER_SUITES, load
-from bench.suite import COEF_PARAM, list_suites, load_suite, resolve
+from bench.suite import list_suites, load_suite, resolve
 from domains import SPLIT_NAMES
 
 SCHEMA_VERSION = 2  # 2: episodes, protocol and policies; 1: per-seed means only (shown as unverified)
@@ -191,6 +191,8 @@ def summarise(per_seed: dict[str, dict[str, float]]) -> dict[str, dict[str, floa
 
 
 def _source(agent: str) -> str:
+    from algos.registry import COEF_PARAM
+
     if agent in COEF_PARAM:
         return "builtin"
     return "import-path" if ":" in agent else "entry-point"

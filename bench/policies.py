@@ -22,7 +22,7 @@ import numpy as np
 
 from algos.policy import Policy, PolicyError, PolicyStack, from_bytes, to_bytes
 from bench import safefs
-from bench.suite import Job
+from bench.plan import Job
 
 FOLDER = "policies"
 MAX_ARCHIVE_BYTES = 256 * 1024 * 1024  # an entry's archive: 20 seeds of the paper's 256x256 actor are ~5.5 MB
@@ -150,7 +150,7 @@ def reevaluate(
     for job in jobs:  # the N-chain is evaluated on the chain of the job's final block
         env = domains.make(domain, split="train", seed=job.seed)
         if job.blocks > 1:
-            job_code._set_block(env, job, job.chunks - 1)
+            job_code.set_block(env, job, job.chunks - 1)
         train_envs.append(env)
     stack = PolicyStack([group[s] for s in seeds])
     try:

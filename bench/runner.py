@@ -23,8 +23,9 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from bench import checkpoints, executors, safefs
+from bench.plan import Job, Plan, PopulationJob, versions
 from bench.store import Store, StoreError
-from bench.suite import Job, Plan, PopulationJob, check_plan, versions
+from bench.suite import check_plan
 
 LOCK = ".lock"
 

@@ -1,34 +1,30 @@
 """Suites: TOML files naming domains, agents, seeds, budgets and evaluation; resolved into jobs.
 
 A suite is validated with pydantic (unknown keys are errors, reported with their line), then
-resolved with the command line's overrides into a :class:`Plan`: the exact list of jobs and
-everything that decides their results. The plan's hash names the run directory, so the same
+resolved with the command line's overrides into a :class:`~bench.plan.Plan` (:mod:`bench.plan`): the
+exact list of jobs and everything that decides their results. The plan's hash names the run directory, so the same
 resolved suite always lands in the same place and a second ``bench run`` resumes it.
 """
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import difflib
-import hashlib
-import json
 import math
 import re
 import tomllib
-from dataclasses import asdict, dataclass, field
-from importlib import metadata, resources
+from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError, field_validator
 
 import domains
+from bench.plan import TRAINERS, Job, Plan, PopulationJob, versions
 
-#: the coefficient each built-in agent takes from a domain's ``coef`` (the paper: one value for alpha and beta)
-COEF_PARAM = {"sac": "ent_coef", "clac": "mut_inf_coef", "mirl": "mut_inf_coef"}
+__all__ = ["TRAINERS", "Job", "Plan", "PopulationJob", "check_plan", "list_suites", "load_suite", "resolve", "versions"]
+
 SUITE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")  # letters, digits, '_' and '-': never a path
-VERSIONED = ("capbench", "stable-baselines3", "torch", "gymnasium", "pybullet", "mujoco", "dm-control", "numpy")
 
 
 # Ceilings that keep a typo from becoming a run that never ends (the paper's largest budget is 1M
@@ -99,147 +95,6 @@ class SuiteModel(BaseModel):
         if not value:
             raise ValueError("must name at least one entry")
         return value
-
-
-@dataclass(frozen=True)
-class Job:
-    """One training run and its evaluation: (domain, agent, seed) with everything that decides it."""
-
-    job_id: str
-    domain: str
-    agent: str
-    seed: int
-    steps: int
-    chunks: int
-    blocks: int
-    agent_kwargs: dict[str, Any]
-    splits: tuple[str, ...]
-    eval_episodes: int
-    eval_seed: int
-    trace: int
-    block_warmup: bool = False
-    eval_modes: tuple[str, ...] = ("deterministic",)
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Job:
-        modes = tuple(data.get("eval_modes", ("deterministic",)))
-        return cls(**{**data, "splits": tuple(data["splits"]), "eval_modes": modes})
-
-
-@dataclass(frozen=True)
-class PopulationJob:
-    """The seeds of one (domain, agent) trained together as a population (:mod:`algos.population`).
-
-    Its members are ordinary jobs: each gets its own result, stored under its own job id, exactly as
-    the per-job path stores it. Only the checkpoints are the population's (``checkpoints/<job_id>/``).
-    """
-
-    job_id: str
-    jobs: tuple[Job, ...]
-    precision: str = "fp32"
-    device: str = "cpu"
-
-    @property
-    def steps(self) -> int:
-        return sum(j.steps for j in self.jobs)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "job_id": self.job_id,
-            "members": [j.to_dict() for j in self.jobs],
-            "precision": self.precision,
-            "device": self.device,
-        }
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> PopulationJob:
-        jobs = tuple(Job.from_dict(j) for j in data["members"])
-        return cls(data["job_id"], jobs, data["precision"], data["device"])
-
-
-TRAINERS = ("population", "sb3")
-
-
-@dataclass(frozen=True)
-class Plan:
-    """A suite resolved with its overrides: the jobs of one run directory."""
-
-    suite: str
-    description: str
-    scale: float
-    resolved: dict[str, Any]
-    jobs: tuple[Job, ...] = field(repr=False)
-    device: str = "cpu"  # where population jobs train; only its type ("cpu", "cuda") is in the identity
-
-    @property
-    def training(self) -> dict[str, Any]:
-        """How the agents train: ``{"trainer": {agent: "population"|"sb3"}, "precision", "device", ...}``."""
-        default = {"trainer": {a: "sb3" for a in self.resolved["agents"]}, "precision": "fp32", "device": "cpu"}
-        return self.resolved.get("training", default)
-
-    def trainer(self, agent: str) -> str:
-        return self.training["trainer"].get(agent, "sb3")
-
-    def units(self) -> list[Job | PopulationJob]:
-        """What the executor runs: each job of an agent on the per-job path, and for each (domain, agent)
-        on the population path its seeds in populations of at most ``members_per_job``."""
-        units: list[Job | PopulationJob] = []
-        groups: dict[tuple[str, str], list[Job]] = {}
-        for job in self.jobs:
-            if self.trainer(job.agent) == "population":
-                groups.setdefault((job.domain, job.agent), []).append(job)
-            else:
-                units.append(job)
-        size = self.training.get("members_per_job")
-        for members in groups.values():
-            members.sort(key=lambda j: j.seed)
-            step = size or len(members)
-            for i in range(0, len(members), step):
-                part = members[i : i + step]
-                stem = part[0].job_id[: -len(f"-s{part[0].seed}")]
-                job_id = f"{stem}-pop-s{part[0].seed}-{part[-1].seed}"
-                units.append(PopulationJob(job_id, tuple(part), self.training["precision"], self.device))
-        return units
-
-    @property
-    def identity(self) -> dict[str, Any]:
-        return {"resolved": self.resolved, "versions": versions()}
-
-    @property
-    def hash(self) -> str:
-        canonical = json.dumps(self.identity, sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(canonical.encode()).hexdigest()[:10]
-
-    @property
-    def dirname(self) -> str:
-        return f"{self.suite}-{self.hash}"
-
-
-# A distribution that may be had under another name: what the run identity records for it then.
-# (On Python 3.12+ the PyBullet engine is the fork pybullet-arm64, docs/install.md.)
-ALTERNATIVES = {"pybullet": ("pybullet-arm64",)}
-
-
-def versions() -> dict[str, str]:
-    """The versions that make a run's identity: a run made on other versions never resumes into it.
-
-    A distribution had under another name is recorded as ``"<name> <version>"``, e.g. ``pybullet``:
-    ``"pybullet-arm64 3.2.8"``; one that is missing altogether as ``"absent"``.
-    """
-    out = {}
-    for dist in VERSIONED:
-        try:
-            out[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            out[dist] = "absent"
-            for other in ALTERNATIVES.get(dist, ()):
-                with contextlib.suppress(metadata.PackageNotFoundError):
-                    out[dist] = f"{other} {metadata.version(other)}"
-                    break
-    return out
 
 
 # --- finding and reading suites ------------------------------------------------------------------
@@ -548,6 +403,8 @@ def check_plan(plan: Plan) -> None:
 
 def agent_kwargs(suite: SuiteModel, agent: str, table: dict[str, Any], coef: float | None) -> dict[str, Any]:
     """An agent's constructor overrides: the suite's defaults (built-ins), its own table, the domain's coef."""
+    from algos.registry import COEF_PARAM
+
     if agent not in COEF_PARAM:  # an outside agent gets exactly its own table
         kwargs = {k: v for k, v in table.items() if k != "coef_param"}
         param = table.get("coef_param")

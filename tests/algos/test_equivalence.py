@@ -20,14 +20,29 @@ def params(agent):
     return [p.detach().clone() for p in agent.policy.parameters()]
 
 
-def test_sac_updates_equal_sb3_sac(chain):
+def test_sac_updates_equal_sb3_sac(chain, monkeypatch):
+    """Three of our SAC's updates equal SB3's SAC's, SB3's minibatches and noise drawn as ours draws them
+    (indices from ``default_rng(seed)``, noise from a torch generator seeded with ``seed``)."""
+    import torch.distributions.normal as normal_module
+
     for ent_coef in (0.5, "auto"):
         ours = algos.SAC("MlpPolicy", chain, seed=3, ent_coef=ent_coef, batch_size=64)
         theirs = sb3.SAC("MlpPolicy", chain, seed=3, ent_coef=ent_coef, batch_size=64)
+        rng, generator = np.random.default_rng(0), th.Generator().manual_seed(0)
+        buffer = theirs.replay_buffer
+
+        def sample(batch_size, env=None, buffer=buffer, rng=rng):
+            return buffer._get_samples(rng.integers(0, buffer.pos, size=batch_size), env=env)
+
+        monkeypatch.setattr(buffer, "sample", sample)
+        monkeypatch.setattr(
+            normal_module,
+            "_standard_normal",
+            lambda shape, dtype=None, device=None, g=generator: th.randn(shape, generator=g, dtype=dtype),
+        )
         for agent in (ours, theirs):
             fill_buffer(agent)
-            np.random.seed(0)
-            th.manual_seed(0)
+            agent.set_random_seed(0)
             agent.learning_starts = 0
             agent._setup_learn(10)  # SB3's own logger set-up, as learn() does
             agent.train(gradient_steps=3, batch_size=64)

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3 import PPO, TD3
+from stable_baselines3 import SAC as SB3SAC
 
 import algos
 import domains
@@ -83,7 +84,7 @@ def test_an_exported_sb3_actor_acts_as_the_models_predict(env, make):
 def test_what_cannot_be_kept_as_data_is_refused_saying_why(env):
     with pytest.raises(PolicyError, match="has no actor"):
         export(PPO("MlpPolicy", env, seed=0, n_steps=64))
-    sde = algos.make("sac", env, seed=0, use_sde=True)
+    sde = SB3SAC("MlpPolicy", env, seed=0, use_sde=True)
     with pytest.raises(PolicyError, match="gSDE"):
         export(sde)
     from tests.bench.odd_agents import nan_actions

@@ -1,20 +1,14 @@
-"""The population trainer against the SB3 classes: one update equals theirs, members learn, state round-trips.
+"""The population trainer: members learn, state round-trips, unsupported settings are refused, bf16 and CUDA.
 
-The contract (issue 9): given the same initial weights, minibatch and noise, one population update of
-member k equals one ``RegularisedSAC._gradient_step`` of the corresponding ``algos.CLAC/SAC/MIRL``:
-max abs difference < 1e-10 in float64 and < 1e-5 in float32, for every agent, both value-network
-forms, fixed and automatic coefficients, with K = 3 members holding different data.
+That its members do exactly what the SB3 agents do (gradients, consecutive updates, whole trajectories)
+is tests/algos/test_trainers_agree.py.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-import stable_baselines3.common.policies as sb3_policies
-import stable_baselines3.common.preprocessing as sb3_preprocessing
 import torch as th
-import torch.distributions.normal as normal_module
-from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 import algos
 import algos.base
@@ -24,24 +18,6 @@ from tests.algos.test_learning import evaluate
 
 K, B = 3, 64
 COEF = {"sac": "ent_coef", "clac": "mut_inf_coef", "mirl": "mut_inf_coef"}
-CASES = [(a, vn, c) for a in ("sac", "clac", "mirl") for vn in (False, True) for c in ("fixed", "auto")]
-
-
-def kwargs(agent, value_network, coef):
-    out = {"value_network": value_network, COEF[agent]: 0.3 if coef == "fixed" else "auto_0.7"}
-    if coef == "auto" and agent != "sac":
-        out["target_capacity"] = 0.5
-    return out
-
-
-def to_dtype(model, dtype):
-    if dtype == th.float64:
-        model.policy.double()
-        if model.value_net is not None:
-            model.value_net.double()
-            model.value_net_target.double()
-        model.coefficient.log_value.data = model.coefficient.log_value.data.double()
-    return model
 
 
 def parameters(model):
@@ -52,85 +28,6 @@ def parameters(model):
         out |= {f"value_target.{k}": v for k, v in model.value_net_target.state_dict().items()}
     out["log_coef"] = model.coefficient.log_value.detach()
     return {k: v.detach().double().clone() for k, v in out.items()}
-
-
-@pytest.fixture
-def exact_sb3(monkeypatch):
-    """SB3 with the noise we hand it, and (float64) observations kept in float64 (SB3 casts them to float32)."""
-    queue: list[th.Tensor] = []
-    monkeypatch.setattr(normal_module, "_standard_normal", lambda shape, dtype=None, device=None: queue.pop(0))
-
-    def keep_dtype(dtype):
-        if dtype == th.float64:
-            patched = lambda obs, space, normalize_images=True: obs.double()  # noqa: E731
-        else:
-            patched = sb3_preprocessing.preprocess_obs
-        monkeypatch.setattr(sb3_policies, "preprocess_obs", patched)
-        monkeypatch.setattr(algos.base, "preprocess_obs", patched)
-
-    return queue, keep_dtype
-
-
-@pytest.mark.parametrize("dtype, tolerance", [(th.float64, 1e-10), (th.float32, 1e-5)], ids=["fp64", "fp32"])
-@pytest.mark.parametrize("agent, value_network, coef", CASES)
-def test_one_update_of_each_member_equals_the_sb3_agents(agent, value_network, coef, dtype, tolerance, exact_sb3):
-    queue, keep_dtype = exact_sb3
-    keep_dtype(dtype)
-    env = domains.make("pybullet/double_pendulum", split="train", seed=0)
-    rng = np.random.default_rng(0)
-    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    models = [
-        to_dtype(algos.make(agent, env, seed=10 + k, **kwargs(agent, value_network, coef)), dtype) for k in range(K)
-    ]
-    for m in models:
-        if agent != "sac":  # a started marginal, different per member
-            m.marginal.mean, m.marginal.var = m.marginal.mean.to(dtype), m.marginal.var.to(dtype)
-            for _ in range(2):
-                m.marginal.update(
-                    th.tensor(rng.normal(size=act_dim), dtype=dtype),
-                    th.tensor(rng.uniform(0.2, 2.0, act_dim), dtype=dtype),
-                )
-    population = Population(models)
-
-    def tensor(x):
-        return th.tensor(x, dtype=dtype)
-
-    batches = [
-        {
-            "observations": tensor(rng.normal(size=(B, obs_dim))),
-            "actions": tensor(rng.uniform(-1, 1, (B, act_dim))),
-            "next_observations": tensor(rng.normal(size=(B, obs_dim))),
-            "rewards": tensor(rng.normal(size=(B, 1))),
-            "dones": tensor((rng.random((B, 1)) < 0.2).astype(float)),
-        }
-        for _ in range(K)
-    ]
-    noise = [[tensor(rng.normal(size=(B, act_dim))) for _ in range(2)] for _ in range(K)]
-    before = [parameters(m) for m in models]
-    for k, m in enumerate(models):  # the reference: each SB3 agent's own update on its batch and noise
-        queue[:] = list(noise[k])
-        m._gradient_step(ReplayBufferSamples(**batches[k], discounts=None), 0)
-        assert not queue or value_network  # the modern form draws both, the v1 form only the policy's
-
-    def stack(name):
-        return th.stack([b[name] for b in batches])
-
-    batch = Batch(stack("observations"), stack("actions"), stack("next_observations"), stack("rewards"), stack("dones"))
-    eps_next = None if value_network else th.stack([n[1] for n in noise])
-    population.update(batch, (th.stack([n[0] for n in noise]), eps_next))
-
-    for k, m in enumerate(models):
-        exported = parameters(
-            population.export(k, to_dtype(algos.make(agent, env, seed=99, **kwargs(agent, value_network, coef)), dtype))
-        )
-        reference = parameters(m)
-        assert reference.keys() == exported.keys()
-        worst = max(float((reference[n] - exported[n]).abs().max()) for n in reference)
-        assert worst < tolerance, f"member {k}: max abs difference {worst:.3g}"
-        moved = max(float((reference[n] - before[k][n]).abs().max()) for n in reference)
-        assert moved > 1e-4  # the update did change the weights: the comparison is not of two untouched copies
-    first, second = parameters(population.export(0, models[0])), parameters(population.export(1, models[1]))
-    assert any(not th.equal(first[n], second[n]) for n in first)  # members are not copies of one another
 
 
 def chain_population(agent, members=3, **extra):

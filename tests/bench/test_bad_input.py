@@ -134,7 +134,7 @@ SMALL = 'name = "x"\n[agents.sac]\n[domains.nchain]\nsteps = 10\n'
         (SMALL + 'splits = ["train", "train"]\n', ["domains.nchain.splits (line 5)", "'train' more than once"]),
         # what the population trainer (the built-ins' default) does not implement: once every job failed in the workers
         (SMALL.replace("[agents.sac]", "[agents.sac]\ntrain_freq = 2"), ["train_freq", "use --trainer sb3"]),
-        (SMALL.replace("[agents.sac]", "[agents.sac]\nuse_sde = true"), ["use_sde", "use --trainer sb3"]),
+        (SMALL.replace("[agents.sac]", "[agents.sac]\nuse_sde = true"), ["use_sde", "which gSDE does not draw"]),
         (SMALL.replace("[agents.sac]", "[agents.sac]\ngradient_steps = 0"), ["gradient_steps 0", "--trainer sb3"]),
     ],
 )

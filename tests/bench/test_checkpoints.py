@@ -4,6 +4,7 @@ import json
 import os
 import pickle
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -128,7 +129,10 @@ IMPOSSIBLE = {
         _edit_progress(lambda p: p["buffer"].update(pos=10**9)),
         "buffer position 1000000000",
     ),
-    "a NaN in the curve": (_edit_progress(lambda p: p["curve"].append([5, float("nan"), 3])), "training-curve point"),
+    "a NaN in the curve": (
+        _edit_progress(lambda p: p["curves"][0].append([5, float("nan"), 3])),
+        "training-curve point",
+    ),
 }
 
 
@@ -178,10 +182,37 @@ def test_a_finished_job_keeps_only_its_final_weights(tmp_path, clean):
     checkpoints.drop_replay(root)
     assert sorted(p.name for p in (root / "chunk-1").iterdir()) == ["digests.json", "progress.json", "state.pt"]
     assert not (root / "chunk-0").exists()
-    import algos
-    import domains
+    from bench import trainers
 
-    agent, loaded = checkpoints.load_latest(
-        root, lambda: algos.make("mirl", domains.make("nchain"), **JOB.agent_kwargs)
-    )
-    assert loaded.chunk == 1 and not loaded.notes and agent.num_timesteps == JOB.steps
+    trainer, loaded = checkpoints.load_latest(root, trainers.builder(JOB))
+    assert loaded.chunk == 1 and not loaded.notes and trainer.num_timesteps == JOB.steps
+
+
+PRE_TRAINERS = Path(__file__).parent / "data" / "pre-trainers"  # written by capbench before issue 17
+
+
+def test_a_population_run_directory_written_before_the_shared_trainers_resumes_to_the_same_numbers(tmp_path):
+    """A population job killed after its first checkpoint by the earlier version resumes here to exactly the
+    results that version gave uninterrupted (``pop-clean.json``, written by it)."""
+    import json
+
+    plan = resolve(load_suite("smoke"), seeds=2, domain_ids=["nchain"], agents=["mirl"], trainer="population")
+    (unit,) = plan.units()
+    shutil.copytree(PRE_TRAINERS / "pop", tmp_path / "run")
+    resumed = jobs.run_population(unit.to_dict(), str(tmp_path / "run"))
+    before = json.loads((PRE_TRAINERS / "pop-clean.json").read_text())
+    for ours, theirs in zip(resumed["members"], before["members"], strict=True):
+        assert ours["curve"] == theirs["curve"] and ours["steps"] == theirs["steps"]
+        assert ours["episodes"] == theirs["episodes"]
+    assert not any(m["notes"] for m in resumed["members"])
+
+
+def test_a_per_job_checkpoint_from_before_the_shared_draws_resumes_and_says_what_that_means(tmp_path):
+    plan = resolve(load_suite("smoke"), seeds=2, domain_ids=["nchain"], agents=["mirl"], trainer="sb3")
+    job = plan.jobs[0]
+    shutil.copytree(PRE_TRAINERS / "sb3", tmp_path / "run")
+    resumed = jobs.run_job(job.to_dict(), str(tmp_path / "run"))
+    assert resumed["steps"] == job.steps
+    assert any("resumed" not in n and "neither version's uninterrupted run" in n for n in resumed["notes"])
+    again = jobs.run_job(job.to_dict(), str(tmp_path / "fresh"))
+    assert not again["notes"]

@@ -40,8 +40,8 @@ def test_nchain_blocks_resample_the_chain_for_every_agent_alike(tmp_path):
     plan = resolve(load_suite("smoke"), seeds=1, domain_ids=["nchain"])
     hidden = {}
     for job in plan.jobs:
-        agent, _, _ = jobs.train(job, tmp_path / job.agent)
-        hidden[job.agent] = agent.env.envs[0].unwrapped.hidden_values.tolist()
+        trainer, _, _ = jobs.train(job, tmp_path / job.agent)
+        hidden[job.agent] = trainer.models[0].env.envs[0].unwrapped.hidden_values.tolist()
     assert hidden["sac"] == hidden["clac"] == hidden["mirl"]
     import domains
 
@@ -54,8 +54,8 @@ def test_block_warmup_restarts_each_block_with_random_steps_and_no_updates(tmp_p
 
     (job,) = [j for j in PLAN.jobs if j.job_id == "nchain-mirl-s0"]
     per_block, starts = job.steps // job.blocks, job.agent_kwargs["learning_starts"]
-    plain, _, _ = jobs.train(job, tmp_path / "plain")
-    warm, _, _ = jobs.train(dataclasses.replace(job, block_warmup=True), tmp_path / "warm")
+    plain = jobs.train(job, tmp_path / "plain")[0].models[0]
+    warm = jobs.train(dataclasses.replace(job, block_warmup=True), tmp_path / "warm")[0].models[0]
     assert plain._n_updates == job.steps - starts
     assert warm._n_updates == job.blocks * (per_block - starts)
     assert warm.learning_starts == starts  # restored after each block, so the checkpoint holds the suite's value
@@ -83,10 +83,10 @@ def test_stochastic_evaluation_is_reproducible_and_paired_across_agents(tmp_path
     plan = resolve(load_suite("smoke"), domain_ids=["pybullet/double_pendulum"], seeds=1, trainer="sb3")
     job = next(j for j in plan.jobs if j.agent == "clac")
     assert job.eval_modes == ("deterministic", "stochastic")
-    agent, _, _ = train(job, tmp_path)
-    first = evaluate(agent, job, agent.env.envs[0].env)
+    trainer, _, _ = train(job, tmp_path)
+    (first,) = evaluate(trainer)
     th.manual_seed(12345)  # whatever the global generator held before, the episodes are the same
-    again = evaluate(agent, job, agent.env.envs[0].env)
+    (again,) = evaluate(trainer)
     assert first == again
     modes = {e["mode"] for e in first}
     assert modes == {"deterministic", "stochastic"}

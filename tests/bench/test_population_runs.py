@@ -171,16 +171,16 @@ def test_dry_run_prints_the_estimate_and_trains_nothing(tmp_path):
 
 
 def test_members_evaluated_together_score_as_each_exported_model_alone(tmp_path):
-    """The batched evaluation's episodes equal :func:`bench.jobs.evaluate` of each exported member."""
+    """The batched evaluation's episodes equal :func:`bench.jobs.evaluate_agent` of each exported member."""
     from bench import jobs as jobs_module
 
     plan = resolve(load_suite("smoke"), domain_ids=["nchain"], agents=["clac"], seeds=3)
     (unit,) = plan.units()
-    population, models, members = jobs_module.train_population(unit, tmp_path)
-    envs = [env for env, _ in members]
-    together = jobs_module.evaluate_population(population, models, unit.jobs, envs)
+    trainer, _, _ = jobs_module.train(unit, tmp_path)
+    models, envs = trainer.models, trainer.envs
+    together = jobs_module.evaluate(trainer)
     for k, job in enumerate(unit.jobs):
-        alone = jobs_module.evaluate(models[k], job, envs[k])
+        alone = jobs_module.evaluate_agent(models[k], job, envs[k])
         assert [(e["split"], e["idx"], e["return"], e["length"]) for e in together[k]] == [
             (e["split"], e["idx"], e["return"], e["length"]) for e in alone
         ]
