@@ -245,7 +245,8 @@ def report_command(
         Path | None, typer.Option("--csv", help="Also export the evaluation episodes to this CSV file.")
     ] = None,
 ) -> None:
-    """Write report.md and figures/ for a run; --json prints {domain: {agent: {split: scores}}}."""
+    """Write report.md and figures/ for a run; --json prints {"schema": 2, "scores": {mode: {domain: {agent: {split:
+    scores}}}}} (and the paper's claims where the suite has them)."""
     from bench import report
 
     scores = report.write_report(run_dir)

@@ -344,24 +344,31 @@ def training_line(resolved: dict[str, Any]) -> str:
     return "; ".join(parts)
 
 
-def write_report(run_dir: Path) -> dict[str, Any]:
-    """Write ``report.md`` and ``figures/`` into the run directory; return the scores (what ``--json`` prints).
+#: the version of ``bench report --json``'s layout (docs/harness.md, "Scores"); 1 had the domains at the top
+#: with a ``"stochastic"`` key among them
+REPORT_SCHEMA = 2
 
-    For the suites that reproduce the paper the scores also hold ``"claims"``: each claim's comparisons
-    and verdict (:mod:`bench.claims`), beside the ``{domain: {agent: {split: ...}}}`` entries.
+
+def write_report(run_dir: Path) -> dict[str, Any]:
+    """Write ``report.md`` and ``figures/`` into the run directory; return the scores (what ``--json`` prints):
+    ``{"schema": 2, "scores": {mode: {domain: {agent: {split: {...}}}}}}``, one mode per evaluation mode the
+    run has. For the suites that reproduce the paper it also holds ``"claims"`` (each claim's comparisons
+    and verdict, :mod:`bench.claims`) and, with one task on several engines, ``"claims_across_engines"``.
     """
     safefs.check_tree(Path(run_dir), "run directory")  # one someone sent you may hold links (report.md -> ~/.bashrc)
     data = load(run_dir)
     written = figures(data, run_dir)
     safefs.write_text(Path(run_dir) / "report.md", markdown(data, written, trace_listing(run_dir)))
-    scores: dict[str, Any] = scoring.scores(data["episodes"])
-    if data.get("stochastic_episodes"):  # the same {domain: {agent: {split: ...}}}, agents sampling their policy
-        scores["stochastic"] = scoring.scores(data["stochastic_episodes"])
+    modes = (("deterministic", data["episodes"]), ("stochastic", data["stochastic_episodes"]))
+    out: dict[str, Any] = {
+        "schema": REPORT_SCHEMA,
+        "scores": {mode: scoring.scores(episodes) for mode, episodes in modes if episodes},
+    }
     if data["info"]["suite"] in PAPER_SUITES:
-        scores["claims"] = claims.claims(data)
-        if side_by_side := claims.across_engines(scores["claims"]):
-            scores["claims_across_engines"] = side_by_side
-    return scores
+        out["claims"] = claims.claims(data)
+        if side_by_side := claims.across_engines(out["claims"]):
+            out["claims_across_engines"] = side_by_side
+    return out
 
 
 def export_csv(run_dir: Path, path: Path) -> None:

@@ -101,10 +101,56 @@ class SuiteModel(BaseModel):
 
 
 def list_suites() -> list[str]:
-    """The suites shipped with capbench."""
+    """The suites shipped with capbench (a ``_<name>.toml`` beside them is a shared part, see :func:`extended`)."""
     return sorted(
-        p.name[: -len(".toml")] for p in resources.files("bench.suites").iterdir() if p.name.endswith(".toml")
+        p.name[: -len(".toml")]
+        for p in resources.files("bench.suites").iterdir()
+        if p.name.endswith(".toml") and not p.name.startswith("_")
     )
+
+
+#: top-level tables a suite takes key by key from the part it extends (its own keys win)
+EXTENDED_TABLES = ("agent_defaults",)
+
+
+def extended(data: dict[str, Any], source: str, suite_path: Path | None) -> dict[str, Any]:
+    """A suite's data with the part named by its ``extends`` merged in: ``extends = "paper-agents"`` is the
+    shipped ``bench/suites/_paper-agents.toml``, anything else a TOML file relative to the suite's folder.
+    The part may hold only the settings every suite may (no name, domains or agents); the suite's own
+    values win, tables listed in :data:`EXTENDED_TABLES` key by key. The result is what the suite would be
+    with the part written out in it, so it resolves to the same jobs and the same run hash."""
+    name = data.pop("extends", None)
+    if name is None:
+        return data
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"{source}: extends must name a shared part (e.g. \"paper-agents\"); got {name!r}")
+    shipped = resources.files("bench.suites") / f"_{name}.toml"
+    if shipped.is_file():
+        where, text = f"shared part {name!r}", shipped.read_text()
+    else:
+        path = (suite_path.parent if suite_path is not None else Path.cwd()) / name
+        if not path.is_file():
+            parts = sorted(
+                p.name[1 : -len(".toml")]
+                for p in resources.files("bench.suites").iterdir()
+                if p.name.startswith("_") and p.name.endswith(".toml")
+            )
+            raise ValueError(
+                f"{source}: extends {name!r} is neither a shipped part ({', '.join(parts)}) nor a file {str(path)!r}"
+            )
+        where, text = str(path), path.read_text()
+    try:
+        base = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{where} (extended by {source}) is not valid TOML: {err}") from None
+    forbidden = sorted(set(base) & {"name", "description", "domains", "agents", "extends"})
+    if forbidden:
+        raise ValueError(f"{where} (extended by {source}) may not set {', '.join(forbidden)}; a suite says those")
+    merged = {**base, **data}
+    for table in EXTENDED_TABLES:
+        if isinstance(base.get(table), dict) and isinstance(data.get(table), dict):
+            merged[table] = {**base[table], **data[table]}
+    return merged
 
 
 def suite_text(name_or_path: str) -> tuple[str, str]:
@@ -144,6 +190,8 @@ def load_suite(name_or_path: str) -> SuiteModel:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"{source} is not valid TOML: {err}") from None
+    shipped = name_or_path in list_suites()
+    data = extended(data, source, None if shipped else Path(name_or_path))
     try:
         suite = SuiteModel.model_validate(data)
     except ValidationError as err:

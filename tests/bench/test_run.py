@@ -26,7 +26,9 @@ def bench(*args, **kwargs):
 def report_json(run_dir):
     result = bench("report", str(run_dir), "--json")
     assert result.returncode == 0, result.stderr
-    return json.loads(result.stdout)
+    out = json.loads(result.stdout)
+    assert out["schema"] == 2
+    return out
 
 
 @pytest.fixture(scope="module")
@@ -39,11 +41,13 @@ def smoke_run(tmp_path_factory):
 
 
 def test_smoke_scores_every_agent_domain_and_split(smoke_run):
-    run_dir, scores = smoke_run
+    run_dir, report = smoke_run
     suite = load_suite("smoke")
-    assert set(scores) == {*suite.domains, "stochastic"}  # both evaluation modes, the same shape
-    for table in (scores, scores["stochastic"]):
-        assert set(table) - {"stochastic"} == set(suite.domains)
+    assert set(report) == {"schema", "scores"}  # no claims: smoke is not a paper suite
+    scores = report["scores"]
+    assert list(scores) == ["deterministic", "stochastic"]  # the mode is a level of its own, above the domains
+    for table in scores.values():
+        assert set(table) == set(suite.domains)
         for domain in suite.domains:
             assert set(table[domain]) == set(suite.agents)
             for agent in suite.agents:
@@ -52,7 +56,7 @@ def test_smoke_scores_every_agent_domain_and_split(smoke_run):
                     assert set(cell) == {"mean", "std", "iqm", "ci_low", "ci_high", "gap", "n_seeds"}
                     assert cell["n_seeds"] == 2
                     assert cell["ci_low"] <= cell["iqm"] <= cell["ci_high"]
-    assert scores["stochastic"] != {d: scores[d] for d in suite.domains}  # sampling changes the returns
+    assert scores["stochastic"] != scores["deterministic"]  # sampling changes the returns
     with sqlite3.connect(run_dir / "results.sqlite") as db:
         assert db.execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0] == len(SMOKE.jobs)
         rows = db.execute(
@@ -207,7 +211,9 @@ def test_the_dm_control_suite_runs_end_to_end_at_smoke_size(tmp_path):
     result = bench("run", *args, "--out", str(tmp_path / "runs"), "--trace", "1")
     assert result.returncode == 0, result.stderr
     (run_dir,) = (tmp_path / "runs").iterdir()
-    scores = report_json(run_dir)
+    scores = report_json(run_dir)["scores"]
+    assert list(scores) == ["deterministic"]
+    scores = scores["deterministic"]
     assert set(scores) == {"dmc/ant", "dmc/double_pendulum"}
     for domain in scores:
         assert set(scores[domain]) == {"clac", "sac"}
