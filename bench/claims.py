@@ -322,13 +322,13 @@ def training_summary(
 
 
 def from_entries(
-    per_seed: dict[str, dict[str, dict[str, dict[str, float]]]],
+    per_seed: dict[str, dict[str, dict[str, dict[str, dict[str, float]]]]],
     training: dict[str, dict[str, dict[str, dict[str, float]]]],
     domains: list[str],
-    per_seed_stochastic: dict[str, dict[str, dict[str, dict[str, float]]]] | None = None,
 ) -> list[dict[str, Any]]:
-    """The claims from leaderboard entries: ``per_seed[agent][domain][split][seed]`` (evaluation) and
-    ``training[agent][domain][quantity][seed]`` (:func:`training_summary`), for the domains given."""
+    """The claims from leaderboard entries: ``per_seed[mode][agent][domain][split][seed]`` (evaluation, per
+    evaluation mode) and ``training[agent][domain][quantity][seed]`` (:func:`training_summary`), for the
+    domains given."""
 
     def ints(values: dict[str, float]) -> dict[int, float]:
         return {int(s): v for s, v in values.items()}
@@ -341,7 +341,7 @@ def from_entries(
             if any(per[q] for q in quantities):
                 out.append(nchain_verdicts(per))
         elif is_robot(domain):
-            modes = {"deterministic": per_seed, "stochastic": per_seed_stochastic or {}}
+            modes = {"deterministic": per_seed.get("deterministic", {}), "stochastic": per_seed.get("stochastic", {})}
             for mode, by_agent in modes.items():
                 scores = {
                     a: {split: ints(seeds) for split, seeds in p[domain].items()}

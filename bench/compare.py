@@ -78,15 +78,16 @@ def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
     scores: dict[str, dict[str, dict[str, Any]]] = {}
     for mode in ("deterministic", "stochastic"):
         for agent, (_, e) in by_agent.items():
-            per_seed = e.per_seed if mode == "deterministic" else e.per_seed_stochastic
+            per_seed = e.seeds(mode)
             for domain, splits in per_seed.items():
                 scores.setdefault(mode, {}).setdefault(domain, {})[agent] = splits
         scores[mode] = {d: _seedwise(by) for d, by in scores.get(mode, {}).items()}
-    per_seed = {a: e.per_seed for a, (_, e) in by_agent.items()}
-    stochastic = {a: e.per_seed_stochastic for a, (_, e) in by_agent.items() if e.per_seed_stochastic}
+    per_seed = {a: e.seeds("deterministic") for a, (_, e) in by_agent.items()}
+    stochastic = {a: e.seeds("stochastic") for a, (_, e) in by_agent.items() if e.seeds("stochastic")}
     training = {a: e.training for a, (_, e) in by_agent.items()}
-    domains = sorted({d for _, e in by_agent.values() for d in e.per_seed})
-    found = claims.from_entries(per_seed, training, domains, stochastic) if claims.REFERENCE in by_agent else []
+    domains = sorted({d for _, e in by_agent.values() for d in e.seeds("deterministic")})
+    by_mode = {"deterministic": per_seed, "stochastic": stochastic}
+    found = claims.from_entries(by_mode, training, domains) if claims.REFERENCE in by_agent else []
     return {"label": spec, "scores": {m: s for m, s in scores.items() if s}, "claims": found}
 
 

@@ -31,14 +31,16 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from bench import claims, policies, safefs, scoring
 from bench.report import PAPER_SUITES, load
 from bench.suite import list_suites, load_suite, resolve
 from domains import SPLIT_NAMES
 
-SCHEMA_VERSION = 2  # 2: episodes, protocol and policies; 1: per-seed means only (shown as unverified)
+#: 3: the evaluation mode a key level of ``per_seed`` and ``scores``; 2: episodes, protocol and policies;
+#: 1: per-seed means only (shown as unverified). Entries of 1 and 2 are read (and verified) as ever.
+SCHEMA_VERSION = 3
 MODES = ("deterministic", "stochastic")
 RETURN_TOLERANCE = 1e-6  # relative: a re-run episode's return against the stored one (equal bits on the same versions)
 DEFAULT_SAMPLE = 2  # draws per (domain, mode, split) that `verify` re-runs without --full
@@ -82,7 +84,7 @@ class PolicyArchive(BaseModel):
 
 class Entry(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    schema_version: Literal[1, 2] = SCHEMA_VERSION
+    schema_version: Literal[1, 2, 3] = SCHEMA_VERSION
     name: str = Field(pattern=NAME.pattern)
     description: str = ""
     suite: str
@@ -96,11 +98,10 @@ class Entry(BaseModel):
     precision: Literal["fp32", "bf16"] = "fp32"
     budget: dict[str, int]
     submitted: str
-    per_seed: dict[str, dict[str, dict[str, float]]]  # {domain: {split: {seed: mean return}}}
-    scores: dict[str, dict[str, Cell]]  # {domain: {split: summary}}
-    # the same, evaluated with actions sampled from the policy (suites with eval_modes = [..., "stochastic"])
-    per_seed_stochastic: dict[str, dict[str, dict[str, float]]] = Field(default_factory=dict)
-    scores_stochastic: dict[str, dict[str, Cell]] = Field(default_factory=dict)
+    # {mode: {domain: {split: {seed: mean return}}}} and {mode: {domain: {split: summary}}}, one mode per
+    # evaluation mode of the run ("deterministic": the mean action; "stochastic": a sample from the policy)
+    per_seed: dict[str, dict[str, dict[str, dict[str, float]]]]
+    scores: dict[str, dict[str, dict[str, Cell]]]
     traces: dict[str, list[str]] = Field(default_factory=dict)  # {domain: [recordings, relative to the run directory]}
     # {domain: {quantity: {seed: value}}}: what the paper's claims need of the training curves (bench.claims)
     training: dict[str, dict[str, dict[str, float]]] = Field(default_factory=dict)
@@ -111,16 +112,43 @@ class Entry(BaseModel):
     policies: PolicyArchive | None = None
     unverified_reason: str = ""  # schema 2 without policies: why the run kept none
 
-    @field_validator("episodes")
+    @model_validator(mode="before")
     @classmethod
-    def _episode_keys(cls, value: dict[str, dict[str, dict[str, dict[str, list[float]]]]]) -> dict:
+    def _modes_as_a_level(cls, data: Any) -> Any:
+        """Schema 1 and 2 kept the stochastic evaluation in fields of its own: read them into the mode level."""
+        version = data.get("schema_version", SCHEMA_VERSION) if isinstance(data, dict) else None
+        if not isinstance(version, int) or version >= 3:
+            return data  # every entry written states its schema; one built in code is of the current one
+        data = dict(data)
+        old = {
+            "per_seed": (data.pop("per_seed", None), data.pop("per_seed_stochastic", None)),
+            "scores": (data.pop("scores", None), data.pop("scores_stochastic", None)),
+        }
+        for key, (deterministic, stochastic) in old.items():
+            if deterministic is None:
+                continue  # required: pydantic names it missing
+            data[key] = {m: v for m, v in zip(MODES, (deterministic, stochastic or {}), strict=True) if v}
+        return data
+
+    @field_validator("episodes", "per_seed", "scores")
+    @classmethod
+    def _mode_keys(cls, value: dict[str, Any], info: Any) -> dict:
         for mode, by_domain in value.items():
             if mode not in MODES:
                 raise ValueError(f"unknown evaluation mode {mode!r}; known: {', '.join(MODES)}")
-            cls._seed_keys(by_domain)
+            if info.field_name != "scores":
+                cls._seed_keys(by_domain)
         return value
 
-    @field_validator("per_seed", "per_seed_stochastic", "training")
+    def seeds(self, mode: str) -> dict[str, dict[str, dict[str, float]]]:
+        """``{domain: {split: {seed: mean return}}}`` in evaluation mode ``mode`` (empty if the run had none)."""
+        return self.per_seed.get(mode, {})
+
+    def cells(self, mode: str) -> dict[str, dict[str, Cell]]:
+        """``{domain: {split: summary}}`` in evaluation mode ``mode``."""
+        return self.scores.get(mode, {})
+
+    @field_validator("training")
     @classmethod
     def _seed_keys(cls, value: dict[str, dict[str, dict[str, float]]]) -> dict[str, dict[str, dict[str, float]]]:
         """Seeds are keyed by their non-negative integer (as text), at most ``MAX_SEEDS`` of them per split."""
@@ -148,9 +176,8 @@ def protocol_of(resolved: dict[str, Any]) -> dict[str, Any]:
 def ranked(entry: Entry) -> tuple[dict[str, dict[str, dict[str, float]]], dict[str, dict[str, Cell]], str]:
     """``(per_seed, scores, mode)`` a board ranks the entry by: the deterministic evaluation, or the
     stochastic one for a run that evaluated only that way."""
-    if entry.per_seed or not entry.per_seed_stochastic:
-        return entry.per_seed, entry.scores, "deterministic"
-    return entry.per_seed_stochastic, entry.scores_stochastic, "stochastic"
+    mode = "deterministic" if entry.seeds("deterministic") or not entry.seeds("stochastic") else "stochastic"
+    return entry.seeds(mode), entry.cells(mode), mode
 
 
 def carries_policies(entry: Entry) -> bool:
@@ -327,10 +354,12 @@ def submit(
         precision=resolved["training"]["precision"] if trainer == "population" else "fp32",
         budget={d: p["steps"] for d, p in resolved["domains"].items()},
         submitted=datetime.now(UTC).isoformat(timespec="seconds"),
-        per_seed=per_seed,
-        scores={d: summarise(p) for d, p in per_seed.items()},
-        per_seed_stochastic=per_seed_stochastic,
-        scores_stochastic={d: summarise(p) for d, p in per_seed_stochastic.items()},
+        per_seed={m: p for m, p in (("deterministic", per_seed), ("stochastic", per_seed_stochastic)) if p},
+        scores={
+            m: {d: summarise(p) for d, p in seeds.items()}
+            for m, seeds in (("deterministic", per_seed), ("stochastic", per_seed_stochastic))
+            if seeds
+        },
         traces=_traces(data["episodes"], agent),
         training=claims.training_summary(data["curves"], resolved, agent),
         protocol=protocol_of(resolved),
@@ -484,16 +513,17 @@ def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) ->
                     f"; the official {suite!r} suite's is {json.dumps(expected_config, sort_keys=True)} (a changed "
                     "built-in belongs on a board of its own suite, or under a plug-in name)"
                 )
-    if entry.per_seed or entry.scores:
-        found += _data_problems(entry.per_seed, entry.scores, "")
-    if entry.per_seed_stochastic or entry.scores_stochastic:
-        if entry.per_seed and set(entry.per_seed_stochastic) != set(entry.per_seed):
+    deterministic, stochastic = entry.seeds("deterministic"), entry.seeds("stochastic")
+    if deterministic or entry.cells("deterministic"):
+        found += _data_problems(deterministic, entry.cells("deterministic"), "")
+    if stochastic or entry.cells("stochastic"):
+        if deterministic and set(stochastic) != set(deterministic):
             found.append("its stochastic evaluation covers other domains than its deterministic one")
-        for domain, splits in entry.per_seed_stochastic.items():
+        for domain, splits in stochastic.items():
             for split, seeds in splits.items():
-                if entry.per_seed and set(seeds) != set(entry.per_seed.get(domain, {}).get(split, {})):
+                if deterministic and set(seeds) != set(deterministic.get(domain, {}).get(split, {})):
                     found.append(f"stochastic {domain}/{split}: other seeds than its deterministic evaluation")
-        found += _data_problems(entry.per_seed_stochastic, entry.scores_stochastic, "stochastic ")
+        found += _data_problems(stochastic, entry.cells("stochastic"), "stochastic ")
     if not results:
         found.append("it has no results")
     if entry.schema_version >= 2:
@@ -523,8 +553,8 @@ def _schema2_problems(entry: Entry) -> list[str]:
     if own_hash != entry.suite_hash:
         found.append(f"its protocol hashes to {own_hash}, not its suite hash {entry.suite_hash}")
     for mode, (per_seeds, label) in {
-        "deterministic": (entry.per_seed, ""),
-        "stochastic": (entry.per_seed_stochastic, "stochastic "),
+        "deterministic": (entry.seeds("deterministic"), ""),
+        "stochastic": (entry.seeds("stochastic"), "stochastic "),
     }.items():
         stored = entry.episodes.get(mode, {})
         if (mode in modes) != bool(per_seeds) or (mode in modes) != bool(stored):
@@ -955,10 +985,12 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
             chosen[a], unused[a] = _claims_choice(items)
         if claims.REFERENCE not in chosen or not set(claims.OTHERS) & set(chosen):
             continue
-        per_seed = {a: e.per_seed for a, (_, e) in chosen.items()}
-        stochastic = {a: e.per_seed_stochastic for a, (_, e) in chosen.items() if e.per_seed_stochastic}
+        per_seed = {a: e.seeds("deterministic") for a, (_, e) in chosen.items()}
+        stochastic = {a: e.seeds("stochastic") for a, (_, e) in chosen.items() if e.seeds("stochastic")}
         training = {a: e.training for a, (_, e) in chosen.items()}
-        shown = [d for d in domains_of(dict(chosen.values())) if d in chosen[claims.REFERENCE][1].per_seed]
+        shown = [
+            d for d in domains_of(dict(chosen.values())) if d in chosen[claims.REFERENCE][1].seeds("deterministic")
+        ]
         label = ", ".join(f"{n} ({a})" for a, (n, _) in sorted(chosen.items())) + f"; {trainer}, {precision}"
         notes = [
             f"{', '.join(names)} also {a}, not used (the claims take the entry with the most seeds, then the newest)"
@@ -966,7 +998,10 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
             if names
         ]
         out.append(
-            (label + "".join(f"; {n}" for n in notes), claims.from_entries(per_seed, training, shown, stochastic))
+            (
+                label + "".join(f"; {n}" for n in notes),
+                claims.from_entries({"deterministic": per_seed, "stochastic": stochastic}, training, shown),
+            )
         )
     return out
 

@@ -123,7 +123,7 @@ def extended(data: dict[str, Any], source: str, suite_path: Path | None) -> dict
     if name is None:
         return data
     if not isinstance(name, str) or not name:
-        raise ValueError(f"{source}: extends must name a shared part (e.g. \"paper-agents\"); got {name!r}")
+        raise ValueError(f'{source}: extends must name a shared part (e.g. "paper-agents"); got {name!r}')
     shipped = resources.files("bench.suites") / f"_{name}.toml"
     if shipped.is_file():
         where, text = f"shared part {name!r}", shipped.read_text()

@@ -62,8 +62,10 @@ def test_submitted_entries_verify(boards):
     entry = json.loads((boards / "smoke" / "td3-example.json").read_text())
     assert entry["agent"] == {"name": "examples.td3_agent:make_agent", "source": "import-path", "config": {}}
     assert entry["machine"] == "test machine" and entry["budget"] == {"nchain": 200, "pybullet/double_pendulum": 200}
-    assert set(entry["per_seed"]["nchain"]) == {"train", "random", "extreme"}
-    assert set(entry["per_seed"]["nchain"]["extreme"]) == {"0", "1"}
+    assert entry["schema_version"] == 3
+    assert list(entry["per_seed"]) == list(entry["scores"]) == ["deterministic", "stochastic"]  # the mode level
+    assert set(entry["per_seed"]["deterministic"]["nchain"]) == {"train", "random", "extreme"}
+    assert set(entry["per_seed"]["deterministic"]["nchain"]["extreme"]) == {"0", "1"}
     assert (entry["trainer"], entry["precision"]) == ("sb3", "fp32")  # a plug-in trains per job
     clac = json.loads((boards / "smoke" / "clac.json").read_text())
     assert (clac["trainer"], clac["precision"]) == ("population", "fp32")  # the built-ins' default
@@ -72,7 +74,7 @@ def test_submitted_entries_verify(boards):
 def test_a_hand_edited_score_fails_verify_naming_the_entry(boards):
     path = boards / "smoke" / "sac.json"
     entry = json.loads(path.read_text())
-    entry["per_seed"]["pybullet/double_pendulum"]["extreme"]["1"] += 50.0
+    entry["per_seed"]["deterministic"]["pybullet/double_pendulum"]["extreme"]["1"] += 50.0
     path.write_text(json.dumps(entry))
     result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
     assert result.returncode == 1
@@ -84,7 +86,7 @@ def test_a_hand_edited_score_fails_verify_naming_the_entry(boards):
 def test_an_edited_summary_and_a_broken_schema_fail_verify(boards):
     clac = boards / "smoke" / "clac.json"
     entry = json.loads(clac.read_text())
-    entry["scores"]["nchain"]["train"]["iqm"] = 0.0
+    entry["scores"]["deterministic"]["nchain"]["train"]["iqm"] = 0.0
     clac.write_text(json.dumps(entry))
     td3 = boards / "smoke" / "td3-example.json"
     entry = json.loads(td3.read_text())
@@ -202,10 +204,10 @@ def test_show_ranks_and_writes_markdown_and_html(boards):
     assert "## nchain" in readme and "td3-example" in readme
     entries, _ = leaderboard.read_board(boards, "smoke")
     ranked = [n for n, _ in leaderboard.ranking(entries, "pybullet/double_pendulum", "extreme.iqm")]
-    iqms = [entries[n].scores["pybullet/double_pendulum"]["extreme"].iqm for n in ranked]
+    iqms = [entries[n].cells("deterministic")["pybullet/double_pendulum"]["extreme"].iqm for n in ranked]
     assert iqms == sorted(iqms, reverse=True)
     gaps = [n for n, _ in leaderboard.ranking(entries, "nchain", "random.gap")]
-    values = [entries[n].scores["nchain"]["random"].gap for n in gaps]
+    values = [entries[n].cells("deterministic")["nchain"]["random"].gap for n in gaps]
     assert values == sorted(values)
     html = (boards / "smoke" / "index.html").read_text()
     assert "http" not in html.replace("http://www.w3.org/2000/svg", "")  # self-contained: nothing fetched
@@ -282,7 +284,9 @@ def test_the_committed_boards_verify():
     for entry in paper.values():
         assert entry.budget == {"pybullet/double_pendulum": 50_000} and entry.overrides["scale"] == 1.0
         assert (entry.trainer, entry.precision) == ("population", "bf16")
-        for per_seed in (entry.per_seed, entry.per_seed_stochastic):
+        assert entry.schema_version == 1  # read into the mode level: the same numbers under "deterministic" and
+        assert sorted(entry.per_seed) == ["deterministic", "stochastic"]  # "stochastic"
+        for per_seed in (entry.seeds("deterministic"), entry.seeds("stochastic")):
             assert {split: len(seeds) for split, seeds in per_seed["pybullet/double_pendulum"].items()} == {
                 "train": 20,
                 "random": 20,
@@ -298,18 +302,21 @@ def rewrite(path, change):
     """Edit an entry and recompute its summaries, as a careful forger would, so it agrees with itself."""
     entry = json.loads(path.read_text())
     change(entry)
-    entry["scores"] = {d: leaderboard.summarise(p) for d, p in entry["per_seed"].items()}
+    entry["scores"] = {
+        mode: {d: leaderboard.summarise(p) for d, p in by_domain.items()}
+        for mode, by_domain in entry["per_seed"].items()
+    }
     path.write_text(json.dumps(entry))
 
 
 def test_verify_checks_the_protocol_as_submit_does(boards):
     def one_seed(entry):  # claims the official suite hash with half the seeds
-        for splits in entry["per_seed"].values():
+        for splits in entry["per_seed"]["deterministic"].values():
             for seeds in splits.values():
                 seeds.pop("1")
 
     rewrite(boards / "smoke" / "sac.json", one_seed)
-    rewrite(boards / "smoke" / "clac.json", lambda e: e["per_seed"].pop("nchain"))
+    rewrite(boards / "smoke" / "clac.json", lambda e: e["per_seed"]["deterministic"].pop("nchain"))
     rewrite(boards / "smoke" / "td3-example.json", lambda e: e["budget"].update(nchain=100))
     result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
     assert result.returncode == 1
@@ -325,7 +332,7 @@ def test_a_nan_entry_fails_verify_and_never_reorders_the_board(boards):
     ranked_before = (boards / "smoke" / "README.md").read_text().split("## pybullet/double_pendulum")[1]
 
     def nan_seed(entry):
-        entry["per_seed"]["pybullet/double_pendulum"]["extreme"]["0"] = float("nan")
+        entry["per_seed"]["deterministic"]["pybullet/double_pendulum"]["extreme"]["0"] = float("nan")
 
     rewrite(boards / "smoke" / "clac.json", nan_seed)
     result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
@@ -369,11 +376,12 @@ def test_one_bad_file_is_left_out_with_its_reason_and_the_rest_render(boards):
     board = boards / "smoke"
     entry = json.loads((board / "sac.json").read_text())
     entry["name"] = "x-seed"
-    entry["per_seed"]["nchain"]["train"]["x"] = entry["per_seed"]["nchain"]["train"].pop("0")
+    train = entry["per_seed"]["deterministic"]["nchain"]["train"]
+    train["x"] = train.pop("0")
     (board / "x-seed.json").write_text(json.dumps(entry))  # once `invalid literal for int()` for every entry
     many = json.loads((board / "sac.json").read_text())
     many["name"] = "many-seeds"
-    many["per_seed"]["nchain"]["train"] = {str(s): 1.0 for s in range(leaderboard.MAX_SEEDS + 1)}
+    many["per_seed"]["deterministic"]["nchain"]["train"] = {str(s): 1.0 for s in range(leaderboard.MAX_SEEDS + 1)}
     (board / "many-seeds.json").write_text(json.dumps(many))
     with (board / "huge.json").open("w") as f:  # once read whole into memory
         f.write('{"name": "huge", "description": "' + " " * leaderboard.MAX_ENTRY_BYTES + '"}')
@@ -433,16 +441,13 @@ def forge(path, change):
     import numpy as np
 
     entry = json.loads(path.read_text())
-    for mode, per_seed_key, scores_key in (
-        ("deterministic", "per_seed", "scores"),
-        ("stochastic", "per_seed_stochastic", "scores_stochastic"),
-    ):
-        for domain, by_split in entry["episodes"].get(mode, {}).items():
+    for mode, by_domain in entry["episodes"].items():
+        for domain, by_split in by_domain.items():
             for split, by_seed in by_split.items():
                 for seed, returns in by_seed.items():
                     by_seed[seed] = [change(split, r) for r in returns]
-                    entry[per_seed_key][domain][split][seed] = float(np.mean(by_seed[seed]))
-            entry[scores_key][domain] = leaderboard.summarise(entry[per_seed_key][domain])
+                    entry["per_seed"][mode][domain][split][seed] = float(np.mean(by_seed[seed]))
+            entry["scores"][mode][domain] = leaderboard.summarise(entry["per_seed"][mode][domain])
     path.write_text(json.dumps(entry))
 
 
@@ -498,7 +503,8 @@ def test_an_entry_without_policies_is_unverified_and_takes_no_part_in_the_claims
     entry = json.loads(path.read_text())
     for key in ("protocol", "episodes", "policies", "unverified_reason"):
         entry.pop(key)
-    entry["schema_version"] = 1  # as the entries made before policies were kept
+    entry["schema_version"] = 1  # as the entries made before policies were kept, in their layout:
+    entry["per_seed"], entry["scores"] = entry["per_seed"]["deterministic"], entry["scores"]["deterministic"]
     path.write_text(json.dumps(entry))
     (boards / "smoke" / "clac.policies.npz").unlink()
     result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
@@ -554,7 +560,11 @@ def test_a_run_evaluated_only_stochastically_can_be_submitted(tmp_path):
     submitted = cli("submit", str(run), "--name", "sac", "--boards", str(root))
     assert submitted.returncode == 0, submitted.stderr
     entry = json.loads((root / "stoch" / "sac.json").read_text())
-    assert entry["per_seed"] == {} and set(entry["per_seed_stochastic"]["nchain"]) == {"train", "random", "extreme"}
+    assert list(entry["per_seed"]) == ["stochastic"] and set(entry["per_seed"]["stochastic"]["nchain"]) == {
+        "train",
+        "random",
+        "extreme",
+    }
     verified = cli("leaderboard", "verify", "stoch", "--boards", str(root))
     assert verified.returncode == 0, verified.stderr
     assert cli("leaderboard", "show", "stoch", "--boards", str(root)).returncode == 0
