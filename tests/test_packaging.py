@@ -132,5 +132,5 @@ def test_a_smoke_run_with_the_shipped_example_agent_from_an_empty_directory(inst
     )
     (run_dir,) = (empty / "runs").iterdir()
     report = _run(bin_dir / "bench", "report", str(run_dir), "--json", cwd=empty, env=env)
-    scores = json.loads(report.stdout)
+    scores = json.loads(report.stdout)["scores"]["deterministic"]
     assert set(scores["nchain"]) == {"clac", agents.split(",")[1]}

@@ -204,7 +204,8 @@ def test_the_dm_control_suite_runs_end_to_end_at_smoke_size(tmp_path):
     text = (resources.files("bench.suites") / "dm-control.toml").read_text()
     text = text.replace("eval_episodes = 100", "eval_episodes = 2").replace("eval_episodes = 50", "eval_episodes = 2")
     text = text.replace('name = "dm-control"', 'name = "dm-control-smoke"')
-    text = text.replace('eval_modes = ["deterministic", "stochastic"]', 'eval_modes = ["deterministic"]')  # CI time
+    assert 'extends = "paper-agents"' in text  # its own eval_modes wins over the part's (CI time)
+    text = text.replace('extends = "paper-agents"', 'extends = "paper-agents"\neval_modes = ["deterministic"]')
     suite = tmp_path / "dm-control-smoke.toml"
     suite.write_text(text)
     args = ["--suite", str(suite), "--scale", "0.0003", "--seeds", "1", "--agents", "clac,sac"]
