@@ -396,3 +396,36 @@ def test_the_trajectory_check_fails_on_a_broken_population(agent, breakage, caug
     diff = trajectory_differences(agent, False, "fixed", "pybullet/double_pendulum", breakage=breakage)
     for name in caught_by:
         assert diff[name] > 10 * TRAJECTORY_TOLERANCE[name], diff
+
+
+# --- a fourth agent is one definition, and both trainers run it ------------------------------------
+
+
+def test_a_new_agent_defined_once_trains_alike_in_both_trainers(keep_float64, monkeypatch):
+    """A regulariser capbench does not ship (cost: half of SAC's log pi plus a quadratic action cost), written
+    as one Definition and a few-line SB3 class: the population runs it without a change and agrees with it."""
+    from dataclasses import dataclass
+
+    import algos.registry
+    from algos.definition import Entropy
+
+    @dataclass(frozen=True)
+    class Quadratic(Entropy):
+        coef_name = "quad_coef"
+
+        def cost(self, u, mean, std, actions, marginal):
+            return 0.5 * super().cost(u, mean, std, actions, marginal) + (actions**2).sum(dim=-1, keepdim=True)
+
+    class QuadraticSAC(algos.SAC):
+        @property
+        def definition(self):
+            return Quadratic()
+
+    monkeypatch.setitem(algos.registry.BUILTIN, "quadratic", QuadraticSAC)
+    monkeypatch.setitem(COEF, "quadratic", "ent_coef")
+    keep_float64(th.float64)
+    for value_network in (False, True):
+        diff = trajectory_differences("quadratic", value_network, "fixed", "nchain")
+        assert diff["dones_agree"]
+        for name, bound in TRAJECTORY_TOLERANCE.items():
+            assert diff[name] < bound, f"{name} differ by {diff[name]:.3g}: {diff}"
