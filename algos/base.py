@@ -29,7 +29,7 @@ from stable_baselines3.common.torch_layers import create_mlp
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
 
-from algos import update
+from algos import policy, update
 from algos.coefficient import Coefficient
 from algos.definition import Definition
 from algos.information import Marginal
@@ -191,7 +191,8 @@ class RegularisedSAC(SB3SAC):
         names = self.definition.log_names()
         values = {}
         for key, value in out.items():
-            values[names.get(key, key)] = self._finite(float(value.reshape(-1)[0].item()), names.get(key, key))
+            name = names.get(key, key)
+            values[name] = self._finite(float(value.reshape(-1)[0].item()), name)
         if "cost" not in names:  # SAC's log pi: checked, not logged
             values.pop("cost", None)
         return values
@@ -237,16 +238,13 @@ class RegularisedSAC(SB3SAC):
                 obs_tensor, _ = self.policy.obs_to_tensor(self._last_obs)  # type: ignore[arg-type]
                 mean, log_std, _ = self.actor.get_action_dist_params(obs_tensor)
                 definition.observe(self.marginal, mean, th.exp(2.0 * log_std))
-                marginal = None
-                if self.marginal is not None:
-                    marginal = (self.marginal.mean.cpu().numpy(), self.marginal.std.cpu().numpy())
+                marginal = None if self.marginal is None else self.marginal.arrays()
                 scaled = definition.explore(
                     mean, log_std, lambda: self._noise(n_envs), marginal, getattr(self, "exploration_rng", None)
                 )
-        low = np.asarray(self.action_space.low, dtype=np.float64).reshape(-1)
-        high = np.asarray(self.action_space.high, dtype=np.float64).reshape(-1)
-        action = (low + 0.5 * (scaled + 1.0) * (high - low)).astype(np.float32)  # as the population unscales
-        return self._checked_actions(action.reshape((n_envs, *self.action_space.shape)), scaled)
+        space = self.action_space
+        action = policy.unscale(scaled, space.low.reshape(-1), space.high.reshape(-1))  # as the population does
+        return self._checked_actions(action.reshape((n_envs, *space.shape)), scaled)
 
     def _on_step(self) -> None:
         super()._on_step()

@@ -50,9 +50,7 @@ class CLAC(RegularisedSAC):
     ) -> None:
         self.mut_inf_coef = mut_inf_coef
         self.target_capacity = target_capacity
-        if not 0.0 < marginal_lr <= 1.0:
-            raise ValueError(f"marginal_lr must be in (0, 1]; got {marginal_lr}")
-        self.marginal_lr = marginal_lr
+        self.marginal_lr = marginal_lr  # checked by the Marginal built from it
         super().__init__(policy, env, value_network=value_network, **kwargs)
 
     @property

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch as th
 
 _LOG_2PI = math.log(2.0 * math.pi)
@@ -104,6 +105,10 @@ class Marginal:
     @property
     def std(self) -> th.Tensor:
         return self.var.sqrt()
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The mean and standard deviation as numpy arrays (what exploration from the marginal draws with)."""
+        return self.mean.cpu().numpy(), self.std.cpu().numpy()
 
     def member(self, k: int) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """Member ``k``'s ``(mean, var, count)``, copies (what one agent's marginal holds)."""

@@ -156,7 +156,12 @@ def actions(
         pre = mean
     else:
         pre = out[:, 0]
-    scaled = th.tanh(pre).float().cpu().numpy()
+    return unscale(th.tanh(pre).float().cpu().numpy(), low, high)
+
+
+def unscale(scaled: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Actions in ``[-1, 1]`` mapped to ``[low, high]`` as SB3's ``unscale_action`` does, in float64, then
+    float32: the one mapping of evaluation and of both trainers' collection."""
     low64, high64 = np.asarray(low, np.float64), np.asarray(high, np.float64)
     return (low64 + 0.5 * (scaled + 1.0) * (high64 - low64)).astype(np.float32)
 

@@ -201,15 +201,13 @@ class Population:
         self.marginal = None
         if first.marginal is not None:
             self.marginal = Marginal.stack([m.marginal for m in models if m.marginal is not None], self.device)
-        if self.definition.explores_with_rng:
-            self.explore_rngs = [np.random.default_rng(s) for s in self.seeds]
+        self.explore_rngs = [np.random.default_rng(s) for s in self.seeds] if self.definition.explores_with_rng else []
 
         # collection state
         self.num_timesteps = 0
         self.n_updates = 0
         self.replay = Replay(self.K, self.buffer_size, self.obs_dim, self.action_dim)
-        self.rngs = [np.random.default_rng(s) for s in self.seeds]
-        self.generators = [th.Generator(device=self.device).manual_seed(s) for s in self.seeds]
+        self.seed(self.seeds)
         self._last_obs: np.ndarray | None = None
         self._episode_return = np.zeros(self.K)
         self._episode_length = np.zeros(self.K, dtype=np.int64)
@@ -288,10 +286,8 @@ class Population:
             mean, log_std = self.policy(self._obs_tensor(obs))
             mean, log_std = mean[:, 0], log_std[:, 0]
             definition.observe(self.marginal, mean, th.exp(2.0 * log_std))
-            marginal = None
-            if self.marginal is not None:
-                marginal = (self.marginal.mean.cpu().numpy(), self.marginal.std.cpu().numpy())
-            explore_rngs = getattr(self, "explore_rngs", [None] * self.K)
+            marginal = None if self.marginal is None else self.marginal.arrays()
+            explore_rngs = self.explore_rngs or [None] * self.K
             scaled = np.empty((self.K, self.action_dim), np.float32)
             for k, generator in enumerate(self.generators):  # member k as one agent: its own noise and draws
                 scaled[k] = definition.explore(
@@ -348,9 +344,6 @@ class Population:
             for k in range(self.K)
         ]
 
-    def unscale(self, scaled: np.ndarray) -> np.ndarray:
-        return self.low + 0.5 * (scaled + 1.0) * (self.high - self.low)
-
     def start_episodes(self, envs: Sequence[Any], seeds: Sequence[int] | None = None) -> None:
         """Start a new episode in every member's environment (a chunk's start; seeded when ``seeds``)."""
         chosen = [None] * self.K if seeds is None else [int(s) for s in seeds]
@@ -389,7 +382,7 @@ class Population:
                     f"population member(s) {bad} (seeds {[self.seeds[k] for k in bad]}) chose a non-finite action "
                     f"at timestep {self.num_timesteps}; training stopped before it reached a checkpoint."
                 )
-            actions = self.unscale(scaled).astype(np.float32)
+            actions = policy.unscale(scaled, self.low, self.high)
             next_obs = np.empty_like(obs)
             stored = np.empty_like(obs)
             rewards = np.empty(self.K, np.float32)
@@ -496,7 +489,7 @@ class Population:
             "num_timesteps": self.num_timesteps,
             "n_updates": self.n_updates,
             "rngs": [rng.bit_generator.state for rng in self.rngs],
-            "explore_rngs": [rng.bit_generator.state for rng in getattr(self, "explore_rngs", [])],
+            "explore_rngs": [rng.bit_generator.state for rng in self.explore_rngs],
         }
         arrays, position = self.replay.state()
         return tensors, attributes, arrays, position
@@ -534,7 +527,7 @@ class Population:
         self.n_updates = int(attributes["n_updates"])
         for rng, s in zip(self.rngs, attributes["rngs"], strict=True):
             rng.bit_generator.state = s
-        for rng, s in zip(getattr(self, "explore_rngs", []), attributes["explore_rngs"], strict=True):
+        for rng, s in zip(self.explore_rngs, attributes["explore_rngs"], strict=True):
             rng.bit_generator.state = s
         if arrays is not None and position is not None:
             self.replay.restore(arrays, position)

@@ -316,13 +316,6 @@ def policy_stats(agent: Any, obs: Any) -> dict[str, Any]:
 # --- training -----------------------------------------------------------------------------------
 
 
-def sample_logger(agent: Any, samples: list, every: int) -> None:
-    """Keep the agent's logged ``train/`` quantities every ``every`` steps (called after each learn chunk step)."""
-    values = {k: float(v) for k, v in agent.logger.name_to_value.items() if k.startswith("train/")}
-    if values and (not samples or agent.num_timesteps - samples[-1][0] >= every):
-        samples.append([int(agent.num_timesteps), values])
-
-
 def write_training(path: Path, job_id: str, curve: list, samples: list) -> None:
     rr = _rr()
     rec, rrb = _recording(path, f"{job_id}-training")
