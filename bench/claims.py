@@ -274,7 +274,7 @@ def across_engines(found: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def _cell_text(c: dict[str, Any] | None) -> str:
+def cell_text(c: dict[str, Any] | None) -> str:
     if c is None:
         return "not run"
     if c["estimate"] is None:
@@ -296,7 +296,7 @@ def engines_markdown(side_by_side: list[dict[str, Any]]) -> list[str]:
             "|---|---|" + "---|" * len(engines),
         ]
         for row in group["rows"]:
-            cells = " | ".join(_cell_text(row["by_engine"].get(e)) for e in engines)
+            cells = " | ".join(cell_text(row["by_engine"].get(e)) for e in engines)
             lines.append(f"| {row['quantity']} | {row['versus']} | {cells} |")
     return lines
 

@@ -82,12 +82,9 @@ def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
             for domain, splits in per_seed.items():
                 scores.setdefault(mode, {}).setdefault(domain, {})[agent] = splits
         scores[mode] = {d: _seedwise(by) for d, by in scores.get(mode, {}).items()}
-    per_seed = {a: e.seeds("deterministic") for a, (_, e) in by_agent.items()}
-    stochastic = {a: e.seeds("stochastic") for a, (_, e) in by_agent.items() if e.seeds("stochastic")}
-    training = {a: e.training for a, (_, e) in by_agent.items()}
     domains = sorted({d for _, e in by_agent.values() for d in e.seeds("deterministic")})
-    by_mode = {"deterministic": per_seed, "stochastic": stochastic}
-    found = claims.from_entries(by_mode, training, domains) if claims.REFERENCE in by_agent else []
+    chosen = {a: e for a, (_, e) in by_agent.items()}
+    found = leaderboard.entry_claims(chosen, domains) if claims.REFERENCE in by_agent else []
     return {"label": spec, "scores": {m: s for m, s in scores.items() if s}, "claims": found}
 
 

@@ -1020,6 +1020,13 @@ def _claims_choice(items: list[tuple[str, Entry]]) -> tuple[tuple[str, Entry], l
     return ranked[0], [name for name, _ in ranked[1:]]
 
 
+def entry_claims(by_agent: dict[str, Entry], domains: list[str]) -> list[dict[str, Any]]:
+    """The paper's claims (:func:`bench.claims.from_entries`) from one entry per agent, in every evaluation
+    mode the entries have, on ``domains``: what a board page and ``bench compare`` of a board show."""
+    per_seed = {mode: {a: e.seeds(mode) for a, e in by_agent.items() if e.seeds(mode)} for mode in MODES}
+    return claims.from_entries(per_seed, {a: e.training for a, e in by_agent.items()}, domains)
+
+
 def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[dict[str, Any]]]]:
     """On a paper suite's board, the paper's claims computed from the built-in agents' entries that carry
     policies (an unverified entry takes no part), one set per (trainer, precision) that has an entry of CLAC
@@ -1041,9 +1048,6 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
             chosen[a], unused[a] = _claims_choice(items)
         if claims.REFERENCE not in chosen or not set(claims.OTHERS) & set(chosen):
             continue
-        per_seed = {a: e.seeds("deterministic") for a, (_, e) in chosen.items()}
-        stochastic = {a: e.seeds("stochastic") for a, (_, e) in chosen.items() if e.seeds("stochastic")}
-        training = {a: e.training for a, (_, e) in chosen.items()}
         shown = [
             d for d in domains_of(dict(chosen.values())) if d in chosen[claims.REFERENCE][1].seeds("deterministic")
         ]
@@ -1056,7 +1060,7 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
         out.append(
             (
                 label + "".join(f"; {n}" for n in notes),
-                claims.from_entries({"deterministic": per_seed, "stochastic": stochastic}, training, shown),
+                entry_claims({a: e for a, (_, e) in chosen.items()}, shown),
             )
         )
     return out
@@ -1201,7 +1205,7 @@ def page(view: Board) -> str:
                 "<th>quantity</th><th>versus</th>" + "".join(f"<th>{html.escape(e)}</th>" for e in engines) + "</tr>"
             )
             for row in side_by_side["rows"]:
-                cells = "".join(f"<td>{html.escape(claims._cell_text(row['by_engine'].get(e)))}</td>" for e in engines)
+                cells = "".join(f"<td>{html.escape(claims.cell_text(row['by_engine'].get(e)))}</td>" for e in engines)
                 out.append(
                     f"<tr><td>{html.escape(row['quantity'])}</td><td>{html.escape(row['versus'])}</td>{cells}</tr>"
                 )
