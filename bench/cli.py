@@ -244,6 +244,10 @@ def report_command(
     csv: Annotated[
         Path | None, typer.Option("--csv", help="Also export the evaluation episodes to this CSV file.")
     ] = None,
+    scores_csv: Annotated[
+        Path | None,
+        typer.Option("--scores-csv", help="Also export every cell's scores (mean ... worst, CVaR 10%) to this CSV."),
+    ] = None,
 ) -> None:
     """Write report.md and figures/ for a run; --json prints {"schema": 2, "scores": {mode: {domain: {agent: {split:
     scores}}}}} (and the paper's claims where the suite has them)."""
@@ -254,6 +258,8 @@ def report_command(
         _console(stderr=True).print(Text("note:", style="yellow"), f"{warning}.", soft_wrap=True)
     if csv is not None:
         report.export_csv(run_dir, csv)
+    if scores_csv is not None:
+        report.export_scores_csv(run_dir, scores_csv)
     if as_json:
         typer.echo(json.dumps(scores, indent=2))
     else:
@@ -317,7 +323,9 @@ _SAMPLE_HELP = "Draws per domain, mode and split whose episodes are re-run from 
 @board_app.command("show")
 def leaderboard_show(
     suite: Annotated[str, typer.Argument(help="The suite whose board to show.")],
-    by: Annotated[str, typer.Option("--by", help="<split>.<mean|iqm|gap|std> to rank by.")] = "extreme.iqm",
+    by: Annotated[
+        str, typer.Option("--by", help="<split>.<mean|iqm|gap|std|worst|cvar10> to rank by.")
+    ] = "extreme.iqm",
     boards: Annotated[Path | None, typer.Option("--boards", help=_READ_BOARDS_HELP)] = None,
     sample: Annotated[int, typer.Option("--sample", help=_SAMPLE_HELP, min=1)] = 1,
 ) -> None:

@@ -62,6 +62,14 @@ class Cell(BaseModel):
     ci_high: float
     gap: float
     n_seeds: int
+    # robustness (scoring.TAIL_STATS), from the entry's episodes: absent from schema-1 entries, which carry none;
+    # an entry written before they existed has them filled in from its episodes when read (Entry._tails)
+    worst: float | None = None
+    worst_ci_low: float | None = None
+    worst_ci_high: float | None = None
+    cvar10: float | None = None
+    cvar10_ci_low: float | None = None
+    cvar10_ci_high: float | None = None
 
 
 class AgentInfo(BaseModel):
@@ -129,6 +137,24 @@ class Entry(BaseModel):
                 continue  # required: pydantic names it missing
             data[key] = {m: v for m, v in zip(MODES, (deterministic, stochastic or {}), strict=True) if v}
         return data
+
+    @model_validator(mode="after")
+    def _tails(self) -> Entry:
+        """The worst case and CVaR of a cell whose entry carries its episodes but not those scores (written
+        before they existed): computed from the episodes, which the data checks tie to the per-seed means."""
+        for mode, by_domain in self.scores.items():
+            for domain, by_split in by_domain.items():
+                for split, cell in by_split.items():
+                    returns = self.episodes.get(mode, {}).get(domain, {}).get(split)
+                    unstated = all(getattr(cell, stat) is None for stat in scoring.TAIL_STATS)
+                    if unstated and returns and all(returns.values()):  # some stated: the checks compare them
+                        try:
+                            tails = scoring.tail_scores({int(s): v for s, v in returns.items()})
+                        except (TypeError, ValueError):
+                            continue  # not numbers: the data checks name it
+                        for stat, value in tails.items():
+                            setattr(cell, stat, value)
+        return self
 
     @field_validator("episodes", "per_seed", "scores")
     @classmethod
@@ -208,13 +234,20 @@ def official_hash(suite: str) -> str | None:
     return None if resolved is None else suite_hash(resolved)
 
 
-def summarise(per_seed: dict[str, dict[str, float]]) -> dict[str, dict[str, float]]:
-    """The harness's summary of one domain from ``{split: {seed: score}}`` (exactly what the run reported)."""
+def summarise(
+    per_seed: dict[str, dict[str, float]], returns: dict[str, dict[str, list[float]]] | None = None
+) -> dict[str, dict[str, float]]:
+    """The harness's summary of one domain from ``{split: {seed: score}}`` (exactly what the run reported),
+    with the worst case and CVaR from ``returns`` (``{split: {seed: [episode returns]}}``) when given."""
     train = per_seed.get("train")
     train_mean = sum(train.values()) / len(train) if train else None
-    return {
+    out = {
         split: scoring.summarise({int(s): v for s, v in seeds.items()}, train_mean) for split, seeds in per_seed.items()
     }
+    for split, by_seed in (returns or {}).items():
+        if split in out:
+            out[split].update(scoring.tail_scores({int(s): v for s, v in by_seed.items()}))
+    return out
 
 
 def _source(agent: str) -> str:
@@ -356,7 +389,7 @@ def submit(
         submitted=datetime.now(UTC).isoformat(timespec="seconds"),
         per_seed={m: p for m, p in (("deterministic", per_seed), ("stochastic", per_seed_stochastic)) if p},
         scores={
-            m: {d: summarise(p) for d, p in seeds.items()}
+            m: {d: summarise(p, episodes[m].get(d)) for d, p in seeds.items()}
             for m, seeds in (("deterministic", per_seed), ("stochastic", per_seed_stochastic))
             if seeds
         },
@@ -587,6 +620,8 @@ def _schema2_problems(entry: Entry) -> list[str]:
                             f"{label}{domain}/{split}/seed {seed}: stored mean {value} but its episodes give "
                             f"{float(np.mean(values))}"
                         )
+                cell = entry.cells(mode).get(domain, {}).get(split)
+                found += _tail_problems(cell, returns, f"{label}{domain}/{split}")
     if entry.policies is not None:
         archive = entry.policies
         if archive.file != f"{entry.name}.policies.npz":
@@ -599,6 +634,22 @@ def _schema2_problems(entry: Entry) -> list[str]:
                 found.append(f"{domain}: policies grouped for seeds {grouped}, results for {seeds}")
     elif not entry.unverified_reason:
         found.append("a schema-2 entry without policies must say why (unverified_reason)")
+    return found
+
+
+def _tail_problems(cell: Cell | None, returns: dict[str, list[float]], where: str) -> list[str]:
+    """The cell's worst case and CVaR recomputed from its episodes."""
+    if cell is None or not returns or not all(returns.values()):
+        return []
+    try:
+        recomputed = scoring.tail_scores({int(s): v for s, v in returns.items()})
+    except (TypeError, ValueError) as err:
+        return [f"{where}: its episodes give no worst case ({err})"]
+    found = []
+    for stat, b in recomputed.items():
+        a = getattr(cell, stat)
+        if a is None or not _finite(a) or not abs(a - b) <= TOLERANCE * max(1.0, abs(b)):
+            found.append(f"{where}/{stat}: stored {a} but its episodes give {b}")
     return found
 
 
@@ -795,11 +846,15 @@ def _checked(
 # --- ranking and rendering ----------------------------------------------------------------------
 
 
+#: what a board ranks by (``--by <split>.<stat>``): the scores, and the worst case and CVaR 10% (robustness)
+RANKABLE = ("mean", "iqm", "gap", "std", "worst", "cvar10")
+
+
 def parse_metric(by: str) -> tuple[str, str]:
     """``(split, statistic)`` of ``--by``; ``ValueError`` (before anything is written) for an unknown one."""
     split, _, stat = by.partition(".")
-    if stat not in ("mean", "iqm", "gap", "std") or not split:
-        raise ValueError(f"--by must be <split>.<mean|iqm|gap|std>, e.g. extreme.iqm; got {by!r}")
+    if stat not in RANKABLE or not split:
+        raise ValueError(f"--by must be <split>.<{'|'.join(RANKABLE)}>, e.g. extreme.iqm or extreme.cvar10; got {by!r}")
     if split not in SPLIT_NAMES:
         raise ValueError(f"--by {by!r}: unknown split {split!r}; a board ranks by one of {', '.join(SPLIT_NAMES)}")
     return split, stat
@@ -833,7 +888,15 @@ COLUMNS = (
     ("extreme", "iqm"),
     ("random", "gap"),
     ("extreme", "gap"),
+    ("extreme", "worst"),
+    ("extreme", "cvar10"),
 )
+#: the columns shown with their 95% bootstrap interval
+WITH_CI = {
+    "iqm": ("ci_low", "ci_high"),
+    "worst": ("worst_ci_low", "worst_ci_high"),
+    "cvar10": ("cvar10_ci_low", "cvar10_ci_high"),
+}
 
 
 def _cell(entry: Entry, domain: str, split: str, stat: str) -> float | None:
@@ -841,16 +904,13 @@ def _cell(entry: Entry, domain: str, split: str, stat: str) -> float | None:
     return None if cell is None else getattr(cell, stat)
 
 
-def _ci(entry: Entry, domain: str, split: str) -> str:
+def _ci(entry: Entry, domain: str, split: str, stat: str) -> str:
+    """`` [low, high]``, the 95% interval of a :data:`WITH_CI` column; empty for the others or a missing value."""
     cell = ranked(entry)[1].get(domain, {}).get(split)
-    return "" if cell is None else f" [{cell.ci_low:.1f}, {cell.ci_high:.1f}]"
-
-
-def _trained(entry: Entry) -> str:
-    """How the entry trained, when not the per-job SB3 path in fp32."""
-    if entry.trainer == "sb3" and entry.precision == "fp32":
+    if cell is None or stat not in WITH_CI:
         return ""
-    return f" ({entry.trainer}, {entry.precision})"
+    low, high = (getattr(cell, k) for k in WITH_CI[stat])
+    return "" if low is None or high is None else f" [{low:.1f}, {high:.1f}]"
 
 
 def checked_label(entry: Entry) -> str:
@@ -869,10 +929,12 @@ class BoardRow:
     agent: str
     seeds: int
     values: tuple[float | None, ...]  # one per COLUMNS
-    intervals: tuple[str, ...]  # the 95% CI beside an IQM column, "" elsewhere
+    intervals: tuple[str, ...]  # the 95% CI beside a WITH_CI column, "" elsewhere
     checked: str
     budget: int
-    machine: str  # where it ran, and how it trained when not the per-job SB3 path in fp32
+    trainer: str
+    precision: str
+    machine: str  # where it ran: a footnote (Markdown) or a tooltip (HTML), never a table cell
 
 
 @dataclass(frozen=True)
@@ -910,10 +972,12 @@ def board(
                     agent=e.agent.name,
                     seeds=scores[next(iter(scores))].n_seeds,
                     values=tuple(_cell(e, domain, split, stat) for split, stat in COLUMNS),
-                    intervals=tuple(_ci(e, domain, split) if stat == "iqm" else "" for split, stat in COLUMNS),
+                    intervals=tuple(_ci(e, domain, split, stat) for split, stat in COLUMNS),
                     checked=checked_label(e),
                     budget=e.budget.get(domain, 0),
-                    machine=f"{e.machine}{_trained(e)}",
+                    trainer=e.trainer,
+                    precision=e.precision,
+                    machine=e.machine,
                 )
             )
         tables[domain] = tuple(rows)
@@ -940,8 +1004,10 @@ def markdown(view: Board) -> str:
     lines = [
         f"# Leaderboard: {md(view.suite)}",
         "",
-        f"Ranked by {view.by} (IQM over seeds with its 95% bootstrap CI; gap = train mean minus split mean). "
-        "Generated by `bench leaderboard show`; verify with `bench leaderboard verify`.",
+        f"Ranked by {view.by} (IQM over seeds with its 95% bootstrap CI; gap = train mean minus split mean; worst "
+        "and CVaR 10% per seed (its lowest return, the mean of its lowest 10%), then their mean across seeds with a "
+        "95% bootstrap CI; n/a: an entry without episodes). Generated by `bench leaderboard show`; verify with "
+        "`bench leaderboard verify`.",
         "",
     ]
     if not view.entries:
@@ -952,16 +1018,20 @@ def markdown(view: Board) -> str:
             "",
             "| rank | entry | agent | seeds | "
             + " | ".join(f"{s} {m}" for s, m in COLUMNS)
-            + " | checked | budget | machine |",
-            "|---" * (len(COLUMNS) + 7) + "|",
+            + " | budget | trainer | checked | ran on |",
+            "|---" * (len(COLUMNS) + 8) + "|",
         ]
+        machines = list(dict.fromkeys(row.machine for row in rows))
         for row in rows:
             values = ["n/a" if v is None else f"{v:.2f}{ci}" for v, ci in zip(row.values, row.intervals, strict=True)]
             lines.append(
                 f"| {row.rank} | {md(row.name)} | {md(row.agent)} | {row.seeds} | "
                 + " | ".join(values)
-                + f" | {row.checked} | {row.budget:,} steps | {md(row.machine)} |"
+                + f" | {_steps(row.budget)} | {row.trainer}, {row.precision} | {row.checked} | "
+                f"[{machines.index(row.machine) + 1}] |"
             )
+        lines += ["", "Ran on:", ""]
+        lines += [f"{k}. {md(m)}" for k, m in enumerate(machines, 1)]
         traced = [(n, e) for n, e in view.entries.items() if e.traces.get(domain)]
         if traced:
             lines += ["", "Traces (rerun recordings in each entry's run directory, `runs/<suite>-<run_hash>/`):", ""]
@@ -996,6 +1066,14 @@ def markdown(view: Board) -> str:
         lines += [f"- {md(n)}: {md(problems)}" for n, problems in view.left_out]
         lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def _steps(n: int) -> str:
+    """A budget, short: ``50K``, ``1M``, ``4,500``."""
+    for unit, size in (("M", 1_000_000), ("K", 1_000)):
+        if n >= size and n % size == 0:
+            return f"{n // size}{unit}"
+    return f"{n:,}"
 
 
 def domains_not_run(official: dict[str, Any] | None, entries: dict[str, Entry]) -> list[str]:
@@ -1066,48 +1144,56 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
     return out
 
 
-def _bars_svg(entries: list[tuple[str, Entry]], domain: str) -> str:
-    """Grouped bars (train / random / extreme mean) with std error bars, as inline SVG."""
+def _points_svg(entries: list[tuple[str, Entry]], domain: str) -> str:
+    """Per entry and split, every seed's score as a dot and the IQM with its 95% CI as a bar, inline SVG."""
     splits = ("train", "random", "extreme")
     colours = ("#4c72b0", "#dd8452", "#55a868")
-    cells = [(n, [ranked(e)[1][domain].get(s) for s in splits]) for n, e in entries]
-    values = [c.mean + c.std for _, cs in cells for c in cs if c] + [c.mean - c.std for _, cs in cells for c in cs if c]
+    shown = []
+    for name, e in entries:
+        per_seed, cells, _ = ranked(e)
+        shown.append((name, [(per_seed.get(domain, {}).get(s, {}), cells.get(domain, {}).get(s)) for s in splits]))
+    values = [v for _, cs in shown for seeds, _ in cs for v in seeds.values()]
+    values += [x for _, cs in shown for _, c in cs if c is not None for x in (c.ci_low, c.ci_high)]
     if not values:
         return ""
-    lo, hi = min(0.0, min(values)), max(0.0, max(values))
-    span = (hi - lo) or 1.0
-    width, height, left, bottom = max(320, 90 * len(cells) + 140), 220, 50, 30
+    lo, hi = min(values), max(values)
+    pad = 0.05 * ((hi - lo) or 1.0)
+    lo, hi = lo - pad, hi + pad
+    width, height, left, bottom, step = max(320, 110 * len(shown) + 140), 240, 56, 30, 110
 
     def y(v: float) -> float:
-        return 10 + (hi - v) / span * (height - bottom - 10)
+        return 10 + (hi - v) / (hi - lo) * (height - bottom - 10)
 
     parts = [
         f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" role="img" '
-        f'aria-label="{html.escape(domain)} scores">',
-        f'<line x1="{left}" x2="{width}" y1="{y(0):.1f}" y2="{y(0):.1f}" stroke="#888"/>',
+        f'aria-label="{html.escape(domain)}: per-seed scores">',
         f'<text x="4" y="{y(hi) + 4:.1f}" font-size="10">{hi:.0f}</text>',
         f'<text x="4" y="{y(lo):.1f}" font-size="10">{lo:.0f}</text>',
     ]
-    for k, (name, cs) in enumerate(cells):
-        x0 = left + 10 + k * 90
-        for j, c in enumerate(cs):
-            if c is None:
-                continue
-            x = x0 + j * 24
-            top, base = (y(c.mean), y(0)) if c.mean >= 0 else (y(0), y(c.mean))
-            parts.append(
-                f'<rect x="{x}" y="{min(top, base):.1f}" width="20" height="{abs(base - top):.1f}" '
-                f'fill="{colours[j]}"><title>{html.escape(name)} {splits[j]}: {c.mean:.2f} '
-                f"± {c.std:.2f}</title></rect>"
-            )
-            parts.append(
-                f'<line x1="{x + 10}" x2="{x + 10}" y1="{y(c.mean - c.std):.1f}" '
-                f'y2="{y(c.mean + c.std):.1f}" stroke="#000"/>'
-            )
+    if lo < 0 < hi:
+        parts.append(f'<line x1="{left}" x2="{width}" y1="{y(0):.1f}" y2="{y(0):.1f}" stroke="#bbb"/>')
+    for k, (name, cs) in enumerate(shown):
+        x0 = left + 10 + k * step
+        for j, (seeds, c) in enumerate(cs):
+            x = x0 + j * 30
+            for n, (seed, v) in enumerate(sorted(seeds.items(), key=lambda item: int(item[0]))):
+                jitter = ((n * 7) % 11 - 5) * 1.2  # a fixed spread, so equal scores stay visible
+                parts.append(
+                    f'<circle cx="{x + 10 + jitter:.1f}" cy="{y(v):.1f}" r="2.5" fill="{colours[j]}" '
+                    f'fill-opacity="0.6"><title>{html.escape(name)} {splits[j]} seed {seed}: {v:.2f}</title></circle>'
+                )
+            if c is not None:
+                parts.append(
+                    f'<line x1="{x + 22}" x2="{x + 22}" y1="{y(c.ci_high):.1f}" y2="{y(c.ci_low):.1f}" '
+                    f'stroke="#000"><title>{html.escape(name)} {splits[j]}: IQM {c.iqm:.2f} '
+                    f"[{c.ci_low:.2f}, {c.ci_high:.2f}]</title></line>"
+                    f'<line x1="{x + 18}" x2="{x + 26}" y1="{y(c.iqm):.1f}" y2="{y(c.iqm):.1f}" stroke="#000" '
+                    'stroke-width="2"/>'
+                )
         parts.append(f'<text x="{x0}" y="{height - 10}" font-size="11">{html.escape(name)}</text>')
     for j, split in enumerate(splits):  # the legend
         parts.append(
-            f'<rect x="{width - 80}" y="{12 + 14 * j}" width="10" height="10" fill="{colours[j]}"/>'
+            f'<circle cx="{width - 75}" cy="{17 + 14 * j}" r="4" fill="{colours[j]}"/>'
             f'<text x="{width - 66}" y="{21 + 14 * j}" font-size="11">{split}</text>'
         )
     parts.append("</svg>")
@@ -1154,8 +1240,9 @@ def page(view: Board) -> str:
         "td:nth-child(2),td:nth-child(3){text-align:left}th[data-order=asc]::after{content:' \\25B2'}"
         "th[data-order=desc]::after{content:' \\25BC'}</style></head><body>",
         f"<h1>capbench leaderboard: {html.escape(suite)}</h1>",
-        f"<p>Ranked by {html.escape(by)}; click a column header to sort. Bars: mean return per split, "
-        "error bars one standard deviation across seeds.</p>",
+        f"<p>Ranked by {html.escape(by)}; click a column header to sort. Intervals are 95% bootstrap CIs over "
+        "seeds. Charts: each seed's score as a dot, per split, with the IQM and its 95% CI as a bar (a bimodal "
+        "result shows as two clusters).</p>",
     ]
     if not view.entries:
         out.append("<p>No entries yet.</p>")
@@ -1164,17 +1251,26 @@ def page(view: Board) -> str:
             f"<h2>{html.escape(domain)}</h2><table class='board' id='board-{html.escape(domain)}'><thead><tr>"
             "<th>rank</th><th>entry</th><th>agent</th><th>seeds</th>"
             + "".join(f"<th>{s} {m}</th>" for s, m in COLUMNS)
-            + "<th>checked</th></tr></thead><tbody>"
+            + "<th>budget</th><th>trainer</th><th>checked</th></tr></thead><tbody>"
         )
         for row in rows:
-            cells = [f"<td>{row.rank}</td>", f"<td>{html.escape(row.name)}</td>", f"<td>{html.escape(row.agent)}</td>"]
-            cells.append(f"<td>{row.seeds}</td>")
-            for v in row.values:
-                cells.append("<td data-value=''>n/a</td>" if v is None else f"<td data-value='{v!r}'>{v:.2f}</td>")
-            cells.append(f"<td>{html.escape(row.checked)}</td>")
+            cells = [
+                f"<td>{row.rank}</td>",
+                f"<td title='{html.escape(row.machine)}'>{html.escape(row.name)}</td>",
+                f"<td>{html.escape(row.agent)}</td>",
+                f"<td>{row.seeds}</td>",
+            ]
+            for v, ci in zip(row.values, row.intervals, strict=True):
+                shown = "n/a" if v is None else f"{v:.2f}<small>{html.escape(ci)}</small>"
+                cells.append(f"<td data-value='{'' if v is None else repr(v)}'>{shown}</td>")
+            cells += [
+                f"<td data-value='{row.budget}'>{_steps(row.budget)}</td>",
+                f"<td>{row.trainer}, {row.precision}</td>",
+                f"<td>{html.escape(row.checked)}</td>",
+            ]
             out.append("<tr>" + "".join(cells) + "</tr>")
-        out.append("</tbody></table>")
-        out.append(_bars_svg([(row.name, view.entries[row.name]) for row in rows], domain))
+        out.append("</tbody></table><p><small>Hover an entry's name for where it ran.</small></p>")
+        out.append(_points_svg([(row.name, view.entries[row.name]) for row in rows], domain))
     for domain in view.not_run:
         out.append(
             f"<h2>{html.escape(domain)}</h2><p>Not run: no entry has results for this domain of the suite yet.</p>"

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from bench import claims, safefs, scoring
+from bench import claims, effects, safefs, scoring
 from bench.store import Store
 
 PAPER_SUITES = ("paper", "cross-sim", "dm-control")  # the suites whose reports judge the paper's claims
@@ -262,7 +262,9 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
     lines.append("")
     lines.append(
         "A seed's score is its mean evaluation return over the split's frozen draws; mean and std (ddof 1) are "
-        "across seeds, IQM with a 95% bootstrap interval over seeds, gap = train mean minus split mean."
+        "across seeds, IQM with a 95% bootstrap interval over seeds, gap = train mean minus split mean. Worst and "
+        "CVaR 10% are per seed (its lowest return, the mean of its lowest 10% of returns), then averaged across "
+        "seeds with a 95% bootstrap interval of that mean."
     )
     for domain, agents in table.items():
         lines += _score_table(domain, agents)
@@ -278,6 +280,7 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
                 ),
             ]
     lines += engines_side_by_side(table)
+    lines += effects.markdown(effects.effects(data["episodes"]))
     if data.get("stochastic_episodes"):
         sampled = scoring.scores(data["stochastic_episodes"])
         sampled_paired = scoring.improvements(data["stochastic_episodes"], paired=True)
@@ -319,13 +322,16 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
 
 def _score_table(title: str, agents: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
     """One domain's scores, ``{agent: {split: cell}}``, as a Markdown table under a ``###`` heading."""
-    lines = ["", f"### {title}", "", "| agent | split | mean | std | IQM [95% CI] | gap | seeds |"]
-    lines.append("|---|---|---|---|---|---|---|")
+    lines = ["", f"### {title}", ""]
+    lines.append("| agent | split | mean | std | IQM [95% CI] | gap | worst [95% CI] | CVaR 10% [95% CI] | seeds |")
+    lines.append("|---|---|---|---|---|---|---|---|---|")
     for agent, splits in agents.items():
         for split, c in splits.items():
             lines.append(
                 f"| {agent} | {split} | {_fmt(c['mean'])} | {_fmt(c['std'])} | {_fmt(c['iqm'])} "
-                f"[{_fmt(c['ci_low'])}, {_fmt(c['ci_high'])}] | {_fmt(c['gap'])} | {c['n_seeds']} |"
+                f"[{_fmt(c['ci_low'])}, {_fmt(c['ci_high'])}] | {_fmt(c['gap'])} | {_fmt(c['worst'])} "
+                f"[{_fmt(c['worst_ci_low'])}, {_fmt(c['worst_ci_high'])}] | {_fmt(c['cvar10'])} "
+                f"[{_fmt(c['cvar10_ci_low'])}, {_fmt(c['cvar10_ci_high'])}] | {c['n_seeds']} |"
             )
     return lines
 
@@ -363,6 +369,7 @@ def write_report(run_dir: Path) -> dict[str, Any]:
     out: dict[str, Any] = {
         "schema": REPORT_SCHEMA,
         "scores": {mode: scoring.scores(episodes) for mode, episodes in modes if episodes},
+        "effects": {mode: effects.effects(episodes) for mode, episodes in modes if episodes},
     }
     if data["info"]["suite"] in PAPER_SUITES:
         out["claims"] = claims.claims(data)
@@ -385,6 +392,24 @@ def export_csv(run_dir: Path, path: Path) -> None:
         writer.writerow([*columns, *params])
         for e in rows:
             writer.writerow([e[k] for k in columns] + [e["params"].get(k) for k in params])
+
+
+SCORE_COLUMNS = ("mean", "std", "iqm", "ci_low", "ci_high", "gap", *scoring.TAIL_STATS, "n_seeds")
+
+
+def export_scores_csv(run_dir: Path, path: Path) -> None:
+    """Every cell's scores, one row per (mode, domain, agent, split): what report.md's tables show."""
+    import csv
+
+    data = load(run_dir)
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["mode", "domain", "agent", "split", *SCORE_COLUMNS])
+        for mode, key in (("deterministic", "episodes"), ("stochastic", "stochastic_episodes")):
+            for domain, agents in scoring.scores(data[key]).items():
+                for agent, splits in agents.items():
+                    for split, cell in splits.items():
+                        writer.writerow([mode, domain, agent, split, *(cell[c] for c in SCORE_COLUMNS)])
 
 
 def trace_listing(run_dir: Path) -> list[dict[str, Any]]:

@@ -9,7 +9,12 @@ A seed's score on a split is the mean return of its evaluation episodes there. P
   with replacement, as rliable's stratified bootstrap does within one task (here every
   (domain, agent, split) cell is its own stratum, so the stratified and plain bootstraps agree);
 - ``gap``: the generalisation gap, train mean minus this split's mean (0 on train);
-- ``n_seeds``.
+- ``n_seeds``;
+- ``worst``, ``cvar10`` (robustness, from the episodes): per seed, the lowest return over the split's draws
+  and the CVaR of its lowest 10% (the mean of its ``ceil(0.1 n)`` lowest returns, at least one); across
+  seeds their mean, each with a 95% percentile bootstrap interval of that mean over seeds
+  (``worst_ci_low`` ... ``cvar10_ci_high``). Tail scores of a mean would hide the failures they exist to
+  show, so they are taken per seed first.
 
 ``probability_of_improvement(x, y)`` is ``P(X > Y) + P(X = Y) / 2`` over all seed pairs
 (rliable's, the Mann-Whitney statistic over n*m). ``paired_probability_of_improvement`` uses the
@@ -22,6 +27,7 @@ deviation across seeds, ddof 1, and 0 where only one seed has a value (:func:`se
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from typing import Any
@@ -33,6 +39,9 @@ from domains.splits import SPLIT_NAMES
 
 BOOTSTRAP_REPS = 2000
 CONFIDENCE = 0.95
+TAIL = 0.10  # CVaR's fraction: the lowest 10% of a seed's episode returns
+#: the robustness statistics of a cell, computed from its episodes (:func:`tail_scores`)
+TAIL_STATS = ("worst", "worst_ci_low", "worst_ci_high", "cvar10", "cvar10_ci_low", "cvar10_ci_high")
 
 
 def iqm(x: Sequence[float]) -> float:
@@ -48,9 +57,39 @@ def bootstrap_ci(
         return float(x[0]), float(x[0])
     rng = np.random.default_rng(seed)
     samples = x[rng.integers(0, x.size, size=(reps, x.size))]
-    values = np.array([statistic(s) for s in samples])
+    if statistic is iqm:  # the same trimmed mean, all resamples at once
+        cut = int(0.25 * x.size)
+        values = np.sort(samples, axis=1)[:, cut : x.size - cut].mean(axis=1)
+    elif statistic is np.mean:
+        values = samples.mean(axis=1)
+    else:
+        values = np.array([statistic(s) for s in samples])
     alpha = (1.0 - confidence) / 2.0
     return float(np.quantile(values, alpha)), float(np.quantile(values, 1.0 - alpha))
+
+
+def cvar(returns: Sequence[float], fraction: float = TAIL) -> float:
+    """The mean of the ``ceil(fraction * n)`` lowest of ``n`` returns (at least one: with 10 draws and 10%,
+    the worst); the lower tail's conditional value at risk, in the order-statistic form."""
+    x = np.sort(np.asarray(returns, dtype=float))
+    if x.size == 0:
+        raise ValueError("CVaR of no returns")
+    k = max(1, math.ceil(fraction * x.size - 1e-9))  # 10% of 50 is 5, not 6 after rounding
+    return float(x[:k].mean())
+
+
+def tail_scores(returns_by_seed: dict[int, Sequence[float]]) -> dict[str, float]:
+    """:data:`TAIL_STATS` of one cell from ``{seed: [episode returns]}``: per seed the worst return and the
+    CVaR of the lowest 10%, then their mean across seeds with a bootstrap interval of the mean."""
+    seeds = sorted(returns_by_seed)
+    out: dict[str, float] = {}
+    for name, per_seed in (
+        ("worst", [float(np.min(returns_by_seed[s])) for s in seeds]),
+        ("cvar10", [cvar(returns_by_seed[s]) for s in seeds]),
+    ):
+        low, high = bootstrap_ci(per_seed, statistic=np.mean)
+        out[name], out[f"{name}_ci_low"], out[f"{name}_ci_high"] = float(np.mean(per_seed)), low, high
+    return out
 
 
 def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> float:
@@ -83,6 +122,14 @@ def _order(item: tuple) -> tuple:
     return domain, agent, rank, split, seed
 
 
+def seed_returns(episodes: Iterable[dict[str, Any]]) -> dict[str, dict[str, dict[str, dict[int, list[float]]]]]:
+    """``{domain: {agent: {split: {seed: [episode returns, by draw]}}}}`` from stored evaluation episodes."""
+    out: dict = defaultdict(lambda: defaultdict(lambda: defaultdict(lambda: defaultdict(list))))
+    for e in sorted(episodes, key=lambda e: (e["domain"], e["agent"], e["split"], e["seed"], e.get("idx", 0))):
+        out[e["domain"]][e["agent"]][e["split"]][e["seed"]].append(e["return"])
+    return {d: {a: {s: dict(v) for s, v in sp.items()} for a, sp in ag.items()} for d, ag in out.items()}
+
+
 def seed_scores(episodes: Iterable[dict[str, Any]]) -> dict[str, dict[str, dict[str, dict[int, float]]]]:
     """``{domain: {agent: {split: {seed: mean return}}}}`` from stored evaluation episodes."""
     returns: dict[tuple, list[float]] = defaultdict(list)
@@ -110,14 +157,20 @@ def summarise(per_seed: dict[int, float], train_mean: float | None) -> dict[str,
 
 
 def scores(episodes: Iterable[dict[str, Any]]) -> dict[str, dict[str, dict[str, dict[str, float]]]]:
-    """``{domain: {agent: {split: {"mean", "std", "iqm", "ci_low", "ci_high", "gap", "n_seeds"}}}}``."""
+    """``{domain: {agent: {split: {"mean", "std", "iqm", "ci_low", "ci_high", "gap", "n_seeds", "worst",
+    "cvar10", and their intervals}}}}``."""
+    episodes = list(episodes)
+    returns = seed_returns(episodes)
     out: dict = {}
     for domain, agents in seed_scores(episodes).items():
         out[domain] = {}
         for agent, splits in agents.items():
             train = splits.get("train")
             train_mean = float(np.mean(list(train.values()))) if train else None
-            out[domain][agent] = {split: summarise(per_seed, train_mean) for split, per_seed in splits.items()}
+            out[domain][agent] = {
+                split: {**summarise(per_seed, train_mean), **tail_scores(returns[domain][agent][split])}
+                for split, per_seed in splits.items()
+            }
     return out
 
 

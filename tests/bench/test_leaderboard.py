@@ -257,7 +257,7 @@ def test_the_page_sorts_in_headless_chromium(boards):
         assert column(1) == sorted(column(1), reverse=True)
         train = [h.text for h in headers].index("train iqm")
         headers[train].click()
-        values = [float(v) for v in column(train)]
+        values = [float(v.split()[0]) for v in column(train)]  # "253.12 [213.5, 292.7]": the IQM, its CI
         assert values == sorted(values)
     finally:
         driver.quit()
@@ -303,9 +303,18 @@ def rewrite(path, change):
     entry = json.loads(path.read_text())
     change(entry)
     entry["scores"] = {
-        mode: {d: leaderboard.summarise(p) for d, p in by_domain.items()}
+        mode: {
+            d: leaderboard.summarise(p, entry.get("episodes", {}).get(mode, {}).get(d)) for d, p in by_domain.items()
+        }
         for mode, by_domain in entry["per_seed"].items()
     }
+    path.write_text(json.dumps(entry))
+
+
+def edit(path, change):
+    """Edit an entry's file and nothing else."""
+    entry = json.loads(path.read_text())
+    change(entry)
     path.write_text(json.dumps(entry))
 
 
@@ -610,3 +619,44 @@ def test_compare_finds_a_paired_difference_and_failed_seeds():
 
 def test_compare_names_an_input_it_cannot_read(tmp_path):
     refused(["compare", str(tmp_path), str(tmp_path)], "is neither a run directory")
+
+
+def test_worst_case_and_cvar_are_in_entries_verified_and_rankable(boards):
+    path = boards / "smoke" / "sac.json"
+    entry = json.loads(path.read_text())
+    cell = entry["scores"]["deterministic"]["pybullet/double_pendulum"]["extreme"]
+    returns = entry["episodes"]["deterministic"]["pybullet/double_pendulum"]["extreme"]
+    worst = [min(r) for r in returns.values()]
+    assert cell["worst"] == pytest.approx(sum(worst) / len(worst))  # per seed, then across seeds
+    assert cell["worst_ci_low"] <= cell["worst"] <= cell["worst_ci_high"] and cell["cvar10"] >= cell["worst"]
+
+    entries, _ = leaderboard.read_board(boards, "smoke")
+    ranked = [n for n, _ in leaderboard.ranking(entries, "nchain", "extreme.cvar10")]
+    values = [entries[n].cells("deterministic")["nchain"]["extreme"].cvar10 for n in ranked]
+    assert values == sorted(values, reverse=True)
+    shown = cli("leaderboard", "show", "smoke", "--by", "extreme.cvar10", "--boards", str(boards))
+    assert shown.returncode == 0, shown.stderr
+    readme = (boards / "smoke" / "README.md").read_text()
+    assert "extreme worst | extreme cvar10 |" in readme and "Ran on:" in readme
+
+    def drop_tails(e):  # an entry written before the tail scores existed: filled in from its episodes
+        for by_domain in e["scores"].values():
+            for by_split in by_domain.values():
+                for c in by_split.values():
+                    for stat in ("worst", "worst_ci_low", "worst_ci_high", "cvar10", "cvar10_ci_low", "cvar10_ci_high"):
+                        del c[stat]
+
+    edit(path, drop_tails)
+    assert cli("leaderboard", "verify", "smoke", "--boards", str(boards)).returncode == 0
+    entries, _ = leaderboard.read_board(boards, "smoke")
+    assert entries["sac"].cells("deterministic")["pybullet/double_pendulum"]["extreme"].worst == pytest.approx(
+        cell["worst"]
+    )
+
+    def edit_worst(e):
+        e["scores"]["stochastic"]["nchain"]["random"]["cvar10"] = 0.0
+
+    edit(path, edit_worst)
+    result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert result.returncode == 1 and "entry 'sac' does not hold" in result.stderr
+    assert "stochastic nchain/random/cvar10: stored 0.0 but its episodes give" in result.stderr

@@ -120,6 +120,20 @@ def test_csv_export(smoke_run, tmp_path):
     assert len(lines) == 1 + len(SMOKE.jobs) * 3 * 2 * 2  # jobs x splits x draws x modes
 
 
+def test_scores_csv_carries_every_cell_with_its_worst_case_and_cvar(smoke_run, tmp_path):
+    import csv
+
+    run_dir, scores = smoke_run
+    assert bench("report", str(run_dir), "--scores-csv", str(tmp_path / "s.csv")).returncode == 0
+    rows = list(csv.DictReader((tmp_path / "s.csv").open()))
+    agents = {j.agent for j in SMOKE.jobs}
+    assert len(rows) == 2 * 2 * len(agents) * 3  # modes x domains x agents x splits
+    for row in rows:
+        cell = scores["scores"][row["mode"]][row["domain"]][row["agent"]][row["split"]]
+        assert float(row["cvar10"]) == cell["cvar10"] and float(row["worst_ci_high"]) == cell["worst_ci_high"]
+        assert float(row["worst"]) <= float(row["cvar10"]) <= float(row["mean"]) + 1e-9  # 2 draws: both the worst
+
+
 def test_killed_run_resumes_to_the_same_scores(smoke_run, tmp_path):
     _, clean = smoke_run
     store = tmp_path / SMOKE.dirname / "results.sqlite"

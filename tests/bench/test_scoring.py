@@ -85,3 +85,38 @@ def test_one_spread_convention_for_tables_and_curve_bands():
     y = np.array([[1.0, 2.0, np.nan], [3.0, np.nan, np.nan], [5.0, 4.0, 7.0]])
     np.testing.assert_allclose(scoring.seed_std(y), [np.std([1, 3, 5], ddof=1), np.std([2, 4], ddof=1), 0.0])
     assert scoring.summarise({0: 1.0, 1: 3.0, 2: 5.0}, None)["std"] == pytest.approx(scoring.seed_std(y)[0])
+
+
+def test_cvar_is_the_mean_of_the_lowest_tenth_by_hand():
+    returns = list(range(50, 0, -1))  # 50 returns, 1..50: the lowest 10% are 1..5
+    assert scoring.cvar(returns) == pytest.approx(3.0)
+    assert scoring.cvar([7.0, 2.0, 9.0]) == 2.0  # ceil(0.3) = 1: the worst
+    assert scoring.cvar(list(range(1, 21)), 0.25) == pytest.approx(3.0)  # ceil(5) lowest of 20: 1..5
+    with pytest.raises(ValueError):
+        scoring.cvar([])
+
+
+def test_worst_case_and_cvar_are_per_seed_then_across_seeds():
+    # seed 0: worst 1, lowest 10% of 10 draws = the worst; seed 1: worst -5; seed 2: worst 4
+    per_seed = {0: [1.0, *[10.0] * 9], 1: [-5.0, *[20.0] * 9], 2: [4.0, *[30.0] * 9]}
+    tails = scoring.tail_scores(per_seed)
+    assert tails["worst"] == pytest.approx(0.0) and tails["cvar10"] == pytest.approx(0.0)  # (1 - 5 + 4) / 3
+    rng = np.random.default_rng(0)  # the bootstrap of the mean of [1, -5, 4] over seeds, by hand
+    means = np.array([1.0, -5.0, 4.0])[rng.integers(0, 3, size=(scoring.BOOTSTRAP_REPS, 3))].mean(axis=1)
+    assert (tails["worst_ci_low"], tails["worst_ci_high"]) == (np.quantile(means, 0.025), np.quantile(means, 0.975))
+    # 20 draws: the CVaR averages a seed's two lowest, not its single worst
+    assert scoring.tail_scores({0: [0.0, 2.0, *[9.0] * 18]})["cvar10"] == 1.0
+    # the mean of a seed's returns would hide the failure: 1 failure in 10 is the whole tail
+    rows = episodes("d", "a", "extreme", [[100.0] * 9 + [-900.0], [100.0] * 10])
+    cell = scoring.scores(rows)["d"]["a"]["extreme"]
+    assert cell["mean"] == pytest.approx(50.0) and cell["worst"] == pytest.approx(-400.0)
+
+
+def test_the_vectorised_bootstrap_equals_the_one_resample_at_a_time():
+    from scipy import stats
+
+    x = np.random.default_rng(3).normal(size=17) * 100
+    rng = np.random.default_rng(0)
+    one_by_one = [stats.trim_mean(s, 0.25) for s in x[rng.integers(0, 17, size=(scoring.BOOTSTRAP_REPS, 17))]]
+    expected = (np.quantile(one_by_one, 0.025), np.quantile(one_by_one, 0.975))
+    assert scoring.bootstrap_ci(x) == pytest.approx(expected, rel=1e-12)
