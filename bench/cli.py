@@ -14,6 +14,7 @@ from rich.table import Table
 from rich.text import Text
 
 import domains
+from domains.splits import union_text
 
 app = typer.Typer(
     name="bench",
@@ -40,10 +41,6 @@ def _fmt(value: float | list[float]) -> str:
     return f"{value:g}"
 
 
-def _intervals(union: list[list[float]]) -> str:
-    return " U ".join(f"{lo:g}" if lo == hi else f"[{lo:g}, {hi:g}]" for lo, hi in union)
-
-
 def _version(value: bool) -> None:
     if value:
         from importlib import metadata
@@ -65,15 +62,26 @@ def _root(
 def domains_command(
     domain_id: Annotated[str | None, typer.Argument(help="Show only this domain.")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")] = False,
+    suite: Annotated[
+        str | None,
+        typer.Option("--suite", help="Show a suite's domains with the splits it evaluates and trains on."),
+    ] = None,
 ) -> None:
     """Every domain, its parameters (nominal read from the engine, the field it scales) and its splits."""
     ids = [domain_id] if domain_id is not None else domains.list_domains()
+    trains_on: dict[str, str] = {}
+    if suite is not None:
+        ids, trains_on, splits = _suite_splits(suite, domain_id)
     described = {d: domains.describe(d) for d in ids}
+    if suite is not None:
+        for d in ids:
+            described[d]["splits"] = splits[d]
     if as_json:
         out = {
             d: {
                 "params": {n: {"nominal": p["nominal"], "field": p["field"]} for n, p in desc["params"].items()},
                 "splits": desc["splits"],
+                **({"trains_on": trains_on[d]} if d in trains_on else {}),
                 **({"unavailable": desc["unavailable"]} if desc["unavailable"] else {}),
             }
             for d, desc in described.items()
@@ -82,7 +90,8 @@ def domains_command(
         return
     console = _console()
     for d, desc in described.items():
-        table = Table(title=f"{d}  ({desc['engine']}: {desc['wraps']})", title_justify="left")
+        trains = f"; trains on {trains_on[d]}" if d in trains_on else ""
+        table = Table(title=f"{d}  ({desc['engine']}: {desc['wraps']}{trains})", title_justify="left")
         table.add_column("parameter")
         table.add_column("nominal")
         table.add_column("engine field")
@@ -93,12 +102,35 @@ def domains_command(
                 name,
                 "n/a" if p["nominal"] is None else _fmt(p["nominal"]),
                 p["field"],
-                *(_intervals(desc["splits"][s][name]) if name in desc["splits"][s] else "-" for s in desc["splits"]),
+                *(union_text(desc["splits"][s][name]) if name in desc["splits"][s] else "-" for s in desc["splits"]),
             )
         console.print(table)
         if desc["unavailable"]:
             console.print(Text("unavailable here:", style="yellow"), desc["unavailable"], soft_wrap=True)
     console.print("Split values are factors of each engine's nominal (1.0 = as shipped).")
+
+
+def _suite_splits(
+    suite: str, domain_id: str | None
+) -> tuple[list[str], dict[str, str], dict[str, dict[str, dict[str, list[list[float]]]]]]:
+    """A suite's domains (or ``domain_id`` of them), the split each trains on, and the splits each evaluates on
+    and trains on as ``{domain: {split: {parameter: [[lo, hi], ...]}}}``, the suite's own splits among them."""
+    from bench.suite import load_suite, used_ranges
+
+    model = load_suite(suite)
+    if domain_id is not None and domain_id not in model.domains:
+        raise ValueError(f"{domain_id!r} is not a domain of suite {suite!r}; it has: {', '.join(model.domains)}")
+    ids = [domain_id] if domain_id is not None else list(model.domains)
+    trains_on, splits = {}, {}
+    for d in ids:
+        plan = model.domains[d]
+        ranges = used_ranges(model, plan)
+        trains_on[d] = plan.train
+        names = dict.fromkeys([*plan.splits, plan.train])
+        factors = [p.name for p in domains.get(d).parameters if p.kind == "factor"]
+        nominal = {p: [[1.0, 1.0]] for p in factors}  # a parameter a split does not name stays nominal
+        splits[d] = {n: {**nominal, **domains.split_of(d, n, ranges).to_json()} for n in names}
+    return ids, trains_on, splits
 
 
 def _split_list(value: str | None, option: str) -> list[str] | None:
@@ -337,10 +369,11 @@ def leaderboard_show(
     console = _console()
     for domain in leaderboard.domains_of(entries):
         table = Table(title=f"{suite} / {domain}, ranked by {by}", title_justify="left")
-        for column in ("rank", "entry", "agent", *(f"{s} {m}" for s, m in leaderboard.COLUMNS), "checked"):
+        shown = leaderboard.columns(entries, domain)
+        for column in ("rank", "entry", "agent", *(f"{s} {m}" for s, m in shown), "checked"):
             table.add_column(column)
         for rank, (name, e) in enumerate(leaderboard.ranking(entries, domain, by), 1):
-            values = [leaderboard._cell(e, domain, s, m) for s, m in leaderboard.COLUMNS]
+            values = [leaderboard._cell(e, domain, s, m) for s, m in shown]
             cells = ("n/a" if v is None else f"{v:.2f}" for v in values)
             table.add_row(str(rank), name, e.agent.name, *cells, leaderboard.checked_label(e))
         console.print(table)

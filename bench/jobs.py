@@ -290,7 +290,7 @@ def _evaluate(
     episodes: list[list[dict[str, Any]]] = [[] for _ in jobs]
     for mode, split in [(m, sp) for m in first.eval_modes for sp in first.splits]:
         deterministic = mode == "deterministic"
-        manifest = domains.eval_manifest(first.domain, split, first.eval_episodes, seed=first.eval_seed)
+        manifest = domains.eval_manifest(first.domain, first.split_of(split), first.eval_episodes, seed=first.eval_seed)
         recordings = [f"traces/{j.job_id}-{split}.rrd" for j in jobs]
         tracers = [
             traces.EpisodeTrace(run_dir / r, j.job_id, split) if j.trace and run_dir and deterministic else None

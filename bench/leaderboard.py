@@ -855,9 +855,19 @@ def parse_metric(by: str) -> tuple[str, str]:
     split, _, stat = by.partition(".")
     if stat not in RANKABLE or not split:
         raise ValueError(f"--by must be <split>.<{'|'.join(RANKABLE)}>, e.g. extreme.iqm or extreme.cvar10; got {by!r}")
-    if split not in SPLIT_NAMES:
-        raise ValueError(f"--by {by!r}: unknown split {split!r}; a board ranks by one of {', '.join(SPLIT_NAMES)}")
+    if not re.match(r"^[A-Za-z0-9][A-Za-z0-9_-]*$", split):
+        raise ValueError(f"--by {by!r}: {split!r} is not a split name")
     return split, stat
+
+
+def check_metric(by: str, entries: dict[str, Entry]) -> None:
+    """``--by`` names a split some entry has (the built-in ones, or a split of the suite's own); else
+    ``ValueError`` naming the splits the board has."""
+    split, _ = parse_metric(by)
+    have = list(dict.fromkeys(s for e in entries.values() for cells in ranked(e)[1].values() for s in cells))
+    if split not in have and (entries or split not in SPLIT_NAMES):
+        known = ", ".join(have or SPLIT_NAMES)
+        raise ValueError(f"--by {by!r}: unknown split {split!r}; this board's entries have {known}")
 
 
 def ranking(entries: dict[str, Entry], domain: str, by: str = "extreme.iqm") -> list[tuple[str, Entry]]:
@@ -882,15 +892,29 @@ def domains_of(entries: dict[str, Entry]) -> list[str]:
     return seen
 
 
-COLUMNS = (
-    ("train", "iqm"),
-    ("random", "iqm"),
-    ("extreme", "iqm"),
-    ("random", "gap"),
-    ("extreme", "gap"),
-    ("extreme", "worst"),
-    ("extreme", "cvar10"),
-)
+def columns(entries: dict[str, Entry], domain: str) -> tuple[tuple[str, str], ...]:
+    """A domain's table columns, ``(split, statistic)``: each split's IQM, each non-train split's gap, and the
+    worst case and CVaR 10% of the extreme split (of the last split on a board without one). On the
+    shipped boards: train / random / extreme IQM, random / extreme gap, extreme worst and CVaR."""
+    known = list(SPLIT_NAMES)  # in the suite's order where an entry states it, else the built-ins first
+    for e in entries.values():
+        stated = e.protocol.get("domains", {}).get(domain, {}).get("splits") if isinstance(e.protocol, dict) else None
+        if isinstance(stated, list) and all(isinstance(x, str) for x in stated):
+            known = stated
+            break
+    found = list(dict.fromkeys(s for e in entries.values() for s in ranked(e)[1].get(domain, {})))
+    splits = sorted(found, key=lambda s: (known.index(s) if s in known else len(known), found.index(s)))
+    if not splits:
+        return ()
+    tail = "extreme" if "extreme" in splits else splits[-1]
+    return (
+        *((s, "iqm") for s in splits),
+        *((s, "gap") for s in splits if s != "train"),
+        (tail, "worst"),
+        (tail, "cvar10"),
+    )
+
+
 #: the columns shown with their 95% bootstrap interval
 WITH_CI = {
     "iqm": ("ci_low", "ci_high"),
@@ -928,7 +952,7 @@ class BoardRow:
     name: str
     agent: str
     seeds: int
-    values: tuple[float | None, ...]  # one per COLUMNS
+    values: tuple[float | None, ...]  # one per column of its table (Board.columns)
     intervals: tuple[str, ...]  # the 95% CI beside a WITH_CI column, "" elsewhere
     checked: str
     budget: int
@@ -946,6 +970,7 @@ class Board:
     by: str
     entries: dict[str, Entry]
     tables: dict[str, tuple[BoardRow, ...]]  # {domain: rows, ranked}
+    columns: dict[str, tuple[tuple[str, str], ...]]  # {domain: (split, statistic) of each value column}
     not_run: tuple[str, ...]
     unverified: tuple[tuple[str, str], ...]  # (entry, why it is taken on trust)
     found_claims: tuple[tuple[str, list[dict[str, Any]]], ...]
@@ -960,9 +985,10 @@ def board(
     not_run: Sequence[str] = (),
     found_claims: Sequence[tuple[str, list[dict[str, Any]]]] = (),
 ) -> Board:
-    tables = {}
+    tables, table_columns = {}, {}
     for domain in domains_of(entries):
         rows = []
+        shown = columns(entries, domain)
         for rank, (name, e) in enumerate(ranking(entries, domain, by), 1):
             scores = ranked(e)[1][domain]
             rows.append(
@@ -971,8 +997,8 @@ def board(
                     name=name,
                     agent=e.agent.name,
                     seeds=scores[next(iter(scores))].n_seeds,
-                    values=tuple(_cell(e, domain, split, stat) for split, stat in COLUMNS),
-                    intervals=tuple(_ci(e, domain, split, stat) for split, stat in COLUMNS),
+                    values=tuple(_cell(e, domain, split, stat) for split, stat in shown),
+                    intervals=tuple(_ci(e, domain, split, stat) for split, stat in shown),
                     checked=checked_label(e),
                     budget=e.budget.get(domain, 0),
                     trainer=e.trainer,
@@ -981,11 +1007,13 @@ def board(
                 )
             )
         tables[domain] = tuple(rows)
+        table_columns[domain] = shown
     return Board(
         suite=suite,
         by=by,
         entries=entries,
         tables=tables,
+        columns=table_columns,
         not_run=tuple(not_run),
         unverified=tuple(sorted((n, trust_note(e)) for n, e in entries.items() if not carries_policies(e))),
         found_claims=tuple(found_claims),
@@ -1017,9 +1045,9 @@ def markdown(view: Board) -> str:
             f"## {md(domain)}",
             "",
             "| rank | entry | agent | seeds | "
-            + " | ".join(f"{s} {m}" for s, m in COLUMNS)
+            + " | ".join(f"{s} {m}" for s, m in view.columns[domain])
             + " | budget | trainer | checked | ran on |",
-            "|---" * (len(COLUMNS) + 8) + "|",
+            "|---" * (len(view.columns[domain]) + 8) + "|",
         ]
         machines = list(dict.fromkeys(row.machine for row in rows))
         for row in rows:
@@ -1144,10 +1172,10 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
     return out
 
 
-def _points_svg(entries: list[tuple[str, Entry]], domain: str) -> str:
+def _points_svg(entries: list[tuple[str, Entry]], domain: str, splits: Sequence[str]) -> str:
     """Per entry and split, every seed's score as a dot and the IQM with its 95% CI as a bar, inline SVG."""
-    splits = ("train", "random", "extreme")
-    colours = ("#4c72b0", "#dd8452", "#55a868")
+    palette = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860")
+    colours = [palette[k % len(palette)] for k in range(len(splits))]
     shown = []
     for name, e in entries:
         per_seed, cells, _ = ranked(e)
@@ -1159,7 +1187,8 @@ def _points_svg(entries: list[tuple[str, Entry]], domain: str) -> str:
     lo, hi = min(values), max(values)
     pad = 0.05 * ((hi - lo) or 1.0)
     lo, hi = lo - pad, hi + pad
-    width, height, left, bottom, step = max(320, 110 * len(shown) + 140), 240, 56, 30, 110
+    step = 30 * len(splits) + 20
+    width, height, left, bottom = max(320, step * len(shown) + 140), 240, 56, 30
 
     def y(v: float) -> float:
         return 10 + (hi - v) / (hi - lo) * (height - bottom - 10)
@@ -1250,7 +1279,7 @@ def page(view: Board) -> str:
         out.append(
             f"<h2>{html.escape(domain)}</h2><table class='board' id='board-{html.escape(domain)}'><thead><tr>"
             "<th>rank</th><th>entry</th><th>agent</th><th>seeds</th>"
-            + "".join(f"<th>{s} {m}</th>" for s, m in COLUMNS)
+            + "".join(f"<th>{s} {m}</th>" for s, m in view.columns[domain])
             + "<th>budget</th><th>trainer</th><th>checked</th></tr></thead><tbody>"
         )
         for row in rows:
@@ -1270,7 +1299,8 @@ def page(view: Board) -> str:
             ]
             out.append("<tr>" + "".join(cells) + "</tr>")
         out.append("</tbody></table><p><small>Hover an entry's name for where it ran.</small></p>")
-        out.append(_points_svg([(row.name, view.entries[row.name]) for row in rows], domain))
+        splits = [split for split, stat in view.columns[domain] if stat == "iqm"]
+        out.append(_points_svg([(row.name, view.entries[row.name]) for row in rows], domain, splits))
     for domain in view.not_run:
         out.append(
             f"<h2>{html.escape(domain)}</h2><p>Not run: no entry has results for this domain of the suite yet.</p>"
@@ -1334,6 +1364,7 @@ def render(
     parse_metric(by)
     checked = verify(root, suite, sample)
     entries, left_out = checked.entries, checked.problems
+    check_metric(by, entries)
     official = official_resolved(suite)
     folder = board_dir(root, suite)
     readme, index = folder / "README.md", folder / "index.html"

@@ -37,9 +37,18 @@ class Job:
     trace: int
     block_warmup: bool = False
     eval_modes: tuple[str, ...] = ("deterministic",)
+    train: str = "train"  # the split the agent trains on: domain-randomised training when not "train"
+    # the splits the suite defines that this job uses: {name: {parameter: [[lo, hi], ...]}}
+    split_ranges: dict[str, dict[str, list[list[float]]]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+    def split_of(self, name: str) -> Any:
+        """The :class:`domains.Split` named ``name`` for this job: one its suite defines, or the domain's."""
+        import domains
+
+        return domains.split_of(self.domain, name, self.split_ranges)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Job:

@@ -126,6 +126,12 @@ def eval_jobs(protocol: dict[str, Any], domain: str, seeds: Sequence[int]) -> tu
             trace=0,
             block_warmup=bool(plan.get("block_warmup", False)),
             eval_modes=tuple(protocol.get("eval_modes", ["deterministic"])),
+            train=str(plan.get("train", "train")),
+            split_ranges={
+                name: ranges
+                for name, ranges in (protocol.get("split_ranges") or {}).items()
+                if name in (*plan["splits"], plan.get("train", "train"))
+            },
         )
         for seed in seeds
     )

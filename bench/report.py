@@ -12,6 +12,7 @@ import numpy as np
 
 from bench import claims, effects, safefs, scoring
 from bench.store import Store
+from domains.splits import union_text
 
 PAPER_SUITES = ("paper", "cross-sim", "dm-control")  # the suites whose reports judge the paper's claims
 BINS = 20
@@ -230,12 +231,22 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
             "Scaled budgets do not test the paper's claims."
         )
         lines.append("")
-    lines.append("| domain | steps per job | seeds | draws per split | splits |")
-    lines.append("|---|---|---|---|---|")
+    lines.append("| domain | steps per job | seeds | draws per split | splits | trains on |")
+    lines.append("|---|---|---|---|---|---|")
     for domain, plan in resolved["domains"].items():
         splits = ", ".join(plan["splits"])
-        lines.append(f"| {domain} | {plan['steps']:,} | {plan['seeds']} | {plan['eval_episodes']} | {splits} |")
+        train = plan.get("train", "train")
+        trains_on = "train (nominal)" if train == "train" else f"{train} (domain-randomised)"
+        lines.append(
+            f"| {domain} | {plan['steps']:,} | {plan['seeds']} | {plan['eval_episodes']} | {splits} | {trains_on} |"
+        )
     lines.append("")
+    if resolved.get("split_ranges"):
+        lines += ["Splits the suite defines (factors of each engine's nominal; parameters not named stay nominal):", ""]
+        for name, ranges in resolved["split_ranges"].items():
+            shown = "; ".join(f"{param} {union_text(union)}" for param, union in ranges.items())
+            lines.append(f"- **{name}**: {shown}")
+        lines.append("")
     lines.append(
         f"Jobs: {len(jobs)} in all, {sum(j['status'] == 'done' for j in jobs)} done, "
         f"{len(failed)} failed, {len(pending)} not finished. Versions: "

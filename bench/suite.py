@@ -46,6 +46,11 @@ class DomainPlanModel(BaseModel):
     eval_episodes: PositiveInt = Field(default=10, description="parameter draws per split, one episode each")
     splits: list[str] = Field(default_factory=lambda: ["train", "random", "extreme"])
     blocks: PositiveInt = Field(default=1, description="N-chain: resample the hidden values between blocks")
+    train: str = Field(
+        default="train",
+        description="the split the agents train on: train (the nominal point, the paper's protocol), random, "
+        "extreme or a split of [split_ranges] (domain-randomised training)",
+    )
     block_warmup: bool = Field(
         default=False,
         description="N-chain: start every block with learning_starts uniform-random steps and no updates, "
@@ -81,6 +86,19 @@ class SuiteModel(BaseModel):
     agent_defaults: dict[str, Any] = Field(default_factory=dict)
     agents: dict[str, dict[str, Any]]
     domains: dict[str, DomainPlanModel]
+    # splits the suite defines: {name: {parameter: factor | [lo, hi] | [[lo, hi], ...]}}, checked by
+    # domains.parse_ranges against each domain that uses them
+    split_ranges: dict[str, dict[str, Any]] = Field(default_factory=dict)
+
+    @field_validator("split_ranges")
+    @classmethod
+    def _split_names(cls, value: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        for name in value:
+            if name in domains.SPLIT_NAMES:
+                raise ValueError(f"{name!r} is a built-in split; give yours another name")
+            if not SUITE_NAME.match(name):
+                raise ValueError(f"split name {name!r} must be a plain name (letters, digits, '_' or '-')")
+        return value
 
     @field_validator("eval_modes")
     @classmethod
@@ -212,8 +230,7 @@ def load_suite(name_or_path: str) -> SuiteModel:
             raise ValueError(
                 f"{source}{f' (line {line})' if line else ''}: unknown domain {domain_id!r}; known: {', '.join(known)}"
             )
-        for split in plan.splits:
-            domains.get(domain_id).split(split)
+        _check_splits(source, text, suite, domain_id, plan)
         if plan.blocks > 1 and domain_id != "nchain":
             raise ValueError(
                 f"{source}: 'blocks' (hidden-value resampling) applies to the N-chain only, not {domain_id!r}"
@@ -225,6 +242,41 @@ def load_suite(name_or_path: str) -> SuiteModel:
                 f"{source}: {domain_id}: steps ({plan.steps}) must be a multiple of blocks ({plan.blocks})"
             )
     return suite
+
+
+def _check_splits(source: str, text: str, suite: SuiteModel, domain_id: str, plan: DomainPlanModel) -> None:
+    """Every split a domain evaluates on or trains on exists for it, and the suite's own ranges fit its parameters."""
+    domain = domains.get(domain_id)
+    factors = [p.name for p in domain.parameters if p.kind == "factor"]
+    for split in [*plan.splits, plan.train]:
+        if split in suite.split_ranges:
+            line = _line_of(text, ("split_ranges", split))
+            try:
+                domains.parse_ranges(split, suite.split_ranges[split], factors)
+            except ValueError as err:
+                raise ValueError(f"{source}{f' (line {line})' if line else ''}: {domain_id}: {err}") from None
+        elif split not in domain.splits:
+            own = f"; the suite defines {', '.join(suite.split_ranges)}" if suite.split_ranges else ""
+            what = "train" if split == plan.train and split not in plan.splits else "splits"
+            raise ValueError(
+                f"{source}: {domain_id}: {what} names split {split!r}, which is neither built in "
+                f"({', '.join(domain.splits)}) nor defined in [split_ranges]{own}"
+            )
+    if plan.train != "train" and domain_id == "nchain":
+        raise ValueError(
+            f"{source}: nchain: train = {plan.train!r}: the N-chain's training distribution is its block "
+            "resampling ('blocks'); domain-randomised training applies to the physics domains"
+        )
+
+
+def used_ranges(suite: SuiteModel, plan: DomainPlanModel) -> dict[str, dict[str, list[list[float]]]]:
+    """The suite's own splits that a domain uses, as intervals: ``{name: {parameter: [[lo, hi], ...]}}``."""
+    out = {}
+    for name in dict.fromkeys([*plan.splits, plan.train]):
+        if name in suite.split_ranges:
+            split = domains.parse_ranges(name, suite.split_ranges[name])
+            out[name] = {p: [[lo, hi] for lo, hi in union] for p, union in split.intervals.items()}
+    return out
 
 
 # --- resolving into jobs -------------------------------------------------------------------------
@@ -279,6 +331,7 @@ def resolve(
         algos.resolve(name)  # unknown names and broken import paths fail here, before any work
 
     resolved_domains: dict[str, Any] = {}
+    all_ranges: dict[str, dict[str, list[list[float]]]] = {}
     jobs: list[Job] = []
     for domain_id, plan in chosen_domains.items():
         blocks = plan.blocks
@@ -286,8 +339,12 @@ def resolve(
         n_seeds = seeds if seeds is not None else (plan.seeds or suite.seeds)
         # a key added after the first landing enters the identity only when set, so the runs and
         # leaderboard entries of suites that do not use it keep their hashes
-        dumped = plan.model_dump(exclude=set() if plan.block_warmup else {"block_warmup"})
+        later = {"block_warmup"} if not plan.block_warmup else set()
+        later |= {"train"} if plan.train == "train" else set()
+        dumped = plan.model_dump(exclude=later)
         resolved_domains[domain_id] = {**dumped, "steps": steps, "seeds": n_seeds}
+        ranges = used_ranges(suite, plan)
+        all_ranges.update(ranges)
         for agent, table in chosen_agents.items():
             kwargs = agent_kwargs(suite, agent, table, plan.coef)
             for seed in range(n_seeds):
@@ -307,6 +364,8 @@ def resolve(
                         trace=traced,
                         block_warmup=plan.block_warmup,
                         eval_modes=tuple(suite.eval_modes),
+                        train=plan.train,
+                        split_ranges=copy.deepcopy(ranges),
                     )
                 )
     owners: dict[str, str] = {}
@@ -329,6 +388,8 @@ def resolve(
     }
     if suite.eval_modes != ["deterministic"]:  # a key added later: in the identity only when it changes anything
         resolved["eval_modes"] = list(suite.eval_modes)
+    if all_ranges:  # likewise: the suite's own splits, only those its chosen domains use
+        resolved["split_ranges"] = all_ranges
     if training is not None:  # absent on the per-job path, so its runs keep the hashes they always had
         resolved["training"] = training
     return Plan(suite.name, suite.description, scale, resolved, tuple(jobs), device=device)

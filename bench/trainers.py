@@ -261,12 +261,12 @@ def builder(unit: Job | PopulationJob) -> Callable[[], Trainer]:
     import domains
 
     if isinstance(unit, PopulationJob):
-        envs = [domains.make(j.domain, split="train", seed=j.seed) for j in unit.jobs]
+        envs = [domains.make(j.domain, split=j.split_of(j.train), seed=j.seed) for j in unit.jobs]
         return lambda: PopulationTrainer(unit, envs)
 
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    env = domains.make(unit.domain, split="train", seed=unit.seed)
+    env = domains.make(unit.domain, split=unit.split_of(unit.train), seed=unit.seed)
     venv = DummyVecEnv([lambda: Monitor(env)])
     return lambda: SB3Trainer(unit, env, venv)

@@ -24,10 +24,11 @@ from domains.registry import (
     list_domains,
     make,
     register,
+    split_of,
     splits,
     unavailable,
 )
-from domains.splits import SPLIT_NAMES, Split
+from domains.splits import SPLIT_NAMES, Split, parse_ranges
 
 # Each module registers its domains on import; this order is the order of list_domains().
 # isort: off
@@ -50,7 +51,9 @@ __all__ = [
     "gym_id",
     "list_domains",
     "make",
+    "parse_ranges",
     "register",
+    "split_of",
     "splits",
     "unavailable",
 ]

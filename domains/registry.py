@@ -97,16 +97,25 @@ def splits(domain_id: str) -> dict[str, Split]:
     return dict(get(domain_id).splits)
 
 
+def split_of(domain_id: str, name: str, ranges: Mapping[str, Any] | None = None) -> Split:
+    """The split ``name`` of a domain: one a suite defines (``ranges``: ``{name: {parameter: [[lo, hi], ...]}}``,
+    as a resolved suite carries them) or the domain's own."""
+    if ranges and name in ranges:
+        return Split(name, {p: tuple((float(lo), float(hi)) for lo, hi in u) for p, u in ranges[name].items()})
+    return get(domain_id).split(name)
+
+
 def make(
     domain_id: str,
-    split: str | None = None,
+    split: str | Split | None = None,
     params: Mapping[str, Any] | None = None,
     seed: int | None = None,
     **env_kwargs: Any,
 ) -> gym.Env:
     """Build a domain's environment.
 
-    With ``split``, every reset draws new factors from it with the env's seeded
+    With ``split`` (a name, or a :class:`Split` a suite defines), every reset draws new factors from it with
+    the env's seeded
     generator; with ``params``, those factors are fixed (unnamed ones nominal, and they
     win over a split's draw). ``seed`` seeds the first reset and the spaces.
     """
@@ -116,7 +125,7 @@ def make(
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0):
         raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
     seed = None if seed is None else int(seed)
-    chosen = domain.split(split) if split is not None else None
+    chosen = domain.split(split) if isinstance(split, str) else split
     validate_params(domain.id, domain.parameters, params)  # names and factors, before an engine starts
     raw = domain.build(seed=seed, **env_kwargs)
     try:
@@ -130,17 +139,18 @@ def make(
     return env
 
 
-def eval_manifest(domain_id: str, split: str, n: int, seed: int = 0) -> list[Draw]:
-    """The frozen list of ``n`` parameter draws evaluated on ``split``: the same for every agent.
+def eval_manifest(domain_id: str, split: str | Split, n: int, seed: int = 0) -> list[Draw]:
+    """The frozen list of ``n`` parameter draws evaluated on ``split`` (a name, or a :class:`Split` a suite
+    defines): the same for every agent.
 
-    It depends only on the domain id, split name, ``n`` and ``seed`` (no ``hash()``), so it is
-    identical across processes and machines.
+    It depends only on the domain id, split (its name and ranges), ``n`` and ``seed`` (no ``hash()``), so it
+    is identical across processes and machines.
     """
     domain = get(domain_id)
-    chosen = domain.split(split)
+    chosen = domain.split(split) if isinstance(split, str) else split
     if not isinstance(n, int) or n < 1:
         raise ValueError(f"eval_manifest needs a positive number of draws; got {n!r}")
-    rng = np.random.default_rng(stream_seed(seed, domain_id, split, "capbench/manifest"))
+    rng = np.random.default_rng(stream_seed(seed, domain_id, chosen.name, "capbench/manifest"))
     return [domain.draw(chosen, rng) for _ in range(n)]
 
 

@@ -7,9 +7,11 @@ one interval with probability proportional to its width, then a factor uniformly
 
 from __future__ import annotations
 
+import math
 import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -49,6 +51,11 @@ class Split:
 
     def to_json(self) -> dict[str, list[list[float]]]:
         return {param: [[lo, hi] for lo, hi in union] for param, union in self.intervals.items()}
+
+
+def union_text(union: Sequence[Sequence[float]]) -> str:
+    """A union of intervals for people: ``[0.5, 1.5]``, ``0.8`` (a point), ``[0.9, 0.95] U [1.05, 1.1]``."""
+    return " U ".join(f"{lo:g}" if lo == hi else f"[{lo:g}, {hi:g}]" for lo, hi in union)
 
 
 def _pick(union: tuple[Interval, ...], rng: np.random.Generator) -> int:
@@ -92,6 +99,61 @@ def ant_splits() -> dict[str, Split]:
         random={"force": (0.84, 1.16)},
         extreme={"force": ((0.76, 0.84), (1.16, 1.24))},
     )
+
+
+def parse_ranges(name: str, spec: Any, parameters: Sequence[str] | None = None) -> Split:
+    """A split a suite defines (``[split_ranges.NAME]``): ``{parameter: range}``, each range one factor
+    (``0.8``: that point), ``[lo, hi]`` (uniform), or ``[[lo, hi], [lo, hi], ...]`` (a union of intervals,
+    like the extreme split's two-sided band; an interval is chosen with probability proportional to its
+    width). Parameters not named stay nominal. ``parameters`` (the domain's) makes an unknown name an error.
+    ``ValueError`` names the split, the parameter and what is wrong."""
+    from domains.parameters import FACTOR_RANGE
+
+    where = f"split_ranges.{name}"
+    if not isinstance(spec, Mapping) or not spec:
+        raise ValueError(f"{where}: give at least one parameter's range, e.g. friction = [0.5, 1.5]")
+    lo_ok, hi_ok = FACTOR_RANGE
+    intervals: dict[str, tuple[Interval, ...]] = {}
+    for param, value in spec.items():
+        if parameters is not None and param not in parameters:
+            raise ValueError(f"{where}.{param}: unknown parameter; this domain's are {', '.join(parameters)}")
+        union = _intervals(value)
+        if union is None:
+            raise ValueError(
+                f"{where}.{param}: must be a factor (0.8), a range [lo, hi] or a union of ranges "
+                f"[[lo, hi], [lo, hi]]; got {value!r}"
+            )
+        for lo, hi in union:
+            if not (math.isfinite(lo) and math.isfinite(hi)):
+                raise ValueError(f"{where}.{param}: [{lo}, {hi}] is not finite")
+            if lo > hi:
+                raise ValueError(f"{where}.{param}: [{lo}, {hi}] is inverted (lo > hi); write [{hi}, {lo}]")
+            if not (lo_ok <= lo and hi <= hi_ok):
+                raise ValueError(
+                    f"{where}.{param}: [{lo}, {hi}] leaves the factors an engine takes, [{lo_ok}, {hi_ok}] "
+                    "(multiples of the engine's nominal, 1.0 = as shipped)"
+                )
+        intervals[param] = union
+    return Split(name, intervals)
+
+
+def _intervals(value: Any) -> tuple[Interval, ...] | None:
+    """``value`` as a union of ``(lo, hi)``, or ``None`` when it has none of the accepted shapes."""
+
+    def number(x: Any) -> bool:
+        return isinstance(x, int | float) and not isinstance(x, bool)
+
+    if number(value):
+        return ((float(value), float(value)),)
+    if isinstance(value, list | tuple) and len(value) == 2 and all(number(x) for x in value):
+        return ((float(value[0]), float(value[1])),)
+    if (
+        isinstance(value, list | tuple)
+        and value
+        and all(isinstance(v, list | tuple) and len(v) == 2 and all(number(x) for x in v) for v in value)
+    ):
+        return tuple((float(lo), float(hi)) for lo, hi in value)
+    return None
 
 
 def stream_seed(*parts: int | str) -> np.random.SeedSequence:

@@ -68,7 +68,7 @@ def test_unknown_executor():
         ('name = "x"\n[domains.nchain]\nsteps = 10\n', ["agents", "Field required"]),
         (
             'name = "x"\n[agents.sac]\n[domains.nchain]\nsteps = 10\nsplits = ["train", "hard"]\n',
-            ["unknown split 'hard'"],
+            ["splits names split 'hard', which is neither built in (train, random, extreme)"],
         ),
         # strict types: once `seeds = true` ran 1 seed, `steps = "10"` 10 steps, 2**63 - 1 steps until killed
         ('name = "x"\nseeds = true\n[agents.sac]\n[domains.nchain]\nsteps = 10\n', ["seeds (line 2)", "integer"]),

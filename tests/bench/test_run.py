@@ -13,6 +13,7 @@ import time
 import pytest
 
 import domains
+from bench import scoring
 from bench.suite import load_suite, resolve
 
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
@@ -43,7 +44,9 @@ def smoke_run(tmp_path_factory):
 def test_smoke_scores_every_agent_domain_and_split(smoke_run):
     run_dir, report = smoke_run
     suite = load_suite("smoke")
-    assert set(report) == {"schema", "scores"}  # no claims: smoke is not a paper suite
+    assert set(report) == {"schema", "scores", "effects"}  # no claims: smoke is not a paper suite
+    pendulum = report["effects"]["deterministic"]["pybullet/double_pendulum"]["sac"]
+    assert "4 random and extreme draws per seed" in pendulum["skipped"]  # 2 per split cannot fit 4 parameters
     scores = report["scores"]
     assert list(scores) == ["deterministic", "stochastic"]  # the mode is a level of its own, above the domains
     for table in scores.values():
@@ -53,7 +56,8 @@ def test_smoke_scores_every_agent_domain_and_split(smoke_run):
             for agent in suite.agents:
                 assert list(table[domain][agent]) == ["train", "random", "extreme"]
                 for cell in table[domain][agent].values():
-                    assert set(cell) == {"mean", "std", "iqm", "ci_low", "ci_high", "gap", "n_seeds"}
+                    stats = {"mean", "std", "iqm", "ci_low", "ci_high", "gap", "n_seeds", *scoring.TAIL_STATS}
+                    assert set(cell) == stats
                     assert cell["n_seeds"] == 2
                     assert cell["ci_low"] <= cell["iqm"] <= cell["ci_high"]
     assert scores["stochastic"] != scores["deterministic"]  # sampling changes the returns
