@@ -280,6 +280,9 @@ def report_command(
         Path | None,
         typer.Option("--scores-csv", help="Also export every cell's scores (mean ... worst, CVaR 10%) to this CSV."),
     ] = None,
+    sweep_csv: Annotated[
+        Path | None, typer.Option("--sweep-csv", help="Also export every sweep point's score to this CSV.")
+    ] = None,
 ) -> None:
     """Write report.md and figures/ for a run; --json prints {"schema": 2, "scores": {mode: {domain: {agent: {split:
     scores}}}}} (and the paper's claims where the suite has them)."""
@@ -292,10 +295,42 @@ def report_command(
         report.export_csv(run_dir, csv)
     if scores_csv is not None:
         report.export_scores_csv(run_dir, scores_csv)
+    if sweep_csv is not None:
+        report.export_sweep_csv(run_dir, sweep_csv)
     if as_json:
         typer.echo(json.dumps(scores, indent=2))
     else:
         _console().print(f"wrote {run_dir / 'report.md'} and {run_dir / 'figures'}")
+
+
+@app.command("sweep")
+def sweep_command(
+    run_dir: Annotated[Path, typer.Argument(help="A finished run directory (its policies/ are swept).")],
+    param: Annotated[
+        list[str],
+        typer.Option("--param", help="PARAM=LO:HI:N (N factors from LO to HI) or PARAM=A,B,C; repeat for more."),
+    ],
+    grid: Annotated[bool, typer.Option("--grid", help="Sweep the two --param together on a 2-D grid.")] = False,
+    episodes: Annotated[int, typer.Option("--episodes", help="Episodes per point, seed and mode.")] = 5,
+    workers: Annotated[
+        int | None, typer.Option("--workers", help="Worker processes (default: the core count).")
+    ] = None,
+) -> None:
+    """Evaluate a run's final policies over a grid of factors, no training: one parameter at a time (the
+    others nominal) or two on a grid (--grid), in the run's evaluation modes; resumable, results in the
+    run's store; then rewrite report.md with the curves, heatmaps and breaking points."""
+    from bench import report, sweep
+
+    axes = [sweep.parse_axis(p) for p in param]
+    summary = sweep.sweep(run_dir, axes, grid=grid, episodes=episodes, workers=workers)
+    report.write_report(run_dir)
+    console = _console(stderr=True)
+    failed = f", {summary.failed} failed (not scored)" if summary.failed else ""
+    console.print(
+        f"sweep: {summary.episodes_run} episodes run in {summary.wall_s:.0f} s{failed}; "
+        f"{summary.episodes_stored} stored in all. Report: {run_dir / 'report.md'}",
+        soft_wrap=True,
+    )
 
 
 @app.command("compare")

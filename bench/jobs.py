@@ -308,36 +308,8 @@ def _evaluate(
             for k, (env, (_, info)) in enumerate(zip(envs, started, strict=True)):
                 if traced[k]:
                     tracers[k].start(idx, env, info)
-            totals, lengths = [0.0] * len(jobs), [0] * len(jobs)
-            errors: list[str | None] = [None] * len(jobs)
-            running = [True] * len(jobs)
-            while any(running):
-                stats = [
-                    traces.policy_stats(m, o) if t and r else None
-                    for m, o, t, r in zip(models, obs, traced, running, strict=True)
-                ]
-                actions = act(obs, deterministic)
-                for k, env in enumerate(envs):
-                    if not running[k]:
-                        continue
-                    action = actions[k]
-                    if not np.all(np.isfinite(action)):
-                        errors[k] = f"the agent's action at step {lengths[k] + 1} is {np.asarray(action).tolist()}"
-                        running[k] = False
-                        if traced[k]:
-                            tracers[k].fail(lengths[k] + 1, action, errors[k], stats[k])
-                        continue
-                    obs[k], reward, terminated, truncated, _ = env.step(action)
-                    totals[k] += float(reward)
-                    lengths[k] += 1
-                    if traced[k]:
-                        tracers[k].step(lengths[k], env, action, float(reward), stats[k])
-                    if not math.isfinite(totals[k]):
-                        errors[k] = f"the return became {totals[k]} at step {lengths[k]} (reward {float(reward)})"
-                        if traced[k]:
-                            tracers[k].fail(lengths[k], None, errors[k], None)
-                    if errors[k] or terminated or truncated or lengths[k] >= MAX_EVAL_STEPS:
-                        running[k] = False
+            hooks = _TraceHooks(tracers, traced, models, envs) if any(traced) else None
+            totals, lengths, errors = lockstep(envs, obs, act, deterministic, hooks)
             for k, (_, info) in enumerate(started):
                 if traced[k]:
                     tracers[k].end()
@@ -360,6 +332,66 @@ def _evaluate(
     for env in envs:
         env.close()
     return episodes
+
+
+class _TraceHooks:
+    """What :func:`lockstep` tells the traced members' recordings: each step, and where an episode failed."""
+
+    def __init__(self, tracers: list, traced: list[bool], models: list, envs: list) -> None:
+        self.tracers, self.traced, self.models, self.envs = tracers, traced, models, envs
+
+    def stats(self, obs: list, running: list[bool]) -> list:
+        return [
+            traces.policy_stats(m, o) if t and r else None
+            for m, o, t, r in zip(self.models, obs, self.traced, running, strict=True)
+        ]
+
+    def step(self, k: int, length: int, action: np.ndarray, reward: float, stats: list) -> None:
+        if self.traced[k]:
+            self.tracers[k].step(length, self.envs[k], action, reward, stats[k])
+
+    def fail(self, k: int, length: int, action: np.ndarray | None, error: str, stats: list) -> None:
+        if self.traced[k]:
+            self.tracers[k].fail(length, action, error, None if action is None else stats[k])
+
+
+def lockstep(
+    envs: list, obs: list, act: Callable[[list, bool], list[np.ndarray]], deterministic: bool, hooks: Any = None
+) -> tuple[list[float], list[int], list[str | None]]:
+    """One episode in each of ``envs`` (already reset, their first observations ``obs``), stepped together:
+    ``act(observations, deterministic)`` gives every member's action at once. Returns each episode's total
+    reward, length and error (``None``, or why it cannot be scored: a non-finite action or return); an
+    episode ends at termination, truncation, an error or :data:`MAX_EVAL_STEPS`. The evaluation of both
+    trainers, ``verify``'s re-runs and ``bench sweep`` all step episodes here."""
+    obs = list(obs)
+    totals, lengths = [0.0] * len(envs), [0] * len(envs)
+    errors: list[str | None] = [None] * len(envs)
+    running = [True] * len(envs)
+    while any(running):
+        stats = hooks.stats(obs, running) if hooks is not None else None
+        actions = act(obs, deterministic)
+        for k, env in enumerate(envs):
+            if not running[k]:
+                continue
+            action = actions[k]
+            if not np.all(np.isfinite(action)):
+                errors[k] = f"the agent's action at step {lengths[k] + 1} is {np.asarray(action).tolist()}"
+                running[k] = False
+                if hooks is not None:
+                    hooks.fail(k, lengths[k] + 1, action, errors[k], stats)
+                continue
+            obs[k], reward, terminated, truncated, _ = env.step(action)
+            totals[k] += float(reward)
+            lengths[k] += 1
+            if hooks is not None:
+                hooks.step(k, lengths[k], action, float(reward), stats)
+            if not math.isfinite(totals[k]):
+                errors[k] = f"the return became {totals[k]} at step {lengths[k]} (reward {float(reward)})"
+                if hooks is not None:
+                    hooks.fail(k, lengths[k], None, errors[k], stats)
+            if errors[k] or terminated or truncated or lengths[k] >= MAX_EVAL_STEPS:
+                running[k] = False
+    return totals, lengths, errors
 
 
 def _run(unit: Job | PopulationJob, run_dir: str) -> list[dict[str, Any]]:

@@ -39,6 +39,7 @@ def load(run_dir: Path) -> dict[str, Any]:
             "curves": store.curves(),
             "failed_episodes": store.failed_episodes(),
             "notes": store.notes(),
+            "sweep_episodes": store.sweep_episodes(),
         }
     finally:
         store.close()
@@ -84,6 +85,21 @@ def _binned(curves: list[dict], steps: int, start: int = 0, per_step: bool = Fal
                 values[b] = ret[m].sum() / length[m].sum() if per_step else ret[m].mean()
         per_seed[seed] = values
     return (edges[:-1] + edges[1:]) / 2, per_seed
+
+
+def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
+    """The run's sweeps scored (:func:`bench.sweep.curves`), each agent's nominal its train-split seed means."""
+    from bench import sweep
+
+    if not data.get("sweep_episodes"):
+        return {}
+    nominal = {}
+    for mode, key in (("deterministic", "episodes"), ("stochastic", "stochastic_episodes")):
+        for domain, agents in scoring.seed_scores(data[key]).items():
+            for agent, splits in agents.items():
+                if "train" in splits:
+                    nominal[(mode, domain, agent)] = splits["train"]
+    return sweep.curves(data["sweep_episodes"], nominal)
 
 
 def figures(data: dict[str, Any], run_dir: Path) -> list[Path]:
@@ -142,6 +158,10 @@ def figures(data: dict[str, Any], run_dir: Path) -> list[Path]:
             ax.set_ylabel("mean evaluation return (std across seeds)")
             ax.set_title(f"{domain}: generalisation{budget_note}")
             written.append(_save(fig, ax, out_dir / f"{domain.replace('/', '-')}-splits.png"))
+    if swept := sweep_curves(data):
+        from bench import sweep
+
+        written += sweep.figures(swept, out_dir, _save)
     return written
 
 
@@ -292,6 +312,10 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
             ]
     lines += engines_side_by_side(table)
     lines += effects.markdown(effects.effects(data["episodes"]))
+    if swept := sweep_curves(data):
+        from bench import sweep
+
+        lines += sweep.markdown(swept)
     if data.get("stochastic_episodes"):
         sampled = scoring.scores(data["stochastic_episodes"])
         sampled_paired = scoring.improvements(data["stochastic_episodes"], paired=True)
@@ -382,6 +406,8 @@ def write_report(run_dir: Path) -> dict[str, Any]:
         "scores": {mode: scoring.scores(episodes) for mode, episodes in modes if episodes},
         "effects": {mode: effects.effects(episodes) for mode, episodes in modes if episodes},
     }
+    if swept := sweep_curves(data):
+        out["sweeps"] = swept
     if data["info"]["suite"] in PAPER_SUITES:
         out["claims"] = claims.claims(data)
         if side_by_side := claims.across_engines(out["claims"]):
@@ -421,6 +447,28 @@ def export_scores_csv(run_dir: Path, path: Path) -> None:
                 for agent, splits in agents.items():
                     for split, cell in splits.items():
                         writer.writerow([mode, domain, agent, split, *(cell[c] for c in SCORE_COLUMNS)])
+
+
+def export_sweep_csv(run_dir: Path, path: Path) -> None:
+    """Every sweep point's score, one row per (mode, domain, agent, point), the swept factors as columns."""
+    import csv
+
+    swept = sweep_curves(load(run_dir))
+    rows = []
+    for mode, by_domain in swept.items():
+        for domain, agents in by_domain.items():
+            for agent, cell in agents.items():
+                for kind in ("1d", "2d"):
+                    for name, curve in cell.get(kind, {}).items():
+                        for p in curve["points"]:
+                            rows.append({"mode": mode, "domain": domain, "agent": agent, "sweep": name, **p})
+    params = sorted({k for r in rows for k in r["factors"]})
+    columns = ("mode", "domain", "agent", "sweep", "mean", "ci_low", "ci_high", "n_seeds", "episodes")
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow([*columns, *params])
+        for r in rows:
+            writer.writerow([r[c] for c in columns] + [r["factors"].get(p, "") for p in params])
 
 
 def trace_listing(run_dir: Path) -> list[dict[str, Any]]:

@@ -3,8 +3,10 @@
 Tables: ``runs`` (the resolved suite and versions), ``jobs`` (status, timings, traceback of a
 failure), ``curves`` (every training episode), ``episodes`` (every evaluation episode with the
 factors applied and the physics read back), ``failed_episodes`` (evaluation episodes whose
-action or return was not finite, with the reason; never scored) and ``notes`` (what a worker
-reported, such as a damaged checkpoint set aside). WAL journaling; each finished job lands in
+action or return was not finite, with the reason; never scored), ``notes`` (what a worker
+reported, such as a damaged checkpoint set aside), and ``sweeps`` / ``sweep_episodes`` (``bench
+sweep``'s requests and episodes: a point's episodes by job, mode, point and index, a failed one with
+its error and no return). WAL journaling; each finished job lands in
 one transaction, so a crash loses at most the job in flight, never a stored one.
 
 Every SQLite error is raised as :class:`StoreError` (a ``ValueError``) naming the file and what
@@ -48,6 +50,14 @@ CREATE TABLE IF NOT EXISTS failed_episodes (
     mode TEXT NOT NULL DEFAULT 'deterministic', PRIMARY KEY (job_id, split, idx, mode)
 );
 CREATE TABLE IF NOT EXISTS notes (job_id TEXT NOT NULL, note TEXT NOT NULL, created REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS sweeps (
+    request TEXT PRIMARY KEY, created REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS sweep_episodes (
+    job_id TEXT NOT NULL, mode TEXT NOT NULL, point TEXT NOT NULL, idx INTEGER NOT NULL, episode_return REAL,
+    length INTEGER NOT NULL, error TEXT, params TEXT NOT NULL, physics TEXT NOT NULL,
+    PRIMARY KEY (job_id, mode, point, idx)
+);
 CREATE INDEX IF NOT EXISTS curves_job ON curves (job_id);
 """
 
@@ -252,6 +262,56 @@ class Store:
             "FROM failed_episodes f JOIN jobs j USING (job_id) ORDER BY f.job_id, f.mode, f.split, f.idx"
         )
         keys = ("job_id", "domain", "agent", "seed", "split", "idx", "length", "reason", "mode")
+        return [dict(zip(keys, r, strict=True)) for r in rows]
+
+    # --- sweeps -------------------------------------------------------------------------------
+
+    @_guarded
+    def add_sweep(self, axes: Any, grid: bool, episodes: int) -> None:
+        request = {"axes": {a.param: list(a.factors) for a in axes}, "grid": grid, "episodes": episodes}
+        with self.db:
+            self.db.execute(
+                "INSERT OR IGNORE INTO sweeps VALUES (?, ?)", (json.dumps(request, sort_keys=True), time.time())
+            )
+
+    @_guarded
+    def sweep_done(self) -> set[tuple[str, str, str, int]]:
+        """``(job_id, mode, point, idx)`` of every stored sweep episode (a failed one too: it is not rerun)."""
+        return {tuple(r) for r in self.db.execute("SELECT job_id, mode, point, idx FROM sweep_episodes")}
+
+    @_guarded
+    def record_sweep(self, rows: list[dict[str, Any]]) -> None:
+        """A finished batch's episodes, in one transaction; one already stored is kept (idempotent)."""
+        with self.db:
+            self.db.executemany(
+                "INSERT OR IGNORE INTO sweep_episodes VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                [
+                    (
+                        r["job_id"],
+                        r["mode"],
+                        r["point"],
+                        r["idx"],
+                        r["return"],
+                        r["length"],
+                        r["error"],
+                        json.dumps(r["params"]),
+                        json.dumps(r["physics"]),
+                    )
+                    for r in rows
+                ],
+            )
+
+    @_guarded
+    def sweep_count(self) -> int:
+        return int(self.db.execute("SELECT COUNT(*) FROM sweep_episodes").fetchone()[0])
+
+    @_guarded
+    def sweep_episodes(self) -> list[dict[str, Any]]:
+        rows = self.db.execute(
+            "SELECT s.job_id, j.domain, j.agent, j.seed, s.mode, s.point, s.idx, s.episode_return, s.length, s.error "
+            "FROM sweep_episodes s JOIN jobs j USING (job_id) ORDER BY s.job_id, s.mode, s.point, s.idx"
+        )
+        keys = ("job_id", "domain", "agent", "seed", "mode", "point", "idx", "return", "length", "error")
         return [dict(zip(keys, r, strict=True)) for r in rows]
 
     @_guarded

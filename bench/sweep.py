@@ -1,0 +1,590 @@
+"""``bench sweep``: a finished run's final policies over a grid of factors, with no training.
+
+A sweep moves one parameter (1-D: the others at nominal) or two (a 2-D grid) over given factors and
+evaluates every agent's and seed's final policy (``policies/<job>.npz``, what the run evaluated) at
+each point, in each of the run's evaluation modes. Episode ``i`` of every point, agent and seed starts
+from the same reset seed, and in the stochastic mode the same noise stream (common random numbers):
+comparisons across agents, seeds and factors are paired. A point is named by its factors alone
+(``{"force": 0.5}``), so a point two sweeps share is one set of episodes, and a second sweep over other
+values adds to the first.
+
+Results go into the run's store (``sweep_episodes``, keyed by job, mode, point and episode; a table of
+their own, never mixed with the protocol's episodes), written as each batch finishes: a sweep killed
+and rerun skips what is stored. Members and grid points are stepped together, one batched float32
+forward per step for a batch of (seed, point) pairs (:class:`algos.policy.PolicyStack`), batches run
+on worker processes.
+
+Scores (:func:`curves`): at each point a seed's score is its mean return there; across seeds the mean
+with a 95% percentile bootstrap interval over seeds. The **breaking point** on each side of nominal is
+the factor at which the mean curve first falls below a fraction (default 0.5) of the agent's nominal
+return, its own train-split mean in that mode (for a negative nominal, ``nominal - (1 - fraction) |nominal|``),
+found by linear interpolation between grid points going outward from 1.0; its interval is the same
+search on bootstrap resamples of seeds (a resample whose curve never falls below the line within the
+grid counts as breaking beyond it, so an interval may be open: ``< 0.5`` or ``> 1.5``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench import scoring
+from domains.parameters import check_factor
+from domains.splits import stream_seed
+
+#: episodes per point and seed unless ``--episodes`` says otherwise (docs/harness.md, "Sweeps": with the
+#: reset seeds shared across points and agents, 5 episodes give smooth curves at a fifth of the cost of 25)
+EPISODES = 5
+#: (seed, point) pairs stepped together in one process: one environment each (PyBullet: a physics client)
+BATCH = 32  # benchmarks/sweep_speed.py: 16-32 pairs per batch step fastest (1.4-1.8x one at a time)
+FRACTION = 0.5
+MAX_POINTS = 401
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept parameter and its factors, in increasing order."""
+
+    param: str
+    factors: tuple[float, ...]
+
+
+def parse_axis(text: str) -> Axis:
+    """``param=lo:hi:n`` (``n`` evenly spaced factors from ``lo`` to ``hi``) or ``param=a,b,c``; ``ValueError``
+    naming what is wrong (a factor of 0 or below, one outside what an engine takes, a malformed range)."""
+    param, sep, spec = text.partition("=")
+    param = param.strip()
+    if not sep or not param or not spec.strip():
+        raise ValueError(f"--param {text!r}: write PARAM=LO:HI:N (e.g. friction=0.5:1.5:11) or PARAM=A,B,C")
+    try:
+        if ":" in spec:
+            parts = spec.split(":")
+            if len(parts) != 3:
+                raise ValueError("LO:HI:N has three parts")
+            lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+            if n < 2 or n > MAX_POINTS:
+                raise ValueError(f"N must be between 2 and {MAX_POINTS}")
+            if not lo < hi:
+                raise ValueError(f"LO ({lo:g}) must be below HI ({hi:g})")
+            values = [float(v) for v in np.linspace(lo, hi, n)]
+        else:
+            values = [float(v) for v in spec.split(",")]
+    except ValueError as err:
+        raise ValueError(f"--param {text!r}: {err}") from None
+    factors = []
+    for v in values:
+        try:
+            factors.append(round(check_factor(param, v), 12))  # 0.1 * 3 is 0.30000000000000004: name points cleanly
+        except ValueError as err:
+            raise ValueError(f"--param {text!r}: {err}") from None
+    if len(set(factors)) != len(factors):
+        raise ValueError(f"--param {text!r}: a factor is listed twice")
+    return Axis(param, tuple(sorted(factors)))
+
+
+def points(axes: Sequence[Axis], grid: bool) -> list[dict[str, float]]:
+    """The points a sweep evaluates: each axis alone (the others nominal), or with ``grid`` the 2-D grid of two."""
+    if grid:
+        if len(axes) != 2:
+            raise ValueError(f"--grid sweeps two parameters together; got {len(axes)} --param")
+        a, b = axes
+        return [{a.param: x, b.param: y} for x in a.factors for y in b.factors]
+    return [{axis.param: x} for axis in axes for x in axis.factors]
+
+
+def point_key(point: dict[str, float]) -> str:
+    return json.dumps(dict(sorted(point.items())), separators=(",", ":"))
+
+
+def episode_seed(eval_seed: int, idx: int) -> int:
+    """Episode ``idx``'s reset seed at every point, for every agent and seed (common random numbers)."""
+    return int(stream_seed(eval_seed, idx, "capbench/sweep").generate_state(1)[0])
+
+
+def noise_seed(eval_seed: int, idx: int) -> int:
+    return int(stream_seed(eval_seed, idx, "capbench/sweep-noise").generate_state(1)[0])
+
+
+# --- planning and running --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Task:
+    """One batch: (job, point) pairs of one domain and agent, evaluated together for episodes ``idxs``."""
+
+    domain: str
+    agent: str
+    pairs: tuple[tuple[str, int, str], ...]  # (job_id, seed, point key)
+    mode: str
+    idxs: tuple[int, ...]
+
+
+def applicable(domain: str, axes: Sequence[Axis]) -> tuple[list[Axis], str | None]:
+    """The axes ``domain`` can take (the parameters it has), and a note naming those it cannot, or ``None``."""
+    import domains
+
+    factors = [p.name for p in domains.get(domain).parameters if p.kind == "factor"]
+    missing = [a.param for a in axes if a.param not in factors]
+    note = None
+    if missing:
+        note = f"{domain} has no {', '.join(missing)} (its parameters: {', '.join(factors)}): not swept over it"
+    return [a for a in axes if a.param in factors], note
+
+
+def check_engine(domain: str, axes: Sequence[Axis]) -> None:
+    """Each axis's extreme factors are applied once on the domain's engine: one it cannot apply is an error now,
+    not in a worker later."""
+    import domains
+
+    if domains.unavailable(domain) is not None:
+        return
+    env = domains.make(domain, seed=0)
+    try:
+        for axis in axes:
+            for factor in (axis.factors[0], axis.factors[-1]):
+                try:
+                    env.reset(seed=0, options={"params": {axis.param: factor}})
+                except (ValueError, RuntimeError) as err:
+                    raise ValueError(f"{domain}: {axis.param} = {factor:g} cannot be applied: {err}") from None
+    finally:
+        env.close()
+
+
+def plan_tasks(
+    jobs: list[dict[str, Any]],
+    resolved: dict[str, Any],
+    wanted: list[dict[str, float]],
+    episodes: int,
+    done: set[tuple[str, str, str, int]],
+    batch: int = BATCH,
+) -> list[Task]:
+    """The batches still to run: every (job, point, mode, episode) not in ``done``, grouped by domain, agent,
+    mode and episode set, at most ``batch`` (job, point) pairs each."""
+    modes = list(resolved.get("eval_modes", ["deterministic"]))
+    tasks = []
+    by_cell: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for job in jobs:
+        by_cell[(job["domain"], job["agent"])].append(job)
+    for (domain, agent), members in by_cell.items():
+        for mode in modes:
+            todo: dict[tuple[int, ...], list[tuple[str, int, str]]] = defaultdict(list)
+            for job in sorted(members, key=lambda j: j["seed"]):
+                for point in wanted:
+                    key = point_key(point)
+                    idxs = tuple(i for i in range(episodes) if (job["job_id"], mode, key, i) not in done)
+                    if idxs:
+                        todo[idxs].append((job["job_id"], int(job["seed"]), key))
+            for idxs, pairs in todo.items():
+                for i in range(0, len(pairs), batch):
+                    tasks.append(Task(domain, agent, tuple(pairs[i : i + batch]), mode, idxs))
+    return tasks
+
+
+def run_task(task: dict[str, Any], run_dir: str, protocol: dict[str, Any]) -> list[dict[str, Any]]:
+    """A worker's batch: one environment per (job, point), one stacked forward per step; plain data out."""
+    import domains
+    from algos.policy import PolicyStack
+    from bench import jobs as job_code
+    from bench import policies
+
+    job_code.worker_torch()
+    pairs = [tuple(p) for p in task["pairs"]]
+    domain, mode = task["domain"], task["mode"]
+    deterministic = mode == "deterministic"
+    members = {}
+    for job_id, _, _ in pairs:
+        if job_id not in members:
+            found = policies.read(Path(run_dir), job_id)
+            if found is None:
+                raise ValueError(f"{job_id}: the run keeps no policy for it (policies/{job_id}.npz)")
+            members[job_id] = found
+    stack = PolicyStack([members[job_id] for job_id, _, _ in pairs])
+    seeds = sorted({seed for _, seed, _ in pairs})
+    eval_jobs = {j.seed: j for j in policies.eval_jobs(protocol, domain, seeds)}
+    envs, chains = [], {}
+    for _, seed, _ in pairs:
+        env = domains.make(domain, seed=seed)
+        if domain == "nchain":  # evaluated on the chain of the job's final block, as the run evaluated it
+            if seed not in chains:
+                job = eval_jobs[seed]
+                trained = domains.make(domain, seed=seed)
+                job_code.set_block(trained, job, job.chunks - 1)
+                chains[seed] = trained.unwrapped.base_hidden_values.copy()
+                trained.close()
+            env.unwrapped.base_hidden_values = chains[seed].copy()
+        envs.append(env)
+    eval_seed = int(protocol["eval_seed"])
+    act = job_code.stack_actor(stack, envs)
+    out = []
+    try:
+        for idx in task["idxs"]:
+            started = []
+            for env, (_, _, key) in zip(envs, pairs, strict=True):
+                rng = np.random.default_rng(stream_seed(eval_seed, idx, key, "capbench/sweep-draw"))
+                draw = domains.get(domain).complete_draw(json.loads(key), rng)  # the N-chain redraws its values
+                started.append(env.reset(seed=episode_seed(eval_seed, idx), options={"params": draw}))
+            if not deterministic:
+                stack.seed_noise_all(noise_seed(eval_seed, idx))
+            totals, lengths, errors = job_code.lockstep(envs, [o for o, _ in started], act, deterministic)
+            for (job_id, _, key), (_, info), total, length, error in zip(
+                pairs, started, totals, lengths, errors, strict=True
+            ):
+                out.append(
+                    {
+                        "job_id": job_id,
+                        "mode": mode,
+                        "point": key,
+                        "idx": idx,
+                        "return": None if error else total,
+                        "length": length,
+                        "error": error,
+                        "params": info["params"],
+                        "physics": info["physics"],
+                    }
+                )
+    finally:
+        for env in envs:
+            env.close()
+    return out
+
+
+def _task_data(task: Task) -> dict[str, Any]:
+    return {"domain": task.domain, "agent": task.agent, "pairs": task.pairs, "mode": task.mode, "idxs": task.idxs}
+
+
+@dataclass
+class SweepSummary:
+    episodes_run: int
+    episodes_stored: int
+    skipped: list[str]
+    wall_s: float
+    failed: int
+
+
+def sweep(
+    run_dir: Path,
+    axes: Sequence[Axis],
+    *,
+    grid: bool = False,
+    episodes: int = EPISODES,
+    workers: int | None = None,
+    batch: int = BATCH,
+    log: Callable[[str], None] = lambda line: print(line, file=sys.stderr, flush=True),
+) -> SweepSummary:
+    """Run (or finish) a sweep of a run directory's final policies; ``ValueError`` for a bad request."""
+    from bench.report import open_store
+
+    if not axes:
+        raise ValueError("give at least one --param PARAM=LO:HI:N")
+    if len({a.param for a in axes}) != len(axes):
+        raise ValueError("each --param names its parameter once")
+    if not 1 <= episodes <= 1000:
+        raise ValueError(f"--episodes must be between 1 and 1000; got {episodes}")
+    if batch < 1:
+        raise ValueError(f"--batch must be at least 1; got {batch}")
+    if grid:
+        points(axes, grid)  # two axes, or the error now
+    store = open_store(run_dir)
+    try:
+        info = store.run_info()
+        if info is None:
+            raise ValueError(f"{str(run_dir)!r} has an empty store; run `bench run` first")
+        resolved = info["resolved"]
+        jobs = [j for j in store.jobs() if j["status"] == "done"]
+        done = store.sweep_done()
+    finally:
+        store.close()
+    if not jobs:
+        raise ValueError(f"{str(run_dir)!r} has no finished job to sweep; finish the run with `bench run` first")
+    skipped, chosen, wanted = [], [], {}
+    for domain in resolved["domains"]:
+        here, note = applicable(domain, axes)
+        if note is not None:
+            skipped.append(note)
+        if not here or (grid and len(here) < 2):
+            continue
+        check_engine(domain, here)
+        chosen += [j for j in jobs if j["domain"] == domain]
+        wanted[domain] = points(here, grid)
+    for note in skipped:
+        log(f"note: {note}")
+    if not chosen:
+        raise ValueError(f"no domain of the run has {', '.join(a.param for a in axes)}: " + "; ".join(skipped))
+    from bench import policies
+
+    missing = [j["job_id"] for j in chosen if not policies.path_of(run_dir, j["job_id"]).is_file()]
+    if missing:
+        raise ValueError(
+            f"{len(missing)} jobs keep no policy to sweep (e.g. policies/{missing[0]}.npz): a run from before "
+            "policies were kept, or an agent capbench cannot export; rerun it in a new run directory"
+        )
+    tasks = [
+        task
+        for domain, here in wanted.items()
+        for task in plan_tasks([j for j in chosen if j["domain"] == domain], resolved, here, episodes, done, batch)
+    ]
+    total = sum(len(t.pairs) * len(t.idxs) for t in tasks)
+    start = time.perf_counter()
+    store = open_store(run_dir)
+    store.add_sweep(axes, grid, episodes)
+    ran = failed = 0
+    try:
+        if not tasks:
+            log(f"sweep: every one of its episodes is already stored ({run_dir})")
+        else:
+            log(f"sweep: {total} episodes in {len(tasks)} batches to run, on {workers or os.cpu_count() or 1} workers")
+        for rows in _execute(tasks, str(run_dir), resolved, workers):
+            store.record_sweep(rows)
+            ran += len(rows)
+            failed += sum(r["error"] is not None for r in rows)
+            elapsed = time.perf_counter() - start
+            rate = ran / elapsed if elapsed > 0 else float("nan")
+            eta = (total - ran) / rate if rate > 0 else float("nan")
+            log(f"sweep: {ran}/{total} episodes, {rate:.1f} episodes/s, about {_duration(eta)} left")
+        stored = store.sweep_count()
+    finally:
+        store.close()
+    return SweepSummary(ran, stored, skipped, time.perf_counter() - start, failed)
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} min"
+
+
+def _execute(tasks: list[Task], run_dir: str, protocol: dict[str, Any], workers: int | None):
+    """Each task's rows as it finishes: in this process with one worker, else on a spawned process pool."""
+    workers = max(1, min(workers or os.cpu_count() or 1, len(tasks) or 1))
+    if workers == 1:
+        for task in tasks:
+            yield run_task(_task_data(task), run_dir, protocol)
+        return
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pending = {pool.submit(run_task, _task_data(t), run_dir, protocol) for t in tasks[: 2 * workers]}
+        queued = list(tasks[2 * workers :])
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                yield future.result()
+                if queued:
+                    pending.add(pool.submit(run_task, _task_data(queued.pop(0)), run_dir, protocol))
+
+
+# --- scores -----------------------------------------------------------------------------------------
+
+
+def threshold(nominal: float, fraction: float) -> float:
+    """The return below which an agent counts as broken: ``fraction`` of its nominal return, measured down
+    from it (so a negative nominal of -10 with fraction 0.5 gives -15)."""
+    return nominal - (1.0 - fraction) * abs(nominal)
+
+
+def crossing(factors: Sequence[float], means: Sequence[float], line: float, side: str) -> float:
+    """Going outward from nominal on ``side`` (``"below"``: factors under 1, ``"above"``: over 1), the factor at
+    which ``means`` first falls below ``line``, interpolated linearly between grid points; ``-inf``/``inf``
+    when it never does within the grid. The walk starts at the grid point nearest 1.0 on that side, from
+    the nominal return when that point is already below the line."""
+    f = np.asarray(factors, float)
+    m = np.asarray(means, float)
+    order = np.argsort(f)
+    f, m = f[order], m[order]
+    if side == "below":
+        keep = f <= 1.0
+        f, m = f[keep][::-1], m[keep][::-1]
+        beyond = -math.inf
+    else:
+        keep = f >= 1.0
+        f, m = f[keep], m[keep]
+        beyond = math.inf
+    prev_f, prev_m = None, None
+    for x, y in zip(f, m, strict=True):
+        if y < line:
+            if prev_f is None:
+                return float(x)
+            return float(prev_f + (prev_m - line) / (prev_m - y) * (x - prev_f))
+        prev_f, prev_m = x, y
+    return beyond
+
+
+def breaking_point(
+    factors: Sequence[float], per_seed: np.ndarray, nominal: np.ndarray, fraction: float = FRACTION
+) -> dict[str, dict[str, float]]:
+    """``{"below": {"factor", "ci_low", "ci_high"}, "above": ...}`` from ``per_seed`` ``[seeds, points]`` and each
+    seed's nominal return ``[seeds]``: the crossing of the mean curve with the line, and its percentile
+    bootstrap interval over seeds (resampled together, curve and nominal)."""
+    per_seed = np.asarray(per_seed, float)
+    nominal = np.asarray(nominal, float)
+    rng = np.random.default_rng(0)
+    n = per_seed.shape[0]
+    idx = rng.integers(0, n, size=(scoring.BOOTSTRAP_REPS, n)) if n > 1 else np.zeros((1, 1), int)
+    out = {}
+    for side in ("below", "above"):
+        line = threshold(float(nominal.mean()), fraction)
+        point = crossing(factors, per_seed.mean(axis=0), line, side)
+        resampled = np.array(
+            [
+                crossing(factors, per_seed[i].mean(axis=0), threshold(float(nominal[i].mean()), fraction), side)
+                for i in idx
+            ]
+        )
+        alpha = (1.0 - scoring.CONFIDENCE) / 2.0
+        # an order statistic, not an interpolation: a resample breaking beyond the grid stays -inf / inf
+        low, high = (np.quantile(resampled, q, method="inverted_cdf") for q in (alpha, 1.0 - alpha))
+        out[side] = {"factor": point, "ci_low": float(low), "ci_high": float(high)}
+    return out
+
+
+def curves(
+    rows: list[dict[str, Any]], nominal: dict[tuple[str, str, str], dict[int, float]], fraction: float = FRACTION
+) -> dict[str, Any]:
+    """``{mode: {domain: {agent: {"1d": {param: {...}}, "2d": {"p,q": {...}}}}}}`` from stored sweep episodes
+    (joined with their jobs: domain, agent, seed) and ``nominal`` (``{(mode, domain, agent): {seed: the
+    train split's mean return}}``). A 1-D curve has its points (factor, mean, CI, seeds, episodes per
+    seed) and breaking points; a 2-D grid its points."""
+    by: dict[tuple, dict[str, dict[int, list[float]]]] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
+    for r in rows:
+        if r["return"] is not None:
+            by[(r["mode"], r["domain"], r["agent"])][r["point"]][r["seed"]].append(r["return"])
+    out: dict[str, Any] = {}
+    for (mode, domain, agent), by_point in sorted(by.items()):
+        cell = out.setdefault(mode, {}).setdefault(domain, {}).setdefault(agent, {})
+        groups: dict[tuple[str, ...], list[tuple[dict[str, float], dict[int, list[float]]]]] = defaultdict(list)
+        for key, seeds in by_point.items():
+            point = json.loads(key)
+            groups[tuple(sorted(point))].append((point, seeds))
+        for params, found in sorted(groups.items()):
+            common = sorted(set.intersection(*(set(s) for _, s in found)))
+            found.sort(key=lambda item: tuple(item[0][p] for p in params))
+            summary = []
+            for point, seeds in found:
+                values = np.array([np.mean(seeds[s]) for s in common])
+                low, high = scoring.bootstrap_ci(values, statistic=np.mean)
+                summary.append(
+                    {
+                        "factors": point,
+                        "mean": float(values.mean()),
+                        "ci_low": low,
+                        "ci_high": high,
+                        "n_seeds": len(common),
+                        "episodes": min(len(seeds[s]) for s in common),
+                    }
+                )
+            if len(params) == 1:
+                (param,) = params
+                entry: dict[str, Any] = {"points": [{"factor": p["factors"][param], **p} for p in summary]}
+                mine = nominal.get((mode, domain, agent), {})
+                with_nominal = [s for s in common if s in mine]
+                if with_nominal and len(found) > 1:
+                    grid = np.array([[np.mean(seeds[s]) for _, seeds in found] for s in with_nominal])
+                    base = np.array([mine[s] for s in with_nominal])
+                    entry["nominal"] = float(base.mean())
+                    entry["fraction"] = fraction
+                    entry["breaking"] = breaking_point([pt[param] for pt, _ in found], grid, base, fraction)
+                cell.setdefault("1d", {})[param] = entry
+            else:
+                cell.setdefault("2d", {})[",".join(params)] = {"params": list(params), "points": summary}
+    return out
+
+
+def factor_text(value: float, lo: float, hi: float) -> str:
+    if value == -math.inf:
+        return f"< {lo:g}"
+    if value == math.inf:
+        return f"> {hi:g}"
+    return f"{value:.3g}"
+
+
+def markdown(found: dict[str, Any], mode: str = "deterministic") -> list[str]:
+    """report.md's "Sweeps" section: each 1-D curve's breaking points per agent, and the 2-D grids listed."""
+    if mode not in found:
+        return []
+    lines = [
+        "",
+        "## Sweeps" + ("" if mode == "deterministic" else f" ({mode} evaluation)"),
+        "",
+        "`bench sweep` results: each seed's final policy at each factor (the others nominal), the same episode "
+        "seeds at every point. Breaking point: where the mean return across seeds first falls below "
+        f"{FRACTION:g} of the agent's nominal (train-split) return, going down and up from 1.0, with a 95% "
+        "bootstrap CI over seeds; `< lo` / `> hi`: not within the swept range. Figures: "
+        "`figures/<domain>-sweep-<param>.png` (mean and 95% CI band), `figures/<domain>-sweep-<p>-<q>-<agent>.png`.",
+    ]
+    for domain, agents in found[mode].items():
+        params = sorted({p for cell in agents.values() for p in cell.get("1d", {})})
+        if params:
+            lines += ["", f"### {domain}: breaking points", "", "| agent | parameter | nominal | below 1 | above 1 |"]
+            lines.append("|---|---|---|---|---|")
+            for agent, cell in agents.items():
+                for param in params:
+                    curve = cell.get("1d", {}).get(param)
+                    if curve is None or "breaking" not in curve:
+                        continue
+                    lo, hi = curve["points"][0]["factor"], curve["points"][-1]["factor"]
+                    shown = []
+                    for side in ("below", "above"):
+                        b = curve["breaking"][side]
+                        shown.append(
+                            f"{factor_text(b['factor'], lo, hi)} [{factor_text(b['ci_low'], lo, hi)}, "
+                            f"{factor_text(b['ci_high'], lo, hi)}]"
+                        )
+                    lines.append(f"| {agent} | {param} | {curve['nominal']:.1f} | {shown[0]} | {shown[1]} |")
+        grids = sorted({g for cell in agents.values() for g in cell.get("2d", {})})
+        if grids:
+            lines += ["", f"2-D grids of {domain}: " + "; ".join(g.replace(",", " x ") for g in grids) + "."]
+    return lines
+
+
+def figures(found: dict[str, Any], out_dir: Path, save: Callable[[Any, Any, Path], Path]) -> list[Path]:
+    """1-D: return against factor per agent with its 95% CI band, one figure per (domain, parameter);
+    2-D: a heatmap of the mean return per agent. Deterministic evaluation (the report's main mode)."""
+    import matplotlib.pyplot as plt
+
+    written = []
+    for domain, agents in found.get("deterministic", {}).items():
+        slug = domain.replace("/", "-")
+        params = sorted({p for cell in agents.values() for p in cell.get("1d", {})})
+        for param in params:
+            fig, ax = plt.subplots(figsize=(6, 4))
+            for agent, cell in agents.items():
+                curve = cell.get("1d", {}).get(param)
+                if curve is None:
+                    continue
+                x = [p["factor"] for p in curve["points"]]
+                ax.plot(x, [p["mean"] for p in curve["points"]], marker="o", markersize=3, label=agent)
+                ax.fill_between(
+                    x, [p["ci_low"] for p in curve["points"]], [p["ci_high"] for p in curve["points"]], alpha=0.2
+                )
+            ax.axvline(1.0, color="#888", linewidth=0.8)
+            ax.set_xlabel(f"{param} (factor of nominal)")
+            ax.set_ylabel("mean return across seeds (95% CI)")
+            ax.set_title(f"{domain}: sweep over {param}")
+            written.append(save(fig, ax, out_dir / f"{slug}-sweep-{param}.png"))
+        for agent, cell in agents.items():
+            for name, g in cell.get("2d", {}).items():
+                p, q = g["params"]
+                xs = sorted({pt["factors"][p] for pt in g["points"]})
+                ys = sorted({pt["factors"][q] for pt in g["points"]})
+                z = np.full((len(ys), len(xs)), np.nan)
+                for pt in g["points"]:
+                    z[ys.index(pt["factors"][q]), xs.index(pt["factors"][p])] = pt["mean"]
+                fig, ax = plt.subplots(figsize=(5, 4))
+                image = ax.imshow(z, origin="lower", aspect="auto", extent=(xs[0], xs[-1], ys[0], ys[-1]))
+                fig.colorbar(image, ax=ax, label="mean return across seeds")
+                ax.set_xlabel(f"{p} (factor)")
+                ax.set_ylabel(f"{q} (factor)")
+                ax.set_title(f"{domain} / {agent}: {p} x {q}")
+                written.append(save(fig, ax, out_dir / f"{slug}-sweep-{name.replace(',', '-')}-{agent}.png"))
+    return written

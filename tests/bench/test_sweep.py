@@ -1,0 +1,147 @@
+"""bench sweep: a finished run's policies over a grid of factors; resumable; breaking points by hand."""
+
+import json
+import math
+import shutil
+import sqlite3
+
+import numpy as np
+import pytest
+
+from bench import scoring, sweep
+from tests.bench.inprocess import cli
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs")
+    result = cli("run", "--suite", "smoke", "--agents", "sac,clac", "--out", str(out), "--workers", "2")
+    assert result.returncode == 0, result.stderr
+    (path,) = out.iterdir()
+    return path
+
+
+@pytest.fixture
+def fresh(run_dir, tmp_path):
+    return shutil.copytree(run_dir, tmp_path / run_dir.name)
+
+
+def stored(path):
+    db = sqlite3.connect(path / "results.sqlite")
+    try:
+        return sorted(db.execute("SELECT job_id, mode, point, idx, episode_return, length FROM sweep_episodes"))
+    finally:
+        db.close()
+
+
+def test_a_1d_and_a_2d_sweep_give_curves_heatmaps_breaking_points_and_json(fresh, tmp_path):
+    one = cli("sweep", str(fresh), "--param", "gravity=0.5:1.5:3", "--param", "force=0.8,1.2", "--episodes", "2")
+    assert one.returncode == 0, one.stderr
+    assert "nchain has no gravity, force" in one.stderr and "not swept over it" in one.stderr  # a note, not an error
+    # 2 agents x 2 seeds x (3 + 2 points) x 2 episodes x 2 modes
+    assert len(stored(fresh)) == 2 * 2 * 5 * 2 * 2
+    two = cli("sweep", str(fresh), "--param", "gravity=0.9,1.1", "--param", "pole2_mass=0.9,1.1", "--grid")
+    assert two.returncode == 0, two.stderr
+    report = json.loads(cli("report", str(fresh), "--json").stdout)
+    pendulum = report["sweeps"]["deterministic"]["pybullet/double_pendulum"]["sac"]
+    gravity = pendulum["1d"]["gravity"]
+    assert [p["factor"] for p in gravity["points"]] == [0.5, 1.0, 1.5]
+    assert all(
+        p["n_seeds"] == 2 and p["episodes"] == 2 and p["ci_low"] <= p["mean"] <= p["ci_high"] for p in gravity["points"]
+    )
+    assert set(gravity["breaking"]) == {"below", "above"} and gravity["fraction"] == 0.5
+    grid = pendulum["2d"]["gravity,pole2_mass"]
+    assert len(grid["points"]) == 4 and grid["points"][0]["episodes"] == 5  # the default episodes per point
+    assert "nchain" not in report["sweeps"]["deterministic"]
+    figures = {p.name for p in (fresh / "figures").iterdir()}
+    assert {"pybullet-double_pendulum-sweep-gravity.png", "pybullet-double_pendulum-sweep-force.png"} <= figures
+    assert "pybullet-double_pendulum-sweep-gravity-pole2_mass-sac.png" in figures
+    md = (fresh / "report.md").read_text()
+    assert "### pybullet/double_pendulum: breaking points" in md and "| sac | gravity |" in md
+    csv_path = tmp_path / "sweep.csv"
+    assert cli("report", str(fresh), "--sweep-csv", str(csv_path)).returncode == 0
+    lines = csv_path.read_text().splitlines()
+    assert lines[0] == "mode,domain,agent,sweep,mean,ci_low,ci_high,n_seeds,episodes,force,gravity,pole2_mass"
+    assert len(lines) == 1 + 2 * 2 * (3 + 2 + 4)  # modes x agents x points
+
+
+def test_a_killed_sweep_resumes_without_redoing_finished_points_and_agrees(fresh, run_dir, tmp_path):
+    clean = shutil.copytree(run_dir, tmp_path / "clean")
+    axes = [sweep.parse_axis("gravity=0.6:1.4:5")]
+    whole = sweep.sweep(clean, axes, episodes=2, workers=1, batch=4, log=lambda line: None)
+    assert whole.episodes_run == 2 * 2 * 5 * 2 * 2 and whole.failed == 0
+
+    seen = []
+
+    def stop_after_two_batches(line):
+        seen.append(line)
+        if sum("episodes/s" in s for s in seen) == 2:
+            raise KeyboardInterrupt  # the process is killed between two batches
+
+    with pytest.raises(KeyboardInterrupt):
+        sweep.sweep(fresh, axes, episodes=2, workers=1, batch=4, log=stop_after_two_batches)
+    partial = stored(fresh)
+    assert 0 < len(partial) < whole.episodes_run
+    rest = sweep.sweep(fresh, axes, episodes=2, workers=1, batch=4, log=lambda line: None)
+    assert rest.episodes_run == whole.episodes_run - len(partial)  # nothing finished is run again
+    assert stored(fresh) == stored(clean)  # and the result is the uninterrupted one, episode for episode
+    again = sweep.sweep(fresh, [sweep.parse_axis("gravity=0.6,1.0,1.7")], episodes=2, workers=2)
+    assert again.episodes_run == 2 * 2 * 1 * 2 * 2  # a second sweep adds only its new point (1.7)
+
+
+@pytest.mark.parametrize(
+    ("param", "says"),
+    [
+        ("gravity=0:1.5:11", "must be a finite positive number in [0.01, 10.0]"),
+        ("gravity=-1,1", "must be a finite positive number"),
+        ("gravity=1.5:0.5:3", "LO (1.5) must be below HI (0.5)"),
+        ("gravity=0.5:1.5:1", "N must be between 2"),
+        ("gravity", "write PARAM=LO:HI:N"),
+        ("gravity=0.5:1.5", "LO:HI:N has three parts"),
+        ("gravity=a,b", "could not convert"),
+        ("gravity=nan,1", "finite positive number"),
+        ("gravity=0.5,0.5", "listed twice"),
+        ("friction=0.5:1.5:3", "no domain of the run has friction"),
+    ],
+)
+def test_bad_ranges_are_exit_2_errors_naming_them(fresh, param, says):
+    result = cli("sweep", str(fresh), "--param", param)
+    assert result.returncode == 2 and says in result.stderr, result.stderr
+    assert stored(fresh) == []
+
+
+def test_other_bad_requests(fresh, tmp_path):
+    grid = cli("sweep", str(fresh), "--param", "gravity=0.5,1", "--grid")
+    assert grid.returncode == 2 and "--grid sweeps two parameters together; got 1" in grid.stderr
+    assert cli("sweep", str(tmp_path), "--param", "gravity=0.5,1").returncode == 2  # not a run directory
+    shutil.rmtree(fresh / "policies")
+    none = cli("sweep", str(fresh), "--param", "gravity=0.5,1")
+    assert none.returncode == 2 and "keep no policy to sweep" in none.stderr
+
+
+def test_the_crossing_and_the_threshold_by_hand():
+    factors = [0.5, 0.75, 1.0, 1.25, 1.5]
+    means = [0.0, 60.0, 100.0, 80.0, 40.0]
+    # below: from 1.0 (100) down to 0.75 (60), then 0.5 (0): 50 is crossed 10/60 of the way from 0.75 to 0.5
+    assert sweep.crossing(factors, means, 50.0, "below") == pytest.approx(0.75 - 0.25 * 10 / 60)
+    # above: 100 -> 80 -> 40: crossed 30/40 of the way from 1.25 to 1.5
+    assert sweep.crossing(factors, means, 50.0, "above") == pytest.approx(1.25 + 0.25 * 30 / 40)
+    assert sweep.crossing(factors, means, -1.0, "below") == -math.inf  # never below the line in the grid
+    assert sweep.crossing([0.5, 1.5], [200.0, 10.0], 50.0, "above") == 1.5  # no point at 1.0: the first one below
+    assert sweep.threshold(400.0, 0.5) == 200.0 and sweep.threshold(-10.0, 0.5) == -15.0
+
+
+def test_the_breaking_point_and_its_interval_over_seeds_by_hand():
+    factors = [0.5, 1.0, 1.5]
+    # two seeds, nominal 100 each: seed 0 falls to 0 at 1.5, seed 1 stays at 100
+    per_seed = np.array([[100.0, 100.0, 0.0], [100.0, 100.0, 100.0]])
+    found = sweep.breaking_point(factors, per_seed, np.array([100.0, 100.0]))
+    # the mean curve is 100, 100, 50 and the line 50: it reaches 50 at 1.5 but is not below it
+    assert found["above"]["factor"] == math.inf and found["below"]["factor"] == -math.inf
+    rng = np.random.default_rng(0)  # resamples of both seeds' index: {0, 0} breaks at 1.25, the others never
+    idx = rng.integers(0, 2, size=(scoring.BOOTSTRAP_REPS, 2))
+    breaks = np.where((idx == 0).all(axis=1), 1.25, math.inf)
+    assert found["above"]["ci_low"] == np.quantile(breaks, 0.025, method="inverted_cdf") == 1.25
+    assert found["above"]["ci_high"] == math.inf
+    same = sweep.breaking_point(factors, np.array([[100.0, 100.0, 0.0]] * 3), np.array([100.0] * 3))
+    assert same["above"] == {"factor": 1.25, "ci_low": 1.25, "ci_high": 1.25}
