@@ -476,13 +476,23 @@ def trace_command(
         str | None, typer.Option("--split", help="train, random, extreme (or 'train' for training).")
     ] = None,
     open_viewer: Annotated[bool, typer.Option("--open", help="Open the recording in the rerun viewer.")] = False,
+    worst: Annotated[
+        int | None,
+        typer.Option("--worst", help="The N lowest-return evaluation episodes (traced now if they were not).", min=1),
+    ] = None,
+    mode: Annotated[str, typer.Option("--mode", help="With --worst: deterministic or stochastic.")] = "deterministic",
+    agent: Annotated[str | None, typer.Option("--agent", help="With --worst: only this agent's episodes.")] = None,
+    domain: Annotated[str | None, typer.Option("--domain", help="With --worst: only this domain's episodes.")] = None,
 ) -> None:
-    """List a run's rerun recordings, or open one (--job J --split S --open)."""
-    import os
-    import subprocess
-
+    """List a run's rerun recordings, or open one (--job J --split S --open); --worst N finds the N lowest
+    evaluation episodes (of --split, --agent, --domain, --mode) and traces those not traced yet."""
     from bench import report
 
+    if worst is not None:
+        files = _trace_worst(run_dir, worst, split, mode, agent, domain, job)
+        if open_viewer:
+            _open(files)
+        return
     listing = report.trace_listing(run_dir)
     if not listing:
         raise ValueError(f"{str(run_dir)!r} has no traces; run it with `bench run ... --trace 1`")
@@ -501,12 +511,66 @@ def trace_command(
         return
     if len(chosen) != 1:
         raise ValueError("--open needs one recording: give --job and --split")
-    path = Path(run_dir) / chosen[0]["file"]
+    _open([Path(run_dir) / chosen[0]["file"]])
+
+
+def _open(paths: list[Path]) -> None:
+    """Open recordings in the rerun viewer, or say how to where there is no display."""
+    import os
+    import subprocess
+
+    shown = " ".join(str(p) for p in paths)
     if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
-        subprocess.Popen([sys.executable, "-m", "rerun", str(path)])
-        _console().print(f"opening {path} in the rerun viewer")
+        subprocess.Popen([sys.executable, "-m", "rerun", *map(str, paths)])
+        _console().print(f"opening {shown} in the rerun viewer", soft_wrap=True)
     else:
-        _console().print(f"no display here; open it on a machine with one:\n  rerun {path}", soft_wrap=True)
+        _console().print(f"no display here; open them on a machine with one:\n  rerun {shown}", soft_wrap=True)
+
+
+def _trace_worst(
+    run_dir: Path, n: int, split: str | None, mode: str, agent: str | None, domain: str | None, job: str | None
+) -> list[Path]:
+    """The ``n`` lowest scored evaluation episodes that match, each with a recording (made now if missing)."""
+    from bench import jobs as job_code
+    from bench import report
+
+    if mode not in ("deterministic", "stochastic"):
+        raise ValueError(f"--mode must be deterministic or stochastic; got {mode!r}")
+    data = report.load(run_dir)
+    rows = data["episodes" if mode == "deterministic" else "stochastic_episodes"]
+    chosen = [
+        e
+        for e in rows
+        if (split is None or e["split"] == split)
+        and (agent is None or e["agent"] == agent)
+        and (domain is None or e["domain"] == domain)
+        and (job is None or e["job_id"] == job)
+    ]
+    if not chosen:
+        have = sorted({e["split"] for e in rows})
+        raise ValueError(
+            f"no {mode} evaluation episode matches (split {split!r}, agent {agent!r}, domain {domain!r}, job {job!r}); "
+            f"the run's splits: {', '.join(have) or 'none'}"
+        )
+    chosen.sort(key=lambda e: (e["return"], e["job_id"], e["split"], e["idx"]))
+    table = Table(title=f"the {min(n, len(chosen))} lowest {mode} episodes of {run_dir}", title_justify="left")
+    for column in ("job", "split", "draw", "return", "factors", "recording"):
+        table.add_column(column)
+    files = []
+    for e in chosen[:n]:
+        if e["trace"] and mode == "deterministic" and (Path(run_dir) / e["trace"]).is_file():
+            path, note = Path(run_dir) / e["trace"], "(the run's)"  # the run traced this draw already
+        else:
+            path, again, _ = job_code.trace_one(
+                Path(run_dir), data["info"]["resolved"], e["job_id"], e["seed"], e["domain"], {**e, "mode": mode}
+            )
+            matches = again is not None and abs(again - e["return"]) <= 1e-6 * max(1.0, abs(e["return"]))
+            note = "(traced now)" if matches else f"(traced now: return {again}, not the stored {e['return']:.2f})"
+        files.append(path)
+        factors = ", ".join(f"{k} {v:.3g}" for k, v in e["params"].items() if isinstance(v, int | float))
+        table.add_row(e["job_id"], e["split"], str(e["idx"]), f"{e['return']:.2f}", factors, f"{path} {note}")
+    _console().print(table)
+    return files
 
 
 def main() -> None:

@@ -180,6 +180,11 @@ def _progress_curves(progress: dict[str, Any], members: int) -> tuple[list, list
     return progress["curves"], progress.get("samples", [[] for _ in range(members)])
 
 
+def episode_seed(eval_seed: int, split: str, idx: int) -> int:
+    """The reset seed of a split's evaluation episode ``idx``: from the draw, so the same for every agent."""
+    return int(stream_seed(eval_seed, split, idx).generate_state(1)[0])
+
+
 def noise_seed(eval_seed: int, split: str, idx: int) -> int:
     """The seed of a stochastic evaluation episode's action noise: from the draw, so the same for every agent."""
     return int(stream_seed(eval_seed, split, idx, "capbench/eval-noise").generate_state(1)[0])
@@ -299,7 +304,7 @@ def _evaluate(
         for idx, draw in enumerate(manifest):
             if chosen is not None and (mode, split, idx) not in chosen:
                 continue
-            seed = int(stream_seed(first.eval_seed, split, idx).generate_state(1)[0])
+            seed = episode_seed(first.eval_seed, split, idx)
             started = [env.reset(seed=seed, options={"params": draw}) for env in envs]
             obs = [o for o, _ in started]
             if not deterministic:  # the noise stream starts from the draw: reproducible, and paired across agents
@@ -392,6 +397,45 @@ def lockstep(
             if errors[k] or terminated or truncated or lengths[k] >= MAX_EVAL_STEPS:
                 running[k] = False
     return totals, lengths, errors
+
+
+def trace_one(
+    run_dir: Path, protocol: dict[str, Any], job_id: str, seed: int, domain: str, episode: dict[str, Any]
+) -> Any:
+    """Re-run one stored evaluation episode (``{"mode", "split", "idx"}``) of a job from its kept policy and its
+    draw, traced to ``traces/<job>-<split>-<mode>-<idx>.rrd``; returns ``(path, return or None, length)``."""
+    import domains
+    from algos.policy import PolicyStack
+    from bench import policies
+
+    worker_torch()
+    policy = policies.read(run_dir, job_id)
+    if policy is None:
+        raise ValueError(f"{job_id} keeps no policy (policies/{job_id}.npz), so its episodes cannot be traced again")
+    (job,) = policies.eval_jobs(protocol, domain, [seed])
+    mode, split, idx = episode["mode"], episode["split"], int(episode["idx"])
+    train_env = domains.make(domain, split=job.split_of(job.train), seed=seed)
+    if job.blocks > 1:
+        set_block(train_env, job, job.chunks - 1)
+    (env,) = _eval_envs((job,), [train_env])
+    train_env.close()
+    path = Path(run_dir) / "traces" / f"{job_id}-{split}-{mode}-{idx}.rrd"
+    try:
+        draw = domains.eval_manifest(domain, job.split_of(split), job.eval_episodes, seed=job.eval_seed)[idx]
+        obs, info = env.reset(seed=episode_seed(job.eval_seed, split, idx), options={"params": draw})
+        stack = PolicyStack([policy])
+        deterministic = mode == "deterministic"
+        if not deterministic:
+            stack.seed_noise_all(noise_seed(job.eval_seed, split, idx))
+        tracer = traces.EpisodeTrace(path, job_id, f"{split}-{mode}-{idx}")
+        tracer.start(0, env, info)  # one episode per recording: the viewer's layout shows episode 0
+        hooks = _TraceHooks([tracer], [True], [None], [env])
+        totals, lengths, errors = lockstep([env], [obs], stack_actor(stack, [env]), deterministic, hooks)
+        tracer.end()
+        tracer.close()
+    finally:
+        env.close()
+    return path, (None if errors[0] else totals[0]), lengths[0]
 
 
 def _run(unit: Job | PopulationJob, run_dir: str) -> list[dict[str, Any]]:

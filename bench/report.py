@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import math
+import re
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -485,7 +486,10 @@ def trace_listing(run_dir: Path) -> list[dict[str, Any]]:
     out = []
     for path in sorted((run_dir / "traces").glob("*.rrd")) if (run_dir / "traces").is_dir() else []:
         name = path.stem
-        job_id, _, split = name.rpartition("-")
+        if (one := re.match(r"^(.+)-([A-Za-z0-9_]+)-(deterministic|stochastic)-(\d+)$", name)) is not None:
+            job_id, split = one.group(1), f"{one.group(2)} ({one.group(3)} #{one.group(4)})"  # bench trace --worst's
+        else:
+            job_id, _, split = name.rpartition("-")
         out.append(
             {
                 "job_id": job_id,

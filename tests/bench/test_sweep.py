@@ -145,3 +145,30 @@ def test_the_breaking_point_and_its_interval_over_seeds_by_hand():
     assert found["above"]["ci_high"] == math.inf
     same = sweep.breaking_point(factors, np.array([[100.0, 100.0, 0.0]] * 3), np.array([100.0] * 3))
     assert same["above"] == {"factor": 1.25, "ci_low": 1.25, "ci_high": 1.25}
+
+
+def test_trace_worst_opens_the_lowest_episodes_traced_on_demand_from_the_stored_draw(fresh):
+    from bench import report, traces
+
+    result = cli("trace", str(fresh), "--worst", "3", "--split", "extreme", "--mode", "stochastic")
+    assert result.returncode == 0, result.stderr
+    assert "traced now" in result.stdout and "not the stored" not in result.stdout  # the re-run gave each return
+    episodes = sorted(
+        (e for e in report.load(fresh)["stochastic_episodes"] if e["split"] == "extreme"), key=lambda e: e["return"]
+    )[:3]
+    for e in episodes:
+        path = fresh / "traces" / f"{e['job_id']}-extreme-stochastic-{e['idx']}.rrd"
+        data = traces.read(path)  # a real recording, read back
+        total = sum(v["Scalars:scalars"][0] for v in data["/episode/0/reward"]["steps"].values())
+        assert total == pytest.approx(e["return"], abs=1e-6)
+        for name, factor in e["params"].items():
+            assert data[f"/episode/0/params/{name}"]["static"]["Scalars:scalars"] == pytest.approx(
+                np.atleast_1d(factor)
+            )
+    assert cli("trace", str(fresh)).returncode == 0  # the listing names them by split, mode and draw
+    listed = {t["file"]: t for t in report.trace_listing(fresh)}
+    e = episodes[0]
+    shown = listed[f"traces/{e['job_id']}-extreme-stochastic-{e['idx']}.rrd"]
+    assert (shown["job_id"], shown["split"]) == (e["job_id"], f"extreme (stochastic #{e['idx']})")
+    nothing = cli("trace", str(fresh), "--worst", "2", "--split", "wide")
+    assert nothing.returncode == 2 and "the run's splits: extreme, random, train" in nothing.stderr
