@@ -119,6 +119,10 @@ class Entry(BaseModel):
     episodes: dict[str, dict[str, dict[str, dict[str, list[float]]]]] = Field(default_factory=dict)
     policies: PolicyArchive | None = None
     unverified_reason: str = ""  # schema 2 without policies: why the run kept none
+    # bench sweep's episodes of the run, when it had any: {mode: {domain: {point: {seed: [return by episode, or
+    # None for a failed one]}}}}, a point named by its factors' JSON ({"gravity":0.5}); curves and breaking
+    # points are computed from them (bench.sweep.curves) with the entry's own train-split seeds as nominal
+    sweeps: dict[str, dict[str, dict[str, dict[str, list[float | None]]]]] = Field(default_factory=dict)
 
     @model_validator(mode="before")
     @classmethod
@@ -399,6 +403,7 @@ def submit(
         episodes=episodes,
         policies=None if archive is None else PolicyArchive(file=target_archive.name, **archive_info),
         unverified_reason=why_not,
+        sweeps=_sweep_returns(data.get("sweep_episodes", []), agent),
     )
     problems = entry_problems(entry, suite, official)
     if problems:
@@ -420,6 +425,80 @@ def _episode_returns(rows: list[dict[str, Any]], agent: str) -> dict[str, dict[s
     ):
         out.setdefault(e["domain"], {}).setdefault(e["split"], {}).setdefault(str(e["seed"]), []).append(e["return"])
     return out
+
+
+def _sweep_returns(rows: list[dict[str, Any]], agent: str) -> dict[str, dict[str, dict[str, dict[str, list]]]]:
+    """``{mode: {domain: {point: {seed: [return by episode index]}}}}`` of the agent's sweep episodes."""
+    out: dict[str, dict[str, dict[str, dict[str, list]]]] = {}
+    mine = sorted(
+        (r for r in rows if r["agent"] == agent),
+        key=lambda r: (r["mode"], r["domain"], r["point"], r["seed"], r["idx"]),
+    )
+    for r in mine:
+        out.setdefault(r["mode"], {}).setdefault(r["domain"], {}).setdefault(r["point"], {}).setdefault(
+            str(r["seed"]), []
+        ).append(r["return"])
+    return out
+
+
+def sweep_curves(name: str, entry: Entry) -> dict[str, Any]:
+    """:func:`bench.sweep.curves` of an entry's sweeps (``{mode: {domain: {name: ...}}}``), its nominal the
+    entry's own train-split seed means."""
+    from bench import sweep
+
+    rows = [
+        {"mode": mode, "domain": domain, "agent": name, "seed": int(seed), "point": point, "return": value}
+        for mode, by_domain in entry.sweeps.items()
+        for domain, by_point in by_domain.items()
+        for point, by_seed in by_point.items()
+        for seed, values in by_seed.items()
+        for value in values
+    ]
+    nominal = {
+        (mode, domain, name): {int(s): v for s, v in splits["train"].items()}
+        for mode in entry.sweeps
+        for domain, splits in entry.seeds(mode).items()
+        if "train" in splits
+    }
+    return sweep.curves(rows, nominal)
+
+
+def _sweep_problems(entry: Entry) -> list[str]:
+    """An entry's sweeps: known modes and domains, points of the domain's factors, its seeds, numbers or null."""
+    import domains
+
+    found = []
+    for mode, by_domain in entry.sweeps.items():
+        if mode not in MODES:
+            found.append(f"sweeps: unknown evaluation mode {mode!r}")
+            continue
+        for domain, by_point in by_domain.items():
+            seeds = set(next(iter(entry.seeds(mode).get(domain, {}).values()), {}))
+            if not seeds:
+                found.append(f"sweeps: {mode} {domain} has no results of the entry's to sweep")
+                continue
+            try:
+                factors = {p.name for p in domains.get(domain).parameters if p.kind == "factor"}
+            except ValueError as err:
+                found.append(f"sweeps: {err}")
+                continue
+            for point, by_seed in by_point.items():
+                try:
+                    parsed = json.loads(point)
+                    ok = isinstance(parsed, dict) and parsed and set(parsed) <= factors
+                    ok = ok and all(_finite(v) and 0.01 <= v <= 10 for v in parsed.values())
+                except ValueError:
+                    ok = False
+                if not ok:
+                    found.append(f"sweeps: {mode} {domain}: {point!r} is not a point of {domain}'s factors")
+                    continue
+                if not set(by_seed) <= seeds:
+                    extra = sorted(set(by_seed) - seeds)
+                    found.append(f"sweeps: {mode} {domain} {point}: seeds {extra} have no results")
+                bad = [v for values in by_seed.values() for v in values if v is not None and not _finite(v)]
+                if bad or not all(by_seed.values()):
+                    found.append(f"sweeps: {mode} {domain} {point}: returns must be finite numbers (null: failed)")
+    return found
 
 
 def policy_groups(resolved: dict[str, Any], agent: str, seeds: Sequence[int]) -> list[list[int]]:
@@ -563,7 +642,7 @@ def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) ->
         found += _schema2_problems(entry)
     elif entry.protocol or entry.episodes or entry.policies is not None or entry.unverified_reason:
         found.append("a schema-1 entry cannot carry a protocol, episodes or policies (those are schema 2)")
-    return found
+    return found + _sweep_problems(entry)
 
 
 def _schema2_problems(entry: Entry) -> list[str]:
@@ -788,7 +867,57 @@ def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random) ->
                     f"{domain}: {len(mismatches)} re-run episodes do not give the stored returns "
                     f"({'; '.join(mismatches[:3])}{'; ...' if len(mismatches) > 3 else ''})"
                 )
+            _rerun_sweeps(entry, domain, group, have, sample, rng, out)
     return out
+
+
+def _rerun_sweeps(
+    entry: Entry,
+    domain: str,
+    group: list[int],
+    have: dict[int, Any],
+    sample: int | None,
+    rng: random.Random,
+    out: Rerun,
+) -> None:
+    """Re-run ``sample`` of the entry's sweep episodes per mode on ``domain`` (``None``: all) for the seeds of
+    ``group`` from its policies, and compare with the stored returns (a failed one must fail again)."""
+    from algos.policy import PolicyError
+    from bench import sweep
+
+    for mode, by_domain in sorted(entry.sweeps.items()):
+        stored = by_domain.get(domain, {})
+        keys = sorted(
+            (point, idx) for point, by_seed in stored.items() for idx in range(min(map(len, by_seed.values())))
+        )
+        chosen = keys if sample is None else sorted(rng.sample(keys, min(sample, len(keys))))
+        seeds = [s for s in group if any(str(s) in by_seed for by_seed in stored.values())]
+        mismatches = []
+        for point, idx in chosen:
+            pairs = tuple((f"s{s}", s, point) for s in seeds if str(s) in stored[point])
+            task = {"domain": domain, "agent": "-", "pairs": pairs, "mode": mode, "idxs": (idx,)}
+            try:
+                rows = sweep.run_task(task, None, entry.protocol, {f"s{s}": have[s] for s in seeds})
+            except (PolicyError, ValueError, RuntimeError, KeyError, TypeError) as err:
+                out.problems.append(f"{domain}: its sweep episodes do not run ({type(err).__name__}: {err})")
+                return
+            for (_, seed, _), row in zip(pairs, rows, strict=True):
+                out.episodes += 1
+                want = stored[point][str(seed)][idx]
+                value = row["return"]
+                same = value is None and want is None
+                same = same or (
+                    value is not None
+                    and want is not None
+                    and abs(value - want) <= RETURN_TOLERANCE * max(1.0, abs(want))
+                )
+                if not same:
+                    mismatches.append(f"{mode} {point} seed {seed} episode {idx}: re-run {value}, stored {want}")
+        if mismatches:
+            out.problems.append(
+                f"{domain}: {len(mismatches)} re-run sweep episodes do not give the stored returns "
+                f"({'; '.join(mismatches[:3])}{'; ...' if len(mismatches) > 3 else ''})"
+            )
 
 
 @dataclass
@@ -971,6 +1100,7 @@ class Board:
     entries: dict[str, Entry]
     tables: dict[str, tuple[BoardRow, ...]]  # {domain: rows, ranked}
     columns: dict[str, tuple[tuple[str, str], ...]]  # {domain: (split, statistic) of each value column}
+    sweeps: dict[str, dict[str, dict[str, Any]]]  # {domain: {parameter: {entry: its 1-D curve}}}, ranked mode
     not_run: tuple[str, ...]
     unverified: tuple[tuple[str, str], ...]  # (entry, why it is taken on trust)
     found_claims: tuple[tuple[str, list[dict[str, Any]]], ...]
@@ -1008,12 +1138,21 @@ def board(
             )
         tables[domain] = tuple(rows)
         table_columns[domain] = shown
+    swept: dict[str, dict[str, dict[str, Any]]] = {}
+    for name, e in sorted(entries.items()):
+        if not e.sweeps:
+            continue
+        mode = ranked(e)[2]
+        for domain, agents in sweep_curves(name, e).get(mode, {}).items():
+            for param, curve in agents.get(name, {}).get("1d", {}).items():
+                swept.setdefault(domain, {}).setdefault(param, {})[name] = curve
     return Board(
         suite=suite,
         by=by,
         entries=entries,
         tables=tables,
         columns=table_columns,
+        sweeps=swept,
         not_run=tuple(not_run),
         unverified=tuple(sorted((n, trust_note(e)) for n, e in entries.items() if not carries_policies(e))),
         found_claims=tuple(found_claims),
@@ -1060,6 +1199,7 @@ def markdown(view: Board) -> str:
             )
         lines += ["", "Ran on:", ""]
         lines += [f"{k}. {md(m)}" for k, m in enumerate(machines, 1)]
+        lines += _sweep_table(view.sweeps.get(domain, {}))
         traced = [(n, e) for n, e in view.entries.items() if e.traces.get(domain)]
         if traced:
             lines += ["", "Traces (rerun recordings in each entry's run directory, `runs/<suite>-<run_hash>/`):", ""]
@@ -1094,6 +1234,93 @@ def markdown(view: Board) -> str:
         lines += [f"- {md(n)}: {md(problems)}" for n, problems in view.left_out]
         lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def _sweep_rows(by_param: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str, str]]:
+    """``(entry, parameter, swept range, breaks below 1, breaks above 1)`` of the entries' 1-D sweeps on one domain."""
+    from bench import sweep
+
+    rows = []
+    for param, by_entry in sorted(by_param.items()):
+        for name, curve in by_entry.items():
+            if "breaking" not in curve:
+                continue
+            lo, hi = curve["points"][0]["factor"], curve["points"][-1]["factor"]
+            below, above = (
+                f"{sweep.factor_text(b['factor'], lo, hi)} [{sweep.factor_text(b['ci_low'], lo, hi)}, "
+                f"{sweep.factor_text(b['ci_high'], lo, hi)}]"
+                for b in (curve["breaking"]["below"], curve["breaking"]["above"])
+            )
+            rows.append((name, param, f"{lo:g} to {hi:g}", below, above))
+    return rows
+
+
+SWEEP_NOTE = (
+    "Sweeps (`bench sweep`): the factor at which the mean return falls below half of the entry's nominal (train) "
+    "return, below and above 1.0, with a 95% bootstrap CI over seeds"
+)
+
+
+def _sweep_table(by_param: dict[str, dict[str, Any]]) -> list[str]:
+    rows = _sweep_rows(by_param)
+    if not rows:
+        return []
+    return [
+        "",
+        f"{SWEEP_NOTE}:",
+        "",
+        "| entry | parameter | swept | breaks below 1 | breaks above 1 |",
+        "|---|---|---|---|---|",
+        *(f"| {md(n)} | {md(p)} | {r} | {b} | {a} |" for n, p, r, b, a in rows),
+    ]
+
+
+def _sweep_svg(domain: str, param: str, by_entry: dict[str, Any]) -> str:
+    """One 1-D sweep: mean return against the factor per entry, with its 95% CI band, inline SVG."""
+    palette = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860")
+    points = [p for curve in by_entry.values() for p in curve["points"]]
+    if not points:
+        return ""
+    x_lo, x_hi = min(p["factor"] for p in points), max(p["factor"] for p in points)
+    y_lo, y_hi = min(p["ci_low"] for p in points), max(p["ci_high"] for p in points)
+    if x_hi == x_lo or y_hi == y_lo:
+        return ""
+    width, height, left, bottom = 420, 240, 56, 34
+
+    def x(v: float) -> float:
+        return left + (v - x_lo) / (x_hi - x_lo) * (width - left - 90)
+
+    def y(v: float) -> float:
+        return 10 + (y_hi - v) / (y_hi - y_lo) * (height - bottom - 10)
+
+    parts = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" role="img" '
+        f'aria-label="{html.escape(domain)}: sweep over {html.escape(param)}">',
+        f'<text x="4" y="{y(y_hi) + 4:.1f}" font-size="10">{y_hi:.0f}</text>',
+        f'<text x="4" y="{y(y_lo):.1f}" font-size="10">{y_lo:.0f}</text>',
+        f'<text x="{x(x_lo):.1f}" y="{height - 18}" font-size="10">{x_lo:g}</text>',
+        f'<text x="{x(x_hi) - 10:.1f}" y="{height - 18}" font-size="10">{x_hi:g}</text>',
+        f'<text x="{left}" y="{height - 4}" font-size="11">{html.escape(param)} (factor of nominal)</text>',
+    ]
+    if x_lo < 1.0 < x_hi:
+        parts.append(f'<line x1="{x(1.0):.1f}" x2="{x(1.0):.1f}" y1="10" y2="{height - bottom}" stroke="#bbb"/>')
+    for k, (name, curve) in enumerate(by_entry.items()):
+        colour = palette[k % len(palette)]
+        pts = curve["points"]
+        band = [(x(p["factor"]), y(p["ci_high"])) for p in pts] + [(x(p["factor"]), y(p["ci_low"])) for p in pts[::-1]]
+        parts.append(
+            f'<polygon points="{" ".join(f"{a:.1f},{b:.1f}" for a, b in band)}" fill="{colour}" fill-opacity="0.15"/>'
+        )
+        line = " ".join(f"{x(p['factor']):.1f},{y(p['mean']):.1f}" for p in pts)
+        parts.append(
+            f'<polyline points="{line}" fill="none" stroke="{colour}" stroke-width="1.5"><title>{html.escape(name)}'
+            "</title></polyline>"
+        )
+        parts.append(
+            f'<text x="{width - 84}" y="{21 + 14 * k}" font-size="11" fill="{colour}">{html.escape(name)}</text>'
+        )
+    parts.append("</svg>")
+    return "".join(parts)
 
 
 def _steps(n: int) -> str:
@@ -1301,6 +1528,16 @@ def page(view: Board) -> str:
         out.append("</tbody></table><p><small>Hover an entry's name for where it ran.</small></p>")
         splits = [split for split, stat in view.columns[domain] if stat == "iqm"]
         out.append(_points_svg([(row.name, view.entries[row.name]) for row in rows], domain, splits))
+        for param, by_entry in sorted(view.sweeps.get(domain, {}).items()):
+            out.append(f"<h3>{html.escape(domain)}: sweep over {html.escape(param)}</h3>")
+            out.append(_sweep_svg(domain, param, by_entry))
+        if rows_swept := _sweep_rows(view.sweeps.get(domain, {})):
+            out.append(
+                f"<p>{html.escape(SWEEP_NOTE)}.</p><table><tr><th>entry</th><th>parameter</th><th>swept</th>"
+                "<th>breaks below 1</th><th>breaks above 1</th></tr>"
+                + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows_swept)
+                + "</table>"
+            )
     for domain in view.not_run:
         out.append(
             f"<h2>{html.escape(domain)}</h2><p>Not run: no entry has results for this domain of the suite yet.</p>"

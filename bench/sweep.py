@@ -190,8 +190,11 @@ def plan_tasks(
     return tasks
 
 
-def run_task(task: dict[str, Any], run_dir: str, protocol: dict[str, Any]) -> list[dict[str, Any]]:
-    """A worker's batch: one environment per (job, point), one stacked forward per step; plain data out."""
+def run_task(
+    task: dict[str, Any], run_dir: str | None, protocol: dict[str, Any], given: dict[str, Any] | None = None
+) -> list[dict[str, Any]]:
+    """A worker's batch: one environment per (job, point), one stacked forward per step; plain data out. The
+    policies are the run directory's (``policies/<job>.npz``), or ``given`` (``{job_id: Policy}``: an entry's)."""
     import domains
     from algos.policy import PolicyStack
     from bench import jobs as job_code
@@ -201,9 +204,10 @@ def run_task(task: dict[str, Any], run_dir: str, protocol: dict[str, Any]) -> li
     pairs = [tuple(p) for p in task["pairs"]]
     domain, mode = task["domain"], task["mode"]
     deterministic = mode == "deterministic"
-    members = {}
+    members = dict(given or {})
     for job_id, _, _ in pairs:
         if job_id not in members:
+            assert run_dir is not None, f"no policy given for {job_id}"
             found = policies.read(Path(run_dir), job_id)
             if found is None:
                 raise ValueError(f"{job_id}: the run keeps no policy for it (policies/{job_id}.npz)")

@@ -172,3 +172,38 @@ def test_trace_worst_opens_the_lowest_episodes_traced_on_demand_from_the_stored_
     assert (shown["job_id"], shown["split"]) == (e["job_id"], f"extreme (stochastic #{e['idx']})")
     nothing = cli("trace", str(fresh), "--worst", "2", "--split", "wide")
     assert nothing.returncode == 2 and "the run's splits: extreme, random, train" in nothing.stderr
+
+
+def test_an_entry_carries_its_runs_sweeps_and_its_board_shows_the_curves(fresh, tmp_path):
+    assert cli("sweep", str(fresh), "--param", "gravity=0.5:1.5:3", "--episodes", "2").returncode == 0
+    boards = tmp_path / "boards"
+    for agent in ("sac", "clac"):
+        done = cli("submit", str(fresh), "--name", agent, "--agent", agent, "--boards", str(boards))
+        assert done.returncode == 0, done.stderr
+    path = boards / "smoke" / "sac.json"
+    entry = json.loads(path.read_text())
+    returns = entry["sweeps"]["stochastic"]["pybullet/double_pendulum"]['{"gravity":0.5}']
+    assert set(returns) == {"0", "1"} and all(len(v) == 2 for v in returns.values())
+    full = cli("leaderboard", "verify", "smoke", "--full", "--boards", str(boards))
+    assert full.returncode == 0, full.stderr  # every sweep episode re-run from the entry's policies, too
+    # 48 protocol episodes (2 seeds x 2 domains x 3 splits x 2 draws x 2 modes) + 24 of the sweep (x 3 points)
+    assert "sac: 72 episodes re-run from its policies gave the stored returns" in full.stderr
+    assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
+    readme = (boards / "smoke" / "README.md").read_text()
+    assert "Sweeps (`bench sweep`)" in readme and "| sac | gravity | 0.5 to 1.5 |" in readme
+    page = (boards / "smoke" / "index.html").read_text()
+    assert "pybullet/double_pendulum: sweep over gravity" in page and page.count("<polyline") == 2
+
+    forged = json.loads(json.dumps(entry))
+    forged["sweeps"]["deterministic"]["pybullet/double_pendulum"]['{"gravity":1.5}']["1"][0] += 25.0
+    path.write_text(json.dumps(forged))
+    caught = cli("leaderboard", "verify", "smoke", "--full", "--boards", str(boards))
+    assert caught.returncode == 1 and "1 re-run sweep episodes do not give the stored returns" in caught.stderr
+
+    entry["sweeps"]["deterministic"]["pybullet/double_pendulum"]['{"friction":0.5}'] = returns
+    path.write_text(json.dumps(entry))
+    bad = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert (
+        bad.returncode == 1
+        and """'{"friction":0.5}' is not a point of pybullet/double_pendulum's factors""" in bad.stderr
+    )
