@@ -305,7 +305,10 @@ def report_command(
 
 @app.command("sweep")
 def sweep_command(
-    run_dir: Annotated[Path, typer.Argument(help="A finished run directory (its policies/ are swept).")],
+    run_dir: Annotated[
+        Path,
+        typer.Argument(help="A finished run directory (its policies/ are swept), or a leaderboard entry's .json."),
+    ],
     param: Annotated[
         list[str],
         typer.Option("--param", help="PARAM=LO:HI:N (N factors from LO to HI) or PARAM=A,B,C; repeat for more."),
@@ -315,13 +318,19 @@ def sweep_command(
     workers: Annotated[
         int | None, typer.Option("--workers", help="Worker processes (default: the core count).")
     ] = None,
+    out: Annotated[
+        Path, typer.Option("--out", help="For an entry: the parent folder of the run directory made from it.")
+    ] = Path("runs"),
 ) -> None:
     """Evaluate a run's final policies over a grid of factors, no training: one parameter at a time (the
     others nominal) or two on a grid (--grid), in the run's evaluation modes; resumable, results in the
     run's store; then rewrite report.md with the curves, heatmaps and breaking points."""
-    from bench import report, sweep
+    from bench import leaderboard, report, sweep
 
     axes = [sweep.parse_axis(p) for p in param]
+    if run_dir.suffix == ".json":  # a board's entry: swept through a run directory made from it
+        run_dir = leaderboard.materialise(run_dir, out)
+        _console(stderr=True).print(f"sweeping the entry as {run_dir}", soft_wrap=True)
     summary = sweep.sweep(run_dir, axes, grid=grid, episodes=episodes, workers=workers)
     report.write_report(run_dir)
     console = _console(stderr=True)

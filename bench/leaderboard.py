@@ -1611,3 +1611,106 @@ def render(
         safefs.write_text(readme, markdown(view))
         safefs.write_text(index, page(view))
     return entries, readme, index, left_out
+
+
+# --- an entry as a run directory -------------------------------------------------------------------
+
+
+def materialise(entry_file: Path, out: Path) -> Path:
+    """A run directory made from a leaderboard entry that carries its policies, so that ``bench sweep``,
+    ``bench report`` and ``bench trace --worst`` work on a board's results without the run that made them:
+    ``out/<suite>-<run_hash>-entry-<name>/`` with a store (the entry's protocol, one finished job per domain
+    and seed, every stored episode's return with its draw's factors) and ``policies/<job>.npz`` from the
+    archive. The entry is checked first (its data and its policies' digest); an existing directory of the
+    same entry is reused, so a sweep of it resumes. Training curves, episode lengths and the physics read
+    back are not in entries: curves are empty, lengths 0, physics ``{}`` (a note in the store says so)."""
+    import domains
+    from bench import policies as policy_files
+    from bench.plan import Job
+    from bench.store import Store
+    from bench.suite import _job_id
+
+    entry_file = Path(entry_file)
+    if entry_file.is_symlink() or not entry_file.is_file():
+        raise ValueError(f"{str(entry_file)!r} is not a leaderboard entry file (leaderboards/<suite>/<name>.json)")
+    try:
+        entry = Entry.model_validate_json(entry_file.read_text())
+    except ValidationError as err:
+        first = err.errors()[0]
+        raise ValueError(f"{entry_file}: not an entry ({'.'.join(map(str, first['loc']))}: {first['msg']})") from None
+    if not carries_policies(entry):
+        raise ValueError(f"{entry_file}: {trust_note(entry)}; only an entry with its policies can be swept")
+    problems = entry_problems(entry, entry.suite, official_resolved(entry.suite))
+    if problems:
+        raise ValueError(f"{entry_file} does not hold: " + "; ".join(problems))
+    archive = read_policies(entry_file.parent, entry)
+    agent = entry.agent.name
+    resolved = {
+        **entry.protocol,
+        "agents": {agent: entry.agent.config},
+        "training": {"trainer": {agent: entry.trainer}, "precision": entry.precision, "device": "cpu"},
+    }
+    run_dir = Path(out) / f"{entry.suite}-{entry.run_hash}-entry-{entry.name}"
+    run_dir.mkdir(parents=True, exist_ok=True)
+    safefs.check_tree(run_dir, "run directory")
+    store = Store(run_dir / "results.sqlite")
+    try:
+        if store.run_info() is not None:
+            return run_dir  # made before: its sweeps resume
+        jobs, results = [], []
+        for domain, by_seed in archive.items():
+            protocol = entry.protocol["domains"][domain]
+            for seed, policy in sorted(by_seed.items()):
+                job = Job(
+                    job_id=_job_id(domain, agent, seed),
+                    domain=domain,
+                    agent=agent,
+                    seed=seed,
+                    steps=int(protocol["steps"]),
+                    chunks=1,
+                    blocks=int(protocol.get("blocks", 1)),
+                    agent_kwargs={},
+                    splits=tuple(protocol["splits"]),
+                    eval_episodes=int(protocol["eval_episodes"]),
+                    eval_seed=int(entry.protocol["eval_seed"]),
+                    trace=0,
+                    eval_modes=tuple(entry.episodes),
+                    train=str(protocol.get("train", "train")),
+                    split_ranges={
+                        n: r for n, r in (entry.protocol.get("split_ranges") or {}).items() if n in protocol["splits"]
+                    },
+                )
+                jobs.append(job)
+                policy_files.write(run_dir, job.job_id, policy)
+                episodes = []
+                for mode, by_domain in entry.episodes.items():
+                    for split, by_seed_returns in by_domain.get(domain, {}).items():
+                        draws = domains.eval_manifest(domain, job.split_of(split), job.eval_episodes, job.eval_seed)
+                        for idx, value in enumerate(by_seed_returns.get(str(seed), [])):
+                            factors = {k: v for k, v in draws[idx].items() if isinstance(v, int | float)}
+                            episodes.append(
+                                {"mode": mode, "split": split, "idx": idx, "return": value, "length": 0}
+                                | {"params": factors, "physics": {}}
+                            )
+                results.append(
+                    {
+                        "job_id": job.job_id,
+                        "curve": [],
+                        "episodes": episodes,
+                        "steps": job.steps,
+                        "wall_s": 0.0,
+                        "notes": [
+                            f"made from leaderboard entry {entry_file} (run {entry.run_hash}): no training curves; "
+                            "episode lengths and the physics read back are not kept in entries"
+                        ],
+                    }
+                )
+        store.add_jobs(jobs)
+        for result in results:
+            store.record_result(result)
+        store.init_run(
+            entry.run_hash, entry.suite, entry.description, entry.overrides.get("scale", 1.0), resolved, entry.versions
+        )
+    finally:
+        store.close()
+    return run_dir

@@ -207,3 +207,31 @@ def test_an_entry_carries_its_runs_sweeps_and_its_board_shows_the_curves(fresh, 
         bad.returncode == 1
         and """'{"friction":0.5}' is not a point of pybullet/double_pendulum's factors""" in bad.stderr
     )
+
+
+def test_a_board_entry_is_swept_without_its_run_and_gives_the_runs_numbers(fresh, tmp_path):
+    boards = tmp_path / "boards"
+    assert cli("submit", str(fresh), "--name", "clac", "--agent", "clac", "--boards", str(boards)).returncode == 0
+    entry_file = boards / "smoke" / "clac.json"
+    made = cli("sweep", str(entry_file), "--param", "force=0.7,1.3", "--episodes", "2", "--out", str(tmp_path / "runs"))
+    assert made.returncode == 0, made.stderr
+    (entry_run,) = (tmp_path / "runs").iterdir()
+    assert entry_run.name.startswith("smoke-") and entry_run.name.endswith("-entry-clac")
+    assert cli("sweep", str(fresh), "--param", "force=0.7,1.3", "--episodes", "2").returncode == 0
+    mine = {(r[0], r[1], r[2], r[3]): r[4] for r in stored(fresh) if "-clac-" in r[0]}
+    theirs = {(r[0], r[1], r[2], r[3]): r[4] for r in stored(entry_run)}
+    assert theirs and theirs == {k: v for k, v in mine.items() if k in theirs}  # the same returns, bit for bit
+    assert len(theirs) == len([k for k in mine if "pybullet" in k[0]])
+    scores = json.loads(cli("report", str(entry_run), "--json").stdout)["scores"]
+    original = json.loads(cli("report", str(fresh), "--json").stdout)["scores"]
+    for mode in ("deterministic", "stochastic"):
+        for domain in ("nchain", "pybullet/double_pendulum"):
+            for split, cell in original[mode][domain]["clac"].items():
+                assert scores[mode][domain]["clac"][split] == pytest.approx(cell)
+    unverified = tmp_path / "unverified.json"
+    data = json.loads(entry_file.read_text())
+    data.pop("policies")
+    data["unverified_reason"] = "kept none"
+    unverified.write_text(json.dumps(data))
+    refused = cli("sweep", str(unverified), "--param", "force=0.7,1.3", "--out", str(tmp_path / "x"))
+    assert refused.returncode == 2 and "only an entry with its policies can be swept" in refused.stderr
