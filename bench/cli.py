@@ -368,12 +368,16 @@ def submit_command(
     machine: Annotated[str | None, typer.Option("--machine", help="Where it ran (default: host and cores).")] = None,
     replace: Annotated[bool, typer.Option("--replace", help="Overwrite an entry of the same name.")] = False,
     boards: Annotated[Path, typer.Option("--boards", help="The leaderboards folder.")] = Path("leaderboards"),
+    board: Annotated[
+        str | None,
+        typer.Option("--board", help="Another shipped suite's board that runs the run's domains alike (cross-sim)."),
+    ] = None,
 ) -> None:
     """Validate a finished run and write its entry into leaderboards/<suite>/<name>.json."""
     from bench import leaderboard
 
     path = leaderboard.submit(
-        run_dir, name, agent=agent, description=description, root=boards, replace=replace, machine=machine
+        run_dir, name, agent=agent, description=description, root=boards, replace=replace, machine=machine, board=board
     )
     _console().print(f"wrote {path}; render the board with `bench leaderboard show {path.parent.name}`", soft_wrap=True)
 

@@ -227,6 +227,31 @@ def official_resolved(suite: str) -> dict[str, Any] | None:
     return resolve(load_suite(suite)).resolved if suite in list_suites() else None
 
 
+def domain_protocol(resolved: dict[str, Any], domain: str) -> dict[str, Any]:
+    """What decides one domain's results in a resolved suite, whichever suite it is: the domain's plan, the
+    evaluation seed and modes, checkpoints, scale and the splits of its own it uses (not the suite's name)."""
+    plan = resolved["domains"][domain]
+    names = set(plan.get("splits", [])) | {plan.get("train", "train")}
+    return {
+        "plan": plan,
+        **{k: resolved.get(k) for k in ("eval_seed", "eval_modes", "checkpoints", "scale")},
+        "split_ranges": {n: r for n, r in (resolved.get("split_ranges") or {}).items() if n in names},
+    }
+
+
+def same_domains(own: dict[str, Any], other: dict[str, Any] | None, domains: list[str], board: str) -> str:
+    """Empty when each of ``domains`` has in ``other`` (the official suite of ``board``) exactly the protocol it has
+    in ``own``; otherwise why not."""
+    if other is None:
+        return f"{board!r} is not a shipped suite's board"
+    for domain in domains:
+        if domain not in other["domains"]:
+            return f"{domain} is not a domain of the {board!r} suite"
+        if domain_protocol(own, domain) != domain_protocol(other, domain):
+            return f"{domain} runs another protocol in the {board!r} suite (budget, seeds, draws or evaluation differ)"
+    return ""
+
+
 def restricted(official: dict[str, Any], domains: Any) -> dict[str, Any]:
     """The official suite cut down to ``domains``: the protocol a per-domain entry must match."""
     keep = set(domains)
@@ -304,8 +329,13 @@ def submit(
     root: Path = Path("leaderboards"),
     replace: bool = False,
     machine: str | None = None,
+    board: str | None = None,
 ) -> Path:
-    """Validate a finished run and write its entry; ``ValueError`` saying why if it cannot be one."""
+    """Validate a finished run and write its entry; ``ValueError`` saying why if it cannot be one.
+
+    ``board``: another official suite's board (default: the run's own suite's), which takes the run when each of
+    its domains has there exactly the protocol it ran (:func:`same_domains`): the PyBullet pendulum of a
+    ``paper`` run on the ``cross-sim`` board beside the other engines. The entry keeps its own suite."""
     if not NAME.match(name):
         raise ValueError(f"entry name {name!r} must be lowercase letters, digits, '.', '_' or '-' (at most 64)")
     data = load(run_dir)
@@ -353,9 +383,16 @@ def submit(
                 f"the run is not the official {suite!r} suite (its domains, budgets or evaluation differ: suite hash "
                 f"{suite_hash(resolved)} vs {expected}); submit to a board of its own name"
             )
-    target = board_dir(root, suite) / f"{name}.json"
+    shown_on = suite if board is None else board
+    if shown_on != suite:
+        if official is None:
+            raise ValueError(f"--board: a run of {suite!r}, not a shipped suite, goes on its own board only")
+        why = same_domains(official, official_resolved(shown_on), list(resolved["domains"]), shown_on)
+        if why:
+            raise ValueError(f"--board {shown_on}: {why}")
+    target = board_dir(root, shown_on) / f"{name}.json"
     if target.exists() and not replace:
-        raise ValueError(f"an entry named {name!r} is already on the {suite!r} board ({target}); pass --replace")
+        raise ValueError(f"an entry named {name!r} is already on the {shown_on!r} board ({target}); pass --replace")
 
     trainer = resolved.get("training", {}).get("trainer", {}).get(agent, "sb3")
 
@@ -376,7 +413,7 @@ def submit(
         if data.get(key)
     }
     archive, archive_info, why_not = _policies_of(run_dir, mine, resolved, agent)
-    target_archive = board_dir(root, suite) / f"{name}.policies.npz"
+    target_archive = board_dir(root, shown_on) / f"{name}.policies.npz"
     entry = Entry(
         name=name,
         description=description,
@@ -405,9 +442,9 @@ def submit(
         unverified_reason=why_not,
         sweeps=_sweep_returns(data.get("sweep_episodes", []), agent),
     )
-    problems = entry_problems(entry, suite, official)
+    problems = entry_problems(entry, shown_on, official_resolved(shown_on) if shown_on != suite else official)
     if problems:
-        raise ValueError(f"the run cannot be an entry of the {suite!r} board: " + "; ".join(problems))
+        raise ValueError(f"the run cannot be an entry of the {shown_on!r} board: " + "; ".join(problems))
     target.parent.mkdir(parents=True, exist_ok=True)
     if archive is not None:
         safefs.write_bytes(target_archive, archive)
@@ -588,14 +625,21 @@ def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) ->
     """
     found = []
     results, _, _ = ranked(entry)
-    if entry.suite != suite:
-        found.append(f"it is an entry of suite {entry.suite!r}, not {suite!r}")
-    if official is not None:
-        mine = [d for d in official["domains"] if d in results]
-        expected = suite_hash(restricted(official, mine))
+    own = official
+    if entry.suite != suite:  # another shipped suite's run, on this board for domains it runs alike
+        own = official_resolved(entry.suite) if official is not None and entry.suite in list_suites() else None
+        why = same_domains(own, official, list(results), suite) if own is not None else "not a shipped suite"
+        if why:
+            found.append(f"it is an entry of suite {entry.suite!r}, not {suite!r} ({why})")
+            own = None
+    if official is not None and own is not None:
+        mine = [d for d in own["domains"] if d in results]
+        expected = suite_hash(restricted(own, mine))
         if entry.suite_hash != expected:
-            which = "" if len(mine) == len(official["domains"]) else f" for its domains ({', '.join(mine) or 'none'})"
-            found.append(f"suite hash {entry.suite_hash} is not the official {suite!r} suite's{which}: {expected}")
+            which = "" if len(mine) == len(own["domains"]) else f" for its domains ({', '.join(mine) or 'none'})"
+            found.append(
+                f"suite hash {entry.suite_hash} is not the official {entry.suite!r} suite's{which}: {expected}"
+            )
         if not mine:
             found.append(f"it has results for none of the official {suite!r} suite's domains")
         if entry.overrides.get("scale") != 1.0:

@@ -660,3 +660,36 @@ def test_worst_case_and_cvar_are_in_entries_verified_and_rankable(boards):
     result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
     assert result.returncode == 1 and "entry 'sac' does not hold" in result.stderr
     assert "stochastic nchain/random/cvar10: stored 0.0 but its episodes give" in result.stderr
+
+
+def test_a_run_goes_on_another_shipped_suites_board_that_runs_its_domains_alike(run_dir, tmp_path, monkeypatch):
+    import copy
+
+    smoke = leaderboard.official_resolved("smoke")
+    twin = {**copy.deepcopy(smoke), "suite": "smoke-twin"}  # the cross-sim board to smoke's paper, in small
+    other = copy.deepcopy(twin)
+    other["domains"]["nchain"]["eval_episodes"] = 5
+    officials = {"smoke": smoke, "smoke-twin": twin, "smoke-other": other}
+    monkeypatch.setattr(leaderboard, "official_resolved", lambda suite: copy.deepcopy(officials.get(suite)))
+    monkeypatch.setattr(leaderboard, "list_suites", lambda: sorted(officials))
+    boards = tmp_path / "boards"
+    result = cli(
+        "submit", str(run_dir), "--name", "sac", "--agent", "sac", "--board", "smoke-twin", "--boards", str(boards)
+    )
+    assert result.returncode == 0, result.stderr
+    entry = json.loads((boards / "smoke-twin" / "sac.json").read_text())
+    assert entry["suite"] == "smoke" and entry["suite_hash"] == leaderboard.suite_hash(smoke)  # it keeps its own
+    verified = cli("leaderboard", "verify", "smoke-twin", "--boards", str(boards))
+    assert verified.returncode == 0 and "1 entries verified" in verified.stderr, verified.stderr
+    refused = cli(
+        "submit", str(run_dir), "--name", "sac", "--agent", "sac", "--board", "smoke-other", "--boards", str(boards)
+    )
+    assert refused.returncode == 2 and "nchain runs another protocol in the 'smoke-other' suite" in refused.stderr
+    (boards / "smoke-other").mkdir(exist_ok=True)
+    for name in ("sac.json", "sac.policies.npz"):
+        shutil.copy(boards / "smoke-twin" / name, boards / "smoke-other" / name)
+    moved = cli("leaderboard", "verify", "smoke-other", "--boards", str(boards))
+    assert (
+        moved.returncode == 1
+        and "it is an entry of suite 'smoke', not 'smoke-other' (nchain runs another" in moved.stderr
+    )
