@@ -551,6 +551,15 @@ def markdown(found: dict[str, Any], mode: str = "deterministic") -> list[str]:
     return lines
 
 
+def _edges(values: Sequence[float]) -> np.ndarray:
+    """Cell edges around sorted grid values: midway between neighbours, and as far out at both ends."""
+    v = np.asarray(values, float)
+    if v.size == 1:
+        return np.array([v[0] - 0.05, v[0] + 0.05])
+    mids = (v[1:] + v[:-1]) / 2
+    return np.concatenate([[v[0] - (mids[0] - v[0])], mids, [v[-1] + (v[-1] - mids[-1])]])
+
+
 def figures(found: dict[str, Any], out_dir: Path, save: Callable[[Any, Any, Path], Path]) -> list[Path]:
     """1-D: return against factor per agent with its 95% CI band, one figure per (domain, parameter);
     2-D: a heatmap of the mean return per agent. Deterministic evaluation (the report's main mode)."""
@@ -585,7 +594,7 @@ def figures(found: dict[str, Any], out_dir: Path, save: Callable[[Any, Any, Path
                 for pt in g["points"]:
                     z[ys.index(pt["factors"][q]), xs.index(pt["factors"][p])] = pt["mean"]
                 fig, ax = plt.subplots(figsize=(5, 4))
-                image = ax.imshow(z, origin="lower", aspect="auto", extent=(xs[0], xs[-1], ys[0], ys[-1]))
+                image = ax.pcolormesh(_edges(xs), _edges(ys), z)  # each cell centred on its grid point
                 fig.colorbar(image, ax=ax, label="mean return across seeds")
                 ax.set_xlabel(f"{p} (factor)")
                 ax.set_ylabel(f"{q} (factor)")

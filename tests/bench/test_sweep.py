@@ -235,3 +235,8 @@ def test_a_board_entry_is_swept_without_its_run_and_gives_the_runs_numbers(fresh
     unverified.write_text(json.dumps(data))
     refused = cli("sweep", str(unverified), "--param", "force=0.7,1.3", "--out", str(tmp_path / "x"))
     assert refused.returncode == 2 and "only an entry with its policies can be swept" in refused.stderr
+
+
+def test_a_heatmap_cell_is_centred_on_its_grid_point():
+    assert sweep._edges([0.5, 0.75, 1.0]).tolist() == [0.375, 0.625, 0.875, 1.125]
+    assert sweep._edges([0.5, 1.0, 2.0]).tolist() == [0.25, 0.75, 1.5, 2.5]  # uneven: midway between neighbours
