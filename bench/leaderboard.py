@@ -1667,7 +1667,8 @@ def materialise(entry_file: Path, out: Path) -> Path:
     and seed, every stored episode's return with its draw's factors) and ``policies/<job>.npz`` from the
     archive. The entry is checked first (its data and its policies' digest); an existing directory of the
     same entry is reused, so a sweep of it resumes. Training curves, episode lengths and the physics read
-    back are not in entries: curves are empty, lengths 0, physics ``{}`` (a note in the store says so)."""
+    back are not in entries: curves are empty, lengths 0, physics ``{}`` (a note in the store says so). The
+    entry's own sweep episodes, if it has any, are in the store too."""
     import domains
     from bench import policies as policy_files
     from bench.plan import Job
@@ -1752,6 +1753,28 @@ def materialise(entry_file: Path, out: Path) -> Path:
         store.add_jobs(jobs)
         for result in results:
             store.record_result(result)
+        ids = {(j.domain, j.seed): j.job_id for j in jobs}
+        store.record_sweep(
+            [
+                {
+                    "job_id": ids[(domain, int(seed))],
+                    "mode": mode,
+                    "point": point,
+                    "idx": idx,
+                    "return": value,
+                    "length": 0,
+                    "error": None if value is not None else "failed (as the entry records it)",
+                    "params": json.loads(point),
+                    "physics": {},
+                }
+                for mode, by_domain in entry.sweeps.items()
+                for domain, by_point in by_domain.items()
+                for point, by_seed in by_point.items()
+                for seed, values in by_seed.items()
+                if (domain, int(seed)) in ids
+                for idx, value in enumerate(values)
+            ]
+        )  # the entry's own sweeps: a sweep of the entry adds to them, never reruns them
         store.init_run(
             entry.run_hash, entry.suite, entry.description, entry.overrides.get("scale", 1.0), resolved, entry.versions
         )

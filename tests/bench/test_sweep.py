@@ -8,7 +8,7 @@ import sqlite3
 import numpy as np
 import pytest
 
-from bench import scoring, sweep
+from bench import leaderboard, scoring, sweep
 from tests.bench.inprocess import cli
 
 
@@ -184,6 +184,10 @@ def test_an_entry_carries_its_runs_sweeps_and_its_board_shows_the_curves(fresh, 
     entry = json.loads(path.read_text())
     returns = entry["sweeps"]["stochastic"]["pybullet/double_pendulum"]['{"gravity":0.5}']
     assert set(returns) == {"0", "1"} and all(len(v) == 2 for v in returns.values())
+    made = leaderboard.materialise(path, tmp_path / "made")  # an entry's own sweeps come with it
+    assert {r[:4] for r in stored(made)} == {r[:4] for r in stored(fresh) if "pybullet-double-pendulum-sac" in r[0]}
+    again = cli("sweep", str(path), "--param", "gravity=0.5:1.5:3", "--episodes", "2", "--out", str(tmp_path / "made"))
+    assert again.returncode == 0 and "every one of its episodes is already stored" in again.stderr
     full = cli("leaderboard", "verify", "smoke", "--full", "--boards", str(boards))
     assert full.returncode == 0, full.stderr  # every sweep episode re-run from the entry's policies, too
     # 48 protocol episodes (2 seeds x 2 domains x 3 splits x 2 draws x 2 modes) + 24 of the sweep (x 3 points)
