@@ -29,6 +29,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -41,10 +42,39 @@ from algos.coefficient import Coefficient
 from algos.information import Marginal
 from algos.stacked import StackedMLP, UnsupportedModel, linears, polyak
 
-__all__ = ["PRECISIONS", "Batch", "Population", "Replay", "UnsupportedModel", "buffer_bytes", "check_supported"]
+__all__ = [
+    "PRECISIONS",
+    "Batch",
+    "Population",
+    "Replay",
+    "UnsupportedModel",
+    "buffer_bytes",
+    "check_supported",
+    "native_bf16",
+]
 
 PRECISIONS = ("fp32", "bf16")
 LOG_STD_MIN, LOG_STD_MAX = policy.LOG_STD_MIN, policy.LOG_STD_MAX  # SB3's clamp of the actor's log std
+
+
+NATIVE_BF16_FLAGS = ("amx_bf16", "avx512_bf16")  # /proc/cpuinfo: the x86 units that multiply bf16 natively
+
+
+def native_bf16(cpuinfo: str | Path = "/proc/cpuinfo") -> bool | None:
+    """Whether this CPU multiplies bf16 natively (AMX-BF16 or AVX512-BF16 among its flags); None where unknown.
+
+    Without either, oneDNN emulates bf16 matrix products in AVX-512 or AVX2 instructions, which is correct but
+    usually slower than fp32: on a 2-core Skylake-SP VM the paper pendulum's population trained at 21
+    member-steps/s per worker in bf16 against 47 in fp32 (``bench run --dry-run`` measures both).
+    """
+    try:
+        text = Path(cpuinfo).read_text()
+    except OSError:
+        return None  # not Linux, or no /proc
+    flags = {word for line in text.splitlines() if line.startswith("flags") for word in line.split(":", 1)[-1].split()}
+    if not flags:
+        return None  # a CPU whose flags this file does not list (an ARM "Features" line): unknown
+    return any(flag in flags for flag in NATIVE_BF16_FLAGS)
 
 
 def buffer_bytes(members: int, buffer_size: int, obs_dim: int, action_dim: int, steps: int | None = None) -> int:

@@ -243,6 +243,17 @@ def run_command(
         estimate.print_estimate(plan, workers, _console())
         return
     console = _console(stderr=True)
+    if plan.training["precision"] == "bf16" and plan.device == "cpu":
+        from algos.population import native_bf16
+
+        if native_bf16() is False:
+            console.print(
+                Text("note:", style="yellow"),
+                "this CPU has no native bf16 units (neither AMX-BF16 nor AVX512-BF16 among its flags): bf16 matrix "
+                "products are emulated and usually train slower than --precision fp32 (`bench run --dry-run` "
+                "measures both here).",
+                soft_wrap=True,
+            )
     try:
         summary = runner.run(
             plan, out, executor=executor, workers=workers, address=address, console=console, job_timeout=job_timeout

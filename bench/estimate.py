@@ -172,6 +172,35 @@ def estimate(
     return {"workers": workers, "domains": by_domain, "wall_s": trainers, "chosen": chosen, "units": len(units)}
 
 
+def precision_note(figures: dict[str, Any], native: bool | None) -> str | None:
+    """A line for the dry run when the run's population precision was measured slower than the other here.
+
+    ``native``: whether this CPU multiplies bf16 natively (:func:`algos.population.native_bf16`), which says why.
+    """
+    chosen = figures["chosen"]
+    if not chosen.startswith("population "):
+        return None
+    other = "population fp32" if chosen == "population bf16" else "population bf16"
+    slower = [
+        (domain, row["rates"][chosen], row["rates"][other])
+        for domain, row in figures["domains"].items()
+        if chosen in row["rates"] and other in row["rates"] and row["rates"][chosen] < row["rates"][other]
+    ]
+    if not slower:
+        return None
+    rates = ", ".join(f"{domain} {mine:.0f} against {theirs:.0f}" for domain, mine, theirs in slower)
+    why = ""
+    if chosen == "population bf16" and native is False:
+        why = (
+            " This CPU has no native bf16 units (neither AMX-BF16 nor AVX512-BF16 among its flags), so bf16 "
+            "matrix products are emulated."
+        )
+    return (
+        f"note: {chosen.split()[1]} trains slower here than {other.split()[1]} ({rates} member-steps/s per worker)."
+        f"{why} --precision {other.split()[1]} would be faster on this machine (it is another run, with its own hash)."
+    )
+
+
 def print_estimate(plan: Plan, workers: int | None, console: Console) -> dict[str, Any]:
     console.print(
         f"measuring this machine's training speed for {plan.suite} (one agent per domain, a few seconds each, "
@@ -204,4 +233,8 @@ def print_estimate(plan: Plan, workers: int | None, console: Console) -> dict[st
     for trainer, seconds in figures["wall_s"].items():
         mark = "  <- this run" if trainer == figures["chosen"] else ""
         console.print(f"estimated wall time, {trainer}: {_hours(seconds)}{mark}")
+    from algos.population import native_bf16
+
+    if (note := precision_note(figures, native_bf16() if plan.device == "cpu" else None)) is not None:
+        console.print(note, soft_wrap=True)
     return figures

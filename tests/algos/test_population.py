@@ -122,3 +122,22 @@ def test_a_cuda_population_updates_as_the_cpu_one():
     _, cuda, _ = updated_members("fp32", device="cuda")
     for a, b in zip(cpu, cuda, strict=True):
         assert max(float((a[n] - b[n].cpu()).abs().max()) for n in a) < 1e-4
+
+
+def test_native_bf16_reads_the_cpu_flags(tmp_path):
+    """AMX-BF16 or AVX512-BF16 among the flags: native; AVX-512 alone (Skylake): emulated; no flags: unknown."""
+    from algos.population import native_bf16
+
+    def cpuinfo(text):
+        path = tmp_path / "cpuinfo"
+        path.write_text(text)
+        return path
+
+    skylake = "processor\t: 0\nflags\t\t: fpu sse avx2 avx512f avx512bw avx512vl\n"
+    sapphire = "processor\t: 0\nflags\t\t: fpu avx2 avx512f avx512_bf16 amx_tile amx_bf16 amx_int8\n"
+    cooper = "processor\t: 0\nflags\t\t: avx512f avx512_bf16\n"
+    assert native_bf16(cpuinfo(skylake)) is False
+    assert native_bf16(cpuinfo(sapphire)) is True
+    assert native_bf16(cpuinfo(cooper)) is True
+    assert native_bf16(cpuinfo("processor\t: 0\nFeatures\t: fp asimd bf16\n")) is None  # an ARM listing: unknown
+    assert native_bf16(tmp_path / "absent") is None

@@ -185,3 +185,22 @@ def test_members_evaluated_together_score_as_each_exported_model_alone(tmp_path)
             (e["split"], e["idx"], e["return"], e["length"]) for e in alone
         ]
         assert together[k] and all(e["error"] is None for e in together[k])
+
+
+def test_dry_run_says_when_the_chosen_precision_is_the_slower_one_here():
+    """Measured rates where bf16 trails fp32 (a CPU without bf16 units): the dry run says so, and why."""
+    from bench import estimate
+
+    plan = resolve(load_suite("smoke"), domain_ids=["pybullet/double_pendulum"], precision="bf16")
+    rates = {"pybullet/double_pendulum": {"sb3": 24.0, "population fp32": 47.0, "population bf16": 21.0}}
+    figures = estimate.estimate(plan, workers=2, rates=rates)
+    assert figures["chosen"] == "population bf16"
+    note = estimate.precision_note(figures, native=False)
+    assert note is not None
+    for words in ("bf16 trains slower here than fp32", "21 against 47", "no native bf16 units", "--precision fp32"):
+        assert words in note, note
+    assert "no native bf16" not in estimate.precision_note(figures, native=None)  # the cause only where known
+    rates["pybullet/double_pendulum"]["population bf16"] = 90.0  # AMX: bf16 the faster, nothing to say
+    assert estimate.precision_note(estimate.estimate(plan, workers=2, rates=rates), native=True) is None
+    fp32 = resolve(load_suite("smoke"), domain_ids=["pybullet/double_pendulum"])
+    assert estimate.precision_note(estimate.estimate(fp32, workers=2, rates=rates), native=True) is not None
