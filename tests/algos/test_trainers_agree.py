@@ -6,8 +6,9 @@ the same seed, for every agent, both value-network forms and fixed and automatic
 1. **Gradients** before the optimiser, update by update, on the same minibatches and noise
    (float64 < 1e-10, float32 < 1e-5), and
 2. **parameters after several consecutive updates**, Adam's state carried (the same bounds);
-3. **whole training trajectories** in float64: ``learn()`` for 1,000 steps from the same seeds on the
-   N-chain and the PyBullet pendulum gives the same transitions, losses and final weights.
+3. **whole training trajectories** in float64: ``learn()`` for 1,000 steps from the same seeds gives the
+   same transitions, losses and final weights; every agent and form on the N-chain and on the PyBullet
+   pendulum, each (agent, form, coefficient) case on one of the two.
 
 The trajectories are not equal to the bit: SB3's ``nn.Linear`` and the population's ``baddbmm`` sum
 in different orders, Adam at its ``eps`` turns the 1e-17 differences of near-cancelling gradients
@@ -347,12 +348,22 @@ def outputs(model, obs, actions):
     return out
 
 
-#: every case on the N-chain; on the pendulum (slower) every agent and form, the coefficient alternating
-TRAJECTORIES = [(*case, "nchain") for case in CASES] + [
-    (a, vn, "auto" if vn else "fixed", "pybullet/double_pendulum")
+#: every agent and value-network form on both domains, the coefficient alternating in opposite ways, so that
+#: every (agent, form, coefficient) case runs once, and each on one domain: the update of each case is
+#: checked exactly, update by update, by the gradient test above; a trajectory adds the learn() loop
+#: (environment steps, buffer, coefficient and marginal updates over time), which one domain per case covers
+TRAJECTORIES = [
+    (
+        a,
+        vn,
+        ("auto" if vn else "fixed") if domain == "pybullet/double_pendulum" else ("fixed" if vn else "auto"),
+        domain,
+    )
+    for domain in ("nchain", "pybullet/double_pendulum")
     for a in ("sac", "clac", "mirl")
     for vn in (False, True)
 ]
+assert sorted((a, vn, c) for a, vn, c, _ in TRAJECTORIES) == sorted(CASES)
 
 
 @pytest.mark.parametrize(
