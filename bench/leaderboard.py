@@ -24,7 +24,7 @@ import os
 import random
 import re
 import socket
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -1319,9 +1319,21 @@ def _sweep_table(by_param: dict[str, dict[str, Any]]) -> list[str]:
     ]
 
 
+_PALETTE = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860")  # the board's SVG colours
+
+
+def _svg_open(width: int, height: int, label: str, y: Callable[[float], float], lo: float, hi: float) -> list[str]:
+    """An inline SVG's opening tag (``label`` as its accessible name) and its y axis's two end labels."""
+    return [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" role="img" '
+        f'aria-label="{html.escape(label)}">',
+        f'<text x="4" y="{y(hi) + 4:.1f}" font-size="10">{hi:.0f}</text>',
+        f'<text x="4" y="{y(lo):.1f}" font-size="10">{lo:.0f}</text>',
+    ]
+
+
 def _sweep_svg(domain: str, param: str, by_entry: dict[str, Any]) -> str:
     """One 1-D sweep: mean return against the factor per entry, with its 95% CI band, inline SVG."""
-    palette = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860")
     points = [p for curve in by_entry.values() for p in curve["points"]]
     if not points:
         return ""
@@ -1338,10 +1350,7 @@ def _sweep_svg(domain: str, param: str, by_entry: dict[str, Any]) -> str:
         return 10 + (y_hi - v) / (y_hi - y_lo) * (height - bottom - 10)
 
     parts = [
-        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" role="img" '
-        f'aria-label="{html.escape(domain)}: sweep over {html.escape(param)}">',
-        f'<text x="4" y="{y(y_hi) + 4:.1f}" font-size="10">{y_hi:.0f}</text>',
-        f'<text x="4" y="{y(y_lo):.1f}" font-size="10">{y_lo:.0f}</text>',
+        *_svg_open(width, height, f"{domain}: sweep over {param}", y, y_lo, y_hi),
         f'<text x="{x(x_lo):.1f}" y="{height - 18}" font-size="10">{x_lo:g}</text>',
         f'<text x="{x(x_hi) - 10:.1f}" y="{height - 18}" font-size="10">{x_hi:g}</text>',
         f'<text x="{left}" y="{height - 4}" font-size="11">{html.escape(param)} (factor of nominal)</text>',
@@ -1349,7 +1358,7 @@ def _sweep_svg(domain: str, param: str, by_entry: dict[str, Any]) -> str:
     if x_lo < 1.0 < x_hi:
         parts.append(f'<line x1="{x(1.0):.1f}" x2="{x(1.0):.1f}" y1="10" y2="{height - bottom}" stroke="#bbb"/>')
     for k, (name, curve) in enumerate(by_entry.items()):
-        colour = palette[k % len(palette)]
+        colour = _PALETTE[k % len(_PALETTE)]
         pts = curve["points"]
         band = [(x(p["factor"]), y(p["ci_high"])) for p in pts] + [(x(p["factor"]), y(p["ci_low"])) for p in pts[::-1]]
         parts.append(
@@ -1445,8 +1454,7 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
 
 def _points_svg(entries: list[tuple[str, Entry]], domain: str, splits: Sequence[str]) -> str:
     """Per entry and split, every seed's score as a dot and the IQM with its 95% CI as a bar, inline SVG."""
-    palette = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860")
-    colours = [palette[k % len(palette)] for k in range(len(splits))]
+    colours = [_PALETTE[k % len(_PALETTE)] for k in range(len(splits))]
     shown = []
     for name, e in entries:
         per_seed, cells, _ = ranked(e)
@@ -1464,12 +1472,7 @@ def _points_svg(entries: list[tuple[str, Entry]], domain: str, splits: Sequence[
     def y(v: float) -> float:
         return 10 + (hi - v) / (hi - lo) * (height - bottom - 10)
 
-    parts = [
-        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" role="img" '
-        f'aria-label="{html.escape(domain)}: per-seed scores">',
-        f'<text x="4" y="{y(hi) + 4:.1f}" font-size="10">{hi:.0f}</text>',
-        f'<text x="4" y="{y(lo):.1f}" font-size="10">{lo:.0f}</text>',
-    ]
+    parts = _svg_open(width, height, f"{domain}: per-seed scores", y, lo, hi)
     if lo < 0 < hi:
         parts.append(f'<line x1="{left}" x2="{width}" y1="{y(0):.1f}" y2="{y(0):.1f}" stroke="#bbb"/>')
     for k, (name, cs) in enumerate(shown):

@@ -418,18 +418,24 @@ def write_report(run_dir: Path) -> dict[str, Any]:
 
 def export_csv(run_dir: Path, path: Path) -> None:
     """Every evaluation episode, one row each, with its mode and its factors as columns."""
-    import csv
-
     data = load(run_dir)
     rows = [{**e, "mode": "deterministic"} for e in data["episodes"]]
     rows += [{**e, "mode": "stochastic"} for e in data["stochastic_episodes"]]
-    params = sorted({k for e in rows for k in e["params"]})
     columns = ("job_id", "domain", "agent", "seed", "split", "idx", "return", "length", "mode")
+    _write_wide_csv(path, columns, rows, "params")
+
+
+def _write_wide_csv(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]], factors: str) -> None:
+    """``rows`` as CSV: ``columns``, then one column per name found in any row's ``factors`` dict (empty where a
+    row lacks it)."""
+    import csv
+
+    names = sorted({k for r in rows for k in r[factors]})
     with open(path, "w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow([*columns, *params])
-        for e in rows:
-            writer.writerow([e[k] for k in columns] + [e["params"].get(k) for k in params])
+        writer.writerow([*columns, *names])
+        for r in rows:
+            writer.writerow([r[c] for c in columns] + [r[factors].get(n, "") for n in names])
 
 
 SCORE_COLUMNS = ("mean", "std", "iqm", "ci_low", "ci_high", "gap", *scoring.TAIL_STATS, "n_seeds")
@@ -452,8 +458,6 @@ def export_scores_csv(run_dir: Path, path: Path) -> None:
 
 def export_sweep_csv(run_dir: Path, path: Path) -> None:
     """Every sweep point's score, one row per (mode, domain, agent, point), the swept factors as columns."""
-    import csv
-
     swept = sweep_curves(load(run_dir))
     rows = []
     for mode, by_domain in swept.items():
@@ -463,13 +467,8 @@ def export_sweep_csv(run_dir: Path, path: Path) -> None:
                     for name, curve in cell.get(kind, {}).items():
                         for p in curve["points"]:
                             rows.append({"mode": mode, "domain": domain, "agent": agent, "sweep": name, **p})
-    params = sorted({k for r in rows for k in r["factors"]})
     columns = ("mode", "domain", "agent", "sweep", "mean", "ci_low", "ci_high", "n_seeds", "episodes")
-    with open(path, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow([*columns, *params])
-        for r in rows:
-            writer.writerow([r[c] for c in columns] + [r["factors"].get(p, "") for p in params])
+    _write_wide_csv(path, columns, rows, "factors")
 
 
 def trace_listing(run_dir: Path) -> list[dict[str, Any]]:
