@@ -287,6 +287,22 @@ def load_latest(root: Path, make_agent: Any) -> tuple[Any, Loaded | None]:
     return make_agent(), None
 
 
+def trained_steps(root: Path) -> int:
+    """The timesteps of the newest checkpoint under ``root`` whose progress record reads (0 where none does).
+
+    For an estimate only (``bench run --dry-run``): the run itself also checks the checkpoint's digests and
+    falls back to the one before if they fail, so it may resume a chunk earlier than this says.
+    """
+    for _, path in reversed(_chunks(root)):
+        try:
+            steps = json.loads((path / PROGRESS).read_text())["timesteps"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        if isinstance(steps, int) and steps >= 0:
+            return steps
+    return 0
+
+
 def drop_replay(root: Path) -> None:
     """A finished job needs no replay buffer: keep its final weights and progress, free the rest."""
     for _, path in _chunks(root)[:-1]:

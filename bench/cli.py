@@ -240,7 +240,7 @@ def run_command(
         from bench.suite import check_plan
 
         check_plan(plan)  # the estimate is of a run that would start: the same checks first
-        estimate.print_estimate(plan, workers, _console())
+        estimate.print_estimate(plan, workers, _console(), out)
         return
     console = _console(stderr=True)
     if plan.training["precision"] == "bf16" and plan.device == "cpu":

@@ -10,19 +10,28 @@ workers are (one torch thread, denormals flushed), since that is how the run tra
 two at once, and ran at about 208 per worker). The wall time of each trainer is then
 the longest worker's share when the run's units are dealt to ``workers`` processes, longest first.
 Evaluation and the workers' start-up are not included.
+
+A run that already ran (the same run hash under ``--out``) is estimated for what is left: its finished
+jobs (from the store) and each unfinished unit's newest checkpoint are read, read-only, and the time
+left is the makespan of the steps not yet trained, with the chosen trainer's rate. A run that spans
+several sittings (the paper's budget on a small machine) can so be planned sitting by sitting.
 """
 
 from __future__ import annotations
 
 import copy
+import fcntl
 import os
+import sqlite3
 import time
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 from rich.table import Table
 
-from bench import runner
+from bench import checkpoints, runner
 from bench.plan import Job, Plan, PopulationJob
 
 CALIBRATION_STEPS = 60  # measured steps after the warm-up
@@ -125,6 +134,66 @@ def _calibrate(plan: Plan, barrier: Any = None) -> dict[str, dict[str, float]]:
     return rates
 
 
+@dataclass
+class Progress:
+    """How far an earlier ``bench run`` of this plan got: read from its directory, nothing written."""
+
+    run_dir: Path
+    trained: dict[str, int] = field(default_factory=dict)  # unit id -> member steps trained (checkpointed or done)
+    jobs_done: int = 0
+    running: str | None = None  # the PID of a ``bench run`` holding the directory now, if one does
+
+
+def progress(plan: Plan, out: Path) -> Progress | None:
+    """The progress of ``plan``'s run under ``out`` (or ``out`` itself), or None if it never ran there.
+
+    ``ValueError`` if that directory holds another run (as ``bench run`` would refuse it). Read-only: the
+    store is opened read-only and the lock is only tested, so a dry run beside a running ``bench run`` is safe.
+    """
+    run_dir = runner._run_dir(plan, out)
+    store = run_dir / "results.sqlite"
+    if not store.is_file():
+        return None
+    try:
+        db = sqlite3.connect(f"{store.resolve().as_uri()}?mode=ro", uri=True, timeout=30)
+        try:
+            row = db.execute("SELECT suite, run_hash FROM runs").fetchone()
+            status = dict(db.execute("SELECT job_id, status FROM jobs"))
+        finally:
+            db.close()
+    except sqlite3.Error as err:
+        raise ValueError(f"cannot read the run's store {str(store)!r}: {err}") from None
+    if row is not None and row[1] != plan.hash:
+        raise ValueError(runner.other_run(run_dir, row[0], row[1], plan))
+    found = Progress(run_dir, jobs_done=sum(status.get(j.job_id) == "done" for j in plan.jobs))
+    for unit in plan.units():
+        members = runner._members(unit)
+        if all(status.get(j.job_id) == "done" for j in members):
+            found.trained[unit.job_id] = sum(j.steps for j in members)
+        else:
+            steps = checkpoints.trained_steps(run_dir / "checkpoints" / unit.job_id)
+            found.trained[unit.job_id] = sum(min(steps, j.steps) for j in members)
+    found.running = _holder(run_dir / runner.LOCK)
+    return found
+
+
+def _holder(lock: Path) -> str | None:
+    """The PID written in a run's lock file while a ``bench run`` holds it; None when none does."""
+    try:
+        fd = os.open(lock, os.O_RDONLY | os.O_NOFOLLOW)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return os.read(fd, 64).decode(errors="replace").strip() or "unknown"
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
 def makespan(durations: list[float], workers: int) -> float:
     """The wall time of ``durations`` dealt to ``workers`` processes, longest first, each to the least loaded."""
     loads = [0.0] * max(1, workers)
@@ -134,6 +203,8 @@ def makespan(durations: list[float], workers: int) -> float:
 
 
 def _hours(seconds: float) -> str:
+    if seconds < 60:
+        return f"{seconds:.0f} s"
     if seconds < 3600:
         return f"{seconds / 60:.0f} min"
     if seconds < 72 * 3600:
@@ -142,9 +213,13 @@ def _hours(seconds: float) -> str:
 
 
 def estimate(
-    plan: Plan, workers: int | None = None, rates: dict[str, dict[str, float]] | None = None
+    plan: Plan,
+    workers: int | None = None,
+    rates: dict[str, dict[str, float]] | None = None,
+    done: Progress | None = None,
 ) -> dict[str, Any]:
-    """The dry run's figures: per domain its jobs, steps and buffer memory, and each trainer's wall time."""
+    """The dry run's figures: per domain its jobs, steps and buffer memory, and each trainer's wall time;
+    with ``done`` (:func:`progress`), also ``"left"``: what the chosen trainer has still to train, and how long."""
     workers = workers or os.cpu_count() or 1
     rates = calibrate(plan, workers) if rates is None else rates
     units = plan.units()
@@ -169,7 +244,26 @@ def estimate(
     chosen = "sb3"
     if any(isinstance(u, PopulationJob) for u in units):
         chosen = f"population {plan.training['precision']}"
-    return {"workers": workers, "domains": by_domain, "wall_s": trainers, "chosen": chosen, "units": len(units)}
+    figures = {"workers": workers, "domains": by_domain, "wall_s": trainers, "chosen": chosen, "units": len(units)}
+    if done is not None:
+        left = []
+        for unit in units:
+            jobs = runner._members(unit)
+            steps = sum(j.steps for j in jobs) - done.trained.get(unit.job_id, 0)
+            if steps > 0:
+                domain_rates = rates[jobs[0].domain]
+                rate = domain_rates[chosen] if isinstance(unit, PopulationJob) else domain_rates["sb3"]
+                left.append((steps, steps / rate))
+        figures["left"] = {
+            "run_dir": str(done.run_dir),
+            "jobs_done": done.jobs_done,
+            "units_left": len(left),
+            "steps_trained": sum(done.trained.values()),
+            "steps_left": sum(steps for steps, _ in left),
+            "wall_s": makespan([seconds for _, seconds in left], workers) if left else 0.0,
+            "running": done.running,
+        }
+    return figures
 
 
 def precision_note(figures: dict[str, Any], native: bool | None) -> str | None:
@@ -201,12 +295,14 @@ def precision_note(figures: dict[str, Any], native: bool | None) -> str | None:
     )
 
 
-def print_estimate(plan: Plan, workers: int | None, console: Console) -> dict[str, Any]:
+def print_estimate(plan: Plan, workers: int | None, console: Console, out: Path | None = None) -> dict[str, Any]:
+    """Measure, estimate and print the dry run; with ``out``, also what is left of the run already there."""
+    done = progress(plan, out) if out is not None else None
     console.print(
         f"measuring this machine's training speed for {plan.suite} (one agent per domain, a few seconds each, "
         f"{workers or os.cpu_count() or 1} processes at once as the run's workers would)"
     )
-    figures = estimate(plan, workers)
+    figures = estimate(plan, workers, done=done)
     table = Table(title=f"{plan.suite} (dry run: nothing trained, no run directory written)", title_justify="left")
     for column in ("domain", "jobs", "steps", "replay memory", "sb3 steps/s", "population fp32", "population bf16"):
         table.add_column(column, justify="left" if column == "domain" else "right")
@@ -237,4 +333,29 @@ def print_estimate(plan: Plan, workers: int | None, console: Console) -> dict[st
 
     if (note := precision_note(figures, native_bf16() if plan.device == "cpu" else None)) is not None:
         console.print(note, soft_wrap=True)
+    if (left := figures.get("left")) is not None:
+        console.print(left_text(plan, left), soft_wrap=True)
     return figures
+
+
+def left_text(plan: Plan, left: dict[str, Any]) -> str:
+    """The dry run's lines on a run already under way: what is trained, what is left and how long it takes."""
+    total = sum(j.steps for j in plan.jobs)
+    lines = [
+        f"this run so far ({left['run_dir']}): {left['jobs_done']} of {len(plan.jobs)} jobs done; "
+        f"{left['steps_trained']:,} of {total:,} training steps trained (finished jobs and checkpoints)",
+    ]
+    if left["steps_left"] == 0:
+        lines.append("nothing left to train: rerunning the command evaluates and stores what is not stored yet")
+    else:
+        lines.append(
+            f"estimated wall time left: {_hours(left['wall_s'])} ({left['steps_left']:,} steps in "
+            f"{left['units_left']} unit{'s' if left['units_left'] != 1 else ''}, from their last checkpoints; "
+            "evaluation not included)"
+        )
+    if left["running"] is not None:
+        lines.append(
+            f"note: a `bench run` (PID {left['running']}) is training in this directory now, so the speeds above "
+            "were measured beside it: slower than its workers train alone, and the time left overestimated"
+        )
+    return "\n".join(lines)

@@ -95,10 +95,7 @@ def prepare(plan: Plan, out: Path) -> tuple[Path, Store, RunDirectoryLock]:
         store = Store(run_dir / "results.sqlite")
         existing = store.run_info()
         if existing is not None and existing["run_hash"] != plan.hash:
-            raise ValueError(
-                f"{str(run_dir)!r} holds run {existing['suite']}-{existing['run_hash']}, not {plan.dirname} "
-                "(a different suite, overrides or package versions); point --out at its parent folder or elsewhere"
-            )
+            raise ValueError(other_run(run_dir, existing["suite"], existing["run_hash"], plan))
         if existing is None:
             store.init_run(plan.hash, plan.suite, plan.description, plan.scale, plan.resolved, versions())
             safefs.write_text(
@@ -113,6 +110,14 @@ def prepare(plan: Plan, out: Path) -> tuple[Path, Store, RunDirectoryLock]:
         lock.release()
         raise
     return run_dir, store, lock
+
+
+def other_run(run_dir: Path, suite: str, run_hash: str, plan: Plan) -> str:
+    """The refusal when ``--out`` is the directory of another run than ``plan``'s."""
+    return (
+        f"{str(run_dir)!r} holds run {suite}-{run_hash}, not {plan.dirname} "
+        "(a different suite, overrides or package versions); point --out at its parent folder or elsewhere"
+    )
 
 
 def _run_dir(plan: Plan, out: Path) -> Path:

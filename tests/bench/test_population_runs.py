@@ -12,7 +12,7 @@ import time
 import pytest
 import torch as th
 
-from bench import runner
+from bench import estimate, runner
 from bench.suite import Job, PopulationJob, load_suite, resolve
 from tests.bench.inprocess import cli
 from tests.bench.test_bad_input import refused
@@ -77,7 +77,7 @@ def test_a_plug_in_agent_takes_the_per_job_path_beside_populations():
     assert plan.trainer("examples.td3_agent:make_agent") == "sb3"
 
 
-def test_a_population_killed_mid_training_resumes_to_an_uninterrupted_runs_report(tmp_path):
+def test_a_population_killed_mid_training_resumes_to_an_uninterrupted_runs_report(tmp_path, monkeypatch):
     clean = bench("run", *ARGS, "--out", str(tmp_path / "clean"))
     assert clean.returncode == 0, clean.stderr
     plan = resolve(load_suite("smoke"), domain_ids=["pybullet/double_pendulum"], agents=["clac"], seeds=3, scale=10.0)
@@ -105,13 +105,45 @@ def test_a_population_killed_mid_training_resumes_to_an_uninterrupted_runs_repor
     assert first_chunk.exists(), "the population never reached its first checkpoint"
     with sqlite3.connect(run_dir / "results.sqlite") as db:
         assert db.execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0] == 0
+    check_dry_run_of_what_is_left(plan, unit, run_dir, tmp_path / "killed", monkeypatch)
     resumed = bench("run", *ARGS, "--out", str(tmp_path / "killed"))
     assert resumed.returncode == 0, resumed.stderr
+    finished = estimate.estimate(plan, workers=1, rates=RATES, done=estimate.progress(plan, tmp_path / "killed"))
+    assert finished["left"]["jobs_done"] == 3 and finished["left"]["steps_left"] == 0
     assert f"{unit.job_id}: resumed after checkpoint 1/2" in resumed.stderr
     assert "checkpoint 1/2 at" not in resumed.stderr and f"{unit.job_id}: checkpoint 2/2 at step 2000" in resumed.stderr
     assert report_json(run_dir) == report_json(tmp_path / "clean" / plan.dirname)
     (final,) = (run_dir / "checkpoints" / unit.job_id).iterdir()  # the buffers are freed once stored
     assert sorted(p.name for p in final.iterdir()) == ["digests.json", "progress.json", "state.pt"]
+
+
+RATES = {"pybullet/double_pendulum": {"sb3": 10.0, "population fp32": 100.0, "population bf16": 50.0}}
+
+
+def check_dry_run_of_what_is_left(plan, unit, run_dir, out, monkeypatch):
+    """A run killed after its first chunk: the dry run reads its checkpoint and estimates only what is left."""
+    done = estimate.progress(plan, out)
+    assert done is not None and done.run_dir == run_dir and done.running is None
+    assert done.trained == {unit.job_id: 3 * 1000} and done.jobs_done == 0  # 3 members, chunk 1 of 2 (1,000 steps)
+    left = estimate.estimate(plan, workers=1, rates=RATES, done=done)["left"]
+    assert left["steps_left"] == 3000 and left["wall_s"] == pytest.approx(3000 / 100.0)  # fp32's 100 member-steps/s
+    lock = runner.RunDirectoryLock(run_dir)  # a `bench run` training there now
+    try:
+        assert estimate.progress(plan, out).running == str(os.getpid())
+    finally:
+        lock.release()
+    monkeypatch.setattr(estimate, "calibrate", lambda plan, workers=1: RATES)
+    result = cli("run", *ARGS, "--out", str(out), "--dry-run", "--workers", "1")
+    text = " ".join(result.stdout.split())
+    assert result.returncode == 0, result.stderr
+    for words in (
+        "estimated wall time, population fp32: 1 min",  # the whole run: 6,000 member-steps at 100/s
+        f"this run so far ({run_dir}): 0 of 3 jobs done; 3,000 of 6,000 training steps trained",
+        "estimated wall time left: 30 s (3,000 steps in 1 unit, from their last checkpoints",
+    ):
+        assert words in text, text
+    another = ["run", *ARGS[:-4], "--seeds", "2", "--scale", "10", "--out", str(run_dir), "--dry-run"]
+    refused(*another, says=[f"holds run {plan.dirname}, not"])  # another run's directory: refused, as a run would
 
 
 @pytest.mark.parametrize(
