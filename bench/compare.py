@@ -119,6 +119,7 @@ def compare(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
                             "ci_low": est[1],
                             "ci_high": est[2],
                             "verdict": "differ" if claims.side(est[1], est[2]) != "inconclusive" else "same",
+                            "seeds": [{"seed": s, "a": mine[split][s], "b": theirs[split][s]} for s in common],
                         }
                     )
                 if mode == "deterministic" and claims.is_robot(domain) and "train" in mine and "train" in theirs:
@@ -183,6 +184,7 @@ def markdown(result: dict[str, Any]) -> str:
                 f"{', '.join(map(str, f['b_failed'])) or 'none'} |"
             )
         lines.append("")
+    lines += _seed_tables(result["rows"])
     if result["claims"]:
         lines += ["| claim | domain | mode | A | B | same |", "|---|---|---|---|---|---|"]
         for c in result["claims"]:
@@ -192,3 +194,29 @@ def markdown(result: dict[str, Any]) -> str:
         same = sum(c["same"] for c in result["claims"])
         lines += ["", f"{same} of {len(result['claims'])} claim verdicts are the same.", ""]
     return "\n".join(lines)
+
+
+def _seed_tables(rows: list[dict[str, Any]]) -> list[str]:
+    """Per domain and agent, every common seed's mean return on each split, A beside B (deterministic mode)."""
+    lines: list[str] = []
+    tables: dict[tuple[str, str], dict[str, dict[int, tuple[float, float]]]] = {}
+    for r in rows:
+        if r["mode"] == "deterministic":
+            cells = tables.setdefault((r["domain"], r["agent"]), {})
+            cells[r["split"]] = {p["seed"]: (p["a"], p["b"]) for p in r["seeds"]}
+    for (domain, agent), splits in tables.items():
+        seeds = sorted({s for by_seed in splits.values() for s in by_seed})
+        header = " | ".join(f"{split} A | {split} B" for split in splits)
+        lines += [
+            f"Seed by seed, {domain}, {agent} (deterministic evaluation; mean return of each seed):",
+            "",
+            f"| seed | {header} |",
+            "|---" * (1 + 2 * len(splits)) + "|",
+        ]
+        for seed in seeds:
+            values = " | ".join(
+                " | ".join(_number(v) for v in by_seed.get(seed, (None, None))) for by_seed in splits.values()
+            )
+            lines.append(f"| {seed} | {values} |")
+        lines.append("")
+    return lines

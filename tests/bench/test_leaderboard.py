@@ -608,6 +608,8 @@ def test_compare_finds_a_paired_difference_and_failed_seeds():
     cells = {r["split"]: r for r in result["rows"]}
     assert cells["train"]["verdict"] == "differ" and cells["train"]["difference"] == pytest.approx(25.0)
     assert cells["train"]["ci_low"] == pytest.approx(25.0)  # every seed moved by 25: no spread
+    assert cells["train"]["seeds"][3] == {"seed": 3, "a": 103.0, "b": 128.0}  # each seed, A beside B
+    assert "| 3 | 103 | 128 | 103 | 128 |" in compare.markdown(result)  # train A, B, then extreme A, B
     failing = compare.compare(side(0.0), side(0.0, failing=(3,)))
     assert failing["failures"] == [
         {"domain": "pybullet/double_pendulum", "agent": "sac", "a_failed": [], "b_failed": [3]}
