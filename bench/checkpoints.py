@@ -219,7 +219,8 @@ def _count(value: Any) -> bool:
 def _impossible(progress: Any, path: Path, agent: Any) -> str | None:
     """What in a checkpoint's progress record cannot be (a digest can be recomputed over edited files):
     counters that are not non-negative integers, another chunk's number, a buffer position outside the
-    buffer, a training curve with a non-finite or malformed point. ``None`` when all is possible."""
+    buffer, training seconds that are not a non-negative number, a training curve with a non-finite or
+    malformed point. ``None`` when all is possible."""
     if not isinstance(progress, dict) or not isinstance(progress.get("attributes"), dict):
         return "the progress record is not a mapping with attributes"
     match = CHUNK.match(path.name)
@@ -239,6 +240,10 @@ def _impossible(progress: Any, path: Path, agent: Any) -> str | None:
         return f"buffer position {pos!r} / rows {rows!r} / full {full!r} in a buffer of {size}"
     if (full and rows != size) or (not full and rows not in (pos, pos + 1)):
         return f"buffer rows {rows} do not match its position {pos} (full: {full})"
+    seconds = progress.get("train_s", 0.0)  # absent in checkpoints written before it was recorded
+    number = isinstance(seconds, int | float) and not isinstance(seconds, bool)
+    if not (number and math.isfinite(seconds) and seconds >= 0):
+        return f"training seconds {seconds!r}"
     curves = progress.get("curves", [progress.get("curve", [])])
     for curve in curves if isinstance(curves, list) else [None]:
         if not isinstance(curve, list):

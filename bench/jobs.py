@@ -107,15 +107,18 @@ def _log(unit_id: str, message: str) -> None:
         print(f"{time.strftime('%H:%M:%S')} {unit_id}: {message}", file=sys.stderr, flush=True)
 
 
-def _log_checkpoint(unit_id: str, chunk: int, chunks: int, timesteps: int, started: float) -> None:
-    _log(unit_id, f"checkpoint {chunk + 1}/{chunks} at step {timesteps}, {time.perf_counter() - started:.0f} s")
+def _log_checkpoint(unit_id: str, chunk: int, chunks: int, timesteps: int, started: float, before: float) -> None:
+    sitting = time.perf_counter() - started
+    total = f" ({before + sitting:.0f} s with the earlier sittings')" if before > 0 else ""
+    _log(unit_id, f"checkpoint {chunk + 1}/{chunks} at step {timesteps}, {sitting:.0f} s{total}")
 
 
 def train(
     unit: Job | PopulationJob, run_dir: Path, notes: list[str] | None = None
 ) -> tuple[Trainer, list[list[list[float]]], float]:
     """Train (or resume) a unit, one job or a population job, chunk by chunk; returns its trainer
-    (:mod:`bench.trainers`), each member's training curve and the wall time spent.
+    (:mod:`bench.trainers`), each member's training curve and the wall time spent training it, over every
+    sitting (each checkpoint records the training seconds so far, ``train_s``, which a resumed job adds to).
 
     Every chunk starts the same way whether or not the process resumed from a checkpoint: the chunk's
     seeds (:func:`chunk_seed`), its N-chain block, a new episode. After every chunk the trainer's state
@@ -153,6 +156,7 @@ def train(
                 for k, values in enumerate(logs):
                     samples[k].append([timestep, values])
 
+    before = float(progress.get("train_s", 0.0)) if progress is not None else 0.0  # the earlier sittings'
     start = time.perf_counter()
     per_chunk = first_job.steps // first_job.chunks
     for chunk in range(first, first_job.chunks):
@@ -162,14 +166,20 @@ def train(
             trainer.learn(steps, on_episode, on_step)
         for job, curve in zip(jobs, curves, strict=True):
             _check_curve(curve, job)
-        progress = {"timesteps": trainer.num_timesteps, "curves": curves, "samples": samples, "draws": trainers.DRAWS}
+        progress = {
+            "timesteps": trainer.num_timesteps,
+            "curves": curves,
+            "samples": samples,
+            "draws": trainers.DRAWS,
+            "train_s": before + time.perf_counter() - start,
+        }
         checkpoints.save(root, chunk, trainer, progress)
-        _log_checkpoint(unit.job_id, chunk, first_job.chunks, trainer.num_timesteps, start)
+        _log_checkpoint(unit.job_id, chunk, first_job.chunks, trainer.num_timesteps, start, before)
     trainer.finish()
     for job, curve, sampled in zip(jobs, curves, samples, strict=True):
         if job.trace:
             traces.write_training(run_dir / "traces" / f"{job.job_id}-training.rrd", job.job_id, curve, sampled)
-    return trainer, curves, time.perf_counter() - start
+    return trainer, curves, before + time.perf_counter() - start
 
 
 def _progress_curves(progress: dict[str, Any], members: int) -> tuple[list, list]:

@@ -129,6 +129,7 @@ IMPOSSIBLE = {
         _edit_progress(lambda p: p["buffer"].update(pos=10**9)),
         "buffer position 1000000000",
     ),
+    "negative training seconds": (_edit_progress(lambda p: p.update(train_s=-5.0)), "training seconds -5.0"),
     "a NaN in the curve": (
         _edit_progress(lambda p: p["curves"][0].append([5, float("nan"), 3])),
         "training-curve point",

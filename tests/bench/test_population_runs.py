@@ -106,8 +106,13 @@ def test_a_population_killed_mid_training_resumes_to_an_uninterrupted_runs_repor
     with sqlite3.connect(run_dir / "results.sqlite") as db:
         assert db.execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0] == 0
     check_dry_run_of_what_is_left(plan, unit, run_dir, tmp_path / "killed", monkeypatch)
+    first_sitting = json.loads((first_chunk / "progress.json").read_text())["train_s"]
     resumed = bench("run", *ARGS, "--out", str(tmp_path / "killed"))
     assert resumed.returncode == 0, resumed.stderr
+    assert first_sitting > 0 and "s with the earlier sittings')" in resumed.stderr
+    with sqlite3.connect(run_dir / "results.sqlite") as db:  # each member's share of the unit's time
+        walls = [w for (w,) in db.execute("SELECT wall_s FROM jobs")]
+    assert len(walls) == 3 and sum(walls) > first_sitting  # both sittings' training, and the evaluation
     finished = estimate.estimate(plan, workers=1, rates=RATES, done=estimate.progress(plan, tmp_path / "killed"))
     assert finished["left"]["jobs_done"] == 3 and finished["left"]["steps_left"] == 0
     assert f"{unit.job_id}: resumed after checkpoint 1/2" in resumed.stderr
