@@ -189,8 +189,8 @@ def run(
         start, steps_done = time.perf_counter(), 0
         if not show:  # a log file: say what this run will do (its workers add a line per checkpoint)
             console.print(
-                f"{time.strftime('%H:%M:%S')} {run_dir}: {len(todo)} of {len(units)} jobs to run, "
-                f"on {n_workers} workers",
+                f"{time.strftime('%H:%M:%S')} {run_dir}: {_to_run(todo, units, plan, status)}, "
+                f"on {n_workers} worker{'s' if n_workers != 1 else ''}",
                 markup=False,
                 highlight=False,
                 soft_wrap=True,
@@ -236,6 +236,14 @@ def run(
         store.close()
         lock.release()
     return summary
+
+
+def _to_run(todo: list, units: list, plan: Plan, status: dict[str, str]) -> str:
+    """``"3 of 6 jobs to run"``, or with populations ``"2 of 6 units to run (20 of 60 jobs)"``."""
+    if all(isinstance(u, Job) for u in units):
+        return f"{len(todo)} of {len(units)} jobs to run"
+    left = sum(status.get(j.job_id) != "done" for u in todo for j in _members(u))
+    return f"{len(todo)} of {len(units)} units to run ({left} of {len(plan.jobs)} jobs)"
 
 
 def _members(unit: Job | PopulationJob) -> tuple[Job, ...]:

@@ -83,7 +83,7 @@ def test_a_population_killed_mid_training_resumes_to_an_uninterrupted_runs_repor
     plan = resolve(load_suite("smoke"), domain_ids=["pybullet/double_pendulum"], agents=["clac"], seeds=3, scale=10.0)
     (unit,) = plan.units()
     # without a terminal (a log file), a run says what it will do and each checkpoint as it is written
-    assert f"{tmp_path / 'clean' / plan.dirname}: 1 of 1 jobs to run, on 1 workers" in clean.stderr
+    assert f"{tmp_path / 'clean' / plan.dirname}: 1 of 1 units to run (3 of 3 jobs), on 1 worker" in clean.stderr
     for line in (f"{unit.job_id}: checkpoint 1/2 at step 1000, ", f"{unit.job_id}: checkpoint 2/2 at step 2000, "):
         assert line in clean.stderr
     assert f"{unit.job_id}: trained; evaluating" in clean.stderr
