@@ -303,7 +303,7 @@ def trained_steps(root: Path) -> int:
             steps = json.loads((path / PROGRESS).read_text())["timesteps"]
         except (OSError, ValueError, KeyError, TypeError):
             continue
-        if isinstance(steps, int) and steps >= 0:
+        if _count(steps):
             return steps
     return 0
 
