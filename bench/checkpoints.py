@@ -216,6 +216,11 @@ def _count(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= 0
 
 
+def _finite(value: Any) -> bool:
+    """A finite number (JSON's int or float), not a bool."""
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def _impossible(progress: Any, path: Path, agent: Any) -> str | None:
     """What in a checkpoint's progress record cannot be (a digest can be recomputed over edited files):
     counters that are not non-negative integers, another chunk's number, a buffer position outside the
@@ -241,19 +246,14 @@ def _impossible(progress: Any, path: Path, agent: Any) -> str | None:
     if (full and rows != size) or (not full and rows not in (pos, pos + 1)):
         return f"buffer rows {rows} do not match its position {pos} (full: {full})"
     seconds = progress.get("train_s", 0.0)  # absent in checkpoints written before it was recorded
-    number = isinstance(seconds, int | float) and not isinstance(seconds, bool)
-    if not (number and math.isfinite(seconds) and seconds >= 0):
+    if not (_finite(seconds) and seconds >= 0):
         return f"training seconds {seconds!r}"
     curves = progress.get("curves", [progress.get("curve", [])])
     for curve in curves if isinstance(curves, list) else [None]:
         if not isinstance(curve, list):
             return "a training curve that is not a list"
         for point in curve:
-            if (
-                not isinstance(point, list)
-                or len(point) != 3
-                or not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in point)
-            ):
+            if not isinstance(point, list) or len(point) != 3 or not all(_finite(v) for v in point):
                 return f"a training-curve point {str(point)[:60]}"
     return None
 

@@ -8,7 +8,8 @@ workers, as many processes measure at once (each timed stretch starts together),
 workers are (one torch thread, denormals flushed), since that is how the run trains (on this
 2-core machine the paper pendulum's population calibrated at 207 member-steps/s alone, 190 with
 two at once, and ran at about 208 per worker). The wall time of each trainer is then
-the longest worker's share when the run's units are dealt to ``workers`` processes, longest first.
+the longest worker's share when the units that trainer would run (:func:`_units_for`: the built-in
+agents in populations, plug-ins per job) are dealt to ``workers`` processes, longest first.
 Evaluation and the workers' start-up are not included.
 
 A run that already ran (the same run hash under ``--out``) is estimated for what is left: its finished
@@ -20,7 +21,7 @@ several sittings (the paper's budget on a small machine) can so be planned sitti
 from __future__ import annotations
 
 import copy
-import fcntl
+import dataclasses
 import os
 import sqlite3
 import time
@@ -173,25 +174,8 @@ def progress(plan: Plan, out: Path) -> Progress | None:
         else:
             steps = checkpoints.trained_steps(run_dir / "checkpoints" / unit.job_id)
             found.trained[unit.job_id] = sum(min(steps, j.steps) for j in members)
-    found.running = _holder(run_dir / runner.LOCK)
+    found.running = runner.RunDirectoryLock.holder(run_dir)
     return found
-
-
-def _holder(lock: Path) -> str | None:
-    """The PID written in a run's lock file while a ``bench run`` holds it; None when none does."""
-    try:
-        fd = os.open(lock, os.O_RDONLY | os.O_NOFOLLOW)
-    except OSError:
-        return None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return os.read(fd, 64).decode(errors="replace").strip() or "unknown"
-    else:
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        return None
-    finally:
-        os.close(fd)
 
 
 def makespan(durations: list[float], workers: int) -> float:
@@ -212,6 +196,59 @@ def _hours(seconds: float) -> str:
     return f"{seconds / 86400:.1f} days"
 
 
+TRAINER_ROWS = ("sb3", "population fp32", "population bf16")
+
+
+def _chosen(plan: Plan) -> str:
+    """The row of the trainer this run uses."""
+    if any(isinstance(u, PopulationJob) for u in plan.units()):
+        return f"population {plan.training['precision']}"
+    return "sb3"
+
+
+def _units_for(plan: Plan, trainer: str) -> list[Job | PopulationJob]:
+    """The units ``trainer`` would train: the plan's own for its own trainer; for another, the plan as
+    ``--trainer`` would split it (the built-in agents' seeds in populations of the run's ``members_per_job``,
+    or all of them; plug-in agents always per job)."""
+    from algos.registry import BUILTIN
+
+    if trainer == _chosen(plan):
+        return plan.units()
+    if trainer == "sb3":
+        return list(plan.jobs)
+    agents = plan.resolved["agents"]
+    training = {
+        **plan.training,
+        "trainer": {a: "population" if a in BUILTIN else "sb3" for a in agents},
+        "precision": trainer.split()[1],
+    }
+    return dataclasses.replace(plan, resolved={**plan.resolved, "training": training}).units()
+
+
+def _durations(
+    units: list[Job | PopulationJob],
+    trainer: str,
+    rates: dict[str, dict[str, float]],
+    trained: dict[str, int] | None = None,
+) -> list[float]:
+    """The seconds each process's share of ``units`` takes with ``trainer`` at ``rates``, less what is ``trained``
+    already (member steps per unit id): a population is one share at its member-step rate; a per-job unit, or a
+    population the trainer could not measure (settings only SB3 has), trains its jobs at the SB3 rate."""
+    trained = trained or {}
+    shares: list[float] = []
+    for unit in units:
+        jobs = runner._members(unit)
+        domain_rates = rates[jobs[0].domain]
+        left = unit.steps - trained.get(unit.job_id, 0)
+        if left <= 0:
+            continue
+        if isinstance(unit, PopulationJob) and trainer in domain_rates:
+            shares.append(left / domain_rates[trainer])
+        else:
+            shares += [left * j.steps / unit.steps / domain_rates["sb3"] for j in jobs]
+    return shares
+
+
 def estimate(
     plan: Plan,
     workers: int | None = None,
@@ -230,37 +267,18 @@ def estimate(
         row["steps"] += job.steps
     for domain, row in by_domain.items():
         row["memory"] = sum(runner.unit_memory(u) for u in units if runner._members(u)[0].domain == domain)
-    trainers: dict[str, float] = {}
-    for trainer in ("sb3", "population fp32", "population bf16"):
-        durations = []
-        for unit in units:
-            jobs = runner._members(unit)
-            domain_rates = rates[jobs[0].domain]
-            if trainer == "sb3" or trainer not in domain_rates:
-                durations += [j.steps / domain_rates["sb3"] for j in jobs]
-            else:
-                durations.append(sum(j.steps for j in jobs) / domain_rates[trainer])
-        trainers[trainer] = makespan(durations, workers)
-    chosen = "sb3"
-    if any(isinstance(u, PopulationJob) for u in units):
-        chosen = f"population {plan.training['precision']}"
+    chosen = _chosen(plan)
+    trainers = {t: makespan(_durations(_units_for(plan, t), t, rates), workers) for t in TRAINER_ROWS}
     figures = {"workers": workers, "domains": by_domain, "wall_s": trainers, "chosen": chosen, "units": len(units)}
     if done is not None:
-        left = []
-        for unit in units:
-            jobs = runner._members(unit)
-            steps = sum(j.steps for j in jobs) - done.trained.get(unit.job_id, 0)
-            if steps > 0:
-                domain_rates = rates[jobs[0].domain]
-                rate = domain_rates[chosen] if isinstance(unit, PopulationJob) else domain_rates["sb3"]
-                left.append((steps, steps / rate))
+        left = _durations(units, chosen, rates, done.trained)
         figures["left"] = {
             "run_dir": str(done.run_dir),
             "jobs_done": done.jobs_done,
-            "units_left": len(left),
+            "units_left": sum(1 for u in units if done.trained.get(u.job_id, 0) < u.steps),
             "steps_trained": sum(done.trained.values()),
-            "steps_left": sum(steps for steps, _ in left),
-            "wall_s": makespan([seconds for _, seconds in left], workers) if left else 0.0,
+            "steps_left": sum(max(u.steps - done.trained.get(u.job_id, 0), 0) for u in units),
+            "wall_s": makespan(left, workers) if left else 0.0,
             "running": done.running,
         }
     return figures

@@ -70,6 +70,23 @@ class RunDirectoryLock:
         self.file.write(str(os.getpid()))
         self.file.flush()
 
+    @staticmethod
+    def holder(run_dir: Path) -> str | None:
+        """The PID in ``run_dir``'s lock while a ``bench run`` holds it; None when none does. Only tests the lock."""
+        try:
+            fd = os.open(Path(run_dir) / LOCK, os.O_RDONLY | os.O_NOFOLLOW)
+        except OSError:
+            return None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return os.read(fd, 64).decode(errors="replace").strip() or "unknown"
+        else:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            return None
+        finally:
+            os.close(fd)
+
     def release(self) -> None:
         if not self.file.closed:
             fcntl.flock(self.file, fcntl.LOCK_UN)

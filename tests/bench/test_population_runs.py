@@ -241,3 +241,28 @@ def test_dry_run_says_when_the_chosen_precision_is_the_slower_one_here():
     assert estimate.precision_note(estimate.estimate(plan, workers=2, rates=rates), native=True) is None
     fp32 = resolve(load_suite("smoke"), domain_ids=["pybullet/double_pendulum"])
     assert estimate.precision_note(estimate.estimate(fp32, workers=2, rates=rates), native=True) is not None
+
+
+def test_dry_run_deals_each_trainer_the_units_it_would_run():
+    """Whole-run wall times by hand: each trainer's rows deal the units that trainer would train to the workers.
+
+    Smoke pendulum, 200 steps per job, 4 seeds, at 10 SB3 steps/s and 100 (fp32) or 50 (bf16) member-steps/s.
+    """
+    from bench import estimate
+
+    one = ["pybullet/double_pendulum"]
+    sb3 = resolve(load_suite("smoke"), domain_ids=one, agents=["sac", "clac"], seeds=4, trainer="sb3")
+    wall = estimate.estimate(sb3, workers=4, rates=RATES)["wall_s"]
+    assert wall["sb3"] == pytest.approx(2 * 200 / 10.0)  # 8 jobs of 20 s on 4 workers
+    # as `--trainer population` would: one population of 4 seeds per agent (800 member-steps), two workers idle
+    assert wall["population fp32"] == pytest.approx(800 / 100.0)
+    assert wall["population bf16"] == pytest.approx(800 / 50.0)
+    smoke = load_suite("smoke")
+    halves = resolve(smoke, domain_ids=one, agents=["sac"], seeds=4, trainer="population", members_per_job=2)
+    # another precision keeps the run's populations of 2 seeds: one of 400 member-steps per worker
+    assert estimate.estimate(halves, workers=2, rates=RATES)["wall_s"]["population bf16"] == pytest.approx(400 / 50.0)
+    # a plug-in agent trains per job under every trainer: its 4 jobs of 20 s outlast sac's population of 8 s
+    plugin = resolve(smoke, domain_ids=one, agents=["sac", "bench.examples.td3_agent:make_agent"], seeds=4)
+    figures = estimate.estimate(plugin, workers=2, rates=RATES)
+    assert figures["chosen"] == "population fp32"
+    assert figures["wall_s"]["population fp32"] == pytest.approx(48.0)  # 20 + 20 + 8 | 20 + 20
