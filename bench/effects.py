@@ -2,21 +2,30 @@
 
 The random and extreme splits move every parameter at once, so a split's mean cannot say which one did
 the damage. Their draws can: per seed, the returns of its random and extreme episodes are regressed on
-each parameter's log-factor and its square (least squares, one intercept),
+each parameter's log-factor (least squares, one intercept),
 
-    return = a + sum_p (b_p x_p + c_p x_p^2),   x_p = ln(factor_p),
+    return = a + sum_p b_p x_p,   x_p = ln(factor_p),
 
-and each parameter's effect is read off as the predicted change of return when that parameter alone moves
-10% down or up from nominal (``b x + c x^2`` at ``x = ln 0.9`` and ``ln 1.1``). The square is there because
-the extreme split is two-sided: a parameter that hurts in both directions has a slope near zero and a
-clear curvature. The effects are computed per seed, then pooled: their mean across seeds with a 95%
-percentile bootstrap interval over seeds (seeds are the independent units; episodes within a seed share
-its policy). Only scalar factor parameters that vary across the draws enter (the N-chain's hidden values
-are a vector: not a factor).
+and each parameter's effect is read off as the fitted change of return when it alone rises 10% from
+nominal (``b_p ln 1.1``; 10% down is about its negative). The effects are computed per seed, then
+averaged across seeds. The interval resamples **seeds and draws** (a two-way percentile bootstrap,
+refitting every resampled seed on the resampled draws): every seed is evaluated on the same frozen
+draws, so a draw that is hard for its own reasons (its start state) weighs on every seed at once, and an
+interval over seeds alone would take that draw's accident for the parameter's effect. On the paper
+pendulum's 100 draws the seed-only interval was 4-6 times too narrow (docs/fidelity.md).
 
-It is a local, additive description: interactions between parameters are not modelled, and outside the
-range the splits cover (90-110% for the pendulum) it says nothing. ``bench sweep`` measures the response
-directly.
+Why no square term: an earlier version fitted ``b x + c x^2`` to catch a parameter that hurts both ways
+(the extreme split is two-sided). With the random and extreme bands (95-105%, 90-95% and 105-110%)
+the squares mostly tell a random draw from an extreme one, and on 100 draws the curvature's estimate
+was noise of about ±2,000 return at ±10% (a simulated null with the pendulum's bimodal returns),
+reported as effects above the return's ceiling. The slope is what those draws can estimate;
+``bench sweep`` measures the shape.
+
+Only scalar factor parameters that vary across the draws enter (the N-chain's hidden values are a
+vector: not a factor). It is a local, additive description: interactions between parameters are not
+modelled (a slope is the parameter's average effect over the others' spread in the splits, not its
+effect alone at nominal), and outside the range the splits cover (90-110% for the pendulum) it says
+nothing.
 """
 
 from __future__ import annotations
@@ -31,24 +40,28 @@ from bench import scoring
 
 #: the splits whose draws are regressed (train is the single nominal point)
 SPLITS = ("random", "extreme")
-#: the shifts an effect is reported at: 10% down and up from nominal
-SHIFTS = (0.9, 1.1)
+#: the shift an effect is reported at: 10% up from nominal
+SHIFTS = (1.1,)
 
 
 def fit(returns: Sequence[float], factors: Sequence[Sequence[float]]) -> np.ndarray:
-    """Least-squares ``[a, b_1, c_1, b_2, c_2, ...]`` of ``return = a + sum_p b_p x_p + c_p x_p^2``,
-    ``x_p = ln factor_p``; ``factors`` is ``[episodes, parameters]``."""
-    x = np.log(np.asarray(factors, dtype=float))
-    design = np.column_stack([np.ones(len(x)), *[col for p in range(x.shape[1]) for col in (x[:, p], x[:, p] ** 2)]])
+    """Least-squares ``[a, b_1, b_2, ...]`` of ``return = a + sum_p b_p x_p``, ``x_p = ln factor_p``;
+    ``factors`` is ``[episodes, parameters]``; ``returns`` may be ``[episodes, seeds]`` (one fit per column)."""
+    design = _design(np.asarray(factors, dtype=float))
     coef, *_ = np.linalg.lstsq(design, np.asarray(returns, dtype=float), rcond=None)
     return coef
 
 
+def _design(factors: np.ndarray) -> np.ndarray:
+    return np.column_stack([np.ones(len(factors)), np.log(factors)])
+
+
 def shift_effects(coef: np.ndarray, shifts: Sequence[float] = SHIFTS) -> np.ndarray:
-    """``[parameters, shifts]``: the fitted change of return when one parameter alone moves to each factor."""
-    b, c = coef[1::2], coef[2::2]
+    """``[parameters, shifts]`` (``[parameters, shifts, seeds]`` for one fit per seed): the fitted change of
+    return when one parameter alone moves to each factor."""
     x = np.log(np.asarray(shifts, dtype=float))
-    return b[:, None] * x[None, :] + c[:, None] * x[None, :] ** 2
+    b = coef[1:]
+    return b[:, None] * x[None, :] if b.ndim == 1 else b[:, None, :] * x[None, :, None]
 
 
 def varying_parameters(episodes: Iterable[dict[str, Any]]) -> list[str]:
@@ -61,47 +74,71 @@ def varying_parameters(episodes: Iterable[dict[str, Any]]) -> list[str]:
     return [name for name, values in seen.items() if len(values) > 1]
 
 
+def two_way_ci(
+    returns: np.ndarray,
+    factors: np.ndarray,
+    shifts: Sequence[float] = SHIFTS,
+    reps: int = scoring.BOOTSTRAP_REPS,
+    confidence: float = scoring.CONFIDENCE,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Percentile intervals ``(low, high)``, each ``[parameters, shifts]``, of the mean effect across seeds,
+    resampling seeds and draws together: ``returns`` is ``[draws, seeds]`` on the draws ``factors``
+    (``[draws, parameters]``) that every seed shares."""
+    rng = np.random.default_rng(seed)
+    n_draws, n_seeds = returns.shape
+    values = []
+    for _ in range(reps):
+        draws = rng.integers(0, n_draws, n_draws)
+        seeds = rng.integers(0, n_seeds, n_seeds)
+        coef = fit(returns[np.ix_(draws, seeds)], factors[draws])
+        values.append(shift_effects(coef, shifts).mean(axis=-1))
+    alpha = (1.0 - confidence) / 2.0
+    return np.quantile(values, alpha, axis=0), np.quantile(values, 1.0 - alpha, axis=0)
+
+
 def effects(episodes: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """``{domain: {agent: {"parameters": {param: {"0.9": {"mean", "ci_low", "ci_high"}, "1.1": ...}},
-    "seeds": n, "episodes_per_seed": m}}}``; a domain or agent with too few draws per seed to fit
-    (fewer than twice the coefficients) gets ``{"skipped": why}`` instead."""
-    by_cell: dict[tuple[str, str], dict[int, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
+    """``{domain: {agent: {"parameters": {param: {"1.1": {"mean", "ci_low", "ci_high"}}}, "seeds": n,
+    "draws": m}}}`` over the draws every seed of the cell has; a cell with too few to fit (fewer than twice
+    the coefficients) gets ``{"skipped": why}`` instead."""
+    by_cell: dict[tuple[str, str], dict[int, dict[tuple[str, int], dict[str, Any]]]] = defaultdict(
+        lambda: defaultdict(dict)
+    )
     for e in episodes:
         if e["split"] in SPLITS:
-            by_cell[(e["domain"], e["agent"])][e["seed"]].append(e)
+            by_cell[(e["domain"], e["agent"])][e["seed"]][(e["split"], e["idx"])] = e
     out: dict[str, dict[str, Any]] = {}
     for (domain, agent), by_seed in sorted(by_cell.items()):
-        rows = [e for seed_rows in by_seed.values() for e in seed_rows]
+        seeds = sorted(by_seed)
+        shared = sorted(set.intersection(*(set(by_seed[s]) for s in seeds)))  # the draws every seed has
+        rows = [by_seed[s][key] for s in seeds for key in shared]
         params = varying_parameters(rows)
-        needed = 2 * (1 + 2 * len(params))
-        fewest = min(len(r) for r in by_seed.values())
+        needed = 2 * (1 + len(params))
         if not params:
             out.setdefault(domain, {})[agent] = {"skipped": "no scalar factor varies across its draws"}
             continue
-        if fewest < needed:
+        if len(shared) < needed:
             out.setdefault(domain, {})[agent] = {
-                "skipped": f"{fewest} random and extreme draws per seed; fitting {len(params)} parameters' effects "
-                f"needs at least {needed}"
+                "skipped": f"{len(shared)} random and extreme draws shared by its seeds; fitting {len(params)} "
+                f"parameters' effects needs at least {needed}"
             }
             continue
-        per_seed = np.array(
-            [
-                shift_effects(fit([e["return"] for e in r], [[e["params"][p] for p in params] for e in r]))
-                for _, r in sorted(by_seed.items())
-            ]
-        )  # [seeds, parameters, shifts]
-        table: dict[str, dict[str, dict[str, float]]] = {}
-        for i, param in enumerate(params):
-            table[param] = {}
-            for j, shift in enumerate(SHIFTS):
-                values = per_seed[:, i, j]
-                low, high = scoring.bootstrap_ci(values, statistic=np.mean)
-                table[param][f"{shift:g}"] = {"mean": float(values.mean()), "ci_low": low, "ci_high": high}
-        out.setdefault(domain, {})[agent] = {
-            "parameters": table,
-            "seeds": len(by_seed),
-            "episodes_per_seed": fewest,
+        per_seed = {s: [[by_seed[s][key]["params"][p] for p in params] for key in shared] for s in seeds}
+        factors = np.array(per_seed[seeds[0]], dtype=float)
+        if any(not np.array_equal(factors, np.array(per_seed[s], dtype=float)) for s in seeds):
+            out.setdefault(domain, {})[agent] = {"skipped": "its seeds were evaluated on different draws"}
+            continue
+        returns = np.array([[by_seed[s][key]["return"] for s in seeds] for key in shared], dtype=float)
+        mean = shift_effects(fit(returns, factors)).mean(axis=-1)  # [parameters, shifts]
+        low, high = two_way_ci(returns, factors)
+        table = {
+            param: {
+                f"{shift:g}": {"mean": float(mean[i, j]), "ci_low": float(low[i, j]), "ci_high": float(high[i, j])}
+                for j, shift in enumerate(SHIFTS)
+            }
+            for i, param in enumerate(params)
         }
+        out.setdefault(domain, {})[agent] = {"parameters": table, "seeds": len(seeds), "draws": len(shared)}
     return out
 
 
@@ -118,11 +155,12 @@ def markdown(found: dict[str, dict[str, Any]], mode: str = "deterministic") -> l
         "",
         "## Which parameter hurts" + ("" if mode == "deterministic" else f" ({mode} evaluation)"),
         "",
-        "From the random and extreme draws: per seed, return regressed on each parameter's log-factor and its "
-        "square; each cell is the fitted change of return when that parameter alone moves "
-        + " or ".join(labels)
-        + " from nominal, mean across seeds [95% bootstrap CI over seeds]. A local, additive fit inside the "
-        'splits\' range (docs/harness.md, "Which parameter hurts"); `bench sweep` measures wider ranges.',
+        "From the random and extreme draws: per seed, return regressed on each parameter's log-factor; each cell "
+        "is the fitted change of return when that parameter rises "
+        + " or ".join(label.lstrip("+") for label in labels)
+        + " from nominal (a fall of as much changes it about as much the other way), mean across seeds [95% "
+        "bootstrap CI over seeds and draws, which every seed shares]. A linear, additive fit inside the splits' "
+        'range (docs/harness.md, "Which parameter hurts"); `bench sweep` measures the shape and wider ranges.',
     ]
     for domain, agents in found.items():
         for agent, result in agents.items():
@@ -131,7 +169,7 @@ def markdown(found: dict[str, dict[str, Any]], mode: str = "deterministic") -> l
                 lines.append(f"Not fitted: {result['skipped']}.")
                 continue
             lines += [
-                f"{result['seeds']} seeds, {result['episodes_per_seed']} draws each.",
+                f"{result['seeds']} seeds on the same {result['draws']} draws.",
                 "",
                 "| parameter | " + " | ".join(labels) + " |",
                 "|---|" + "---|" * len(labels),

@@ -5,62 +5,88 @@ import math
 import numpy as np
 import pytest
 
-from bench import effects
+from bench import effects, scoring
 
 
 def draws(response, seeds=4, n=60, params=("mass", "force"), split="extreme"):
+    """Every seed on the same ``n`` draws (one frozen manifest), as a run evaluates them."""
     rng = np.random.default_rng(0)
-    rows = []
-    for seed in range(seeds):
-        for idx in range(n):
-            factors = {p: float(rng.uniform(0.9, 1.1)) for p in params}
-            rows.append(
-                {
-                    "domain": "d",
-                    "agent": "a",
-                    "split": split,
-                    "seed": seed,
-                    "idx": idx,
-                    "params": {**factors, "hidden_values": [0.1, 0.2]},  # a vector: not a factor
-                    "return": response(seed, factors),
-                }
-            )
-    return rows
+    manifest = [{p: float(rng.uniform(0.9, 1.1)) for p in params} for _ in range(n)]
+    return [
+        {
+            "domain": "d",
+            "agent": "a",
+            "split": split,
+            "seed": seed,
+            "idx": idx,
+            "params": {**factors, "hidden_values": [0.1, 0.2]},  # a vector: not a factor
+            "return": response(seed, idx, factors),
+        }
+        for seed in range(seeds)
+        for idx, factors in enumerate(manifest)
+    ]
 
 
-def test_a_known_response_is_read_back_at_minus_and_plus_ten_percent():
-    # return = 100 + 50 ln(mass) - 2000 ln(force)^2: mass helps upward, force hurts both ways
-    def response(seed, f):
-        return 100 + seed + 50 * math.log(f["mass"]) - 2000 * math.log(f["force"]) ** 2
+def test_a_known_response_is_read_back_per_ten_percent():
+    # return = 100 + seed + 50 ln(mass) - 300 ln(force): mass helps upward, force hurts upward
+    def response(seed, idx, f):
+        return 100 + seed + 50 * math.log(f["mass"]) - 300 * math.log(f["force"])
 
     found = effects.effects(draws(response))["d"]["a"]
-    assert found["seeds"] == 4 and found["episodes_per_seed"] == 60
+    assert found["seeds"] == 4 and found["draws"] == 60
     assert set(found["parameters"]) == {"mass", "force"}  # the vector parameter is not regressed
-    mass, force = found["parameters"]["mass"], found["parameters"]["force"]
-    assert mass["0.9"]["mean"] == pytest.approx(50 * math.log(0.9), abs=1e-8)
-    assert mass["1.1"]["mean"] == pytest.approx(50 * math.log(1.1), abs=1e-8)
-    assert force["0.9"]["mean"] == pytest.approx(-2000 * math.log(0.9) ** 2, abs=1e-8)
-    assert force["1.1"]["mean"] == pytest.approx(-2000 * math.log(1.1) ** 2, abs=1e-8)
-    assert force["1.1"]["ci_low"] == pytest.approx(force["1.1"]["ci_high"], abs=1e-8)  # the same in every seed
+    mass, force = found["parameters"]["mass"]["1.1"], found["parameters"]["force"]["1.1"]
+    assert mass["mean"] == pytest.approx(50 * math.log(1.1), abs=1e-8)
+    assert force["mean"] == pytest.approx(-300 * math.log(1.1), abs=1e-8)
+    # exact in every seed and on every resample of the draws: no uncertainty left
+    assert force["ci_low"] == pytest.approx(force["mean"], abs=1e-6)
+    assert force["ci_high"] == pytest.approx(force["mean"], abs=1e-6)
+    table = "\n".join(effects.markdown({"d": {"a": found}}))
+    assert "| mass | +4.8 [+4.8, +4.8] |" in table and "4 seeds on the same 60 draws" in table
 
 
 def test_effects_are_pooled_across_seeds_with_a_bootstrap_interval():
     slopes = [10.0, 20.0, 30.0, 40.0]  # seed s: return = slopes[s] * ln(mass)
 
-    found = effects.effects(draws(lambda s, f: slopes[s] * math.log(f["mass"]), params=("mass",)))["d"]["a"]
+    found = effects.effects(draws(lambda s, i, f: slopes[s] * math.log(f["mass"]), params=("mass",)))["d"]["a"]
     cell = found["parameters"]["mass"]["1.1"]
     per_seed = np.array(slopes) * math.log(1.1)
     assert cell["mean"] == pytest.approx(per_seed.mean())
     assert per_seed.min() <= cell["ci_low"] < cell["mean"] < cell["ci_high"] <= per_seed.max()
 
 
-def test_too_few_draws_and_nothing_varying_are_skipped_with_the_reason():
-    few = effects.effects(draws(lambda s, f: 1.0, n=5))["d"]["a"]
-    assert "5 random and extreme draws per seed" in few["skipped"] and "at least 10" in few["skipped"]
-    train_only = draws(lambda s, f: 1.0, split="train")
+def test_a_draw_that_is_hard_for_every_seed_widens_the_interval_instead_of_becoming_an_effect():
+    """Returns that depend on the draw alone (its start state, say), the same for every seed, and not on the
+    factors: every seed's fit finds the same spurious slope. Over seeds alone that slope would look certain
+    (a zero-width interval); resampling the draws too shows it is noise."""
+    luck = np.random.default_rng(1).choice([1000.0, 9000.0], size=60, p=[0.2, 0.8])  # bimodal, as the pendulum
+
+    found = effects.effects(draws(lambda s, i, f: luck[i], params=("mass",)))["d"]["a"]
+    cell = found["parameters"]["mass"]["1.1"]
+    per_seed = [cell["mean"]] * 4  # every seed fits the same slope
+    assert scoring.bootstrap_ci(per_seed, statistic=np.mean) == pytest.approx((cell["mean"], cell["mean"]))
+    assert cell["ci_low"] < 0 < cell["ci_high"]  # no effect claimed
+    assert cell["ci_high"] - cell["ci_low"] > abs(cell["mean"])
+
+
+def test_only_the_draws_every_seed_has_are_regressed():
+    rows = draws(lambda s, i, f: 200 * math.log(f["mass"]), params=("mass",))
+    rows = [r for r in rows if not (r["seed"] == 2 and r["idx"] < 5)]  # seed 2 lost five episodes
+    found = effects.effects(rows)["d"]["a"]
+    assert found["draws"] == 55 and found["seeds"] == 4
+    assert found["parameters"]["mass"]["1.1"]["mean"] == pytest.approx(200 * math.log(1.1))
+
+
+def test_too_few_draws_other_draws_and_nothing_varying_are_skipped_with_the_reason():
+    few = effects.effects(draws(lambda s, i, f: 1.0, n=5))["d"]["a"]
+    assert "5 random and extreme draws shared by its seeds" in few["skipped"] and "at least 6" in few["skipped"]
+    train_only = draws(lambda s, i, f: 1.0, split="train")
     assert effects.effects(train_only) == {}  # train draws are the nominal point: never regressed
-    flat = draws(lambda s, f: 1.0)
+    flat = draws(lambda s, i, f: 1.0)
     for row in flat:
         row["params"] = {"mass": 1.0}
     assert "no scalar factor varies" in effects.effects(flat)["d"]["a"]["skipped"]
     assert "Not fitted" in "\n".join(effects.markdown(effects.effects(flat)))
+    other = draws(lambda s, i, f: 1.0)
+    other[0]["params"] = {**other[0]["params"], "mass": 1.05}  # seed 0's first draw is not the others'
+    assert "different draws" in effects.effects(other)["d"]["a"]["skipped"]

@@ -46,7 +46,7 @@ def test_smoke_scores_every_agent_domain_and_split(smoke_run):
     suite = load_suite("smoke")
     assert set(report) == {"schema", "scores", "effects"}  # no claims: smoke is not a paper suite
     pendulum = report["effects"]["deterministic"]["pybullet/double_pendulum"]["sac"]
-    assert "4 random and extreme draws per seed" in pendulum["skipped"]  # 2 per split cannot fit 4 parameters
+    assert "4 random and extreme draws shared by its seeds" in pendulum["skipped"]  # 2 per split cannot fit 4
     scores = report["scores"]
     assert list(scores) == ["deterministic", "stochastic"]  # the mode is a level of its own, above the domains
     for table in scores.values():
