@@ -14,8 +14,14 @@
    (mean episode return over the binned training curve), CLAC / SAC.
 
 Every comparison is paired where seeds pair (seed s of every agent met the same chains and the
-same frozen draws): a percentile bootstrap over seed indices (2,000 resamples, fixed seed) of the
-mean difference, or of the ratio of means, with its 95% interval. A comparison is *supported*
+same frozen draws): a percentile bootstrap (2,000 resamples, fixed seed) of the mean difference, or
+of the ratio of means, with its 95% interval. Claims 1 and 3 (training) resample seed indices.
+Claim 2 resamples seed indices **and each split's draws** (:func:`two_way_interval`), the same
+draws for every agent and seed: every seed was evaluated on one frozen manifest per split, so an
+interval over seeds alone holds those draws fixed and reads their luck (a start state that fails
+every seed) as certain; the claim is about random and extreme draws in general, not these 50.
+From entries that carry no episodes (schema 1) claim 2 falls back to seeds alone, and each
+comparison says which (``"interval"``). A comparison is *supported*
 when its interval lies wholly on the claimed side (gaps: above 0; CLAC's retention: above 0.9;
 claim 3: inside [0.9, 1.1]), *contradicted* when it lies wholly on the other side (claim 3:
 wholly outside), and *inconclusive* when it straddles. A claim is supported when all its
@@ -32,6 +38,7 @@ comparisons per engine side by side, with a line saying where the engines agree.
 from __future__ import annotations
 
 import itertools
+import warnings
 from collections import defaultdict
 from collections.abc import Callable
 from typing import Any
@@ -47,6 +54,10 @@ WITHIN = 0.05
 SIMILAR = (0.9, 1.1)
 RETAINED = 0.9  # claim 2: CLAC "keeps its training performance" when split / train stays above this
 BINS = 20
+SEEDS_ONLY, SEEDS_AND_DRAWS = "seeds", "seeds and draws"
+#: what a comparison's interval resampled: seeds (training quantities; evaluations whose episodes are not at
+#: hand), or seeds and the evaluation draws every seed shares (claim 2 from the episodes)
+INTERVALS = (SEEDS_ONLY, SEEDS_AND_DRAWS)
 STATEMENTS = {
     1: "After the final resample, CLAC recovers near-optimal reward faster than SAC and MIRL.",
     2: "On random and extreme draws CLAC keeps its training performance while SAC and MIRL lose more.",
@@ -102,8 +113,15 @@ def overall(verdicts: list[str]) -> str:
     return "contradicted" if "contradicted" in verdicts else "inconclusive"
 
 
-def _comparison(quantity: str, other: str, estimate: tuple[float, float, float, int], verdict: str | None) -> dict:
-    """One row of a claim; ``verdict`` None for a number reported beside the comparisons, not judged."""
+def _comparison(
+    quantity: str,
+    other: str,
+    estimate: tuple[float, float, float, int],
+    verdict: str | None,
+    interval: str = "seeds",
+) -> dict:
+    """One row of a claim; ``verdict`` None for a number reported beside the comparisons, not judged;
+    ``interval``: what its bootstrap resampled (:data:`INTERVALS`)."""
     value, low, high, n = (None if isinstance(v, float) and not np.isfinite(v) else v for v in estimate)
     return {
         "quantity": quantity,
@@ -113,6 +131,7 @@ def _comparison(quantity: str, other: str, estimate: tuple[float, float, float, 
         "ci_high": high,
         "n_seeds": n,
         "verdict": verdict,
+        "interval": interval,
     }  # fmt: skip  (None where there is no number: JSON null)
 
 
@@ -181,7 +200,15 @@ def nchain_verdicts(per: dict[str, dict[str, dict[int, float]]]) -> dict[str, An
     return {"claim": 1, "domain": "nchain", "statement": STATEMENTS[1], "comparisons": comparisons}
 
 
-def robot_claim(seed_scores: dict[str, dict[str, dict[int, float]]], domain: str) -> dict[str, Any]:
+#: ``{agent: {split: {seed: {draw index: return}}}}``: one domain's evaluation episodes in one mode
+Draws = dict[str, dict[str, dict[int, dict[int, float | None]]]]
+
+
+def robot_claim(
+    seed_scores: dict[str, dict[str, dict[int, float]]], domain: str, draws: Draws | None = None
+) -> dict[str, Any]:
+    """Claim 2 on one domain from each agent's per-seed scores; with ``draws`` (the episodes behind them) each
+    interval resamples the draws as well as the seeds (:func:`two_way_interval`)."""
     comparisons = []
     for split in ("random", "extreme"):
         gaps, ratios = {}, {}
@@ -192,13 +219,107 @@ def robot_claim(seed_scores: dict[str, dict[str, dict[int, float]]], domain: str
                 ratios[agent] = {s: splits[split][s] / splits["train"][s] for s in common if splits["train"][s] > 0}
         for other in OTHERS:
             est = paired_interval(gaps.get(other, {}), gaps.get(REFERENCE, {}), mean_difference)
-            comparisons.append(_comparison(f"{split} gap (other - CLAC)", other, est, side(est[1], est[2])))
+            est, over = _with_draws(est, draws, [other, REFERENCE], split, _gap_difference(other, split))
+            comparisons.append(_comparison(f"{split} gap (other - CLAC)", other, est, side(est[1], est[2]), over))
         kept = paired_interval(ratios.get(REFERENCE, {}), None, lambda a, _: float(np.mean(a)))
+        kept, over = _with_draws(kept, draws, [REFERENCE], split, _retention(split))
         verdict = side(kept[1], kept[2], RETAINED)
         comparisons.append(
-            _comparison(f"{split} / train of CLAC itself (kept: > {RETAINED})", REFERENCE, kept, verdict)
+            _comparison(f"{split} / train of CLAC itself (kept: > {RETAINED})", REFERENCE, kept, verdict, over)
         )
     return {"claim": 2, "domain": domain, "statement": STATEMENTS[2], "comparisons": comparisons}
+
+
+def _gap_difference(other: str, split: str) -> Callable[[dict[tuple[str, str], np.ndarray]], np.ndarray]:
+    """``other``'s gap ``train - split`` minus CLAC's, the mean over seeds, from ``[resamples, seeds]`` means."""
+
+    def statistic(m: dict[tuple[str, str], np.ndarray]) -> np.ndarray:
+        theirs = m[(other, "train")] - m[(other, split)]
+        mine = m[(REFERENCE, "train")] - m[(REFERENCE, split)]
+        return (theirs - mine).mean(axis=1)
+
+    return statistic
+
+
+def _retention(split: str) -> Callable[[dict[tuple[str, str], np.ndarray]], np.ndarray]:
+    """CLAC's ``split / train``, the mean over the seeds whose train mean is positive."""
+
+    def statistic(m: dict[tuple[str, str], np.ndarray]) -> np.ndarray:
+        train = m[(REFERENCE, "train")]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(train > 0, m[(REFERENCE, split)] / train, np.nan)
+        with warnings.catch_warnings():  # a resample of seeds none of which is positive: no value (NaN)
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return np.nanmean(ratio, axis=1)
+
+    return statistic
+
+
+def _with_draws(
+    estimate: tuple[float, float, float, int],
+    draws: Draws | None,
+    agents: list[str],
+    split: str,
+    statistic: Callable[[dict[tuple[str, str], np.ndarray]], np.ndarray],
+) -> tuple[tuple[float, float, float, int], str]:
+    """``estimate`` with its interval over seeds replaced by one over seeds and draws where the episodes allow,
+    and which it is (:data:`INTERVALS`)."""
+    if draws is None or estimate[3] < 2:
+        return estimate, SEEDS_ONLY
+    cells = {(a, sp): draws.get(a, {}).get(sp, {}) for a in agents for sp in ("train", split)}
+    interval = two_way_interval(cells, statistic)
+    return (estimate, SEEDS_ONLY) if interval is None else ((estimate[0], *interval, estimate[3]), SEEDS_AND_DRAWS)
+
+
+def two_way_interval(
+    cells: dict[tuple[str, str], dict[int, dict[int, float | None]]],
+    statistic: Callable[[dict[tuple[str, str], np.ndarray]], np.ndarray],
+    reps: int = scoring.BOOTSTRAP_REPS,
+    confidence: float = scoring.CONFIDENCE,
+) -> tuple[float, float] | None:
+    """A percentile bootstrap interval of ``statistic`` resampling seeds and draws together.
+
+    ``cells``: ``{(agent, split): {seed: {draw index: return}}}``. Each resample draws seed indices once
+    (the same for every cell: seed s of every agent stays paired) and, for each split, draw indices once
+    (the same for every agent and seed: they were all evaluated on that split's one frozen manifest), and
+    hands ``statistic`` each cell's ``[resamples, seeds]`` means over the resampled draws. Only the seeds
+    every cell has and, per split, the draws every seed of every cell has, enter. None when that leaves
+    fewer than two seeds, a split without draws, or a failed episode (no return) among them.
+    """
+    seeds = sorted(set.intersection(*(set(by_seed) for by_seed in cells.values()))) if cells else []
+    if len(seeds) < 2:
+        return None
+    shared: dict[str, list[int]] = {}
+    for (_, split), by_seed in cells.items():
+        have = set.intersection(*(set(by_seed[s]) for s in seeds))
+        shared[split] = sorted(have if split not in shared else have & set(shared[split]))
+    if not all(shared.values()):
+        return None
+    matrices = {
+        key: np.array([[by_seed[s][i] for i in shared[key[1]]] for s in seeds], dtype=float)
+        for key, by_seed in cells.items()
+        if all(by_seed[s][i] is not None for s in seeds for i in shared[key[1]])
+    }
+    if len(matrices) < len(cells):
+        return None
+    rng = np.random.default_rng(0)
+    seed_idx = rng.integers(0, len(seeds), size=(reps, len(seeds)))
+    draw_idx = {split: rng.integers(0, len(d), size=(reps, len(d))) for split, d in sorted(shared.items())}
+    means = {
+        key: m[seed_idx[:, :, None], draw_idx[key[1]][:, None, :]].mean(axis=2) for key, m in matrices.items()
+    }  # [resamples, seeds]
+    values = statistic(means)
+    alpha = (1.0 - confidence) / 2.0
+    return float(np.nanquantile(values, alpha)), float(np.nanquantile(values, 1.0 - alpha))
+
+
+def draws_by_agent(episodes: list[dict[str, Any]], domain: str) -> Draws:
+    """A run's evaluation episodes of one domain and mode as :data:`Draws`."""
+    out: Draws = defaultdict(lambda: defaultdict(dict))
+    for e in episodes:
+        if e["domain"] == domain:
+            out[e["agent"]][e["split"]].setdefault(e["seed"], {})[e["idx"]] = e["return"]
+    return out
 
 
 def training_areas(curves: list[dict], domain: str, steps: int) -> dict[str, dict[int, float]]:
@@ -274,12 +395,14 @@ def across_engines(found: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def cell_text(c: dict[str, Any] | None) -> str:
+def cell_text(c: dict[str, Any] | None, claim: int = 0) -> str:
+    """One engine's cell of claim ``claim``'s side-by-side table: estimate, interval (†: claim 2's over seeds
+    only) and verdict."""
     if c is None:
         return "not run"
     if c["estimate"] is None:
         return f"n/a ({c['verdict'] or 'no seeds'})"
-    return f"{c['estimate']:.3g} [{c['ci_low']:.3g}, {c['ci_high']:.3g}] {c['verdict'] or '-'}"
+    return f"{estimate_text({'claim': claim}, c)} {c['verdict'] or '-'}"
 
 
 def engines_markdown(side_by_side: list[dict[str, Any]]) -> list[str]:
@@ -296,7 +419,7 @@ def engines_markdown(side_by_side: list[dict[str, Any]]) -> list[str]:
             "|---|---|" + "---|" * len(engines),
         ]
         for row in group["rows"]:
-            cells = " | ".join(cell_text(row["by_engine"].get(e)) for e in engines)
+            cells = " | ".join(cell_text(row["by_engine"].get(e), group["claim"]) for e in engines)
             lines.append(f"| {row['quantity']} | {row['versus']} | {cells} |")
     return lines
 
@@ -325,10 +448,13 @@ def from_entries(
     per_seed: dict[str, dict[str, dict[str, dict[str, dict[str, float]]]]],
     training: dict[str, dict[str, dict[str, dict[str, float]]]],
     domains: list[str],
+    episodes: dict[str, dict[str, dict[str, dict[str, dict[str, list[float | None]]]]]] | None = None,
 ) -> list[dict[str, Any]]:
     """The claims from leaderboard entries: ``per_seed[mode][agent][domain][split][seed]`` (evaluation, per
     evaluation mode) and ``training[agent][domain][quantity][seed]`` (:func:`training_summary`), for the
-    domains given."""
+    domains given; ``episodes[mode][agent][domain][split][seed]`` (each draw's return, in manifest order: the
+    entries that carry them) lets claim 2's intervals resample the draws too."""
+    episodes = episodes or {}
 
     def ints(values: dict[str, float]) -> dict[int, float]:
         return {int(s): v for s, v in values.items()}
@@ -348,8 +474,13 @@ def from_entries(
                     for a, p in by_agent.items()
                     if domain in p
                 }
+                draws = {
+                    a: {sp: {int(s): dict(enumerate(r)) for s, r in seeds.items()} for sp, seeds in p[domain].items()}
+                    for a, p in episodes.get(mode, {}).items()
+                    if domain in p
+                }
                 if scores or mode == "deterministic":
-                    out.append({**robot_claim(scores, domain), "mode": mode})
+                    out.append({**robot_claim(scores, domain, draws), "mode": mode})
             areas = {a: ints(t.get(domain, {}).get("training_area", {})) for a, t in training.items()}
             out.append(training_verdict(areas, domain))
     for claim in out:
@@ -361,9 +492,10 @@ def from_entries(
 def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
     """Every claim this run can speak to, each ``{"claim", "domain", "statement", "comparisons", "verdict"}``."""
     resolved = data["info"]["resolved"]
-    by_mode = {"deterministic": scoring.seed_scores(data["episodes"])}
+    episodes_of = {"deterministic": data["episodes"]}
     if data.get("stochastic_episodes"):
-        by_mode["stochastic"] = scoring.seed_scores(data["stochastic_episodes"])
+        episodes_of["stochastic"] = data["stochastic_episodes"]
+    by_mode = {mode: scoring.seed_scores(episodes) for mode, episodes in episodes_of.items()}
     out = []
     for domain, plan in resolved["domains"].items():
         if domain == "nchain":
@@ -373,7 +505,8 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
         if not is_robot(domain):
             continue
         for mode, seed_scores in by_mode.items():  # claim 2 in each evaluation mode the run has
-            out.append({**robot_claim(seed_scores.get(domain, {}), domain), "mode": mode})
+            draws = draws_by_agent(episodes_of[mode], domain)
+            out.append({**robot_claim(seed_scores.get(domain, {}), domain, draws), "mode": mode})
         out.append(training_claim(data["curves"], domain, plan["steps"]))
     for claim in out:
         claim.setdefault("mode", "training")  # claims 1 and 3 read the training curves, not an evaluation
@@ -381,10 +514,23 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
     return sorted(out, key=lambda c: (c["claim"], c["domain"], c["mode"]))
 
 
+def estimate_text(claim: dict[str, Any], c: dict[str, Any]) -> str:
+    """A comparison's ``estimate [low, high]``, marked ``†`` where claim 2's interval is over seeds only."""
+    mark = " †" if claim["claim"] == 2 and c.get("interval") == SEEDS_ONLY else ""
+    return f"{c['estimate']:.3g} [{c['ci_low']:.3g}, {c['ci_high']:.3g}]{mark}"
+
+
+#: what the claims' intervals resample, for the pages that show them
+INTERVAL_NOTE = (
+    "Paired bootstrap, 95% intervals, over seeds and (claim 2) the evaluation draws every seed shares, "
+    "or over seeds only where marked †"
+)
+
+
 def markdown(found: list[dict[str, Any]]) -> list[str]:
     lines = ["", "## The paper's claims, computed as the paper states them", ""]
     lines.append(
-        "Paired bootstrap over seed indices, 95% intervals; a comparison supports the claim when its interval lies "
+        f"{INTERVAL_NOTE}; a comparison supports the claim when its interval lies "
         f"wholly on the claimed side (gaps: above 0; CLAC's own split / train: above {RETAINED}; claim 3: inside "
         f"[{SIMILAR[0]}, {SIMILAR[1]}]) and contradicts it when wholly on the other; a claim is supported when every "
         "comparison is, contradicted when any is. The bands are the project's reading of the paper "
@@ -400,11 +546,7 @@ def markdown(found: list[dict[str, Any]]) -> list[str]:
         ]
         lines += ["| quantity | versus | estimate [95% CI] | seeds | verdict |", "|---|---|---|---|---|"]
         for c in claim["comparisons"]:
-            interval = (
-                "n/a (no seeds to compare)"
-                if c["estimate"] is None
-                else f"{c['estimate']:.3g} [{c['ci_low']:.3g}, {c['ci_high']:.3g}]"
-            )
+            interval = "n/a (no seeds to compare)" if c["estimate"] is None else estimate_text(claim, c)
             lines.append(f"| {c['quantity']} | {c['versus']} | {interval} | {c['n_seeds']} | {c['verdict'] or '-'} |")
         for note in claim.get("notes", []):
             lines += ["", note]

@@ -1410,7 +1410,8 @@ def entry_claims(by_agent: dict[str, Entry], domains: list[str]) -> list[dict[st
     """The paper's claims (:func:`bench.claims.from_entries`) from one entry per agent, in every evaluation
     mode the entries have, on ``domains``: what a board page and ``bench compare`` of a board show."""
     per_seed = {mode: {a: e.seeds(mode) for a, e in by_agent.items() if e.seeds(mode)} for mode in MODES}
-    return claims.from_entries(per_seed, {a: e.training for a, e in by_agent.items()}, domains)
+    episodes = {mode: {a: e.episodes[mode] for a, e in by_agent.items() if mode in e.episodes} for mode in MODES}
+    return claims.from_entries(per_seed, {a: e.training for a, e in by_agent.items()}, domains, episodes)
 
 
 def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[dict[str, Any]]]]:
@@ -1591,6 +1592,7 @@ def page(view: Board) -> str:
         )
     for group, found in view.found_claims:
         out.append(f"<h2>The paper's claims, computed as the paper states them (entries {html.escape(group)})</h2>")
+        out.append(f"<p>{html.escape(claims.INTERVAL_NOTE)} (docs/fidelity.md).</p>")
         for claim in found:
             out.append(
                 f"<h3>Claim {claim['claim']}, {html.escape(claim['domain'])} ({claim['mode']}): {claim['verdict']}</h3>"
@@ -1598,9 +1600,7 @@ def page(view: Board) -> str:
                 "<th>estimate [95% CI]</th><th>seeds</th><th>verdict</th></tr>"
             )
             for c in claim["comparisons"]:
-                value = (
-                    "n/a" if c["estimate"] is None else f"{c['estimate']:.3g} [{c['ci_low']:.3g}, {c['ci_high']:.3g}]"
-                )
+                value = "n/a" if c["estimate"] is None else html.escape(claims.estimate_text(claim, c))
                 out.append(
                     f"<tr><td>{html.escape(c['quantity'])}</td><td>{html.escape(c['versus'])}</td><td>{value}</td>"
                     f"<td>{c['n_seeds']}</td><td>{c['verdict'] or '-'}</td></tr>"
@@ -1615,7 +1615,8 @@ def page(view: Board) -> str:
                 "<th>quantity</th><th>versus</th>" + "".join(f"<th>{html.escape(e)}</th>" for e in engines) + "</tr>"
             )
             for row in side_by_side["rows"]:
-                cells = "".join(f"<td>{html.escape(claims.cell_text(row['by_engine'].get(e)))}</td>" for e in engines)
+                texts = [claims.cell_text(row["by_engine"].get(e), side_by_side["claim"]) for e in engines]
+                cells = "".join(f"<td>{html.escape(text)}</td>" for text in texts)
                 out.append(
                     f"<tr><td>{html.escape(row['quantity'])}</td><td>{html.escape(row['versus'])}</td>{cells}</tr>"
                 )

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from bench import claims
+from bench import claims, scoring
 
 SEEDS = 8
 STEPS, BLOCKS = 1000, 2  # the N-chain's final block is steps 500-1000
@@ -20,7 +20,7 @@ def chain_episodes(agent, seed, good):
 
 def robot(agent, seed, train, split, area):
     episodes = [
-        {"domain": "pybullet/double_pendulum", "agent": agent, "seed": seed, "split": s, "return": v}
+        {"domain": "pybullet/double_pendulum", "agent": agent, "seed": seed, "split": s, "idx": 0, "return": v}
         for s, v in (("train", train), ("random", split), ("extreme", split))
     ]
     curve = [
@@ -203,3 +203,105 @@ def test_claims_on_several_engines_are_put_side_by_side():
     side_by_side = text.split("### The claims across engines")[1].splitlines()
     row = next(line for line in side_by_side if line.startswith("| extreme gap (other - CLAC) | sac |"))
     assert "contradicted" in row and "supported" in row  # each engine's own verdict in its column
+
+
+DOMAIN = "pybullet/double_pendulum"
+
+
+def pendulum_draws(returns):
+    """Episodes of 8 seeds on 40 shared draws per split: ``returns(agent, seed, split, idx)``."""
+    return [
+        {"domain": DOMAIN, "agent": a, "seed": s, "split": sp, "idx": i, "return": returns(a, s, sp, i)}
+        for a in ("clac", "sac", "mirl")
+        for s in range(SEEDS)
+        for sp in ("train", "random", "extreme")
+        for i in range(40)
+    ]
+
+
+def claim_2(episodes):
+    plans = {"pybullet/double_pendulum": {"steps": STEPS, "blocks": 1}}
+    found = claims.claims({"info": {"resolved": {"domains": plans}}, "episodes": episodes, "curves": []})
+    return next(c for c in found if c["claim"] == 2)
+
+
+def test_with_draw_free_returns_the_two_way_interval_is_the_seed_interval():
+    """When no return depends on its draw, resampling the draws changes nothing: the interval over seeds
+    and draws is exactly the one over seeds (the same seed resamples)."""
+
+    def returns(agent, seed, split, idx):
+        return 100.0 - (seed * 3.0 if agent == "sac" and split == "extreme" else 0.0) - (split != "train") * seed
+
+    rows = pendulum_draws(returns)
+    two_way = claim_2(rows)["comparisons"]
+    seeds_only = claims.robot_claim(scoring.seed_scores(rows)[DOMAIN], DOMAIN)
+    for mine, theirs in zip(two_way, seeds_only["comparisons"], strict=True):
+        assert mine["interval"] == "seeds and draws" and theirs["interval"] == "seeds"
+        assert (mine["estimate"], mine["ci_low"], mine["ci_high"]) == pytest.approx(
+            (theirs["estimate"], theirs["ci_low"], theirs["ci_high"])
+        )
+    sac = next(c for c in two_way if c["quantity"] == "extreme gap (other - CLAC)" and c["versus"] == "sac")
+    assert sac["estimate"] == pytest.approx(3.0 * np.mean(range(SEEDS)))  # SAC loses 3 s more on seed s
+
+
+def test_draws_that_are_hard_for_every_seed_are_not_taken_for_a_difference_between_agents():
+    """SAC drops the pendulum on a quarter of the extreme draws, on every seed alike, and otherwise matches
+    CLAC. Over seeds alone the gap looks exact (every seed loses the same); the draws decide how many hard
+    ones there are, and resampling them says so. The estimate is the same either way."""
+    hard = np.random.default_rng(3).random(40) < 0.25
+
+    def returns(agent, seed, split, idx):
+        return 1000.0 if (agent == "sac" and split == "extreme" and hard[idx]) else 9000.0
+
+    rows = pendulum_draws(returns)
+    sac = next(
+        c
+        for c in claim_2(rows)["comparisons"]
+        if c["quantity"] == "extreme gap (other - CLAC)" and c["versus"] == "sac"
+    )
+    assert sac["estimate"] == pytest.approx(8000.0 * hard.mean())  # every seed's gap: 8,000 x the hard share
+    assert sac["interval"] == "seeds and draws"
+    assert sac["ci_low"] < sac["estimate"] < sac["ci_high"] and sac["ci_high"] - sac["ci_low"] > 1000.0
+    seeds_only = claims.robot_claim(scoring.seed_scores(rows)[DOMAIN], DOMAIN)
+    old = next(c for c in seeds_only["comparisons"] if c["quantity"].startswith("extreme gap") and c["versus"] == "sac")
+    assert old["ci_low"] == pytest.approx(old["ci_high"])  # what the seeds alone would have claimed: certainty
+
+
+def test_a_failed_episode_or_a_lone_seed_keeps_the_interval_over_seeds():
+    rows = pendulum_draws(lambda a, s, sp, i: 100.0 + s)
+    rows[0]["return"] = None  # clac, seed 0, train, draw 0 failed
+    found = claim_2([r for r in rows if r["return"] is not None or r["idx"] != 0])
+    assert {c["interval"] for c in found["comparisons"]} == {"seeds and draws"}  # the draw every seed has: dropped
+    lone = {("clac", "train"): {0: {0: 1.0}}, ("clac", "extreme"): {0: {0: 1.0}}}
+    assert claims.two_way_interval(lone, len) is None  # one seed: nothing to resample
+    cells = {("clac", "train"): {0: {0: 1.0}, 1: {0: None}}, ("clac", "extreme"): {0: {0: 1.0}, 1: {0: 2.0}}}
+    assert claims.two_way_interval(cells, len) is None  # a failed episode in a shared draw: no two-way interval
+
+
+def test_claims_from_entries_resample_the_draws_the_entries_carry():
+    hard = np.random.default_rng(3).random(40) < 0.25
+    rows = pendulum_draws(lambda a, s, sp, i: 1000.0 if (a == "sac" and sp == "extreme" and hard[i]) else 9000.0)
+    per_seed, episodes = {}, {}
+    for r in rows:  # as entries hold them: seeds as text, each seed's returns in draw order
+        by_seed = episodes.setdefault(r["agent"], {}).setdefault(DOMAIN, {}).setdefault(r["split"], {})
+        by_seed.setdefault(str(r["seed"]), []).append(r["return"])
+    for agent, domains in episodes.items():
+        per_seed[agent] = {
+            DOMAIN: {sp: {s: float(np.mean(v)) for s, v in seeds.items()} for sp, seeds in domains[DOMAIN].items()}
+        }
+
+    def sac_gap(found):
+        claim = next(c for c in found if c["claim"] == 2)
+        return next(
+            c for c in claim["comparisons"] if c["quantity"] == "extreme gap (other - CLAC)" and c["versus"] == "sac"
+        )
+
+    found = claims.from_entries({"deterministic": per_seed}, {}, [DOMAIN], {"deterministic": episodes})
+    bare = claims.from_entries({"deterministic": per_seed}, {}, [DOMAIN])  # schema-1 entries carry no episodes
+    with_draws, without = sac_gap(found), sac_gap(bare)
+    assert "] † |" in "\n".join(claims.markdown(bare)) and "] † |" not in "\n".join(claims.markdown(found))
+    from_run = sac_gap(
+        claims.claims({"info": {"resolved": {"domains": {DOMAIN: {"steps": STEPS}}}}, "episodes": rows, "curves": []})
+    )
+    assert with_draws == from_run and with_draws["interval"] == "seeds and draws"
+    assert without["interval"] == "seeds" and without["estimate"] == pytest.approx(with_draws["estimate"])

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from bench import leaderboard
+from bench import claims, leaderboard
 from bench.suite import load_suite, resolve
 from tests.bench.inprocess import cli
 
@@ -193,7 +193,10 @@ def test_a_paper_suites_board_shows_the_claims_from_its_entries(boards, monkeypa
         "Claim 3, pybullet/double_pendulum (training curves)",
     ):
         assert f"**{claim}: " in readme, claim
-    assert "Claim 2, pybullet/double_pendulum (stochastic)" in (boards / "smoke" / "index.html").read_text()
+    page = (boards / "smoke" / "index.html").read_text()
+    assert "Claim 2, pybullet/double_pendulum (stochastic)" in page
+    # the entries carry their episodes: claim 2's intervals resample the draws too, and say so; none marked †
+    assert claims.INTERVAL_NOTE in readme and claims.INTERVAL_NOTE in page and "] † |" not in readme
 
 
 def test_show_ranks_and_writes_markdown_and_html(boards):
