@@ -118,7 +118,7 @@ def _comparison(
     other: str,
     estimate: tuple[float, float, float, int],
     verdict: str | None,
-    interval: str = "seeds",
+    interval: str = SEEDS_ONLY,
 ) -> dict:
     """One row of a claim; ``verdict`` None for a number reported beside the comparisons, not judged;
     ``interval``: what its bootstrap resampled (:data:`INTERVALS`)."""
