@@ -12,8 +12,8 @@ averaged across seeds. The interval resamples **seeds and draws** (a two-way per
 refitting every resampled seed on the resampled draws): every seed is evaluated on the same frozen
 draws, so a draw that is hard for its own reasons (its start state) weighs on every seed at once, and an
 interval over seeds alone would take that draw's accident for the parameter's effect. On the paper
-pendulum's 100 draws, a seed-only interval covered a true zero effect in 31% of simulated trials, the
-two-way one in 95% (``benchmarks/effects_coverage.py``).
+pendulum's 100 draws, a seed-only interval covered a true zero effect in 28% of simulated trials, the
+two-way one in 94% (``benchmarks/interval_coverage.py``).
 
 Why no square term: an earlier version fitted ``b x + c x^2`` to catch a parameter that hurts both ways
 (the extreme split is two-sided). With the random and extreme bands (95-105%, 90-95% and 105-110%)
