@@ -480,23 +480,29 @@ def _sweep_returns(rows: list[dict[str, Any]], agent: str) -> dict[str, dict[str
 
 def sweep_curves(name: str, entry: Entry) -> dict[str, Any]:
     """:func:`bench.sweep.curves` of an entry's sweeps (``{mode: {domain: {name: ...}}}``), its nominal the
-    entry's own train-split seed means."""
+    entry's own train-split episodes (each seed's mean where it carries none)."""
     from bench import sweep
 
     rows = [
-        {"mode": mode, "domain": domain, "agent": name, "seed": int(seed), "point": point, "return": value}
+        {"mode": mode, "domain": domain, "agent": name, "seed": int(seed), "point": point, "idx": i, "return": value}
         for mode, by_domain in entry.sweeps.items()
         for domain, by_point in by_domain.items()
         for point, by_seed in by_point.items()
         for seed, values in by_seed.items()
-        for value in values
+        for i, value in enumerate(values)
     ]
-    nominal = {
-        (mode, domain, name): {int(s): v for s, v in splits["train"].items()}
-        for mode in entry.sweeps
-        for domain, splits in entry.seeds(mode).items()
-        if "train" in splits
-    }
+    nominal: dict[tuple[str, str, str], dict[int, dict[int, float]]] = {}
+    for mode in entry.sweeps:
+        for domain, splits in entry.seeds(mode).items():
+            if "train" not in splits:
+                continue
+            episodes = entry.episodes.get(mode, {}).get(domain, {}).get("train", {})
+            nominal[(mode, domain, name)] = {
+                int(s): (
+                    {i: r for i, r in enumerate(episodes[s]) if r is not None} if s in episodes else {0: mean}
+                )  # an entry without its episodes: the seed's mean stands alone
+                for s, mean in splits["train"].items()
+            }
     return sweep.curves(rows, nominal)
 
 

@@ -89,17 +89,18 @@ def _binned(curves: list[dict], steps: int, start: int = 0, per_step: bool = Fal
 
 
 def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
-    """The run's sweeps scored (:func:`bench.sweep.curves`), each agent's nominal its train-split seed means."""
+    """The run's sweeps scored (:func:`bench.sweep.curves`), each agent's nominal its train-split episodes."""
     from bench import sweep
 
     if not data.get("sweep_episodes"):
         return {}
-    nominal = {}
+    nominal: dict[tuple[str, str, str], dict[int, dict[int, float]]] = {}
     for mode, key in (("deterministic", "episodes"), ("stochastic", "stochastic_episodes")):
-        for domain, agents in scoring.seed_scores(data[key]).items():
-            for agent, splits in agents.items():
-                if "train" in splits:
-                    nominal[(mode, domain, agent)] = splits["train"]
+        for e in data[key]:
+            if e["split"] == "train" and e["return"] is not None:
+                nominal.setdefault((mode, e["domain"], e["agent"]), {}).setdefault(e["seed"], {})[e["idx"]] = e[
+                    "return"
+                ]
     return sweep.curves(data["sweep_episodes"], nominal)
 
 

@@ -15,12 +15,14 @@ forward per step for a batch of (seed, point) pairs (:class:`algos.policy.Policy
 on worker processes.
 
 Scores (:func:`curves`): at each point a seed's score is its mean return there; across seeds the mean
-with a 95% percentile bootstrap interval over seeds. The **breaking point** on each side of nominal is
-the factor at which the mean curve first falls below a fraction (default 0.5) of the agent's nominal
-return, its own train-split mean in that mode (for a negative nominal, ``nominal - (1 - fraction) |nominal|``),
-found by linear interpolation between grid points going outward from 1.0; its interval is the same
-search on bootstrap resamples of seeds (a resample whose curve never falls below the line within the
-grid counts as breaking beyond it, so an interval may be open: ``< 0.5`` or ``> 1.5``).
+with a 95% percentile bootstrap interval over seeds and the episodes' starts together (every seed and
+point shares them, so an interval over seeds alone would hold those few starts fixed). The **breaking
+point** on each side of nominal is the factor at which the mean curve first falls below a fraction
+(default 0.5) of the agent's nominal return, its own train-split mean in that mode (for a negative
+nominal, ``nominal - (1 - fraction) |nominal|``), found by linear interpolation between grid points going
+outward from 1.0; its interval is the same search on bootstrap resamples of seeds, starts and the
+nominal's train draws (a resample whose curve never falls below the line within the grid counts as
+breaking beyond it, so an interval may be open: ``< 0.5`` or ``> 1.5``).
 """
 
 from __future__ import annotations
@@ -427,23 +429,37 @@ def crossing(factors: Sequence[float], means: Sequence[float], line: float, side
 def breaking_point(
     factors: Sequence[float], per_seed: np.ndarray, nominal: np.ndarray, fraction: float = FRACTION
 ) -> dict[str, dict[str, float]]:
-    """``{"below": {"factor", "ci_low", "ci_high"}, "above": ...}`` from ``per_seed`` ``[seeds, points]`` and each
-    seed's nominal return ``[seeds]``: the crossing of the mean curve with the line, and its percentile
-    bootstrap interval over seeds (resampled together, curve and nominal)."""
+    """``{"below": {"factor", "ci_low", "ci_high"}, "above": ...}``: the crossing of the mean curve with the line,
+    and its percentile bootstrap interval.
+
+    ``per_seed`` is ``[seeds, points]`` (each seed's mean return at each point) and ``nominal`` ``[seeds]``
+    (each seed's nominal return): the interval resamples seeds, curve and nominal together. Or
+    ``per_seed`` is ``[seeds, points, episodes]`` (episode ``i`` from the same start at every point and
+    seed) and ``nominal`` ``[seeds, draws]`` (the train split's draws, shared by every seed): the interval
+    resamples the seeds, the episodes and the nominal draws (each resample the same for every seed and
+    point), so it is not conditional on those few starts. The same seed resamples either way."""
     per_seed = np.asarray(per_seed, float)
     nominal = np.asarray(nominal, float)
+    two_way = per_seed.ndim == 3
     rng = np.random.default_rng(0)
     n = per_seed.shape[0]
-    idx = rng.integers(0, n, size=(scoring.BOOTSTRAP_REPS, n)) if n > 1 else np.zeros((1, 1), int)
+    reps = scoring.BOOTSTRAP_REPS if n > 1 or two_way else 1
+    idx = rng.integers(0, n, size=(reps, n)) if n > 1 else np.zeros((reps, 1), int)
+    if two_way:
+        episodes = rng.integers(0, per_seed.shape[2], size=(reps, per_seed.shape[2]))
+        draws = rng.integers(0, nominal.shape[1], size=(reps, nominal.shape[1]))
+        curves = [per_seed[i][:, :, e].mean(axis=(0, 2)) for i, e in zip(idx, episodes, strict=True)]
+        bases = [float(nominal[i][:, d].mean()) for i, d in zip(idx, draws, strict=True)]
+        center, base = per_seed.mean(axis=(0, 2)), float(nominal.mean())
+    else:
+        curves = [per_seed[i].mean(axis=0) for i in idx]
+        bases = [float(nominal[i].mean()) for i in idx]
+        center, base = per_seed.mean(axis=0), float(nominal.mean())
     out = {}
     for side in ("below", "above"):
-        line = threshold(float(nominal.mean()), fraction)
-        point = crossing(factors, per_seed.mean(axis=0), line, side)
+        point = crossing(factors, center, threshold(base, fraction), side)
         resampled = np.array(
-            [
-                crossing(factors, per_seed[i].mean(axis=0), threshold(float(nominal[i].mean()), fraction), side)
-                for i in idx
-            ]
+            [crossing(factors, c, threshold(b, fraction), side) for c, b in zip(curves, bases, strict=True)]
         )
         alpha = (1.0 - scoring.CONFIDENCE) / 2.0
         # an order statistic, not an interpolation: a resample breaking beyond the grid stays -inf / inf
@@ -452,21 +468,48 @@ def breaking_point(
     return out
 
 
+def two_way_mean_ci(returns: np.ndarray) -> tuple[float, float]:
+    """The percentile bootstrap interval of the mean of ``returns`` ``[seeds, episodes]`` (episode ``i`` from
+    the same start for every seed), resampling seeds and episodes together."""
+    rng = np.random.default_rng(0)
+    n, m = returns.shape
+    seeds = rng.integers(0, n, size=(scoring.BOOTSTRAP_REPS, n))
+    episodes = rng.integers(0, m, size=(scoring.BOOTSTRAP_REPS, m))
+    values = returns[seeds[:, :, None], episodes[:, None, :]].mean(axis=(1, 2))
+    alpha = (1.0 - scoring.CONFIDENCE) / 2.0
+    return float(np.quantile(values, alpha)), float(np.quantile(values, 1.0 - alpha))
+
+
+def _rectangle(by_seed: Sequence[dict[int, dict[int, float]]], seeds: Sequence[int]) -> np.ndarray | None:
+    """``[seeds, items, episodes]`` of each item's ``{seed: {episode: return}}`` on the episodes every seed of
+    every item has; None when there are none."""
+    shared = set.intersection(*(set(item[s]) for item in by_seed for s in seeds))
+    if not shared:
+        return None
+    order = sorted(shared)
+    return np.array([[[item[s][i] for i in order] for item in by_seed] for s in seeds], dtype=float)
+
+
 def curves(
-    rows: list[dict[str, Any]], nominal: dict[tuple[str, str, str], dict[int, float]], fraction: float = FRACTION
+    rows: list[dict[str, Any]],
+    nominal: dict[tuple[str, str, str], dict[int, dict[int, float]]],
+    fraction: float = FRACTION,
 ) -> dict[str, Any]:
     """``{mode: {domain: {agent: {"1d": {param: {...}}, "2d": {"p,q": {...}}}}}}`` from stored sweep episodes
-    (joined with their jobs: domain, agent, seed) and ``nominal`` (``{(mode, domain, agent): {seed: the
-    train split's mean return}}``). A 1-D curve has its points (factor, mean, CI, seeds, episodes per
-    seed) and breaking points; a 2-D grid its points."""
-    by: dict[tuple, dict[str, dict[int, list[float]]]] = defaultdict(lambda: defaultdict(lambda: defaultdict(list)))
+    (joined with their jobs: domain, agent, seed; ``idx`` the episode's start, the same at every point) and
+    ``nominal`` (``{(mode, domain, agent): {seed: {train-split draw: return}}}``). A 1-D curve has its points
+    (factor, mean, CI, seeds, episodes per seed) and breaking points; a 2-D grid its points. Intervals
+    resample seeds and episodes (and the nominal's draws) together: every seed and point shares the starts."""
+    by: dict[tuple, dict[str, dict[int, dict[int, float]]]] = defaultdict(
+        lambda: defaultdict(lambda: defaultdict(dict))
+    )
     for r in rows:
         if r["return"] is not None:
-            by[(r["mode"], r["domain"], r["agent"])][r["point"]][r["seed"]].append(r["return"])
+            by[(r["mode"], r["domain"], r["agent"])][r["point"]][r["seed"]][r["idx"]] = r["return"]
     out: dict[str, Any] = {}
     for (mode, domain, agent), by_point in sorted(by.items()):
         cell = out.setdefault(mode, {}).setdefault(domain, {}).setdefault(agent, {})
-        groups: dict[tuple[str, ...], list[tuple[dict[str, float], dict[int, list[float]]]]] = defaultdict(list)
+        groups: dict[tuple[str, ...], list[tuple[dict[str, float], dict[int, dict[int, float]]]]] = defaultdict(list)
         for key, seeds in by_point.items():
             point = json.loads(key)
             groups[tuple(sorted(point))].append((point, seeds))
@@ -475,8 +518,13 @@ def curves(
             found.sort(key=lambda item: tuple(item[0][p] for p in params))
             summary = []
             for point, seeds in found:
-                values = np.array([np.mean(seeds[s]) for s in common])
-                low, high = scoring.bootstrap_ci(values, statistic=np.mean)
+                values = np.array([np.mean(list(seeds[s].values())) for s in common])
+                grid = _rectangle([seeds], common)
+                low, high = (
+                    two_way_mean_ci(grid[:, 0, :])
+                    if grid is not None and len(common) > 1
+                    else scoring.bootstrap_ci(values, statistic=np.mean)
+                )
                 summary.append(
                     {
                         "factors": point,
@@ -491,13 +539,20 @@ def curves(
                 (param,) = params
                 entry: dict[str, Any] = {"points": [{"factor": p["factors"][param], **p} for p in summary]}
                 mine = nominal.get((mode, domain, agent), {})
-                with_nominal = [s for s in common if s in mine]
+                with_nominal = [s for s in common if mine.get(s)]
                 if with_nominal and len(found) > 1:
-                    grid = np.array([[np.mean(seeds[s]) for _, seeds in found] for s in with_nominal])
-                    base = np.array([mine[s] for s in with_nominal])
-                    entry["nominal"] = float(base.mean())
+                    factors = [pt[param] for pt, _ in found]
+                    curve = _rectangle([seeds for _, seeds in found], with_nominal)
+                    base = _rectangle([mine], with_nominal)
+                    if curve is not None and base is not None:
+                        breaking = breaking_point(factors, curve, base[:, 0, :], fraction)
+                    else:  # no episode every point and seed has: over seeds, from each seed's means
+                        means = [[np.mean(list(seeds[s].values())) for _, seeds in found] for s in with_nominal]
+                        nominal_means = [np.mean(list(mine[s].values())) for s in with_nominal]
+                        breaking = breaking_point(factors, np.array(means), np.array(nominal_means), fraction)
+                    entry["nominal"] = float(np.mean([np.mean(list(mine[s].values())) for s in with_nominal]))
                     entry["fraction"] = fraction
-                    entry["breaking"] = breaking_point([pt[param] for pt, _ in found], grid, base, fraction)
+                    entry["breaking"] = breaking
                 cell.setdefault("1d", {})[param] = entry
             else:
                 cell.setdefault("2d", {})[",".join(params)] = {"params": list(params), "points": summary}

@@ -147,6 +147,38 @@ def test_the_breaking_point_and_its_interval_over_seeds_by_hand():
     assert same["above"] == {"factor": 1.25, "ci_low": 1.25, "ci_high": 1.25}
 
 
+def test_the_breaking_point_resamples_the_shared_starts_by_hand():
+    """One seed, two starts shared by every point: from start 0 the policy falls to 0 at 1.5, from start 1 it
+    holds. Over seeds alone that is one certain curve (100, 100, 50: never below 50); resampling the starts
+    finds the curve of start 0 alone, breaking at 1.25, in a quarter of the resamples."""
+    factors = [0.5, 1.0, 1.5]
+    per_seed = np.array([[[100.0, 100.0], [100.0, 100.0], [0.0, 100.0]]])  # [seeds, points, episodes]
+    found = sweep.breaking_point(factors, per_seed, np.array([[100.0, 100.0, 100.0]]))  # [seeds, train draws]
+    assert found["above"]["factor"] == math.inf
+    starts = np.random.default_rng(0).integers(0, 2, size=(scoring.BOOTSTRAP_REPS, 2))  # the seed index is fixed
+    breaks = np.where((starts == 0).all(axis=1), 1.25, math.inf)
+    assert found["above"]["ci_low"] == np.quantile(breaks, 0.025, method="inverted_cdf") == 1.25
+    seeds_only = sweep.breaking_point(factors, per_seed.mean(axis=2), np.array([100.0]))
+    assert seeds_only["above"] == {"factor": math.inf, "ci_low": math.inf, "ci_high": math.inf}
+    # returns that do not depend on the start: the two-way interval is the one over seeds, resample for resample
+    alike = np.array([[[100.0] * 3, [100.0] * 3, [0.0] * 3], [[100.0] * 3] * 3])
+    two_way = sweep.breaking_point(factors, alike, np.full((2, 4), 100.0))
+    assert two_way == sweep.breaking_point(factors, alike.mean(axis=2), np.array([100.0, 100.0]))
+
+
+def test_a_curves_band_covers_the_starts_every_seed_shares():
+    """Two seeds alike, from two starts: one start fails (0), one holds (100). Over seeds the band is a point;
+    over seeds and starts it spans both."""
+    rows = [
+        {"mode": "deterministic", "domain": "d", "agent": "a", "seed": s, "point": '{"gravity":1.0}', "idx": i,
+         "return": 100.0 * i}
+        for s in (0, 1)
+        for i in (0, 1)
+    ]  # fmt: skip
+    (point,) = sweep.curves(rows, {})["deterministic"]["d"]["a"]["1d"]["gravity"]["points"]
+    assert point["mean"] == 50.0 and point["ci_low"] == 0.0 and point["ci_high"] == 100.0
+
+
 def test_trace_worst_opens_the_lowest_episodes_traced_on_demand_from_the_stored_draw(fresh):
     from bench import report, traces
 
