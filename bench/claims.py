@@ -489,8 +489,9 @@ def from_entries(
     return sorted(out, key=lambda c: (c["claim"], c["domain"], c["mode"]))
 
 
-def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
-    """Every claim this run can speak to, each ``{"claim", "domain", "statement", "comparisons", "verdict"}``."""
+def claims(data: dict[str, Any], draws: bool = True) -> list[dict[str, Any]]:
+    """Every claim this run can speak to, each ``{"claim", "domain", "statement", "comparisons", "verdict"}``;
+    ``draws=False``: claim 2's intervals over seeds only (to set beside results that have no episodes)."""
     resolved = data["info"]["resolved"]
     episodes_of = {"deterministic": data["episodes"]}
     if data.get("stochastic_episodes"):
@@ -505,8 +506,8 @@ def claims(data: dict[str, Any]) -> list[dict[str, Any]]:
         if not is_robot(domain):
             continue
         for mode, seed_scores in by_mode.items():  # claim 2 in each evaluation mode the run has
-            draws = draws_by_agent(episodes_of[mode], domain)
-            out.append({**robot_claim(seed_scores.get(domain, {}), domain, draws), "mode": mode})
+            by_draw = draws_by_agent(episodes_of[mode], domain) if draws else None
+            out.append({**robot_claim(seed_scores.get(domain, {}), domain, by_draw), "mode": mode})
         out.append(training_claim(data["curves"], domain, plan["steps"]))
     for claim in out:
         claim.setdefault("mode", "training")  # claims 1 and 3 read the training curves, not an evaluation

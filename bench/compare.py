@@ -9,7 +9,9 @@ of ``B - A`` with a 95% percentile bootstrap interval over seed indices (:func:`
 Also per domain and agent, the seeds that **failed to learn** on each side: a seed fails when its
 train-split mean return is below ``FAILED`` (half) of that agent's median train return over seeds
 (robots, where returns are positive; the N-chain's returns are negative and are not judged). And
-every claim's verdict on each side, with whether they agree.
+every claim's verdict on each side, with whether they agree, judged with the same intervals on both:
+claim 2's over seeds and draws where both sides carry their episodes, over seeds alone where either
+does not (``"interval"`` in each row).
 """
 
 from __future__ import annotations
@@ -47,7 +49,8 @@ def load_side(spec: str) -> dict[str, Any]:
             scores["stochastic"] = scoring.seed_scores(data["stochastic_episodes"])
         agents = {a for by_agent in scores["deterministic"].values() for a in by_agent}
         found = claims.claims(data) if claims.REFERENCE in agents else []
-        return {"label": spec, "scores": scores, "claims": found}
+        over_seeds = claims.claims(data, draws=False) if claims.REFERENCE in agents else []
+        return {"label": spec, "scores": scores, "claims": found, "claims_over_seeds": over_seeds}
     if path.is_dir() and any(path.glob("*.json")):
         return _board_side(path, group, spec)
     raise ValueError(
@@ -85,7 +88,13 @@ def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
     domains = sorted({d for _, e in by_agent.values() for d in e.seeds("deterministic")})
     chosen = {a: e for a, (_, e) in by_agent.items()}
     found = leaderboard.entry_claims(chosen, domains) if claims.REFERENCE in by_agent else []
-    return {"label": spec, "scores": {m: s for m, s in scores.items() if s}, "claims": found}
+    over_seeds = leaderboard.entry_claims(chosen, domains, draws=False) if claims.REFERENCE in by_agent else []
+    return {
+        "label": spec,
+        "scores": {m: s for m, s in scores.items() if s},
+        "claims": found,
+        "claims_over_seeds": over_seeds,
+    }
 
 
 def failed_seeds(train: dict[int, float]) -> list[int]:
@@ -132,21 +141,40 @@ def compare(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
                         }
                     )
     verdicts = []
-    b_claims = {(c["claim"], c["domain"], c.get("mode")): c for c in b["claims"]}
-    for c in a["claims"]:
-        other = b_claims.get((c["claim"], c["domain"], c.get("mode")))
-        if other is not None:
-            verdicts.append(
-                {
-                    "claim": c["claim"],
-                    "domain": c["domain"],
-                    "mode": c.get("mode"),
-                    "a": c["verdict"],
-                    "b": other["verdict"],
-                    "same": c["verdict"] == other["verdict"],
-                }
-            )
+
+    def keyed(found: list[dict[str, Any]]) -> dict[tuple, dict[str, Any]]:
+        return {(c["claim"], c["domain"], c.get("mode")): c for c in found}
+
+    a_seeds, b_claims, b_seeds = (
+        keyed(a.get("claims_over_seeds", [])),
+        keyed(b["claims"]),
+        keyed(b.get("claims_over_seeds", [])),
+    )
+    for key, c in keyed(a["claims"]).items():
+        other = b_claims.get(key)
+        if other is None:
+            continue
+        interval = _interval(c) if _interval(c) == _interval(other) else claims.SEEDS_ONLY
+        if interval != _interval(c) or interval != _interval(other):  # like with like: both over seeds alone
+            c, other = a_seeds.get(key, c), b_seeds.get(key, other)
+        verdicts.append(
+            {
+                "claim": c["claim"],
+                "domain": c["domain"],
+                "mode": c.get("mode"),
+                "a": c["verdict"],
+                "b": other["verdict"],
+                "same": c["verdict"] == other["verdict"],
+                "interval": interval,
+            }
+        )
     return {"a": a["label"], "b": b["label"], "rows": rows, "failures": failures, "claims": verdicts}
+
+
+def _interval(claim: dict[str, Any]) -> str:
+    """What a claim's intervals resampled: seeds and draws only if every comparison's did."""
+    kinds = {c.get("interval", claims.SEEDS_ONLY) for c in claim["comparisons"] if c["estimate"] is not None}
+    return claims.SEEDS_AND_DRAWS if kinds == {claims.SEEDS_AND_DRAWS} else claims.SEEDS_ONLY
 
 
 def _number(x: float | None) -> str:
@@ -186,10 +214,17 @@ def markdown(result: dict[str, Any]) -> str:
         lines.append("")
     lines += _seed_tables(result["rows"])
     if result["claims"]:
-        lines += ["| claim | domain | mode | A | B | same |", "|---|---|---|---|---|---|"]
+        lines += [
+            "Claim verdicts, each pair judged with the same intervals: claim 2's over seeds and draws where both "
+            "sides carry their episodes, over seeds alone where either does not.",
+            "",
+            "| claim | domain | mode | A | B | same | intervals over |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for c in result["claims"]:
+            same = "yes" if c["same"] else "no"
             lines.append(
-                f"| {c['claim']} | {c['domain']} | {c['mode']} | {c['a']} | {c['b']} | {'yes' if c['same'] else 'no'} |"
+                f"| {c['claim']} | {c['domain']} | {c['mode']} | {c['a']} | {c['b']} | {same} | {c['interval']} |"
             )
         same = sum(c["same"] for c in result["claims"])
         lines += ["", f"{same} of {len(result['claims'])} claim verdicts are the same.", ""]

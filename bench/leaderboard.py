@@ -1412,11 +1412,14 @@ def _claims_choice(items: list[tuple[str, Entry]]) -> tuple[tuple[str, Entry], l
     return ranked[0], [name for name, _ in ranked[1:]]
 
 
-def entry_claims(by_agent: dict[str, Entry], domains: list[str]) -> list[dict[str, Any]]:
+def entry_claims(by_agent: dict[str, Entry], domains: list[str], draws: bool = True) -> list[dict[str, Any]]:
     """The paper's claims (:func:`bench.claims.from_entries`) from one entry per agent, in every evaluation
-    mode the entries have, on ``domains``: what a board page and ``bench compare`` of a board show."""
+    mode the entries have, on ``domains``: what a board page and ``bench compare`` of a board show
+    (``draws=False``: claim 2 over seeds only, as :func:`bench.claims.claims` has it)."""
     per_seed = {mode: {a: e.seeds(mode) for a, e in by_agent.items() if e.seeds(mode)} for mode in MODES}
-    episodes = {mode: {a: e.episodes[mode] for a, e in by_agent.items() if mode in e.episodes} for mode in MODES}
+    episodes = {
+        mode: {a: e.episodes[mode] for a, e in by_agent.items() if draws and mode in e.episodes} for mode in MODES
+    }
     return claims.from_entries(per_seed, {a: e.training for a, e in by_agent.items()}, domains, episodes)
 
 

@@ -595,6 +595,8 @@ def test_compare_pairs_a_run_with_its_own_entries_and_finds_no_difference(run_di
     assert {r["mode"] for r in found["rows"]} == {"deterministic", "stochastic"}
     assert all(r["difference"] == 0.0 and r["verdict"] == "same" and r["n_seeds"] == 2 for r in found["rows"])
     assert found["claims"] and all(c["same"] for c in found["claims"])
+    # the entries carry their episodes, as the run does: claim 2 is set side by side over seeds and draws
+    assert {c["interval"] for c in found["claims"] if c["claim"] == 2} == {"seeds and draws"}
     text = cli("compare", str(run_dir), str(boards / "smoke")).stdout
     assert "0 of 36 cells differ at 95%." in text
 
@@ -620,6 +622,31 @@ def test_compare_finds_a_paired_difference_and_failed_seeds():
     assert {r["verdict"] for r in failing["rows"]} == {"same"}  # one seed's collapse: the interval holds 0
     same = compare.compare(side(0.0), side(0.0))
     assert all(r["verdict"] == "same" for r in same["rows"])
+
+
+def test_compare_judges_the_claims_of_both_sides_with_the_same_intervals():
+    """A (entries without episodes: claim 2 over seeds only) against B (a run: over seeds and draws). The
+    verdicts are compared like with like: B's claim 2 over seeds alone, beside A's."""
+    from bench import compare
+
+    def claim(verdict, interval):
+        row = {"estimate": 1.0, "interval": interval}
+        return {"claim": 2, "domain": "d", "mode": "deterministic", "verdict": verdict, "comparisons": [row]}
+
+    scores = {"deterministic": {"d": {"sac": {"train": {0: 1.0}}}}}
+    a = {"label": "A", "scores": scores, "claims": [claim("contradicted", "seeds")]}
+    a["claims_over_seeds"] = a["claims"]
+    b = {"label": "B", "scores": scores, "claims": [claim("inconclusive", "seeds and draws")]}
+    b["claims_over_seeds"] = [claim("contradicted", "seeds")]
+    (row,) = compare.compare(a, b)["claims"]
+    assert (row["a"], row["b"], row["same"], row["interval"]) == ("contradicted", "contradicted", True, "seeds")
+    b["claims"] = [claim("inconclusive", "seeds and draws")]
+    a["claims"] = [claim("supported", "seeds and draws")]  # both over seeds and draws: those verdicts
+    (row,) = compare.compare(a, b)["claims"]
+    assert (row["a"], row["b"], row["same"], row["interval"]) == ("supported", "inconclusive", False, "seeds and draws")
+    assert "| 2 | d | deterministic | supported | inconclusive | no | seeds and draws |" in compare.markdown(
+        compare.compare(a, b)
+    )
 
 
 def test_compare_names_an_input_it_cannot_read(tmp_path):
