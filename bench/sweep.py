@@ -578,7 +578,8 @@ def markdown(found: dict[str, Any], mode: str = "deterministic") -> list[str]:
         "`bench sweep` results: each seed's final policy at each factor (the others nominal), the same episode "
         "seeds at every point. Breaking point: where the mean return across seeds first falls below "
         f"{FRACTION:g} of the agent's nominal (train-split) return, going down and up from 1.0, with a 95% "
-        "bootstrap CI over seeds; `< lo` / `> hi`: not within the swept range. Figures: "
+        "bootstrap CI over seeds, the episodes' starts and the nominal's draws together (bands likewise); "
+        "`< lo` / `> hi`: not within the swept range. Figures: "
         "`figures/<domain>-sweep-<param>.png` (mean and 95% CI band), `figures/<domain>-sweep-<p>-<q>-<agent>.png`.",
     ]
     for domain, agents in found[mode].items():
