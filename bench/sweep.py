@@ -522,7 +522,7 @@ def curves(
                 grid = _rectangle([seeds], common)
                 low, high = (
                     two_way_mean_ci(grid[:, 0, :])
-                    if grid is not None and len(common) > 1
+                    if grid is not None
                     else scoring.bootstrap_ci(values, statistic=np.mean)
                 )
                 summary.append(
