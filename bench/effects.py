@@ -106,7 +106,7 @@ def effects(episodes: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:
         lambda: defaultdict(dict)
     )
     for e in episodes:
-        if e["split"] in SPLITS:
+        if e["split"] in SPLITS and e["return"] is not None:  # a failed episode has no return to regress
             by_cell[(e["domain"], e["agent"])][e["seed"]][(e["split"], e["idx"])] = e
     out: dict[str, dict[str, Any]] = {}
     for (domain, agent), by_seed in sorted(by_cell.items()):

@@ -72,8 +72,9 @@ def test_a_draw_that_is_hard_for_every_seed_widens_the_interval_instead_of_becom
 def test_only_the_draws_every_seed_has_are_regressed():
     rows = draws(lambda s, i, f: 200 * math.log(f["mass"]), params=("mass",))
     rows = [r for r in rows if not (r["seed"] == 2 and r["idx"] < 5)]  # seed 2 lost five episodes
+    rows[10]["return"] = None  # and seed 0's episode on draw 10 failed
     found = effects.effects(rows)["d"]["a"]
-    assert found["draws"] == 55 and found["seeds"] == 4
+    assert found["draws"] == 54 and found["seeds"] == 4
     assert found["parameters"]["mass"]["1.1"]["mean"] == pytest.approx(200 * math.log(1.1))
 
 
