@@ -317,7 +317,7 @@ def draws_by_agent(episodes: list[dict[str, Any]], domain: str) -> Draws:
     """A run's evaluation episodes of one domain and mode as :data:`Draws`."""
     out: Draws = defaultdict(lambda: defaultdict(dict))
     for e in episodes:
-        if e["domain"] == domain:
+        if e["domain"] == domain and e["return"] is not None:  # a failed episode: its draw is not shared
             out[e["agent"]][e["split"]].setdefault(e["seed"], {})[e["idx"]] = e["return"]
     return out
 
@@ -475,7 +475,7 @@ def from_entries(
                     if domain in p
                 }
                 draws = {
-                    a: {sp: {int(s): dict(enumerate(r)) for s, r in seeds.items()} for sp, seeds in p[domain].items()}
+                    a: {sp: {int(s): _returned(r) for s, r in seeds.items()} for sp, seeds in p[domain].items()}
                     for a, p in episodes.get(mode, {}).items()
                     if domain in p
                 }
@@ -487,6 +487,11 @@ def from_entries(
         claim.setdefault("mode", "training")
         claim["verdict"] = overall([c["verdict"] for c in claim["comparisons"] if c["verdict"] is not None])
     return sorted(out, key=lambda c: (c["claim"], c["domain"], c["mode"]))
+
+
+def _returned(returns: list[float | None]) -> dict[int, float | None]:
+    """An entry's returns in draw order as ``{draw: return}``, without the failed episodes."""
+    return {i: r for i, r in enumerate(returns) if r is not None}
 
 
 def claims(data: dict[str, Any], draws: bool = True) -> list[dict[str, Any]]:

@@ -267,11 +267,12 @@ def test_draws_that_are_hard_for_every_seed_are_not_taken_for_a_difference_betwe
     assert old["ci_low"] == pytest.approx(old["ci_high"])  # what the seeds alone would have claimed: certainty
 
 
-def test_a_failed_episode_or_a_lone_seed_keeps_the_interval_over_seeds():
+def test_a_missing_episode_drops_its_draw_and_a_lone_seed_keeps_the_interval_over_seeds():
     rows = pendulum_draws(lambda a, s, sp, i: 100.0 + s)
-    rows[0]["return"] = None  # clac, seed 0, train, draw 0 failed
-    found = claim_2([r for r in rows if r["return"] is not None or r["idx"] != 0])
-    assert {c["interval"] for c in found["comparisons"]} == {"seeds and draws"}  # the draw every seed has: dropped
+    # clac's seed 0 has no episode on train draw 0 (a failed episode is not stored): that draw is left out
+    lost = claim_2([r for r in rows if not (r["agent"] == "clac" and r["seed"] == 0 and r["idx"] == 0)])
+    assert {c["interval"] for c in lost["comparisons"]} == {"seeds and draws"}
+    assert claims._returned([1.0, None, 3.0]) == {0: 1.0, 2: 3.0}  # an entry's failed episode: likewise
     lone = {("clac", "train"): {0: {0: 1.0}}, ("clac", "extreme"): {0: {0: 1.0}}}
     assert claims.two_way_interval(lone, len) is None  # one seed: nothing to resample
     cells = {("clac", "train"): {0: {0: 1.0}, 1: {0: None}}, ("clac", "extreme"): {0: {0: 1.0}, 1: {0: 2.0}}}
