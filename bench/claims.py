@@ -219,7 +219,7 @@ def robot_claim(
                 ratios[agent] = {s: splits[split][s] / splits["train"][s] for s in common if splits["train"][s] > 0}
         for other in OTHERS:
             est = paired_interval(gaps.get(other, {}), gaps.get(REFERENCE, {}), mean_difference)
-            est, over = _with_draws(est, draws, [other, REFERENCE], split, _gap_difference(other, split))
+            est, over = _with_draws(est, draws, [other, REFERENCE], split, gap_difference(other, split))
             comparisons.append(_comparison(f"{split} gap (other - CLAC)", other, est, side(est[1], est[2]), over))
         kept = paired_interval(ratios.get(REFERENCE, {}), None, lambda a, _: float(np.mean(a)))
         kept, over = _with_draws(kept, draws, [REFERENCE], split, _retention(split))
@@ -230,7 +230,7 @@ def robot_claim(
     return {"claim": 2, "domain": domain, "statement": STATEMENTS[2], "comparisons": comparisons}
 
 
-def _gap_difference(other: str, split: str) -> Callable[[dict[tuple[str, str], np.ndarray]], np.ndarray]:
+def gap_difference(other: str, split: str) -> Callable[[dict[tuple[str, str], np.ndarray]], np.ndarray]:
     """``other``'s gap ``train - split`` minus CLAC's, the mean over seeds, from ``[resamples, seeds]`` means."""
 
     def statistic(m: dict[tuple[str, str], np.ndarray]) -> np.ndarray:
@@ -302,15 +302,14 @@ def two_way_interval(
     }
     if len(matrices) < len(cells):
         return None
-    rng = np.random.default_rng(0)
-    seed_idx = rng.integers(0, len(seeds), size=(reps, len(seeds)))
-    draw_idx = {split: rng.integers(0, len(d), size=(reps, len(d))) for split, d in sorted(shared.items())}
+    splits = sorted(shared)
+    seed_idx, by_split = scoring.two_way_resamples(len(seeds), [len(shared[sp]) for sp in splits], reps)
+    draw_idx = dict(zip(splits, by_split, strict=True))
     means = {
         key: m[seed_idx[:, :, None], draw_idx[key[1]][:, None, :]].mean(axis=2) for key, m in matrices.items()
     }  # [resamples, seeds]
-    values = statistic(means)
-    alpha = (1.0 - confidence) / 2.0
-    return float(np.nanquantile(values, alpha)), float(np.nanquantile(values, 1.0 - alpha))
+    low, high = scoring.percentile_interval(statistic(means), confidence)
+    return float(low), float(high)
 
 
 def draws_by_agent(episodes: list[dict[str, Any]], domain: str) -> Draws:

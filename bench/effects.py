@@ -85,17 +85,17 @@ def two_way_ci(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Percentile intervals ``(low, high)``, each ``[parameters, shifts]``, of the mean effect across seeds,
     resampling seeds and draws together: ``returns`` is ``[draws, seeds]`` on the draws ``factors``
-    (``[draws, parameters]``) that every seed shares."""
-    rng = np.random.default_rng(seed)
+    (``[draws, parameters]``) that every seed shares.
+
+    Least squares is linear in the returns, so the mean of the resampled seeds' fits is the fit of their
+    mean return: each resample is one fit of ``[draws]``, all resamples solved at once (minimum-norm, as
+    :func:`fit`'s ``lstsq``, where a resample's draws leave a parameter without spread)."""
     n_draws, n_seeds = returns.shape
-    values = []
-    for _ in range(reps):
-        draws = rng.integers(0, n_draws, n_draws)
-        seeds = rng.integers(0, n_seeds, n_seeds)
-        coef = fit(returns[np.ix_(draws, seeds)], factors[draws])
-        values.append(shift_effects(coef, shifts).mean(axis=-1))
-    alpha = (1.0 - confidence) / 2.0
-    return np.quantile(values, alpha, axis=0), np.quantile(values, 1.0 - alpha, axis=0)
+    seed_idx, (draw_idx,) = scoring.two_way_resamples(n_seeds, [n_draws], reps, seed)
+    mean_returns = returns[draw_idx[:, :, None], seed_idx[:, None, :]].mean(axis=2)  # [reps, draws]
+    design = _design(np.asarray(factors, dtype=float))[draw_idx]  # [reps, draws, coefficients]
+    coef = np.einsum("rkd,rd->kr", np.linalg.pinv(design), mean_returns)  # [coefficients, reps]
+    return scoring.percentile_interval(shift_effects(coef, shifts), confidence, axis=-1)
 
 
 def effects(episodes: Iterable[dict[str, Any]]) -> dict[str, dict[str, Any]]:

@@ -68,6 +68,30 @@ def bootstrap_ci(
     return float(np.quantile(values, alpha)), float(np.quantile(values, 1.0 - alpha))
 
 
+def two_way_resamples(
+    n_seeds: int, draws: Sequence[int], reps: int = BOOTSTRAP_REPS, seed: int = 0
+) -> tuple[np.ndarray, list[np.ndarray]]:
+    """The indices of a two-way bootstrap over seeds and shared draws: ``[reps, n_seeds]`` seed indices and,
+    for each group of ``draws[k]`` draws, ``[reps, draws[k]]`` draw indices.
+
+    One resampler serves every statistic whose seeds were all evaluated on the same frozen draws (claim 2's
+    splits, "which parameter hurts", a sweep's starts): each resample draws seed indices once and each
+    group's draw indices once, the same for every seed, agent and point, so what they share stays paired
+    and a hard draw weighs on every seed at once (docs/harness.md, "What each interval resamples"). Seeds
+    are drawn first, then the groups in the given order, from one generator; with one seed every seed index
+    is 0 and no random number is spent on it."""
+    rng = np.random.default_rng(seed)
+    seeds = rng.integers(0, n_seeds, size=(reps, n_seeds))
+    return seeds, [rng.integers(0, m, size=(reps, m)) for m in draws]
+
+
+def percentile_interval(values: np.ndarray, confidence: float = CONFIDENCE, axis: int = 0) -> tuple[Any, Any]:
+    """The percentile bootstrap interval ``(low, high)`` of resampled ``values`` along ``axis``, leaving out
+    resamples where the statistic is undefined (NaN)."""
+    alpha = (1.0 - confidence) / 2.0
+    return np.nanquantile(values, alpha, axis=axis), np.nanquantile(values, 1.0 - alpha, axis=axis)
+
+
 def cvar(returns: Sequence[float], fraction: float = TAIL) -> float:
     """The mean of the ``ceil(fraction * n)`` lowest of ``n`` returns (at least one: with 10 draws and 10%,
     the worst); the lower tail's conditional value at risk, in the order-statistic form."""

@@ -441,13 +441,11 @@ def breaking_point(
     per_seed = np.asarray(per_seed, float)
     nominal = np.asarray(nominal, float)
     two_way = per_seed.ndim == 3
-    rng = np.random.default_rng(0)
     n = per_seed.shape[0]
     reps = scoring.BOOTSTRAP_REPS if n > 1 or two_way else 1
-    idx = rng.integers(0, n, size=(reps, n)) if n > 1 else np.zeros((reps, 1), int)
+    idx, shared = scoring.two_way_resamples(n, [per_seed.shape[2], nominal.shape[1]] if two_way else [], reps)
     if two_way:
-        episodes = rng.integers(0, per_seed.shape[2], size=(reps, per_seed.shape[2]))
-        draws = rng.integers(0, nominal.shape[1], size=(reps, nominal.shape[1]))
+        episodes, draws = shared
         curves = [per_seed[i][:, :, e].mean(axis=(0, 2)) for i, e in zip(idx, episodes, strict=True)]
         bases = [float(nominal[i][:, d].mean()) for i, d in zip(idx, draws, strict=True)]
         center, base = per_seed.mean(axis=(0, 2)), float(nominal.mean())
@@ -471,13 +469,10 @@ def breaking_point(
 def two_way_mean_ci(returns: np.ndarray) -> tuple[float, float]:
     """The percentile bootstrap interval of the mean of ``returns`` ``[seeds, episodes]`` (episode ``i`` from
     the same start for every seed), resampling seeds and episodes together."""
-    rng = np.random.default_rng(0)
     n, m = returns.shape
-    seeds = rng.integers(0, n, size=(scoring.BOOTSTRAP_REPS, n))
-    episodes = rng.integers(0, m, size=(scoring.BOOTSTRAP_REPS, m))
-    values = returns[seeds[:, :, None], episodes[:, None, :]].mean(axis=(1, 2))
-    alpha = (1.0 - scoring.CONFIDENCE) / 2.0
-    return float(np.quantile(values, alpha)), float(np.quantile(values, 1.0 - alpha))
+    seeds, (episodes,) = scoring.two_way_resamples(n, [m])
+    low, high = scoring.percentile_interval(returns[seeds[:, :, None], episodes[:, None, :]].mean(axis=(1, 2)))
+    return float(low), float(high)
 
 
 def _rectangle(by_seed: Sequence[dict[int, dict[int, float]]], seeds: Sequence[int]) -> np.ndarray | None:
@@ -542,15 +537,15 @@ def curves(
                 with_nominal = [s for s in common if mine.get(s)]
                 if with_nominal and len(found) > 1:
                     factors = [pt[param] for pt, _ in found]
+                    nominal_means = np.array([np.mean(list(mine[s].values())) for s in with_nominal])
                     curve = _rectangle([seeds for _, seeds in found], with_nominal)
                     base = _rectangle([mine], with_nominal)
                     if curve is not None and base is not None:
                         breaking = breaking_point(factors, curve, base[:, 0, :], fraction)
                     else:  # no episode every point and seed has: over seeds, from each seed's means
                         means = [[np.mean(list(seeds[s].values())) for _, seeds in found] for s in with_nominal]
-                        nominal_means = [np.mean(list(mine[s].values())) for s in with_nominal]
-                        breaking = breaking_point(factors, np.array(means), np.array(nominal_means), fraction)
-                    entry["nominal"] = float(np.mean([np.mean(list(mine[s].values())) for s in with_nominal]))
+                        breaking = breaking_point(factors, np.array(means), nominal_means, fraction)
+                    entry["nominal"] = float(nominal_means.mean())
                     entry["fraction"] = fraction
                     entry["breaking"] = breaking
                 cell.setdefault("1d", {})[param] = entry

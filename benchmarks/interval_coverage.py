@@ -77,7 +77,7 @@ def claim_intervals(cells: dict, seeds: int, reps: int) -> dict[str, tuple[float
         for agent in ("sac", "clac")
     }
     _, low, high, _ = claims.paired_interval(gaps["sac"], gaps["clac"], claims.mean_difference)
-    two_way = claims.two_way_interval(cells, claims._gap_difference("sac", "extreme"), reps=reps)
+    two_way = claims.two_way_interval(cells, claims.gap_difference("sac", "extreme"), reps=reps)
     assert two_way is not None
     return {"seeds only": (low, high), "seeds and draws": two_way}
 

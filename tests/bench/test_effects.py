@@ -91,3 +91,21 @@ def test_too_few_draws_other_draws_and_nothing_varying_are_skipped_with_the_reas
     other = draws(lambda s, i, f: 1.0)
     other[0]["params"] = {**other[0]["params"], "mass": 1.05}  # seed 0's first draw is not the others'
     assert "different draws" in effects.effects(other)["d"]["a"]["skipped"]
+
+
+def test_each_resample_is_the_mean_of_the_resampled_seeds_own_fits():
+    # the interval is solved for all resamples at once; it must equal refitting every resampled seed on the
+    # resampled draws and averaging their effects, resample by resample
+    rng = np.random.default_rng(3)
+    factors = np.exp(rng.uniform(-0.1, 0.1, (30, 3)))
+    returns = rng.normal(0.0, 1.0, (30, 6))
+    seeds, (picked,) = scoring.two_way_resamples(6, [30], reps=50)
+    by_hand = np.array(
+        [
+            effects.shift_effects(effects.fit(returns[np.ix_(picked[k], seeds[k])], factors[picked[k]])).mean(-1)
+            for k in range(50)
+        ]
+    )
+    low, high = effects.two_way_ci(returns, factors, reps=50)
+    np.testing.assert_allclose(low, np.quantile(by_hand, 0.025, axis=0))
+    np.testing.assert_allclose(high, np.quantile(by_hand, 0.975, axis=0))
