@@ -314,7 +314,8 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
             ]
     lines += engines_side_by_side(table)
     lines += effects.markdown(effects.effects(data["episodes"]))
-    if swept := sweep_curves(data):
+    swept = sweep_curves(data)
+    if swept:
         from bench import sweep
 
         lines += sweep.markdown(swept)
@@ -339,6 +340,9 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
                         for split, others in sampled_paired[domain].items()
                     ),
                 ]
+        lines += effects.markdown(effects.effects(data["stochastic_episodes"]), "stochastic")
+        if swept:
+            lines += sweep.markdown(swept, "stochastic")
     if info["suite"] in PAPER_SUITES:
         lines += claims.markdown(claims.claims(data))
     if traces:

@@ -82,6 +82,7 @@ def test_report_and_figures(smoke_run):
     report = (run_dir / "report.md").read_text()
     assert "Budget actually used" in report and "pybullet/double_pendulum" in report and "IQM" in report
     assert "unfinished" not in report
+    assert "## Which parameter hurts\n" in report and "## Which parameter hurts (stochastic evaluation)" in report
     figures = sorted((run_dir / "figures").glob("*.png"))
     assert {f.name for f in figures} == {
         "nchain-training.png",

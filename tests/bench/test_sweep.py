@@ -58,6 +58,8 @@ def test_a_1d_and_a_2d_sweep_give_curves_heatmaps_breaking_points_and_json(fresh
     assert "pybullet-double_pendulum-sweep-gravity-pole2_mass-sac.png" in figures
     md = (fresh / "report.md").read_text()
     assert "### pybullet/double_pendulum: breaking points" in md and "| sac | gravity |" in md
+    sampled = md.split("## Sweeps (stochastic evaluation)")  # the sampled actions' breaking points too
+    assert len(sampled) == 2 and "| sac | gravity |" in sampled[1]
     csv_path = tmp_path / "sweep.csv"
     assert cli("report", str(fresh), "--sweep-csv", str(csv_path)).returncode == 0
     lines = csv_path.read_text().splitlines()
