@@ -11,7 +11,8 @@ train-split mean return is below ``FAILED`` (half) of that agent's median train 
 (robots, where returns are positive; the N-chain's returns are negative and are not judged). And
 every claim's verdict on each side, with whether they agree, judged with the same intervals on both:
 claim 2's over seeds and draws where both sides carry their episodes, over seeds alone where either
-does not (``"interval"`` in each row).
+does not (``"interval"`` in each row), and behind each verdict every comparison's estimate, interval
+and verdict on both sides (``"comparisons"``: ``{"quantity", "versus", "a", "b"}``, the claims' own rows).
 """
 
 from __future__ import annotations
@@ -157,6 +158,7 @@ def compare(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
         interval = _interval(c) if _interval(c) == _interval(other) else claims.SEEDS_ONLY
         if interval != _interval(c) or interval != _interval(other):  # like with like: both over seeds alone
             c, other = a_seeds.get(key, c), b_seeds.get(key, other)
+        theirs = {(r.get("quantity"), r.get("versus")): r for r in other["comparisons"]}
         verdicts.append(
             {
                 "claim": c["claim"],
@@ -166,6 +168,11 @@ def compare(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
                 "b": other["verdict"],
                 "same": c["verdict"] == other["verdict"],
                 "interval": interval,
+                "comparisons": [
+                    {"quantity": r.get("quantity"), "versus": r.get("versus"), "a": r, "b": theirs[key]}
+                    for r in c["comparisons"]
+                    if (key := (r.get("quantity"), r.get("versus"))) in theirs
+                ],
             }
         )
     return {"a": a["label"], "b": b["label"], "rows": rows, "failures": failures, "claims": verdicts}
@@ -228,7 +235,33 @@ def markdown(result: dict[str, Any]) -> str:
             )
         same = sum(c["same"] for c in result["claims"])
         lines += ["", f"{same} of {len(result['claims'])} claim verdicts are the same.", ""]
+        lines += _claim_rows(result["claims"])
     return "\n".join(lines)
+
+
+def _estimate(row: dict[str, Any]) -> str:
+    if row.get("estimate") is None:
+        return "n/a"
+    return f"{_number(row['estimate'])} [{_number(row.get('ci_low'))}, {_number(row.get('ci_high'))}]"
+
+
+def _claim_rows(verdicts: list[dict[str, Any]]) -> list[str]:
+    """Every comparison behind the claims' verdicts, A's estimate and verdict beside B's."""
+    rows = [(v, c) for v in verdicts for c in v.get("comparisons", [])]
+    if not rows:
+        return []
+    lines = [
+        "Behind the verdicts, each comparison on both sides (estimate [95% CI], verdict; `-`: reported, not judged):",
+        "",
+        "| claim | domain | mode | quantity | versus | A | A verdict | B | B verdict |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for v, c in rows:
+        lines.append(
+            f"| {v['claim']} | {v['domain']} | {v['mode']} | {c['quantity']} | {c['versus']} | {_estimate(c['a'])} | "
+            f"{c['a'].get('verdict') or '-'} | {_estimate(c['b'])} | {c['b'].get('verdict') or '-'} |"
+        )
+    return [*lines, ""]
 
 
 def _seed_tables(rows: list[dict[str, Any]]) -> list[str]:

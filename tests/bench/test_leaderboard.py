@@ -629,8 +629,9 @@ def test_compare_judges_the_claims_of_both_sides_with_the_same_intervals():
     verdicts are compared like with like: B's claim 2 over seeds alone, beside A's."""
     from bench import compare
 
-    def claim(verdict, interval):
-        row = {"estimate": 1.0, "interval": interval}
+    def claim(verdict, interval, low=0.5):
+        row = {"quantity": "extreme gap (other - CLAC)", "versus": "sac", "estimate": 1.0, "ci_low": low}
+        row |= {"ci_high": 1.5, "verdict": verdict, "interval": interval}
         return {"claim": 2, "domain": "d", "mode": "deterministic", "verdict": verdict, "comparisons": [row]}
 
     scores = {"deterministic": {"d": {"sac": {"train": {0: 1.0}}}}}
@@ -640,13 +641,15 @@ def test_compare_judges_the_claims_of_both_sides_with_the_same_intervals():
     b["claims_over_seeds"] = [claim("contradicted", "seeds")]
     (row,) = compare.compare(a, b)["claims"]
     assert (row["a"], row["b"], row["same"], row["interval"]) == ("contradicted", "contradicted", True, "seeds")
-    b["claims"] = [claim("inconclusive", "seeds and draws")]
+    b["claims"] = [claim("inconclusive", "seeds and draws", low=-0.5)]
     a["claims"] = [claim("supported", "seeds and draws")]  # both over seeds and draws: those verdicts
     (row,) = compare.compare(a, b)["claims"]
     assert (row["a"], row["b"], row["same"], row["interval"]) == ("supported", "inconclusive", False, "seeds and draws")
-    assert "| 2 | d | deterministic | supported | inconclusive | no | seeds and draws |" in compare.markdown(
-        compare.compare(a, b)
-    )
+    text = compare.markdown(compare.compare(a, b))
+    assert "| 2 | d | deterministic | supported | inconclusive | no | seeds and draws |" in text
+    # and the comparison behind each verdict, both sides' numbers
+    behind = "| 2 | d | deterministic | extreme gap (other - CLAC) | sac | 1 [0.5, 1.5] | supported | 1 [-0.5, 1.5] |"
+    assert f"{behind} inconclusive |" in text
 
 
 def test_compare_names_an_input_it_cannot_read(tmp_path):
