@@ -1306,8 +1306,9 @@ def _sweep_rows(by_param: dict[str, dict[str, Any]]) -> list[tuple[str, str, str
 
 
 SWEEP_NOTE = (
-    "Sweeps (`bench sweep`): the factor at which the mean return falls below half of the entry's nominal (train) "
-    "return, below and above 1.0, with a 95% bootstrap CI over seeds"
+    "Sweeps (`bench sweep`): the factor at which the mean return falls below half of the entry's nominal return "
+    "(the sweep's own 1.0 point, else its train split), below and above 1.0, with a 95% bootstrap CI over seeds "
+    "and the sweep's starts"
 )
 
 

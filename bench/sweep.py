@@ -18,11 +18,13 @@ Scores (:func:`curves`): at each point a seed's score is its mean return there; 
 with a 95% percentile bootstrap interval over seeds and the episodes' starts together (every seed and
 point shares them, so an interval over seeds alone would hold those few starts fixed). The **breaking
 point** on each side of nominal is the factor at which the mean curve first falls below a fraction
-(default 0.5) of the agent's nominal return, its own train-split mean in that mode (for a negative
-nominal, ``nominal - (1 - fraction) |nominal|``), found by linear interpolation between grid points going
-outward from 1.0; its interval is the same search on bootstrap resamples of seeds, starts and the
-nominal's train draws (a resample whose curve never falls below the line within the grid counts as
-breaking beyond it, so an interval may be open: ``< 0.5`` or ``> 1.5``).
+(default 0.5) of the agent's nominal return (for a negative nominal, ``nominal - (1 - fraction)
+|nominal|``), found by linear interpolation between grid points going outward from 1.0. The nominal is
+the curve's own point at 1.0 where the sweep has one (the same seeds and starts as every other point,
+so the start states' luck moves the line with the curve: paired), else the agent's train-split mean in
+that mode. Its interval is the same search on bootstrap resamples of seeds and starts (and of the train
+draws, where the nominal is the train split); a resample whose curve never falls below the line within
+the grid counts as breaking beyond it, so an interval may be open: ``< 0.5`` or ``> 1.5``.
 """
 
 from __future__ import annotations
@@ -427,7 +429,11 @@ def crossing(factors: Sequence[float], means: Sequence[float], line: float, side
 
 
 def breaking_point(
-    factors: Sequence[float], per_seed: np.ndarray, nominal: np.ndarray, fraction: float = FRACTION
+    factors: Sequence[float],
+    per_seed: np.ndarray,
+    nominal: np.ndarray | None = None,
+    fraction: float = FRACTION,
+    nominal_point: int | None = None,
 ) -> dict[str, dict[str, float]]:
     """``{"below": {"factor", "ci_low", "ci_high"}, "above": ...}``: the crossing of the mean curve with the line,
     and its percentile bootstrap interval.
@@ -437,22 +443,36 @@ def breaking_point(
     ``per_seed`` is ``[seeds, points, episodes]`` (episode ``i`` from the same start at every point and
     seed) and ``nominal`` ``[seeds, draws]`` (the train split's draws, shared by every seed): the interval
     resamples the seeds, the episodes and the nominal draws (each resample the same for every seed and
-    point), so it is not conditional on those few starts. The same seed resamples either way."""
+    point), so it is not conditional on those few starts. The same seed resamples either way.
+
+    ``nominal_point``: instead of ``nominal``, the index of the curve's own nominal point (factor 1.0): the
+    line is then drawn from the same seeds and starts as the curve, resample for resample (paired: a start
+    that is hard for the policy at every factor moves the line with the curve)."""
     per_seed = np.asarray(per_seed, float)
-    nominal = np.asarray(nominal, float)
     two_way = per_seed.ndim == 3
+    paired = nominal_point is not None
+    if not paired:
+        if nominal is None:
+            raise ValueError("breaking_point needs the nominal returns or the curve's nominal point")
+        nominal = np.asarray(nominal, float)
     n = per_seed.shape[0]
     reps = scoring.BOOTSTRAP_REPS if n > 1 or two_way else 1
-    idx, shared = scoring.two_way_resamples(n, [per_seed.shape[2], nominal.shape[1]] if two_way else [], reps)
+    groups = ([per_seed.shape[2]] + ([] if paired else [nominal.shape[1]])) if two_way else []
+    idx, shared = scoring.two_way_resamples(n, groups, reps)
     if two_way:
-        episodes, draws = shared
-        curves = [per_seed[i][:, :, e].mean(axis=(0, 2)) for i, e in zip(idx, episodes, strict=True)]
-        bases = [float(nominal[i][:, d].mean()) for i, d in zip(idx, draws, strict=True)]
-        center, base = per_seed.mean(axis=(0, 2)), float(nominal.mean())
+        curves = [per_seed[i][:, :, e].mean(axis=(0, 2)) for i, e in zip(idx, shared[0], strict=True)]
+        center = per_seed.mean(axis=(0, 2))
+        if not paired:
+            bases = [float(nominal[i][:, d].mean()) for i, d in zip(idx, shared[1], strict=True)]
     else:
         curves = [per_seed[i].mean(axis=0) for i in idx]
-        bases = [float(nominal[i].mean()) for i in idx]
-        center, base = per_seed.mean(axis=0), float(nominal.mean())
+        center = per_seed.mean(axis=0)
+        if not paired:
+            bases = [float(nominal[i].mean()) for i in idx]
+    if paired:
+        bases, base = [float(c[nominal_point]) for c in curves], float(center[nominal_point])
+    else:
+        base = float(nominal.mean())
     out = {}
     for side in ("below", "above"):
         point = crossing(factors, center, threshold(base, fraction), side)
@@ -483,6 +503,50 @@ def _rectangle(by_seed: Sequence[dict[int, dict[int, float]]], seeds: Sequence[i
         return None
     order = sorted(shared)
     return np.array([[[item[s][i] for i in order] for item in by_seed] for s in seeds], dtype=float)
+
+
+#: where a 1-D curve's nominal return (the breaking points' reference) was measured
+NOMINAL_FROM_SWEEP = "the sweep's 1.0 point"
+NOMINAL_FROM_TRAIN = "the train split"
+
+
+def _breaking(
+    factors: list[float],
+    found: list[tuple[dict[str, float], dict[int, dict[int, float]]]],
+    common: list[int],
+    train: dict[int, dict[int, float]],
+    fraction: float,
+) -> tuple[float, str, dict[str, dict[str, float]]] | None:
+    """A 1-D curve's ``(nominal, where it came from, breaking points)``: against its own 1.0 point where it has
+    one (the same seeds and starts as every other point: paired), else against the train split's draws of
+    the seeds that have them; None where neither exists."""
+    by_seed = [seeds for _, seeds in found]
+    if 1.0 in factors:
+        at = factors.index(1.0)
+        curve = _rectangle(by_seed, common)
+        if curve is not None:
+            return (
+                float(curve[:, at, :].mean()),
+                NOMINAL_FROM_SWEEP,
+                breaking_point(factors, curve, None, fraction, nominal_point=at),
+            )
+        means = np.array([[np.mean(list(seeds[s].values())) for seeds in by_seed] for s in common])
+        return (
+            float(means[:, at].mean()),
+            NOMINAL_FROM_SWEEP,
+            breaking_point(factors, means, None, fraction, nominal_point=at),
+        )
+    with_nominal = [s for s in common if train.get(s)]
+    if not with_nominal:
+        return None
+    nominal_means = np.array([np.mean(list(train[s].values())) for s in with_nominal])
+    curve, base = _rectangle(by_seed, with_nominal), _rectangle([train], with_nominal)
+    if curve is not None and base is not None:
+        found_points = breaking_point(factors, curve, base[:, 0, :], fraction)
+    else:  # no episode every point and seed has: over seeds, from each seed's means
+        means = np.array([[np.mean(list(seeds[s].values())) for seeds in by_seed] for s in with_nominal])
+        found_points = breaking_point(factors, means, nominal_means, fraction)
+    return float(nominal_means.mean()), NOMINAL_FROM_TRAIN, found_points
 
 
 def curves(
@@ -533,21 +597,12 @@ def curves(
             if len(params) == 1:
                 (param,) = params
                 entry: dict[str, Any] = {"points": [{"factor": p["factors"][param], **p} for p in summary]}
-                mine = nominal.get((mode, domain, agent), {})
-                with_nominal = [s for s in common if mine.get(s)]
-                if with_nominal and len(found) > 1:
-                    factors = [pt[param] for pt, _ in found]
-                    nominal_means = np.array([np.mean(list(mine[s].values())) for s in with_nominal])
-                    curve = _rectangle([seeds for _, seeds in found], with_nominal)
-                    base = _rectangle([mine], with_nominal)
-                    if curve is not None and base is not None:
-                        breaking = breaking_point(factors, curve, base[:, 0, :], fraction)
-                    else:  # no episode every point and seed has: over seeds, from each seed's means
-                        means = [[np.mean(list(seeds[s].values())) for _, seeds in found] for s in with_nominal]
-                        breaking = breaking_point(factors, np.array(means), nominal_means, fraction)
-                    entry["nominal"] = float(nominal_means.mean())
-                    entry["fraction"] = fraction
-                    entry["breaking"] = breaking
+                factors = [pt[param] for pt, _ in found]
+                if len(found) > 1:
+                    reference = _breaking(factors, found, common, nominal.get((mode, domain, agent), {}), fraction)
+                    if reference is not None:
+                        entry["nominal"], entry["nominal_from"], entry["breaking"] = reference
+                        entry["fraction"] = fraction
                 cell.setdefault("1d", {})[param] = entry
             else:
                 cell.setdefault("2d", {})[",".join(params)] = {"params": list(params), "points": summary}
@@ -572,8 +627,9 @@ def markdown(found: dict[str, Any], mode: str = "deterministic") -> list[str]:
         "",
         "`bench sweep` results: each seed's final policy at each factor (the others nominal), the same episode "
         "seeds at every point. Breaking point: where the mean return across seeds first falls below "
-        f"{FRACTION:g} of the agent's nominal (train-split) return, going down and up from 1.0, with a 95% "
-        "bootstrap CI over seeds, the episodes' starts and the nominal's draws together (bands likewise); "
+        f"{FRACTION:g} of the agent's nominal return (the sweep's own 1.0 point, the same starts; else its "
+        "train-split mean), going down and up from 1.0, with a 95% bootstrap CI over seeds and the episodes' "
+        "starts together (and the train draws, where they are the nominal; bands likewise); "
         "`< lo` / `> hi`: not within the swept range. Figures: "
         "`figures/<domain>-sweep-<param>.png` (mean and 95% CI band), `figures/<domain>-sweep-<p>-<q>-<agent>.png`.",
     ]

@@ -168,6 +168,45 @@ def test_the_breaking_point_resamples_the_shared_starts_by_hand():
     assert two_way == sweep.breaking_point(factors, alike.mean(axis=2), np.array([100.0, 100.0]))
 
 
+def test_the_breaking_point_against_the_curves_own_nominal_point_is_paired_by_hand():
+    """One seed, two starts: start 0 is hard at every factor (40 at nominal), start 1 easy (160). Against the
+    curve's own 1.0 point the line moves with the starts: the policy loses 60% at 1.5 from either start, so
+    every resample breaks, between 1.0 and 1.5. Against a nominal from other draws (100) it does not."""
+    factors = [0.5, 1.0, 1.5]
+    per_seed = np.array([[[40.0, 160.0], [40.0, 160.0], [16.0, 64.0]]])  # [seeds, points, episodes]
+    paired = sweep.breaking_point(factors, per_seed, None, nominal_point=1)
+    # mean curve 100, 100, 40 against a line of 50: (1.0, 100) to (1.5, 40) crosses 50 at 1.0 + 0.5 * 50 / 60
+    assert paired["above"]["factor"] == pytest.approx(1.0 + 0.5 * 50 / 60)
+    # each resample scales both the curve and its line by the same starts: every one crosses at the same factor
+    assert paired["above"]["ci_low"] == pytest.approx(paired["above"]["ci_high"]) == paired["above"]["factor"]
+    assert paired["below"] == {"factor": -math.inf, "ci_low": -math.inf, "ci_high": -math.inf}
+    unpaired = sweep.breaking_point(factors, per_seed, np.array([[100.0] * 4]))
+    assert unpaired["above"]["factor"] == pytest.approx(paired["above"]["factor"])  # the same point estimate,
+    assert unpaired["above"]["ci_high"] == math.inf  # but all-easy resamples (64 > 50) never break
+    with pytest.raises(ValueError, match="nominal"):
+        sweep.breaking_point(factors, per_seed)
+
+
+def test_a_curve_is_judged_against_its_own_nominal_point_else_the_train_split():
+    def rows(factors):
+        return [
+            {"mode": "deterministic", "domain": "d", "agent": "a", "seed": s, "point": json.dumps({"force": f}),
+             "idx": 0, "return": 100.0 if f >= 1.0 else 10.0}
+            for s in (0, 1)
+            for f in factors
+        ]  # fmt: skip
+
+    train = {("deterministic", "d", "a"): {0: {0: 400.0}, 1: {0: 400.0}}}
+    own = sweep.curves(rows([0.5, 1.0, 1.5]), train)["deterministic"]["d"]["a"]["1d"]["force"]
+    assert (own["nominal"], own["nominal_from"]) == (100.0, sweep.NOMINAL_FROM_SWEEP)
+    assert own["breaking"]["below"]["factor"] == pytest.approx(1.0 - 0.5 * 50 / 90)  # 100 to 10: 50 at 0.72
+    assert own["breaking"]["above"]["factor"] == math.inf
+    other = sweep.curves(rows([0.5, 1.5]), train)["deterministic"]["d"]["a"]["1d"]["force"]
+    assert (other["nominal"], other["nominal_from"]) == (400.0, sweep.NOMINAL_FROM_TRAIN)
+    assert other["breaking"]["above"]["factor"] == 1.5  # 100 < 200: below the train split's line already
+    assert "breaking" not in sweep.curves(rows([0.5, 1.5]), {})["deterministic"]["d"]["a"]["1d"]["force"]
+
+
 def test_a_curves_band_covers_the_starts_every_seed_shares():
     """Two seeds alike, from two starts: one start fails (0), one holds (100). Over seeds the band is a point;
     over seeds and starts it spans both."""
