@@ -313,9 +313,28 @@ def precision_note(figures: dict[str, Any], native: bool | None) -> str | None:
     )
 
 
+#: the load average per core above which a dry run says its speeds were measured on a busy machine
+BUSY = 0.5
+
+
+def load_note(load: float, cores: int, measured_with: int) -> str | None:
+    """A note when other processes were using the machine as the dry run measured its speeds (the 1-minute
+    ``load``, before the measurement, against ``cores``): those speeds are lower, and the wall times longer,
+    than the run would see on an idle machine. None when the machine was about idle."""
+    if cores < 1 or load <= BUSY * cores:
+        return None
+    return (
+        f"note: the machine was busy when these speeds were measured (load average {load:.1f} on {cores} cores, "
+        f"before the dry run's own {measured_with} processes): other work took CPU time, so the speeds above are "
+        "lower and the wall times longer than on an idle machine. Rerun the dry run when it is idle for the figure "
+        "to plan by."
+    )
+
+
 def print_estimate(plan: Plan, workers: int | None, console: Console, out: Path | None = None) -> dict[str, Any]:
     """Measure, estimate and print the dry run; with ``out``, also what is left of the run already there."""
     done = progress(plan, out) if out is not None else None
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0  # before our own processes add to it
     console.print(
         f"measuring this machine's training speed for {plan.suite} (one agent per domain, a few seconds each, "
         f"{workers or os.cpu_count() or 1} processes at once as the run's workers would)"
@@ -351,8 +370,13 @@ def print_estimate(plan: Plan, workers: int | None, console: Console, out: Path 
 
     if (note := precision_note(figures, native_bf16() if plan.device == "cpu" else None)) is not None:
         console.print(note, soft_wrap=True)
-    if (left := figures.get("left")) is not None:
+    left = figures.get("left")
+    if left is not None:
         console.print(left_text(plan, left), soft_wrap=True)
+    if (left is None or left["running"] is None) and (
+        busy := load_note(load, os.cpu_count() or 1, figures["workers"])
+    ) is not None:  # a run training in this directory is said above, with its PID
+        console.print(busy, soft_wrap=True)
     return figures
 
 

@@ -243,6 +243,17 @@ def test_dry_run_says_when_the_chosen_precision_is_the_slower_one_here():
     assert estimate.precision_note(estimate.estimate(fp32, workers=2, rates=rates), native=True) is not None
 
 
+def test_dry_run_says_when_it_measured_on_a_busy_machine():
+    """Speeds measured beside other work are lower: the dry run says so when the load before it measured was
+    above half the cores, and says nothing on an about idle machine."""
+    from bench import estimate
+
+    note = estimate.load_note(3.0, 2, 2)
+    assert note is not None and "load average 3.0 on 2 cores" in note and "Rerun the dry run when it is idle" in note
+    assert estimate.load_note(0.4, 2, 2) is None and estimate.load_note(1.0, 2, 2) is None  # at most half: idle
+    assert estimate.load_note(9.0, 16, 16) is not None and estimate.load_note(7.9, 16, 16) is None
+
+
 def test_dry_run_deals_each_trainer_the_units_it_would_run():
     """Whole-run wall times by hand: each trainer's rows deal the units that trainer would train to the workers.
 
