@@ -577,8 +577,11 @@ def curves(
             found.sort(key=lambda item: tuple(item[0][p] for p in params))
             summary = []
             for point, seeds in found:
-                values = np.array([np.mean(list(seeds[s].values())) for s in common])
-                grid = _rectangle([seeds], common)
+                # the seeds every point has, so the curve compares like with like; where a killed sweep left
+                # no seed at every point, each point over its own seeds (and no breaking point)
+                members = common or sorted(seeds)
+                values = np.array([np.mean(list(seeds[s].values())) for s in members])
+                grid = _rectangle([seeds], members)
                 low, high = (
                     two_way_mean_ci(grid[:, 0, :])
                     if grid is not None
@@ -590,15 +593,15 @@ def curves(
                         "mean": float(values.mean()),
                         "ci_low": low,
                         "ci_high": high,
-                        "n_seeds": len(common),
-                        "episodes": min(len(seeds[s]) for s in common),
+                        "n_seeds": len(members),
+                        "episodes": min(len(seeds[s]) for s in members),
                     }
                 )
             if len(params) == 1:
                 (param,) = params
                 entry: dict[str, Any] = {"points": [{"factor": p["factors"][param], **p} for p in summary]}
                 factors = [pt[param] for pt, _ in found]
-                if len(found) > 1:
+                if len(found) > 1 and common:
                     reference = _breaking(factors, found, common, nominal.get((mode, domain, agent), {}), fraction)
                     if reference is not None:
                         entry["nominal"], entry["nominal_from"], entry["breaking"] = reference

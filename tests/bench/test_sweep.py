@@ -207,6 +207,20 @@ def test_a_curve_is_judged_against_its_own_nominal_point_else_the_train_split():
     assert "breaking" not in sweep.curves(rows([0.5, 1.5]), {})["deterministic"]["d"]["a"]["1d"]["force"]
 
 
+def test_a_killed_sweep_whose_points_share_no_seed_is_scored_point_by_point():
+    """Points evaluated for disjoint seeds (a sweep stopped part way): each point over its own seeds, and no
+    breaking point, since no seed's curve is whole; the report does not fail on it."""
+    rows = [
+        {"mode": "deterministic", "domain": "d", "agent": "a", "seed": s, "point": json.dumps({"force": f}),
+         "idx": 0, "return": 10.0 * s}
+        for f, seeds in ((0.5, (0, 1)), (1.0, (2, 3)))
+        for s in seeds
+    ]  # fmt: skip
+    curve = sweep.curves(rows, {})["deterministic"]["d"]["a"]["1d"]["force"]
+    assert [(p["factor"], p["mean"], p["n_seeds"]) for p in curve["points"]] == [(0.5, 5.0, 2), (1.0, 25.0, 2)]
+    assert "breaking" not in curve
+
+
 def test_a_curves_band_covers_the_starts_every_seed_shares():
     """Two seeds alike, from two starts: one start fails (0), one holds (100). Over seeds the band is a point;
     over seeds and starts it spans both."""
