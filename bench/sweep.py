@@ -498,6 +498,8 @@ def two_way_mean_ci(returns: np.ndarray) -> tuple[float, float]:
 def _rectangle(by_seed: Sequence[dict[int, dict[int, float]]], seeds: Sequence[int]) -> np.ndarray | None:
     """``[seeds, items, episodes]`` of each item's ``{seed: {episode: return}}`` on the episodes every seed of
     every item has; None when there are none."""
+    if not seeds or not by_seed:
+        return None
     shared = set.intersection(*(set(item[s]) for item in by_seed for s in seeds))
     if not shared:
         return None
