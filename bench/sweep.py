@@ -688,14 +688,32 @@ def figures(found: dict[str, Any], out_dir: Path, save: Callable[[Any, Any, Path
                 if curve is None:
                     continue
                 x = [p["factor"] for p in curve["points"]]
-                ax.plot(x, [p["mean"] for p in curve["points"]], marker="o", markersize=3, label=agent)
+                (line,) = ax.plot(x, [p["mean"] for p in curve["points"]], marker="o", markersize=3, label=agent)
                 ax.fill_between(
-                    x, [p["ci_low"] for p in curve["points"]], [p["ci_high"] for p in curve["points"]], alpha=0.2
+                    x,
+                    [p["ci_low"] for p in curve["points"]],
+                    [p["ci_high"] for p in curve["points"]],
+                    alpha=0.2,
+                    color=line.get_color(),
                 )
+                if "breaking" in curve:  # the line a breaking point crosses, and where it does within the grid
+                    ax.axhline(
+                        threshold(curve["nominal"], curve["fraction"]),
+                        color=line.get_color(),
+                        linestyle="--",
+                        linewidth=0.8,
+                    )
+                    for side in ("below", "above"):
+                        at = curve["breaking"][side]["factor"]
+                        if math.isfinite(at):
+                            ax.axvline(at, color=line.get_color(), linestyle=":", linewidth=1.0)
             ax.axvline(1.0, color="#888", linewidth=0.8)
             ax.set_xlabel(f"{param} (factor of nominal)")
             ax.set_ylabel("mean return across seeds (95% CI)")
-            ax.set_title(f"{domain}: sweep over {param}")
+            ax.set_title(
+                f"{domain}: sweep over {param}\n(dashed: the line each agent breaks below; dotted: where it does)",
+                fontsize=10,
+            )
             written.append(save(fig, ax, out_dir / f"{slug}-sweep-{param}.png"))
         for agent, cell in agents.items():
             for name, g in cell.get("2d", {}).items():
