@@ -88,6 +88,12 @@ def _binned(curves: list[dict], steps: int, start: int = 0, per_step: bool = Fal
     return (edges[:-1] + edges[1:]) / 2, per_seed
 
 
+def _effects_by_mode(data: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """ "Which parameter hurts" (:func:`bench.effects.effects`) for each evaluation mode the run has."""
+    modes = (("deterministic", data["episodes"]), ("stochastic", data["stochastic_episodes"]))
+    return {mode: effects.effects(episodes) for mode, episodes in modes if episodes}
+
+
 def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
     """The run's sweeps scored (:func:`bench.sweep.curves`), each agent's nominal its train-split episodes."""
     from bench import sweep
@@ -104,7 +110,7 @@ def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
     return sweep.curves(data["sweep_episodes"], nominal)
 
 
-def figures(data: dict[str, Any], run_dir: Path) -> list[Path]:
+def figures(data: dict[str, Any], run_dir: Path, swept: dict[str, Any] | None = None) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -160,7 +166,9 @@ def figures(data: dict[str, Any], run_dir: Path) -> list[Path]:
             ax.set_ylabel("mean evaluation return (std across seeds)")
             ax.set_title(f"{domain}: generalisation{budget_note}")
             written.append(_save(fig, ax, out_dir / f"{domain.replace('/', '-')}-splits.png"))
-    if swept := sweep_curves(data):
+    if swept is None:
+        swept = sweep_curves(data)
+    if swept:
         from bench import sweep
 
         written += sweep.figures(swept, out_dir, _save)
@@ -230,7 +238,13 @@ def engines_side_by_side(table: dict[str, Any]) -> list[str]:
     return lines
 
 
-def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dict[str, Any]] | None = None) -> str:
+def markdown(
+    data: dict[str, Any],
+    figures_written: list[Path],
+    traces: list[dict[str, Any]] | None = None,
+    swept: dict[str, Any] | None = None,
+    found_effects: dict[str, dict[str, Any]] | None = None,
+) -> str:
     info = data["info"]
     resolved = info["resolved"]
     table = scoring.scores(data["episodes"])
@@ -313,8 +327,11 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
                 ),
             ]
     lines += engines_side_by_side(table)
-    lines += effects.markdown(effects.effects(data["episodes"]))
-    swept = sweep_curves(data)
+    if found_effects is None:
+        found_effects = _effects_by_mode(data)
+    lines += effects.markdown(found_effects.get("deterministic", {}))
+    if swept is None:
+        swept = sweep_curves(data)
     if swept:
         from bench import sweep
 
@@ -340,7 +357,7 @@ def markdown(data: dict[str, Any], figures_written: list[Path], traces: list[dic
                         for split, others in sampled_paired[domain].items()
                     ),
                 ]
-        lines += effects.markdown(effects.effects(data["stochastic_episodes"]), "stochastic")
+        lines += effects.markdown(found_effects.get("stochastic", {}), "stochastic")
         if swept:
             lines += sweep.markdown(swept, "stochastic")
     if info["suite"] in PAPER_SUITES:
@@ -404,15 +421,18 @@ def write_report(run_dir: Path) -> dict[str, Any]:
     """
     safefs.check_tree(Path(run_dir), "run directory")  # one someone sent you may hold links (report.md -> ~/.bashrc)
     data = load(run_dir)
-    written = figures(data, run_dir)
-    safefs.write_text(Path(run_dir) / "report.md", markdown(data, written, trace_listing(run_dir)))
+    swept, found_effects = sweep_curves(data), _effects_by_mode(data)  # once, for the figures, report.md and JSON
+    written = figures(data, run_dir, swept)
+    safefs.write_text(
+        Path(run_dir) / "report.md", markdown(data, written, trace_listing(run_dir), swept, found_effects)
+    )
     modes = (("deterministic", data["episodes"]), ("stochastic", data["stochastic_episodes"]))
     out: dict[str, Any] = {
         "schema": REPORT_SCHEMA,
         "scores": {mode: scoring.scores(episodes) for mode, episodes in modes if episodes},
-        "effects": {mode: effects.effects(episodes) for mode, episodes in modes if episodes},
+        "effects": found_effects,
     }
-    if swept := sweep_curves(data):
+    if swept:
         out["sweeps"] = swept
     if data["info"]["suite"] in PAPER_SUITES:
         out["claims"] = claims.claims(data)
