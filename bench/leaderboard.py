@@ -121,7 +121,8 @@ class Entry(BaseModel):
     unverified_reason: str = ""  # schema 2 without policies: why the run kept none
     # bench sweep's episodes of the run, when it had any: {mode: {domain: {point: {seed: [return by episode, or
     # None for a failed one]}}}}, a point named by its factors' JSON ({"gravity":0.5}); curves and breaking
-    # points are computed from them (bench.sweep.curves) with the entry's own train-split seeds as nominal
+    # points are computed from them (bench.sweep.curves), a curve's nominal its own 1.0 point where it has one
+    # and the entry's train-split episodes otherwise
     sweeps: dict[str, dict[str, dict[str, dict[str, list[float | None]]]]] = Field(default_factory=dict)
 
     @model_validator(mode="before")
@@ -479,8 +480,9 @@ def _sweep_returns(rows: list[dict[str, Any]], agent: str) -> dict[str, dict[str
 
 
 def sweep_curves(name: str, entry: Entry) -> dict[str, Any]:
-    """:func:`bench.sweep.curves` of an entry's sweeps (``{mode: {domain: {name: ...}}}``), its nominal the
-    entry's own train-split episodes (each seed's mean where it carries none)."""
+    """:func:`bench.sweep.curves` of an entry's sweeps (``{mode: {domain: {name: ...}}}``): a curve's nominal is
+    its own 1.0 point where it has one, else the entry's train-split episodes (each seed's mean where it carries
+    none)."""
     from bench import sweep
 
     rows = [
@@ -1397,20 +1399,21 @@ def domains_not_run(official: dict[str, Any] | None, entries: dict[str, Entry]) 
     return [d for d in (official or {}).get("domains", {}) if d not in shown]
 
 
-def _seed_count(entry: Entry) -> int:
-    return sum(len(seeds) for by_split in ranked(entry)[0].values() for seeds in by_split.values())
+def _seed_count(entry: Entry, domain: str) -> int:
+    return sum(len(seeds) for seeds in ranked(entry)[0].get(domain, {}).values())
 
 
-def _claims_choice(items: list[tuple[str, Entry]]) -> tuple[tuple[str, Entry], list[str]]:
-    """Of one agent's entries in one (trainer, precision) group, the one the claims use, and the others' names.
+def _claims_choice(items: list[tuple[str, Entry]], domain: str) -> tuple[str, Entry] | None:
+    """Of one agent's entries in one (trainer, precision) group, the one the claims use on ``domain`` (``None``
+    where none has it).
 
-    The rule (docs/submitting.md), never the file order: the most seeds, then the newest submission,
-    then the first name in alphabetical order.
+    The rule (docs/submitting.md), never the file order: of the entries with results on the domain, the most
+    seeds there, then the newest submission, then the first name in alphabetical order.
     """
-    ranked = sorted(items, key=lambda item: item[0])  # the last tie-break: the name
-    ranked.sort(key=lambda item: item[1].submitted, reverse=True)  # stable: newest first among equal seeds
-    ranked.sort(key=lambda item: _seed_count(item[1]), reverse=True)
-    return ranked[0], [name for name, _ in ranked[1:]]
+    having = sorted((item for item in items if domain in ranked(item[1])[0]), key=lambda item: item[0])
+    having.sort(key=lambda item: item[1].submitted, reverse=True)  # stable: newest first among equal seeds
+    having.sort(key=lambda item: _seed_count(item[1], domain), reverse=True)
+    return having[0] if having else None
 
 
 def entry_claims(by_agent: dict[str, Entry], domains: list[str], draws: bool = True) -> list[dict[str, Any]]:
@@ -1427,10 +1430,11 @@ def entry_claims(by_agent: dict[str, Entry], domains: list[str], draws: bool = T
 def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[dict[str, Any]]]]:
     """On a paper suite's board, the paper's claims computed from the built-in agents' entries that carry
     policies (an unverified entry takes no part), one set per (trainer, precision) that has an entry of CLAC
-    and of at least one of SAC and MIRL.
+    and of at least one of SAC and MIRL on some domain.
 
-    Where an agent has several entries in a group, :func:`_claims_choice` picks one and the label says
-    which, and which were not used.
+    The entries are chosen domain by domain (:func:`_claims_choice`), so a board of per-engine entries (the
+    ``cross-sim`` board: one run per engine) has its claims on every engine. The label names the entries
+    used, and those not used on any domain.
     """
     if suite not in PAPER_SUITES:
         return []
@@ -1440,26 +1444,28 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
             groups.setdefault((e.trainer, e.precision), {}).setdefault(e.agent.name, []).append((name, e))
     out = []
     for (trainer, precision), by_agent in sorted(groups.items()):
-        chosen, unused = {}, {}
-        for a, items in by_agent.items():
-            chosen[a], unused[a] = _claims_choice(items)
-        if claims.REFERENCE not in chosen or not set(claims.OTHERS) & set(chosen):
+        found: list[dict[str, Any]] = []
+        used: dict[str, list[str]] = {a: [] for a in by_agent}
+        for domain in domains_of({n: e for items in by_agent.values() for n, e in items}):
+            chosen = {a: c for a, items in by_agent.items() if (c := _claims_choice(items, domain)) is not None}
+            if claims.REFERENCE not in chosen or not set(claims.OTHERS) & set(chosen):
+                continue
+            for a, (n, _) in chosen.items():
+                used[a] += [] if n in used[a] else [n]
+            found += entry_claims({a: e for a, (_, e) in chosen.items()}, [domain])
+        if not found:
             continue
-        shown = [
-            d for d in domains_of(dict(chosen.values())) if d in chosen[claims.REFERENCE][1].seeds("deterministic")
-        ]
-        label = ", ".join(f"{n} ({a})" for a, (n, _) in sorted(chosen.items())) + f"; {trainer}, {precision}"
+        label = ", ".join(f"{' + '.join(names)} ({a})" for a, names in sorted(used.items()) if names)
+        label += f"; {trainer}, {precision}"
+        unused = {a: [n for n, _ in items if n not in used[a]] for a, items in sorted(by_agent.items())}
         notes = [
-            f"{', '.join(names)} also {a}, not used (the claims take the entry with the most seeds, then the newest)"
-            for a, names in sorted(unused.items())
+            f"{', '.join(names)} also {a}, not used (the claims take, per domain, the entry with the most seeds, "
+            "then the newest)"
+            for a, names in unused.items()
             if names
         ]
-        out.append(
-            (
-                label + "".join(f"; {n}" for n in notes),
-                entry_claims({a: e for a, (_, e) in chosen.items()}, shown),
-            )
-        )
+        found.sort(key=lambda c: (c["claim"], c["domain"], c["mode"]))
+        out.append((label + "".join(f"; {n}" for n in notes), found))
     return out
 
 

@@ -440,8 +440,38 @@ def test_a_second_entry_of_an_agent_is_shown_and_the_claims_say_which_they_used(
     assert "| a-sac-copy |" in readme and "| sac |" in readme  # both ranked
     heading = " ".join(line for line in readme.splitlines() if line.startswith("## The paper's claims"))
     assert "sac (sac)" in heading  # once SAC was silently dropped from the claims
-    assert "a-sac-copy also sac, not used (the claims take the entry with the most seeds, then the newest)" in heading
+    used = "a-sac-copy also sac, not used (the claims take, per domain, the entry with the most seeds, then the newest)"
+    assert used in heading
     assert "**Claim 2, pybullet/double_pendulum (deterministic evaluation): " in readme
+
+
+def test_the_claims_of_a_board_of_per_engine_entries_take_each_domain_from_the_entry_that_has_it(boards, monkeypatch):
+    """The cross-sim board holds one run per engine, so each agent has one entry per domain: the claims must
+    cover every domain (once only the domains of one entry per agent were judged) and equal those of the
+    whole-run entries."""
+    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    board = boards / "smoke"
+    whole = {a: leaderboard.Entry.model_validate_json((board / f"{a}.json").read_text()) for a in ("clac", "sac")}
+
+    def only(e, domain):
+        def keep(by_domain):
+            return {d: v for d, v in by_domain.items() if d == domain}
+
+        modes = {k: {m: keep(v) for m, v in getattr(e, k).items()} for k in ("per_seed", "scores", "episodes")}
+        return e.model_copy(update={**modes, "training": keep(e.training), "budget": keep(e.budget)})
+
+    engines = ("nchain", "pybullet/double_pendulum")
+    split = {f"{a}-{d.split('/')[0]}": only(e, d) for a, e in whole.items() for d in engines}
+    [(label, found)] = leaderboard.board_claims("smoke", split)
+    [(_, expected)] = leaderboard.board_claims("smoke", whole)
+    assert {(c["claim"], c["domain"], c["mode"]) for c in found} == {
+        (1, "nchain", "training"),
+        (2, "pybullet/double_pendulum", "deterministic"),
+        (2, "pybullet/double_pendulum", "stochastic"),
+        (3, "pybullet/double_pendulum", "training"),
+    }
+    assert json.dumps(found, sort_keys=True) == json.dumps(expected, sort_keys=True)
+    assert label == "clac-nchain + clac-pybullet (clac), sac-nchain + sac-pybullet (sac); population, fp32"
 
 
 # --- entries are checked against their own policies (issue 18, class 2) ----------------------------
