@@ -69,27 +69,35 @@ def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
     if group:
         trainer, _, precision = group.partition(",")
         entries = {n: e for n, e in entries.items() if (e.trainer, e.precision) == (trainer, precision)}
-    by_agent: dict[str, Any] = {}
+    # one entry per agent and domain: a board of per-engine entries (cross-sim) has several per agent
+    by_domain: dict[str, dict[str, tuple[str, Any]]] = {}
     for name, e in sorted(entries.items()):
-        if e.agent.name in by_agent:
-            raise ValueError(
-                f"{spec!r}: two entries of agent {e.agent.name!r} ({by_agent[e.agent.name][0]}, {name}); "
-                "select one trainer and precision with #trainer,precision"
-            )
-        by_agent[e.agent.name] = (name, e)
-    if not by_agent:
+        for domain in leaderboard.ranked(e)[0]:
+            held = by_domain.setdefault(domain, {})
+            if e.agent.name in held:
+                raise ValueError(
+                    f"{spec!r}: two entries of agent {e.agent.name!r} on {domain} ({held[e.agent.name][0]}, {name}); "
+                    "select one trainer and precision with #trainer,precision"
+                )
+            held[e.agent.name] = (name, e)
+    if not by_domain:
         raise ValueError(f"{spec!r}: no entry that verifies" + (f" ({', '.join(problems)} do not)" if problems else ""))
     scores: dict[str, dict[str, dict[str, Any]]] = {}
     for mode in ("deterministic", "stochastic"):
-        for agent, (_, e) in by_agent.items():
-            per_seed = e.seeds(mode)
-            for domain, splits in per_seed.items():
-                scores.setdefault(mode, {}).setdefault(domain, {})[agent] = splits
+        for domain, by_agent in by_domain.items():
+            for agent, (_, e) in by_agent.items():
+                if domain in e.seeds(mode):
+                    scores.setdefault(mode, {}).setdefault(domain, {})[agent] = e.seeds(mode)[domain]
         scores[mode] = {d: _seedwise(by) for d, by in scores.get(mode, {}).items()}
-    domains = sorted({d for _, e in by_agent.values() for d in e.seeds("deterministic")})
-    chosen = {a: e for a, (_, e) in by_agent.items()}
-    found = leaderboard.entry_claims(chosen, domains) if claims.REFERENCE in by_agent else []
-    over_seeds = leaderboard.entry_claims(chosen, domains, draws=False) if claims.REFERENCE in by_agent else []
+    found: list[dict[str, Any]] = []
+    over_seeds: list[dict[str, Any]] = []
+    for domain, by_agent in sorted(by_domain.items()):
+        if claims.REFERENCE in by_agent:
+            chosen = {a: e for a, (_, e) in by_agent.items()}
+            found += leaderboard.entry_claims(chosen, [domain])
+            over_seeds += leaderboard.entry_claims(chosen, [domain], draws=False)
+    for listed in (found, over_seeds):
+        listed.sort(key=lambda c: (c["claim"], c["domain"], c["mode"]))
     return {
         "label": spec,
         "scores": {m: s for m, s in scores.items() if s},

@@ -445,11 +445,9 @@ def test_a_second_entry_of_an_agent_is_shown_and_the_claims_say_which_they_used(
     assert "**Claim 2, pybullet/double_pendulum (deterministic evaluation): " in readme
 
 
-def test_the_claims_of_a_board_of_per_engine_entries_take_each_domain_from_the_entry_that_has_it(boards, monkeypatch):
-    """The cross-sim board holds one run per engine, so each agent has one entry per domain: the claims must
-    cover every domain (once only the domains of one entry per agent were judged) and equal those of the
-    whole-run entries."""
-    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+def per_engine_entries(boards):
+    """CLAC's and SAC's smoke entries, whole and cut into one entry per domain (``sac-nchain``, ...), as a
+    board of one run per engine holds them."""
     board = boards / "smoke"
     whole = {a: leaderboard.Entry.model_validate_json((board / f"{a}.json").read_text()) for a in ("clac", "sac")}
 
@@ -461,7 +459,15 @@ def test_the_claims_of_a_board_of_per_engine_entries_take_each_domain_from_the_e
         return e.model_copy(update={**modes, "training": keep(e.training), "budget": keep(e.budget)})
 
     engines = ("nchain", "pybullet/double_pendulum")
-    split = {f"{a}-{d.split('/')[0]}": only(e, d) for a, e in whole.items() for d in engines}
+    return whole, {f"{a}-{d.split('/')[0]}": only(e, d) for a, e in whole.items() for d in engines}
+
+
+def test_the_claims_of_a_board_of_per_engine_entries_take_each_domain_from_the_entry_that_has_it(boards, monkeypatch):
+    """The cross-sim board holds one run per engine, so each agent has one entry per domain: the claims must
+    cover every domain (once only the domains of one entry per agent were judged) and equal those of the
+    whole-run entries."""
+    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    whole, split = per_engine_entries(boards)
     [(label, found)] = leaderboard.board_claims("smoke", split)
     [(_, expected)] = leaderboard.board_claims("smoke", whole)
     assert {(c["claim"], c["domain"], c["mode"]) for c in found} == {
@@ -680,6 +686,27 @@ def test_compare_judges_the_claims_of_both_sides_with_the_same_intervals():
     # and the comparison behind each verdict, both sides' numbers
     behind = "| 2 | d | deterministic | extreme gap (other - CLAC) | sac | 1 [0.5, 1.5] | supported | 1 [-0.5, 1.5] |"
     assert f"{behind} inconclusive |" in text
+
+
+def test_compare_reads_a_board_of_per_engine_entries_domain_by_domain(boards, monkeypatch):
+    """The cross-sim board has one entry per agent and engine: compare takes each domain from the entry that
+    has it (once: "two entries of agent 'sac'"), and refuses two entries of an agent on one domain."""
+    from bench import compare
+
+    whole, split = per_engine_entries(boards)
+    monkeypatch.setattr(leaderboard, "_checked", lambda *args: (dict(entries), []))
+    entries = whole
+    expected = compare._board_side(boards / "smoke", "", "whole")
+    entries = split
+    found = compare._board_side(boards / "smoke", "", "split")
+    assert set(found["scores"]["deterministic"]) == {"nchain", "pybullet/double_pendulum"}
+    assert json.dumps(found["scores"], sort_keys=True) == json.dumps(expected["scores"], sort_keys=True)
+    for key in ("claims", "claims_over_seeds"):
+        assert json.dumps(found[key], sort_keys=True) == json.dumps(expected[key], sort_keys=True)
+    assert {c["domain"] for c in found["claims"]} == {"nchain", "pybullet/double_pendulum"}
+    entries = {**split, "sac-again": split["sac-nchain"]}
+    with pytest.raises(ValueError, match="two entries of agent 'sac' on nchain \\(sac-again, sac-nchain\\)"):
+        compare._board_side(boards / "smoke", "", "twice")
 
 
 def test_compare_names_an_input_it_cannot_read(tmp_path):
