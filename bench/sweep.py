@@ -711,7 +711,8 @@ def figures(found: dict[str, Any], out_dir: Path, save: Callable[[Any, Any, Path
             ax.set_xlabel(f"{param} (factor of nominal)")
             ax.set_ylabel("mean return across seeds (95% CI)")
             ax.set_title(
-                f"{domain}: sweep over {param}\n(dashed: the line each agent breaks below; dotted: where it does)",
+                f"{domain}: sweep over {param}, deterministic evaluation\n"
+                "(dashed: the line each agent breaks below; dotted: where it does)",
                 fontsize=10,
             )
             written.append(save(fig, ax, out_dir / f"{slug}-sweep-{param}.png"))
