@@ -107,7 +107,7 @@ def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
                 nominal.setdefault((mode, e["domain"], e["agent"]), {}).setdefault(e["seed"], {})[e["idx"]] = e[
                     "return"
                 ]
-    return sweep.curves(data["sweep_episodes"], nominal)
+    return sweep.curves(data["sweep_episodes"], nominal, reference=claims.REFERENCE)
 
 
 def figures(data: dict[str, Any], run_dir: Path, swept: dict[str, Any] | None = None) -> list[Path]:

@@ -551,16 +551,86 @@ def _breaking(
     return float(nominal_means.mean()), NOMINAL_FROM_TRAIN, found_points
 
 
+def _kept_of(means: np.ndarray, at: int) -> np.ndarray:
+    """Each point's mean over the mean at point ``at`` (the nominal), along the last axis; NaN where the
+    nominal mean is not positive (a ratio of returns then means nothing)."""
+    nominal = means[..., at : at + 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(nominal > 0, means / np.where(nominal > 0, nominal, 1.0), np.nan)
+
+
+def kept(grids: Sequence[np.ndarray], at: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """For each ``[seeds, points, episodes]`` grid (the same seeds and starts in each: one per agent), each
+    point's retention, the ratio of its mean return to the mean at point ``at`` (the 1.0 point), with its
+    95% interval, as ``(kept, low, high)`` arrays over the points.
+
+    The ratio is of means over seeds and starts (not a mean of per-seed ratios, which a failed seed's small
+    nominal would blow up). Every grid is resampled with the same seed and start indices
+    (:func:`bench.scoring.two_way_resamples`), so a difference of two agents' retentions computed from the
+    returned resamples is paired; :func:`kept_difference` does that."""
+    return [(est, *scoring.percentile_interval(res)) for est, res in _kept_resamples(grids, at)]
+
+
+def _kept_resamples(grids: Sequence[np.ndarray], at: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    n, _, m = grids[0].shape
+    seeds, (episodes,) = scoring.two_way_resamples(n, [m])
+    out = []
+    for grid in grids:
+        # [reps, seeds, episodes, points]: the advanced indices come first, the sliced points axis last
+        means = grid[seeds[:, :, None], :, episodes[:, None, :]].mean(axis=(1, 2))
+        out.append((_kept_of(grid.mean(axis=(0, 2)), at), _kept_of(means, at)))
+    return out
+
+
+def kept_difference(grid: np.ndarray, reference: np.ndarray, at: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per point, ``grid``'s retention minus ``reference``'s (:func:`kept`; the same seeds and starts, paired)
+    and the difference's 95% interval, as ``(difference, low, high)`` arrays over the points."""
+    (a, a_res), (r, r_res) = _kept_resamples([grid, reference], at)
+    return (a - r, *scoring.percentile_interval(a_res - r_res))
+
+
+def _versus(
+    out: dict[str, Any],
+    one_d: dict[tuple[str, str, str, str], tuple[list[float], list[dict[int, dict[int, float]]]]],
+    reference: str,
+) -> None:
+    """Each 1-D curve's points get ``versus``: the agent's retention minus ``reference``'s, on the seeds and
+    starts both have (common random numbers: seed k and start i are the same for every agent)."""
+    for (mode, domain, agent, param), (factors, by_seed) in one_d.items():
+        theirs = one_d.get((mode, domain, reference, param))
+        if agent == reference or theirs is None or theirs[0] != factors or 1.0 not in factors:
+            continue
+        seeds = sorted(set.intersection(*(set(s) for s in by_seed + theirs[1])))
+        both = _rectangle(by_seed + theirs[1], seeds)
+        if both is None:
+            continue
+        at, n = factors.index(1.0), len(factors)
+        difference, low, high = kept_difference(both[:, :n, :], both[:, n:, :], at)
+        for k, point in enumerate(out[mode][domain][agent]["1d"][param]["points"]):
+            point["versus"] = {
+                "agent": reference,
+                "difference": float(difference[k]),
+                "ci_low": float(low[k]),
+                "ci_high": float(high[k]),
+                "n_seeds": len(seeds),
+                "episodes": both.shape[2],
+            }
+
+
 def curves(
     rows: list[dict[str, Any]],
     nominal: dict[tuple[str, str, str], dict[int, dict[int, float]]],
     fraction: float = FRACTION,
+    reference: str | None = None,
 ) -> dict[str, Any]:
     """``{mode: {domain: {agent: {"1d": {param: {...}}, "2d": {"p,q": {...}}}}}}`` from stored sweep episodes
     (joined with their jobs: domain, agent, seed; ``idx`` the episode's start, the same at every point) and
     ``nominal`` (``{(mode, domain, agent): {seed: {train-split draw: return}}}``). A 1-D curve has its points
     (factor, mean, CI, seeds, episodes per seed) and breaking points; a 2-D grid its points. Intervals
-    resample seeds and episodes (and the nominal's draws) together: every seed and point shares the starts."""
+    resample seeds and episodes (and the nominal's draws) together: every seed and point shares the starts.
+    A 1-D curve with a 1.0 point also gives each point's ``kept`` (:func:`kept`, with its interval) and, for
+    every agent but ``reference`` where that agent has the same curve, ``versus``: the difference of the two
+    retentions, paired by seed and start."""
     by: dict[tuple, dict[str, dict[int, dict[int, float]]]] = defaultdict(
         lambda: defaultdict(lambda: defaultdict(dict))
     )
@@ -568,6 +638,7 @@ def curves(
         if r["return"] is not None:
             by[(r["mode"], r["domain"], r["agent"])][r["point"]][r["seed"]][r["idx"]] = r["return"]
     out: dict[str, Any] = {}
+    one_d: dict[tuple[str, str, str, str], tuple[list[float], list[dict[int, dict[int, float]]]]] = {}
     for (mode, domain, agent), by_point in sorted(by.items()):
         cell = out.setdefault(mode, {}).setdefault(domain, {}).setdefault(agent, {})
         groups: dict[tuple[str, ...], list[tuple[dict[str, float], dict[int, dict[int, float]]]]] = defaultdict(list)
@@ -604,13 +675,22 @@ def curves(
                 entry: dict[str, Any] = {"points": [{"factor": p["factors"][param], **p} for p in summary]}
                 factors = [pt[param] for pt, _ in found]
                 if len(found) > 1 and common:
-                    reference = _breaking(factors, found, common, nominal.get((mode, domain, agent), {}), fraction)
-                    if reference is not None:
-                        entry["nominal"], entry["nominal_from"], entry["breaking"] = reference
+                    line = _breaking(factors, found, common, nominal.get((mode, domain, agent), {}), fraction)
+                    if line is not None:
+                        entry["nominal"], entry["nominal_from"], entry["breaking"] = line
                         entry["fraction"] = fraction
+                    grid = _rectangle([seeds for _, seeds in found], common)
+                    if 1.0 in factors and grid is not None:
+                        ((value, low, high),) = kept([grid], factors.index(1.0))
+                        for k, point in enumerate(entry["points"]):
+                            point |= {"kept": float(value[k]), "kept_ci_low": float(low[k])}
+                            point["kept_ci_high"] = float(high[k])
+                        one_d[(mode, domain, agent, param)] = (factors, [seeds for _, seeds in found])
                 cell.setdefault("1d", {})[param] = entry
             else:
                 cell.setdefault("2d", {})[",".join(params)] = {"params": list(params), "points": summary}
+    if reference is not None:
+        _versus(out, one_d, reference)
     return out
 
 
@@ -657,9 +737,59 @@ def markdown(found: dict[str, Any], mode: str = "deterministic") -> list[str]:
                             f"{factor_text(b['ci_high'], lo, hi)}]"
                         )
                     lines.append(f"| {agent} | {param} | {curve['nominal']:.1f} | {shown[0]} | {shown[1]} |")
+        lines += _kept_table(domain, agents, params)
         grids = sorted({g for cell in agents.values() for g in cell.get("2d", {})})
         if grids:
             lines += ["", f"2-D grids of {domain}: " + "; ".join(g.replace(",", " x ") for g in grids) + "."]
+    return lines
+
+
+def _kept_table(domain: str, agents: dict[str, Any], params: list[str]) -> list[str]:
+    """At each end of every 1-D range, each agent's retention and, where it has one, its paired difference
+    with the reference agent (the ``versus`` of :func:`curves`)."""
+    paired = {
+        p["versus"]["agent"]
+        for cell in agents.values()
+        for curve in cell.get("1d", {}).values()
+        for p in curve["points"]
+        if "versus" in p
+    }
+    if len(paired) != 1:
+        return []
+    (reference,) = paired
+    others = [a for a in agents if a != reference]
+    header = ["parameter", "factor", reference]
+    for a in others:
+        header += [a, f"{a} - {reference}"]
+    lines = [
+        "",
+        f"### {domain}: kept at the ends of each range, paired against {reference}",
+        "",
+        "Each agent's mean return at the factor over its mean at 1.0 (the same seeds and starts) [95% CI over "
+        f"seeds and starts]; `a - {reference}`: the difference of the two agents' ratios, paired by seed and start "
+        "(every agent's seed k and start i are the same).",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+    ]
+
+    def ratio(v: float, lo: float, hi: float, sign: str = "") -> str:
+        return f"{v:{sign}.2f} [{lo:{sign}.2f}, {hi:{sign}.2f}]" if math.isfinite(v) else "n/a"
+
+    for param in params:
+        curve = agents.get(reference, {}).get("1d", {}).get(param)
+        if curve is None or "kept" not in curve["points"][0]:
+            continue
+        for end in (0, -1):
+            point = curve["points"][end]
+            row = [param, f"{point['factor']:g}", ratio(point["kept"], point["kept_ci_low"], point["kept_ci_high"])]
+            for a in others:
+                theirs = agents[a].get("1d", {}).get(param, {}).get("points", [])
+                mine = theirs[end] if theirs and theirs[end]["factor"] == point["factor"] else {}
+                row.append(ratio(mine["kept"], mine["kept_ci_low"], mine["kept_ci_high"]) if "kept" in mine else "n/a")
+                v = mine.get("versus")
+                row.append(ratio(v["difference"], v["ci_low"], v["ci_high"], "+") if v else "n/a")
+            lines.append("| " + " | ".join(row) + " |")
     return lines
 
 

@@ -56,8 +56,16 @@ def test_a_1d_and_a_2d_sweep_give_curves_heatmaps_breaking_points_and_json(fresh
     figures = {p.name for p in (fresh / "figures").iterdir()}
     assert {"pybullet-double_pendulum-sweep-gravity.png", "pybullet-double_pendulum-sweep-force.png"} <= figures
     assert "pybullet-double_pendulum-sweep-gravity-pole2_mass-sac.png" in figures
+    assert all("kept" in p for p in gravity["points"]) and gravity["points"][1]["kept"] == 1.0  # its own nominal
+    versus = gravity["points"][0]["versus"]  # sac against clac, on the same seeds and starts
+    assert versus["agent"] == "clac" and versus["n_seeds"] == 2 and versus["ci_low"] <= versus["ci_high"]
+    clac = report["sweeps"]["deterministic"]["pybullet/double_pendulum"]["clac"]["1d"]["gravity"]
+    assert versus["difference"] == pytest.approx(gravity["points"][0]["kept"] - clac["points"][0]["kept"])
+    assert "versus" not in clac["points"][0]
     md = (fresh / "report.md").read_text()
     assert "### pybullet/double_pendulum: breaking points" in md and "| sac | gravity |" in md
+    assert "### pybullet/double_pendulum: kept at the ends of each range, paired against clac" in md
+    assert "| parameter | factor | clac | sac | sac - clac |" in md
     sampled = md.split("## Sweeps (stochastic evaluation)")  # the sampled actions' breaking points too
     assert len(sampled) == 2 and "| sac | gravity |" in sampled[1]
     csv_path = tmp_path / "sweep.csv"
@@ -205,6 +213,42 @@ def test_a_curve_is_judged_against_its_own_nominal_point_else_the_train_split():
     assert (other["nominal"], other["nominal_from"]) == (400.0, sweep.NOMINAL_FROM_TRAIN)
     assert other["breaking"]["above"]["factor"] == 1.5  # 100 < 200: below the train split's line already
     assert "breaking" not in sweep.curves(rows([0.5, 1.5]), {})["deterministic"]["d"]["a"]["1d"]["force"]
+
+
+def test_what_a_policy_keeps_is_a_ratio_of_means_on_its_own_resamples_by_hand():
+    """Seed 0 goes 100 to 50 at 0.5, seed 1 (its nominal 300) to 0: kept is (50 + 0) / (100 + 300), not the
+    mean of the seeds' ratios (0.25). A policy that loses exactly half from every seed and start keeps 0.5 in
+    every resample: numerator and denominator are resampled together."""
+    grid = np.array([[[50.0], [100.0], [100.0]], [[0.0], [300.0], [300.0]]])  # [seeds, points, episodes]
+    ((value, low, high),) = sweep.kept([grid], 1)
+    assert value.tolist() == [0.125, 1.0, 1.0]
+    assert low[0] < 0.125 < high[0] and low[1] == high[1] == 1.0
+    levels = np.array([[[40.0, 160.0]], [[90.0, 10.0]], [[300.0, 70.0]]])  # three seeds, two starts, at 1.0
+    half = np.concatenate([levels * 0.5, levels], axis=1)
+    ((value, low, high),) = sweep.kept([half], 1)
+    assert value[0] == low[0] == high[0] == 0.5
+
+
+def test_the_difference_of_two_agents_retention_is_paired_by_seed_and_start_by_hand():
+    """Both agents keep 20% from seed 0 and all of it from seed 1: each one's retention is uncertain (which
+    seeds a resample draws), their difference is not (the same seeds for both, every resample 0)."""
+    rows = [
+        {"mode": "deterministic", "domain": "d", "agent": agent, "seed": s, "point": json.dumps({"force": f}),
+         "idx": i, "return": (100.0 + 10 * i) * (0.2 if s == 0 and f == 0.5 else 1.0)}
+        for agent in ("ref", "other")
+        for s in (0, 1)
+        for i in (0, 1)
+        for f in (0.5, 1.0)
+    ]  # fmt: skip
+    found = sweep.curves(rows, {}, reference="ref")["deterministic"]["d"]
+    other, ref = found["other"]["1d"]["force"]["points"][0], found["ref"]["1d"]["force"]["points"][0]
+    assert other["kept"] == ref["kept"] == pytest.approx(0.6)  # (0.2 + 1) / 2 of equal nominals
+    assert other["kept_ci_low"] < 0.6 < other["kept_ci_high"]  # seeds drawn both 0 or both 1 in some resamples
+    assert other["versus"] == {"agent": "ref", "difference": 0.0, "ci_low": 0.0, "ci_high": 0.0, "n_seeds": 2,
+                               "episodes": 2}  # fmt: skip
+    assert "versus" not in ref
+    # without a reference no pairing is made; the retention is still there
+    assert "versus" not in sweep.curves(rows, {})["deterministic"]["d"]["other"]["1d"]["force"]["points"][0]
 
 
 def test_a_killed_sweep_whose_points_share_no_seed_is_scored_point_by_point():
