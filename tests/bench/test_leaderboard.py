@@ -688,6 +688,37 @@ def test_compare_judges_the_claims_of_both_sides_with_the_same_intervals():
     assert f"{behind} inconclusive |" in text
 
 
+def test_a_board_of_one_entry_per_agent_and_engine_puts_the_engines_claims_side_by_side(boards, monkeypatch):
+    """The cross-sim board's shape: CLAC's and SAC's pendulum on two engines, each engine its own entries (here
+    the PyBullet entries' numbers relabelled as a second engine). Its pages judge both engines and set them
+    side by side, as report.md does for one run of both."""
+    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    _, split = per_engine_entries(boards)
+    pendulum = "pybullet/double_pendulum"
+
+    def as_engine(e, domain):
+        def move(by_domain):
+            return {domain: by_domain[pendulum]}
+
+        modes = {k: {m: move(v) for m, v in getattr(e, k).items()} for k in ("per_seed", "scores", "episodes")}
+        return e.model_copy(update={**modes, "training": move(e.training), "budget": move(e.budget)})
+
+    entries = {f"{a}-pybullet": split[f"{a}-pybullet"] for a in ("clac", "sac")}
+    entries |= {
+        f"{a}-mujoco": as_engine(e, "mujoco/double_pendulum")
+        for a, e in (("clac", entries["clac-pybullet"]), ("sac", entries["sac-pybullet"]))
+    }
+    [(label, found)] = leaderboard.board_claims("smoke", entries)
+    assert {c["domain"] for c in found} == {pendulum, "mujoco/double_pendulum"}
+    groups = claims.across_engines(found)
+    assert {(g["claim"], g["mode"]) for g in groups} == {(2, "deterministic"), (2, "stochastic"), (3, "training")}
+    assert all(g["engines"] == ["mujoco", "pybullet"] and g["summary"].startswith("the engines agree") for g in groups)
+    view = leaderboard.board("smoke", entries, "extreme.iqm", {}, not_run=[], found_claims=[(label, found)])
+    text = leaderboard.markdown(view)
+    assert "### The claims across engines" in text and "| quantity | versus | mujoco | pybullet |" in text
+    assert "across engines</h3>" in leaderboard.page(view)
+
+
 def test_compare_reads_a_board_of_per_engine_entries_domain_by_domain(boards, monkeypatch):
     """The cross-sim board has one entry per agent and engine: compare takes each domain from the entry that
     has it (once: "two entries of agent 'sac'"), and refuses two entries of an agent on one domain."""
