@@ -279,26 +279,48 @@ def test_the_committed_boards_verify():
     assert all(leaderboard.carries_policies(e) for e in entries.values())
     assert all(e.overrides["scale"] == 1.0 for e in entries.values())
     assert all((e.trainer, e.precision) == ("population", "fp32") for e in entries.values())  # the default trainer
-    result = cli("leaderboard", "verify", "paper", "--boards", str(root))
+    # the pendulum at the paper's budget (20 seeds x 50K steps): bf16 entries made before entries carried
+    # policies (their run is gone) beside the fp32 replication's, which re-run (one draw per split: CI time)
+    result = cli("leaderboard", "verify", "paper", "--boards", str(root), "--sample", "1")
     assert result.returncode == 0, result.stderr
-    assert "3 unverified" in result.stderr  # made before entries carried policies, and the run is gone
-    paper, _ = leaderboard.read_board(root, "paper")  # the pendulum at the paper's budget: 20 seeds x 50K steps
-    assert sorted(paper) == ["clac", "mirl", "sac"]
-    for entry in paper.values():
+    assert "3 unverified" in result.stderr
+    for name in ("clac-fp32", "mirl-fp32", "sac-fp32"):
+        assert re.search(rf"{name}: \d+ episodes re-run from its policies gave the stored returns", result.stderr)
+    paper, _ = leaderboard.read_board(root, "paper")
+    assert sorted(paper) == ["clac", "clac-fp32", "mirl", "mirl-fp32", "sac", "sac-fp32"]
+    for name, entry in paper.items():
         assert entry.budget == {"pybullet/double_pendulum": 50_000} and entry.overrides["scale"] == 1.0
-        assert (entry.trainer, entry.precision) == ("population", "bf16")
-        assert entry.schema_version == 1  # read into the mode level: the same numbers under "deterministic" and
-        assert sorted(entry.per_seed) == ["deterministic", "stochastic"]  # "stochastic"
+        fp32 = name.endswith("-fp32")
+        assert (entry.trainer, entry.precision) == ("population", "fp32" if fp32 else "bf16")
+        assert leaderboard.carries_policies(entry) == fp32 and entry.schema_version == (3 if fp32 else 1)
+        assert sorted(entry.per_seed) == ["deterministic", "stochastic"]  # schema 1 read into the mode level
         for per_seed in (entry.seeds("deterministic"), entry.seeds("stochastic")):
             assert {split: len(seeds) for split, seeds in per_seed["pybullet/double_pendulum"].items()} == {
                 "train": 20,
                 "random": 20,
                 "extreme": 20,
             }
+    assert set(paper["clac-fp32"].sweeps["deterministic"]["pybullet/double_pendulum"]) >= {
+        json.dumps({p: 0.5}, separators=(",", ":")) for p in ("force", "gravity", "pole1_mass", "pole2_mass")
+    }
     readme = (root / "paper" / "README.md").read_text()
     assert readme.count("Not run: no entry has results") == 2  # the N-chain and Ant
     assert "## Unverified entries" in readme and readme.count("| on trust |") == 3
-    assert "**Claim 2, " not in readme  # no claims from entries taken on trust (docs/results.md keeps the record)
+    # the claims come from the verified fp32 entries only (docs/results.md keeps the bf16 record)
+    assert "(entries clac-fp32 (clac), mirl-fp32 (mirl), sac-fp32 (sac); population, fp32)" in readme
+    assert "| clac-fp32 | force | 0.5 to 1.5 | 0.56 [0.524, 0.617] |" in readme  # CLAC's breaking point
+    # the cross-sim board's PyBullet column is the same run: its entries pass the data checks, and their
+    # policies and episodes are the paper board's byte for byte, so the re-run above covers them too
+    cross, unreadable = leaderboard.read_board(root, "cross-sim")
+    held, problems = leaderboard._checked("cross-sim", leaderboard.official_resolved("cross-sim"), cross, unreadable)
+    assert problems == {} and sorted(held) == ["clac-pybullet-fp32", "mirl-pybullet-fp32", "sac-pybullet-fp32"]
+    for agent in ("clac", "mirl", "sac"):
+        mine, theirs = held[f"{agent}-pybullet-fp32"], paper[f"{agent}-fp32"]
+        assert (mine.episodes, mine.per_seed, mine.sweeps) == (theirs.episodes, theirs.per_seed, theirs.sweeps)
+        assert (root / "cross-sim" / mine.policies.file).read_bytes() == (
+            root / "paper" / theirs.policies.file
+        ).read_bytes()
+        assert mine.policies.sha256 == theirs.policies.sha256
 
 
 def rewrite(path, change):
