@@ -2,6 +2,7 @@
 
 import json
 import os
+import random
 import re
 import shutil
 import sqlite3
@@ -280,14 +281,15 @@ def test_the_committed_boards_verify():
     assert all(e.overrides["scale"] == 1.0 for e in entries.values())
     assert all((e.trainer, e.precision) == ("population", "fp32") for e in entries.values())  # the default trainer
     # the pendulum at the paper's budget (20 seeds x 50K steps): bf16 entries made before entries carried
-    # policies (their run is gone) beside the fp32 replication's, which re-run (one draw per split: CI time)
-    result = cli("leaderboard", "verify", "paper", "--boards", str(root), "--sample", "1")
-    assert result.returncode == 0, result.stderr
-    assert "3 unverified" in result.stderr
-    for name in ("clac-fp32", "mirl-fp32", "sac-fp32"):
-        assert re.search(rf"{name}: \d+ episodes re-run from its policies gave the stored returns", result.stderr)
-    paper, _ = leaderboard.read_board(root, "paper")
-    assert sorted(paper) == ["clac", "clac-fp32", "mirl", "mirl-fp32", "sac", "sac-fp32"]
+    # policies (their run is gone) beside the fp32 replication's. Every entry passes the data checks (each
+    # number recomputed from its episodes, the policies' digest); one entry's policies are re-run here, one
+    # draw per split (a 1,000-step episode each: CI time), which catches a change in evaluation that would
+    # break the committed numbers. `bench leaderboard verify paper` re-runs all three (docs/results.md).
+    read, unreadable = leaderboard.read_board(root, "paper")
+    paper, problems = leaderboard._checked("paper", leaderboard.official_resolved("paper"), read, unreadable)
+    assert problems == {} and sorted(paper) == ["clac", "clac-fp32", "mirl", "mirl-fp32", "sac", "sac-fp32"]
+    again = leaderboard.rerun(root / "paper", paper["clac-fp32"], 1, random.Random(0))
+    assert again.problems == [] and again.episodes >= 20 * 3 * 2  # every seed, split and mode
     for name, entry in paper.items():
         assert entry.budget == {"pybullet/double_pendulum": 50_000} and entry.overrides["scale"] == 1.0
         fp32 = name.endswith("-fp32")
