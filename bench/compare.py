@@ -89,15 +89,12 @@ def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
                 if domain in e.seeds(mode):
                     scores.setdefault(mode, {}).setdefault(domain, {})[agent] = e.seeds(mode)[domain]
         scores[mode] = {d: _seedwise(by) for d, by in scores.get(mode, {}).items()}
-    found: list[dict[str, Any]] = []
-    over_seeds: list[dict[str, Any]] = []
-    for domain, by_agent in sorted(by_domain.items()):
-        if claims.REFERENCE in by_agent:
-            chosen = {a: e for a, (_, e) in by_agent.items()}
-            found += leaderboard.entry_claims(chosen, [domain])
-            over_seeds += leaderboard.entry_claims(chosen, [domain], draws=False)
-    for listed in (found, over_seeds):
-        listed.sort(key=lambda c: (c["claim"], c["domain"], c["mode"]))
+    judged = {
+        domain: {a: e for a, (_, e) in by_agent.items()}
+        for domain, by_agent in sorted(by_domain.items())
+        if claims.REFERENCE in by_agent
+    }
+    found, over_seeds = leaderboard.domain_claims(judged), leaderboard.domain_claims(judged, draws=False)
     return {
         "label": spec,
         "scores": {m: s for m, s in scores.items() if s},

@@ -1427,6 +1427,13 @@ def entry_claims(by_agent: dict[str, Entry], domains: list[str], draws: bool = T
     return claims.from_entries(per_seed, {a: e.training for a, e in by_agent.items()}, domains, episodes)
 
 
+def domain_claims(by_domain: dict[str, dict[str, Entry]], draws: bool = True) -> list[dict[str, Any]]:
+    """:func:`entry_claims` of each domain from the entries chosen for it (``{domain: {agent: entry}}``; a board
+    of per-engine entries chooses per domain), in the order :func:`bench.claims.from_entries` gives."""
+    found = [c for domain, chosen in by_domain.items() for c in entry_claims(chosen, [domain], draws)]
+    return sorted(found, key=lambda c: (c["claim"], c["domain"], c["mode"]))
+
+
 def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[dict[str, Any]]]]:
     """On a paper suite's board, the paper's claims computed from the built-in agents' entries that carry
     policies (an unverified entry takes no part), one set per (trainer, precision) that has an entry of CLAC
@@ -1444,16 +1451,17 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
             groups.setdefault((e.trainer, e.precision), {}).setdefault(e.agent.name, []).append((name, e))
     out = []
     for (trainer, precision), by_agent in sorted(groups.items()):
-        found: list[dict[str, Any]] = []
+        by_domain: dict[str, dict[str, Entry]] = {}
         used: dict[str, list[str]] = {a: [] for a in by_agent}
         for domain in domains_of({n: e for items in by_agent.values() for n, e in items}):
             chosen = {a: c for a, items in by_agent.items() if (c := _claims_choice(items, domain)) is not None}
             if claims.REFERENCE not in chosen or not set(claims.OTHERS) & set(chosen):
                 continue
             for a, (n, _) in chosen.items():
-                used[a] += [] if n in used[a] else [n]
-            found += entry_claims({a: e for a, (_, e) in chosen.items()}, [domain])
-        if not found:
+                if n not in used[a]:
+                    used[a].append(n)
+            by_domain[domain] = {a: e for a, (_, e) in chosen.items()}
+        if not by_domain:
             continue
         label = ", ".join(f"{' + '.join(names)} ({a})" for a, names in sorted(used.items()) if names)
         label += f"; {trainer}, {precision}"
@@ -1464,8 +1472,7 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
             for a, names in unused.items()
             if names
         ]
-        found.sort(key=lambda c: (c["claim"], c["domain"], c["mode"]))
-        out.append((label + "".join(f"; {n}" for n in notes), found))
+        out.append((label + "".join(f"; {n}" for n in notes), domain_claims(by_domain)))
     return out
 
 

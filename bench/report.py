@@ -95,7 +95,8 @@ def _effects_by_mode(data: dict[str, Any]) -> dict[str, dict[str, Any]]:
 
 
 def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
-    """The run's sweeps scored (:func:`bench.sweep.curves`), each agent's nominal its train-split episodes."""
+    """The run's sweeps scored (:func:`bench.sweep.curves`): each curve's nominal its own 1.0 point, else the
+    agent's train-split episodes; each agent's retention paired against CLAC's where the run has CLAC."""
     from bench import sweep
 
     if not data.get("sweep_episodes"):

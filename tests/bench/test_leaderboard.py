@@ -469,19 +469,21 @@ def test_a_second_entry_of_an_agent_is_shown_and_the_claims_say_which_they_used(
     assert "**Claim 2, pybullet/double_pendulum (deterministic evaluation): " in readme
 
 
+def only(e, domain, as_domain=None):
+    """Entry ``e`` cut down to ``domain``'s results, filed under ``as_domain`` (default: the same name)."""
+
+    def keep(by_domain):
+        return {as_domain or d: v for d, v in by_domain.items() if d == domain}
+
+    modes = {k: {m: keep(v) for m, v in getattr(e, k).items()} for k in ("per_seed", "scores", "episodes")}
+    return e.model_copy(update={**modes, "training": keep(e.training), "budget": keep(e.budget)})
+
+
 def per_engine_entries(boards):
     """CLAC's and SAC's smoke entries, whole and cut into one entry per domain (``sac-nchain``, ...), as a
     board of one run per engine holds them."""
     board = boards / "smoke"
     whole = {a: leaderboard.Entry.model_validate_json((board / f"{a}.json").read_text()) for a in ("clac", "sac")}
-
-    def only(e, domain):
-        def keep(by_domain):
-            return {d: v for d, v in by_domain.items() if d == domain}
-
-        modes = {k: {m: keep(v) for m, v in getattr(e, k).items()} for k in ("per_seed", "scores", "episodes")}
-        return e.model_copy(update={**modes, "training": keep(e.training), "budget": keep(e.budget)})
-
     engines = ("nchain", "pybullet/double_pendulum")
     return whole, {f"{a}-{d.split('/')[0]}": only(e, d) for a, e in whole.items() for d in engines}
 
@@ -719,21 +721,11 @@ def test_a_board_of_one_entry_per_agent_and_engine_puts_the_engines_claims_side_
     monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
     _, split = per_engine_entries(boards)
     pendulum = "pybullet/double_pendulum"
-
-    def as_engine(e, domain):
-        def move(by_domain):
-            return {domain: by_domain[pendulum]}
-
-        modes = {k: {m: move(v) for m, v in getattr(e, k).items()} for k in ("per_seed", "scores", "episodes")}
-        return e.model_copy(update={**modes, "training": move(e.training), "budget": move(e.budget)})
-
     entries = {f"{a}-pybullet": split[f"{a}-pybullet"] for a in ("clac", "sac")}
-    entries |= {
-        f"{a}-mujoco": as_engine(e, "mujoco/double_pendulum")
-        for a, e in (("clac", entries["clac-pybullet"]), ("sac", entries["sac-pybullet"]))
-    }
+    mujoco = "mujoco/double_pendulum"  # the PyBullet numbers relabelled as a second engine
+    entries |= {f"{a}-mujoco": only(split[f"{a}-pybullet"], pendulum, mujoco) for a in ("clac", "sac")}
     [(label, found)] = leaderboard.board_claims("smoke", entries)
-    assert {c["domain"] for c in found} == {pendulum, "mujoco/double_pendulum"}
+    assert {c["domain"] for c in found} == {pendulum, mujoco}
     groups = claims.across_engines(found)
     assert {(g["claim"], g["mode"]) for g in groups} == {(2, "deterministic"), (2, "stochastic"), (3, "training")}
     assert all(g["engines"] == ["mujoco", "pybullet"] and g["summary"].startswith("the engines agree") for g in groups)
