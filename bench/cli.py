@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sqlite3
 import sys
 from pathlib import Path
@@ -27,6 +28,23 @@ app = typer.Typer(
 def _console(stderr: bool = False) -> Console:
     """A console that prints text as given: names, paths and messages from users are never read as markup."""
     return Console(stderr=stderr, markup=False, highlight=False)
+
+
+def strict_json(value: object) -> str:
+    """``value`` as strict JSON (RFC 8259, what ``JSON.parse``, jq and pandas read): every NaN or infinity is written
+    as ``null``. A null breaking point lies beyond the swept range on its side; a null estimate or interval has no
+    value (a ratio to a nominal return that is not positive, a score of no episodes)."""
+
+    def finite(v: object) -> object:
+        if isinstance(v, dict):
+            return {k: finite(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [finite(x) for x in v]
+        if isinstance(v, float) and not math.isfinite(v):  # numpy's float64 is a float
+            return None
+        return v
+
+    return json.dumps(finite(value), indent=2, allow_nan=False)
 
 
 def _fmt(value: float | list[float]) -> str:
@@ -86,7 +104,7 @@ def domains_command(
             }
             for d, desc in described.items()
         }
-        typer.echo(json.dumps(out, indent=2))
+        typer.echo(strict_json(out))
         return
     console = _console()
     for d, desc in described.items():
@@ -167,7 +185,7 @@ def suites_command(
             },
         }
     if as_json:
-        typer.echo(json.dumps(described, indent=2))
+        typer.echo(strict_json(described))
         return
     table = Table(title="suites (bench run --suite NAME, or a path to your own TOML)", title_justify="left")
     for column in ("suite", "domains: steps x seeds", "agents", "description"):
@@ -309,7 +327,7 @@ def report_command(
     if sweep_csv is not None:
         report.export_sweep_csv(run_dir, sweep_csv)
     if as_json:
-        typer.echo(json.dumps(scores, indent=2))
+        typer.echo(strict_json(scores))
     else:
         _console().print(f"wrote {run_dir / 'report.md'} and {run_dir / 'figures'}")
 
@@ -367,7 +385,7 @@ def compare_command(
     result = compare.compare(compare.load_side(a), compare.load_side(b))
     if not result["rows"]:
         raise ValueError(f"{a!r} and {b!r} have no domain, agent and split in common to compare")
-    typer.echo(json.dumps(result, indent=2) if as_json else compare.markdown(result))
+    typer.echo(strict_json(result) if as_json else compare.markdown(result))
 
 
 @app.command("submit")

@@ -26,6 +26,11 @@ def fresh(run_dir, tmp_path):
     return shutil.copytree(run_dir, tmp_path / run_dir.name)
 
 
+def strict_json(text):
+    """JSON as a strict parser reads it: ``NaN`` and ``Infinity`` are not JSON."""
+    return json.loads(text, parse_constant=lambda constant: pytest.fail(f"{constant} in --json's output"))
+
+
 def stored(path):
     db = sqlite3.connect(path / "results.sqlite")
     try:
@@ -42,7 +47,7 @@ def test_a_1d_and_a_2d_sweep_give_curves_heatmaps_breaking_points_and_json(fresh
     assert len(stored(fresh)) == 2 * 2 * 5 * 2 * 2
     two = cli("sweep", str(fresh), "--param", "gravity=0.9,1.1", "--param", "pole2_mass=0.9,1.1", "--grid")
     assert two.returncode == 0, two.stderr
-    report = json.loads(cli("report", str(fresh), "--json").stdout)
+    report = strict_json(cli("report", str(fresh), "--json").stdout)
     pendulum = report["sweeps"]["deterministic"]["pybullet/double_pendulum"]["sac"]
     gravity = pendulum["1d"]["gravity"]
     assert [p["factor"] for p in gravity["points"]] == [0.5, 1.0, 1.5]
@@ -50,6 +55,15 @@ def test_a_1d_and_a_2d_sweep_give_curves_heatmaps_breaking_points_and_json(fresh
         p["n_seeds"] == 2 and p["episodes"] == 2 and p["ci_low"] <= p["mean"] <= p["ci_high"] for p in gravity["points"]
     )
     assert set(gravity["breaking"]) == {"below", "above"} and gravity["fraction"] == 0.5
+    # a smoke run's policies at 0.5-1.5: some curve's side never falls below the line; beyond the range is null
+    ends = [
+        b[key]
+        for agent in report["sweeps"]["deterministic"]["pybullet/double_pendulum"].values()
+        for curve in agent["1d"].values()
+        for b in curve["breaking"].values()
+        for key in ("factor", "ci_low", "ci_high")
+    ]
+    assert None in ends and all(e is None or 0.5 <= e <= 1.5 for e in ends)
     grid = pendulum["2d"]["gravity,pole2_mass"]
     assert len(grid["points"]) == 4 and grid["points"][0]["episodes"] == 5  # the default episodes per point
     assert "nchain" not in report["sweeps"]["deterministic"]
@@ -375,3 +389,18 @@ def test_a_board_entry_is_swept_without_its_run_and_gives_the_runs_numbers(fresh
 def test_a_heatmap_cell_is_centred_on_its_grid_point():
     assert sweep._edges([0.5, 0.75, 1.0]).tolist() == [0.375, 0.625, 0.875, 1.125]
     assert sweep._edges([0.5, 1.0, 2.0]).tolist() == [0.25, 0.75, 1.5, 2.5]  # uneven: midway between neighbours
+
+
+def test_json_output_writes_nan_and_infinities_as_null():
+    from bench.cli import strict_json as dumps
+
+    value = {
+        "breaking": {"below": {"factor": -math.inf, "ci_low": np.float64("-inf"), "ci_high": 0.62}},
+        "points": [{"kept": math.nan, "n_seeds": 3}, {"kept": 1.0, "n_seeds": 3}],
+        "range": (0.5, math.inf),
+    }
+    assert strict_json(dumps(value)) == {
+        "breaking": {"below": {"factor": None, "ci_low": None, "ci_high": 0.62}},
+        "points": [{"kept": None, "n_seeds": 3}, {"kept": 1.0, "n_seeds": 3}],
+        "range": [0.5, None],
+    }
