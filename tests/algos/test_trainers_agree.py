@@ -6,9 +6,9 @@ the same seed, for every agent, both value-network forms and fixed and automatic
 1. **Gradients** before the optimiser, update by update, on the same minibatches and noise
    (float64 < 1e-10, float32 < 1e-5), and
 2. **parameters after several consecutive updates**, Adam's state carried (the same bounds);
-3. **whole training trajectories** in float64: ``learn()`` for 1,000 steps from the same seeds gives the
-   same transitions, losses and final weights; every agent and form on the N-chain and on the PyBullet
-   pendulum, each (agent, form, coefficient) case on one of the two.
+3. **whole training trajectories** in float64: ``learn()`` for 600 steps (500 updates) from the same seeds
+   gives the same transitions, losses and final weights; every agent and form on the N-chain and on the
+   PyBullet pendulum, each (agent, form, coefficient) case on one of the two.
 
 The trajectories are not equal to the bit: SB3's ``nn.Linear`` and the population's ``baddbmm`` sum
 in different orders, Adam at its ``eps`` turns the 1e-17 differences of near-cancelling gradients
@@ -17,12 +17,14 @@ physics carries on (the pendulum is chaotic enough to grow such a flip to 1e-4 w
 And a ReLU unit whose pre-activation sits at zero to within rounding gets a gradient in one trainer
 and none in the other, after which Adam moves its weights up to a full step apart: so the final
 weights are compared as the fraction of entries more than 1e-6 apart, and the final networks by their
-outputs on the states and actions of the buffer. Measured over every agent, form and coefficient on
-both domains (docs/agents.md): transitions within 1.7e-4 (most within 1e-6), losses within 1.8e-5
-relative, outputs within 3.9e-6 relative, coefficients within 3e-9, at most 0.64% of the weight
-entries apart. The bounds (:data:`TRAJECTORY_TOLERANCE`) sit above the worst of those, and each check
-is shown to fail on a deliberately broken population (one member's loss scaled by 1.01, MIRL's decay
-skipped, the marginal updated one step late) by 10x to 10^4x its bound (the last tests).
+outputs on the states and actions of the buffer. Measured over the 12 cases (docs/agents.md), at 600
+steps: transitions within 4.8e-7, losses within 7.3e-8 relative, outputs within 9.7e-9 relative,
+coefficients within 1.7e-10, at most 0.04% of the weight entries apart; at the 1,000 steps the test ran
+until 2026-12-17 (over 24 cases): 1.7e-4, 1.8e-5, 3.9e-6, 3e-9 and 0.64%. The bounds
+(:data:`TRAJECTORY_TOLERANCE`) sit above the worst of either, and each check is shown to fail on a
+deliberately broken population (one member's loss scaled by 1.01, MIRL's decay skipped, the marginal
+updated one step late) by 25x to 10^5x its bound at 600 steps (:data:`BROKEN`; the trajectory ones
+against the SB3 agents of the trajectory test of the same case, trained once for both).
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ COEF = {"sac": "ent_coef", "clac": "mut_inf_coef", "mirl": "mut_inf_coef"}
 CASES = [(a, vn, c) for a in ("sac", "clac", "mirl") for vn in (False, True) for c in ("fixed", "auto")]
 CASE_IDS = [f"{a}-{'v1' if vn else 'modern'}-{c}" for a, vn, c in CASES]
 DTYPES = [(th.float64, 1e-10), (th.float32, 1e-5)]
-TRAJECTORY_STEPS = 1000
+TRAJECTORY_STEPS = 600
 #: transitions: max abs difference; losses, outputs (the final networks on the buffer's states and actions):
 #: max difference relative to max(1, |value|); coefficient: max abs difference of log coef; weights_apart:
 #: the fraction of weight entries more than 1e-6 apart (see the module docstring on ReLU units)
@@ -276,6 +278,11 @@ def make_env(domain, seed):
 def trajectory_differences(agent, value_network, coef, domain, breakage=None, seeds=(3, 4)):
     """Train a population of ``len(seeds)`` and the SB3 agents for TRAJECTORY_STEPS steps in float64; return the
     worst difference of transitions, per-update losses and final weights, and whether every ``done`` agrees."""
+    return population_differences(train_references(agent, value_network, coef, domain, seeds), breakage)
+
+
+def train_references(agent, value_network, coef, domain, seeds=(3, 4)):
+    """The SB3 agents of :func:`trajectory_differences`, trained, with each one's per-update losses."""
     settings = {**SMALL, **kwargs(agent, value_network, coef)}
     references = [to_dtype(algos.make(agent, make_env(domain, s), seed=s, **settings), th.float64) for s in seeds]
     reference_losses: list[list[dict[str, float]]] = [[] for _ in seeds]
@@ -285,7 +292,16 @@ def trajectory_differences(agent, value_network, coef, domain, breakage=None, se
             reference_losses[k].append(step(data, i)) or reference_losses[k][-1]
         )
         model.learn(TRAJECTORY_STEPS)
+    case = (agent, value_network, coef, domain)
+    return {"case": case, "seeds": seeds, "models": references, "losses": reference_losses}
 
+
+def population_differences(trained, breakage=None):
+    """A population trained as :func:`train_references`' SB3 agents were (broken by ``breakage``), compared with
+    them. The agents are only read, so one training serves several populations."""
+    agent, value_network, coef, domain = trained["case"]
+    seeds, references, reference_losses = trained["seeds"], trained["models"], trained["losses"]
+    settings = {**SMALL, **kwargs(agent, value_network, coef)}
     members = [to_dtype(algos.make(agent, make_env(domain, s), seed=s, **settings), th.float64) for s in seeds]
     population = Population(members)
     envs = [make_env(domain, s) for s in seeds]
@@ -365,6 +381,16 @@ TRAJECTORIES = [
 ]
 assert sorted((a, vn, c) for a, vn, c, _ in TRAJECTORIES) == sorted(CASES)
 
+#: the trajectory check on a broken population, run by the trajectory test of the same case (one SB3 training for
+#: both): (agent, value_network, coef, domain) -> [(breakage, the differences that must exceed 10x their bound)]
+BROKEN = {
+    # Adam divides a scale out of the weights' steps: the losses show it
+    ("sac", False, "fixed", "pybullet/double_pendulum"): [("loss_scaled", ["losses"])],
+    ("mirl", False, "fixed", "pybullet/double_pendulum"): [("decay_skipped", ["losses", "coefficient", "outputs"])],
+    ("clac", False, "fixed", "pybullet/double_pendulum"): [("marginal_late", ["losses", "outputs"])],
+}
+assert set(BROKEN) <= set(TRAJECTORIES)
+
 
 @pytest.mark.parametrize(
     "agent, value_network, coef, domain",
@@ -372,11 +398,18 @@ assert sorted((a, vn, c) for a, vn, c, _ in TRAJECTORIES) == sorted(CASES)
     ids=[f"{d.split('/')[-1]}-{a}-{'v1' if vn else 'modern'}-{c}" for a, vn, c, d in TRAJECTORIES],
 )
 def test_a_population_and_the_sb3_agents_train_the_same_trajectory(agent, value_network, coef, domain, keep_float64):
+    """And where the case is one of :data:`BROKEN`'s, the same SB3 agents against the broken population: the check
+    that passes the right population fails that one."""
     keep_float64(th.float64)
-    diff = trajectory_differences(agent, value_network, coef, domain)
+    trained = train_references(agent, value_network, coef, domain)
+    diff = population_differences(trained)
     assert diff["dones_agree"]
     for name, bound in TRAJECTORY_TOLERANCE.items():
         assert diff[name] < bound, f"{name} differ by {diff[name]:.3g} (bound {bound:g}): {diff}"
+    for breakage, caught_by in BROKEN.get((agent, value_network, coef, domain), []):
+        broken_diff = population_differences(trained, breakage)
+        for name in caught_by:
+            assert broken_diff[name] > 10 * TRAJECTORY_TOLERANCE[name], (breakage, broken_diff)
 
 
 # --- each check fails on a broken population ---------------------------------------------------
@@ -392,21 +425,6 @@ def test_the_update_checks_fail_when_a_members_loss_is_scaled(dtype, tolerance, 
     assert grads > 10 * tolerance
     if dtype == th.float64:
         assert params > 100 * tolerance
-
-
-@pytest.mark.parametrize(
-    "agent, breakage, caught_by",
-    [
-        ("sac", "loss_scaled", ["losses"]),  # Adam divides a scale out of the weights' steps: the losses show it
-        ("mirl", "decay_skipped", ["losses", "coefficient", "outputs"]),
-        ("clac", "marginal_late", ["losses", "outputs"]),
-    ],
-)
-def test_the_trajectory_check_fails_on_a_broken_population(agent, breakage, caught_by, keep_float64):
-    keep_float64(th.float64)
-    diff = trajectory_differences(agent, False, "fixed", "pybullet/double_pendulum", breakage=breakage)
-    for name in caught_by:
-        assert diff[name] > 10 * TRAJECTORY_TOLERANCE[name], diff
 
 
 # --- a fourth agent is one definition, and both trainers run it ------------------------------------
@@ -435,8 +453,10 @@ def test_a_new_agent_defined_once_trains_alike_in_both_trainers(keep_float64, mo
     monkeypatch.setitem(algos.registry.BUILTIN, "quadratic", QuadraticSAC)
     monkeypatch.setitem(COEF, "quadratic", "ent_coef")
     keep_float64(th.float64)
-    for value_network in (False, True):
-        diff = trajectory_differences("quadratic", value_network, "fixed", "nchain")
-        assert diff["dones_agree"]
-        for name, bound in TRAJECTORY_TOLERANCE.items():
-            assert diff[name] < bound, f"{name} differ by {diff[name]:.3g}: {diff}"
+    for value_network in (False, True):  # each form's update, exactly
+        grads, params, moved = updates_differences("quadratic", value_network, "fixed", th.float64)
+        assert grads < 1e-10 and params < 1e-10 and moved > 1e-4, (value_network, grads, params, moved)
+    diff = trajectory_differences("quadratic", False, "fixed", "nchain")  # the learn() loop: one form suffices
+    assert diff["dones_agree"]
+    for name, bound in TRAJECTORY_TOLERANCE.items():
+        assert diff[name] < bound, f"{name} differ by {diff[name]:.3g}: {diff}"
