@@ -485,10 +485,19 @@ def sweep_curves(name: str, entry: Entry) -> dict[str, Any]:
     none)."""
     from bench import sweep
 
+    return sweep.curves(*_sweep_inputs(name, entry))
+
+
+def _sweep_inputs(
+    label: str, entry: Entry, only: str | None = None
+) -> tuple[list[dict[str, Any]], dict[tuple[str, str, str], dict[int, dict[int, float]]]]:
+    """The rows and nominal returns :func:`bench.sweep.curves` takes, of an entry's sweeps (on domain ``only``,
+    or all), its agent called ``label``."""
     rows = [
-        {"mode": mode, "domain": domain, "agent": name, "seed": int(seed), "point": point, "idx": i, "return": value}
+        {"mode": mode, "domain": domain, "agent": label, "seed": int(seed), "point": point, "idx": i, "return": value}
         for mode, by_domain in entry.sweeps.items()
         for domain, by_point in by_domain.items()
+        if only in (None, domain)
         for point, by_seed in by_point.items()
         for seed, values in by_seed.items()
         for i, value in enumerate(values)
@@ -496,16 +505,16 @@ def sweep_curves(name: str, entry: Entry) -> dict[str, Any]:
     nominal: dict[tuple[str, str, str], dict[int, dict[int, float]]] = {}
     for mode in entry.sweeps:
         for domain, splits in entry.seeds(mode).items():
-            if "train" not in splits:
+            if "train" not in splits or only not in (None, domain):
                 continue
             episodes = entry.episodes.get(mode, {}).get(domain, {}).get("train", {})
-            nominal[(mode, domain, name)] = {
+            nominal[(mode, domain, label)] = {
                 int(s): (
                     {i: r for i, r in enumerate(episodes[s]) if r is not None} if s in episodes else {0: mean}
                 )  # an entry without its episodes: the seed's mean stands alone
                 for s, mean in splits["train"].items()
             }
-    return sweep.curves(rows, nominal)
+    return rows, nominal
 
 
 def _sweep_problems(entry: Entry) -> list[str]:
@@ -1157,6 +1166,7 @@ class Board:
     unverified: tuple[tuple[str, str], ...]  # (entry, why it is taken on trust)
     found_claims: tuple[tuple[str, list[dict[str, Any]]], ...]
     left_out: tuple[tuple[str, str], ...]  # (entry, its problems)
+    retention: tuple[tuple[str, str, dict[str, Any]], ...] = ()  # (entries, domain, curves): board_retention
 
 
 def board(
@@ -1166,6 +1176,7 @@ def board(
     left_out: dict[str, list[str]] | None = None,
     not_run: Sequence[str] = (),
     found_claims: Sequence[tuple[str, list[dict[str, Any]]]] = (),
+    retention: Sequence[tuple[str, str, dict[str, Any]]] = (),
 ) -> Board:
     tables, table_columns = {}, {}
     for domain in domains_of(entries):
@@ -1209,6 +1220,7 @@ def board(
         unverified=tuple(sorted((n, trust_note(e)) for n, e in entries.items() if not carries_policies(e))),
         found_claims=tuple(found_claims),
         left_out=tuple((n, "; ".join(p)) for n, p in sorted((left_out or {}).items())),
+        retention=tuple(retention),
     )
 
 
@@ -1220,6 +1232,8 @@ def md(text: object) -> str:
 
 def markdown(view: Board) -> str:
     """The board as the README.md of its folder."""
+    from bench import sweep
+
     lines = [
         f"# Leaderboard: {md(view.suite)}",
         "",
@@ -1252,6 +1266,8 @@ def markdown(view: Board) -> str:
         lines += ["", "Ran on:", ""]
         lines += [f"{k}. {md(m)}" for k, m in enumerate(machines, 1)]
         lines += _sweep_table(view.sweeps.get(domain, {}))
+        for label, _, agents in (r for r in view.retention if r[1] == domain):
+            lines += sweep.kept_table(md(domain), agents, _params_1d(agents), f" (entries {md(label)})")
         traced = [(n, e) for n, e in view.entries.items() if e.traces.get(domain)]
         if traced:
             lines += ["", "Traces (rerun recordings in each entry's run directory, `runs/<suite>-<run_hash>/`):", ""]
@@ -1434,14 +1450,22 @@ def domain_claims(by_domain: dict[str, dict[str, Entry]], draws: bool = True) ->
     return sorted(found, key=lambda c: (c["claim"], c["domain"], c["mode"]))
 
 
-def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[dict[str, Any]]]]:
-    """On a paper suite's board, the paper's claims computed from the built-in agents' entries that carry
-    policies (an unverified entry takes no part), one set per (trainer, precision) that has an entry of CLAC
-    and of at least one of SAC and MIRL on some domain.
+@dataclass(frozen=True)
+class PaperGroup:
+    """One (trainer, precision) group of a paper board's built-in agents' entries that carry policies, with the
+    entries its claims use on each domain (:func:`_claims_choice`)."""
+
+    label: str  # the entries used per agent, the trainer and precision, and the entries not used
+    by_domain: dict[str, dict[str, Entry]]  # {domain: {agent: entry}}
+
+
+def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
+    """On a paper suite's board, one :class:`PaperGroup` per (trainer, precision) that has an entry of CLAC and
+    of at least one of SAC and MIRL on some domain (an unverified entry takes no part).
 
     The entries are chosen domain by domain (:func:`_claims_choice`), so a board of per-engine entries (the
-    ``cross-sim`` board: one run per engine) has its claims on every engine. The label names the entries
-    used, and those not used on any domain.
+    ``cross-sim`` board: one run per engine) is judged on every engine. The label names the entries used, and
+    those not used on any domain.
     """
     if suite not in PAPER_SUITES:
         return []
@@ -1472,8 +1496,40 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
             for a, names in unused.items()
             if names
         ]
-        out.append((label + "".join(f"; {n}" for n in notes), domain_claims(by_domain)))
+        out.append(PaperGroup(label + "".join(f"; {n}" for n in notes), by_domain))
     return out
+
+
+def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[dict[str, Any]]]]:
+    """The paper's claims of each :func:`paper_groups` group: ``[(label, claims)]``."""
+    return [(g.label, domain_claims(g.by_domain)) for g in paper_groups(suite, entries)]
+
+
+def board_retention(suite: str, entries: dict[str, Entry]) -> list[tuple[str, str, dict[str, Any]]]:
+    """For each :func:`paper_groups` group and domain whose chosen entries carry 1-D sweeps of the same factors,
+    every agent's retention (:func:`bench.sweep.kept`) and its difference with CLAC's, paired by seed and start
+    (the entries of one protocol share their seeds' starts): ``[(label, domain, {agent: curves})]`` in the mode
+    CLAC's entry is ranked by, as :func:`bench.sweep.curves` gives them."""
+    from bench import sweep
+
+    out = []
+    for group in paper_groups(suite, entries):
+        for domain, chosen in group.by_domain.items():
+            rows: list[dict[str, Any]] = []
+            nominal: dict[tuple[str, str, str], dict[int, dict[int, float]]] = {}
+            for agent, e in chosen.items():
+                agent_rows, agent_nominal = _sweep_inputs(agent, e, domain)
+                rows += agent_rows
+                nominal |= agent_nominal
+            mode = ranked(chosen[claims.REFERENCE])[2]
+            agents = sweep.curves(rows, nominal, reference=claims.REFERENCE).get(mode, {}).get(domain, {})
+            if len(agents) > 1 and sweep.kept_rows(agents, _params_1d(agents)) is not None:
+                out.append((group.label, domain, agents))
+    return out
+
+
+def _params_1d(agents: dict[str, Any]) -> list[str]:
+    return sorted({p for cell in agents.values() for p in cell.get("1d", {})})
 
 
 def _points_svg(entries: list[tuple[str, Entry]], domain: str, splits: Sequence[str]) -> str:
@@ -1558,6 +1614,8 @@ CLAIM_RULES = (
 
 def page(view: Board) -> str:
     """The board as a self-contained HTML page: sortable tables (click a header) and bar charts, no network."""
+    from bench import sweep
+
     suite, by = view.suite, view.by
     out = [
         "<!doctype html><html><head><meta charset='utf-8'>",
@@ -1607,6 +1665,18 @@ def page(view: Board) -> str:
                 f"<p>{html.escape(SWEEP_NOTE)}.</p><table><tr><th>entry</th><th>parameter</th><th>swept</th>"
                 "<th>breaks below 1</th><th>breaks above 1</th></tr>"
                 + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows_swept)
+                + "</table>"
+            )
+        for label, _, agents in (r for r in view.retention if r[1] == domain):
+            found = sweep.kept_rows(agents, _params_1d(agents))
+            assert found is not None  # board_retention keeps only those
+            header, kept = found
+            out.append(
+                f"<h3>{html.escape(domain)}: kept at the ends of each range, paired against {html.escape(header[2])} "
+                f"(entries {html.escape(label)})</h3><p>{html.escape(sweep.kept_note(header[2]))}</p><table><tr>"
+                + "".join(f"<th>{html.escape(h)}</th>" for h in header)
+                + "</tr>"
+                + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in kept)
                 + "</table>"
             )
     for domain in view.not_run:
@@ -1676,7 +1746,11 @@ def render(
     official = official_resolved(suite)
     folder = board_dir(root, suite)
     readme, index = folder / "README.md", folder / "index.html"
-    extra = {"not_run": domains_not_run(official, entries), "found_claims": board_claims(suite, entries)}  # once
+    extra = {  # once
+        "not_run": domains_not_run(official, entries),
+        "found_claims": board_claims(suite, entries),
+        "retention": board_retention(suite, entries),
+    }
     if write:
         view = board(suite, entries, by, left_out, **extra)
         safefs.write_text(readme, markdown(view))

@@ -737,16 +737,17 @@ def markdown(found: dict[str, Any], mode: str = "deterministic") -> list[str]:
                             f"{factor_text(b['ci_high'], lo, hi)}]"
                         )
                     lines.append(f"| {agent} | {param} | {curve['nominal']:.1f} | {shown[0]} | {shown[1]} |")
-        lines += _kept_table(domain, agents, params)
+        lines += kept_table(domain, agents, params)
         grids = sorted({g for cell in agents.values() for g in cell.get("2d", {})})
         if grids:
             lines += ["", f"2-D grids of {domain}: " + "; ".join(g.replace(",", " x ") for g in grids) + "."]
     return lines
 
 
-def _kept_table(domain: str, agents: dict[str, Any], params: list[str]) -> list[str]:
-    """At each end of every 1-D range, each agent's retention and, where it has one, its paired difference
-    with the reference agent (the ``versus`` of :func:`curves`)."""
+def kept_rows(agents: dict[str, Any], params: list[str]) -> tuple[list[str], list[list[str]]] | None:
+    """At each end of every 1-D range, each agent's retention and, where it has one, its paired difference with
+    the reference agent (the ``versus`` of :func:`curves`): ``(header, rows)`` of text cells, None where no curve
+    is paired with exactly one reference. The header's third cell is the reference."""
     paired = {
         p["versus"]["agent"]
         for cell in agents.values()
@@ -755,27 +756,17 @@ def _kept_table(domain: str, agents: dict[str, Any], params: list[str]) -> list[
         if "versus" in p
     }
     if len(paired) != 1:
-        return []
+        return None
     (reference,) = paired
     others = [a for a in agents if a != reference]
     header = ["parameter", "factor", reference]
     for a in others:
         header += [a, f"{a} - {reference}"]
-    lines = [
-        "",
-        f"### {domain}: kept at the ends of each range, paired against {reference}",
-        "",
-        "Each agent's mean return at the factor over its mean at 1.0 (the same seeds and starts) [95% CI over "
-        f"seeds and starts]; `a - {reference}`: the difference of the two agents' ratios, paired by seed and start "
-        "(every agent's seed k and start i are the same).",
-        "",
-        "| " + " | ".join(header) + " |",
-        "|" + "---|" * len(header),
-    ]
 
     def ratio(v: float, lo: float, hi: float, sign: str = "") -> str:
         return f"{v:{sign}.2f} [{lo:{sign}.2f}, {hi:{sign}.2f}]" if math.isfinite(v) else "n/a"
 
+    rows = []
     for param in params:
         curve = agents.get(reference, {}).get("1d", {}).get(param)
         if curve is None or "kept" not in curve["points"][0]:
@@ -789,8 +780,34 @@ def _kept_table(domain: str, agents: dict[str, Any], params: list[str]) -> list[
                 row.append(ratio(mine["kept"], mine["kept_ci_low"], mine["kept_ci_high"]) if "kept" in mine else "n/a")
                 v = mine.get("versus")
                 row.append(ratio(v["difference"], v["ci_low"], v["ci_high"], "+") if v else "n/a")
-            lines.append("| " + " | ".join(row) + " |")
-    return lines
+            rows.append(row)
+    return header, rows
+
+
+def kept_note(reference: str) -> str:
+    return (
+        "Each agent's mean return at the factor over its mean at 1.0 (the same seeds and starts) [95% CI over "
+        f"seeds and starts]; `a - {reference}`: the difference of the two agents' ratios, paired by seed and start "
+        "(every agent's seed k and start i are the same)."
+    )
+
+
+def kept_table(domain: str, agents: dict[str, Any], params: list[str], whose: str = "") -> list[str]:
+    """report.md's (and a board's) markdown table of :func:`kept_rows`; ``whose`` follows the title."""
+    found = kept_rows(agents, params)
+    if found is None:
+        return []
+    header, rows = found
+    return [
+        "",
+        f"### {domain}: kept at the ends of each range, paired against {header[2]}{whose}",
+        "",
+        kept_note(header[2]),
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+        *("| " + " | ".join(row) + " |" for row in rows),
+    ]
 
 
 def _edges(values: Sequence[float]) -> np.ndarray:

@@ -311,6 +311,10 @@ def test_the_committed_boards_verify():
     # the claims come from the verified fp32 entries only (docs/results.md keeps the bf16 record)
     assert "(entries clac-fp32 (clac), mirl-fp32 (mirl), sac-fp32 (sac); population, fp32)" in readme
     assert "| clac-fp32 | force | 0.5 to 1.5 | 0.56 [0.524, 0.617] |" in readme  # CLAC's breaking point
+    # at half the force CLAC keeps 0.22 of its return, SAC 0.71 and MIRL 0.82: their differences with CLAC's, paired
+    # by seed and start, exclude 0 (docs/results.md)
+    kept = "| force | 0.5 | 0.22 [0.10, 0.39] | 0.82 [0.44, 1.02] | +0.60 [+0.28, +0.83] | 0.71 [0.30, 1.02] | +0.49 "
+    assert kept + "[+0.11, +0.81] |" in readme
     # the cross-sim board's PyBullet column is the same run: its entries pass the data checks, and their
     # policies and episodes are the paper board's byte for byte, so the re-run above covers them too
     cross, unreadable = leaderboard.read_board(root, "cross-sim")

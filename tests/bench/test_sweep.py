@@ -319,7 +319,7 @@ def test_trace_worst_opens_the_lowest_episodes_traced_on_demand_from_the_stored_
     assert nothing.returncode == 2 and "the run's splits: extreme, random, train" in nothing.stderr
 
 
-def test_an_entry_carries_its_runs_sweeps_and_its_board_shows_the_curves(fresh, tmp_path):
+def test_an_entry_carries_its_runs_sweeps_and_its_board_shows_the_curves(fresh, tmp_path, monkeypatch):
     assert cli("sweep", str(fresh), "--param", "gravity=0.5:1.5:3", "--episodes", "2").returncode == 0
     boards = tmp_path / "boards"
     for agent in ("sac", "clac"):
@@ -342,6 +342,21 @@ def test_an_entry_carries_its_runs_sweeps_and_its_board_shows_the_curves(fresh, 
     assert "Sweeps (`bench sweep`)" in readme and "| sac | gravity | 0.5 to 1.5 |" in readme
     page = (boards / "smoke" / "index.html").read_text()
     assert "pybullet/double_pendulum: sweep over gravity" in page and page.count("<polyline") == 2
+    assert "kept at the ends" not in readme  # the paired retention is a paper board's (its agents against CLAC)
+
+    # smoke standing in for a paper suite: the board pairs the entries' retention against CLAC's, seed by seed and
+    # start by start, and gets the run's own numbers (report.md's table, from the same episodes)
+    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
+    readme = (boards / "smoke" / "README.md").read_text()
+    title = "### pybullet/double_pendulum: kept at the ends of each range, paired against clac"
+    assert f"{title} (entries clac (clac), sac (sac); population, fp32)" in readme
+    deterministic = (fresh / "report.md").read_text().split("## Sweeps (stochastic evaluation)")[0]
+    run_rows = [line for line in deterministic.split(title)[1].splitlines() if line.startswith("| gravity |")]
+    board_rows = [line for line in readme.split(title)[1].splitlines() if line.startswith("| gravity |")]
+    assert len(run_rows) == 2 and board_rows == run_rows  # factors 0.5 and 1.5: clac, sac, sac - clac
+    page = (boards / "smoke" / "index.html").read_text()
+    assert f"{title[4:]} (entries clac (clac), sac (sac); population, fp32)</h3>" in page
 
     forged = json.loads(json.dumps(entry))
     forged["sweeps"]["deterministic"]["pybullet/double_pendulum"]['{"gravity":1.5}']["1"][0] += 25.0
