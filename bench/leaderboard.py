@@ -1457,6 +1457,12 @@ class PaperGroup:
 
     label: str  # the entries used per agent, the trainer and precision, and the entries not used
     by_domain: dict[str, dict[str, Entry]]  # {domain: {agent: entry}}
+    names: dict[str, dict[str, str]]  # {domain: {agent: the entry's name}}
+    kind: str  # "trainer, precision"
+
+    def domain_label(self, domain: str) -> str:
+        """The entries used on one domain: ``name (agent), ...; trainer, precision``."""
+        return ", ".join(f"{n} ({a})" for a, n in sorted(self.names[domain].items())) + f"; {self.kind}"
 
 
 def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
@@ -1476,6 +1482,7 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
     out = []
     for (trainer, precision), by_agent in sorted(groups.items()):
         by_domain: dict[str, dict[str, Entry]] = {}
+        names: dict[str, dict[str, str]] = {}
         used: dict[str, list[str]] = {a: [] for a in by_agent}
         for domain in domains_of({n: e for items in by_agent.values() for n, e in items}):
             chosen = {a: c for a, items in by_agent.items() if (c := _claims_choice(items, domain)) is not None}
@@ -1485,6 +1492,7 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
                 if n not in used[a]:
                     used[a].append(n)
             by_domain[domain] = {a: e for a, (_, e) in chosen.items()}
+            names[domain] = {a: n for a, (n, _) in chosen.items()}
         if not by_domain:
             continue
         label = ", ".join(f"{' + '.join(names)} ({a})" for a, names in sorted(used.items()) if names)
@@ -1496,7 +1504,7 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
             for a, names in unused.items()
             if names
         ]
-        out.append(PaperGroup(label + "".join(f"; {n}" for n in notes), by_domain))
+        out.append(PaperGroup(label + "".join(f"; {n}" for n in notes), by_domain, names, f"{trainer}, {precision}"))
     return out
 
 
@@ -1508,8 +1516,8 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
 def board_retention(suite: str, entries: dict[str, Entry]) -> list[tuple[str, str, dict[str, Any]]]:
     """For each :func:`paper_groups` group and domain whose chosen entries carry 1-D sweeps of the same factors,
     every agent's retention (:func:`bench.sweep.kept`) and its difference with CLAC's, paired by seed and start
-    (the entries of one protocol share their seeds' starts): ``[(label, domain, {agent: curves})]`` in the mode
-    CLAC's entry is ranked by, as :func:`bench.sweep.curves` gives them."""
+    (the entries of one protocol share their seeds' starts): ``[(entries used there, domain, {agent: curves})]``
+    in the mode CLAC's entry is ranked by, as :func:`bench.sweep.curves` gives them."""
     from bench import sweep
 
     out = []
@@ -1524,7 +1532,7 @@ def board_retention(suite: str, entries: dict[str, Entry]) -> list[tuple[str, st
             mode = ranked(chosen[claims.REFERENCE])[2]
             agents = sweep.curves(rows, nominal, reference=claims.REFERENCE).get(mode, {}).get(domain, {})
             if len(agents) > 1 and sweep.kept_rows(agents, _params_1d(agents)) is not None:
-                out.append((group.label, domain, agents))
+                out.append((group.domain_label(domain), domain, agents))
     return out
 
 
