@@ -1,7 +1,9 @@
 """All three agents, in both value-network forms, learn the N-chain in a few thousand steps.
 
 The optimum returns -4 (5 steps); a uniformly random policy about -30; the useless action -100.
-Seeded, with 64x64 networks and batch 64 to fit CI (about 12 s a run). The coefficient is 0.1
+Seeded, with 64x64 networks and batch 64 to fit CI (35-42 s a run on one core, measured 2026-12-17;
+evaluated every 250 steps, each reaches -5 to -11 at 2,000-2,250 steps and MIRL ends at -7 / -8, so the
+3,000 steps have little to spare). The coefficient is 0.1
 for all three: at the paper's 0.5, SAC's entropy bonus keeps it near-uniform for longer than
 this budget (it learns by about 5,000 steps with the paper's network, DESIGN.md).
 """
