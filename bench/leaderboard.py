@@ -1166,7 +1166,7 @@ class Board:
     unverified: tuple[tuple[str, str], ...]  # (entry, why it is taken on trust)
     found_claims: tuple[tuple[str, list[dict[str, Any]]], ...]
     left_out: tuple[tuple[str, str], ...]  # (entry, its problems)
-    retention: tuple[tuple[str, str, dict[str, Any]], ...] = ()  # (entries, domain, curves): board_retention
+    retention: tuple[tuple[str, str, list[str], list[list[str]]], ...] = ()  # board_retention's tables
 
 
 def board(
@@ -1176,7 +1176,7 @@ def board(
     left_out: dict[str, list[str]] | None = None,
     not_run: Sequence[str] = (),
     found_claims: Sequence[tuple[str, list[dict[str, Any]]]] = (),
-    retention: Sequence[tuple[str, str, dict[str, Any]]] = (),
+    retention: Sequence[tuple[str, str, list[str], list[list[str]]]] = (),
 ) -> Board:
     tables, table_columns = {}, {}
     for domain in domains_of(entries):
@@ -1266,8 +1266,8 @@ def markdown(view: Board) -> str:
         lines += ["", "Ran on:", ""]
         lines += [f"{k}. {md(m)}" for k, m in enumerate(machines, 1)]
         lines += _sweep_table(view.sweeps.get(domain, {}))
-        for label, _, agents in (r for r in view.retention if r[1] == domain):
-            lines += sweep.kept_table(md(domain), agents, _params_1d(agents), f" (entries {md(label)})")
+        for label, _, header, kept in (r for r in view.retention if r[1] == domain):
+            lines += sweep.kept_lines(md(domain), header, kept, f" (entries {md(label)})")
         traced = [(n, e) for n, e in view.entries.items() if e.traces.get(domain)]
         if traced:
             lines += ["", "Traces (rerun recordings in each entry's run directory, `runs/<suite>-<run_hash>/`):", ""]
@@ -1456,13 +1456,17 @@ class PaperGroup:
     entries its claims use on each domain (:func:`_claims_choice`)."""
 
     label: str  # the entries used per agent, the trainer and precision, and the entries not used
-    by_domain: dict[str, dict[str, Entry]]  # {domain: {agent: entry}}
-    names: dict[str, dict[str, str]]  # {domain: {agent: the entry's name}}
+    chosen: dict[str, dict[str, tuple[str, Entry]]]  # {domain: {agent: (entry name, entry)}}
     kind: str  # "trainer, precision"
+
+    @property
+    def by_domain(self) -> dict[str, dict[str, Entry]]:
+        """``{domain: {agent: entry}}``, what :func:`domain_claims` takes."""
+        return {d: {a: e for a, (_, e) in by_agent.items()} for d, by_agent in self.chosen.items()}
 
     def domain_label(self, domain: str) -> str:
         """The entries used on one domain: ``name (agent), ...; trainer, precision``."""
-        return ", ".join(f"{n} ({a})" for a, n in sorted(self.names[domain].items())) + f"; {self.kind}"
+        return ", ".join(f"{n} ({a})" for a, (n, _) in sorted(self.chosen[domain].items())) + f"; {self.kind}"
 
 
 def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
@@ -1481,8 +1485,7 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
             groups.setdefault((e.trainer, e.precision), {}).setdefault(e.agent.name, []).append((name, e))
     out = []
     for (trainer, precision), by_agent in sorted(groups.items()):
-        by_domain: dict[str, dict[str, Entry]] = {}
-        names: dict[str, dict[str, str]] = {}
+        per_domain: dict[str, dict[str, tuple[str, Entry]]] = {}
         used: dict[str, list[str]] = {a: [] for a in by_agent}
         for domain in domains_of({n: e for items in by_agent.values() for n, e in items}):
             chosen = {a: c for a, items in by_agent.items() if (c := _claims_choice(items, domain)) is not None}
@@ -1491,9 +1494,8 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
             for a, (n, _) in chosen.items():
                 if n not in used[a]:
                     used[a].append(n)
-            by_domain[domain] = {a: e for a, (_, e) in chosen.items()}
-            names[domain] = {a: n for a, (n, _) in chosen.items()}
-        if not by_domain:
+            per_domain[domain] = chosen
+        if not per_domain:
             continue
         label = ", ".join(f"{' + '.join(names)} ({a})" for a, names in sorted(used.items()) if names)
         label += f"; {trainer}, {precision}"
@@ -1504,7 +1506,7 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
             for a, names in unused.items()
             if names
         ]
-        out.append(PaperGroup(label + "".join(f"; {n}" for n in notes), by_domain, names, f"{trainer}, {precision}"))
+        out.append(PaperGroup(label + "".join(f"; {n}" for n in notes), per_domain, f"{trainer}, {precision}"))
     return out
 
 
@@ -1513,11 +1515,11 @@ def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[
     return [(g.label, domain_claims(g.by_domain)) for g in paper_groups(suite, entries)]
 
 
-def board_retention(suite: str, entries: dict[str, Entry]) -> list[tuple[str, str, dict[str, Any]]]:
+def board_retention(suite: str, entries: dict[str, Entry]) -> list[tuple[str, str, list[str], list[list[str]]]]:
     """For each :func:`paper_groups` group and domain whose chosen entries carry 1-D sweeps of the same factors,
     every agent's retention (:func:`bench.sweep.kept`) and its difference with CLAC's, paired by seed and start
-    (the entries of one protocol share their seeds' starts): ``[(entries used there, domain, {agent: curves})]``
-    in the mode CLAC's entry is ranked by, as :func:`bench.sweep.curves` gives them."""
+    (the entries of one protocol share their seeds' starts), in the mode CLAC's entry is ranked by:
+    ``[(entries used there, domain, header, rows)]``, the table of :func:`bench.sweep.kept_rows`."""
     from bench import sweep
 
     out = []
@@ -1531,13 +1533,10 @@ def board_retention(suite: str, entries: dict[str, Entry]) -> list[tuple[str, st
                 nominal |= agent_nominal
             mode = ranked(chosen[claims.REFERENCE])[2]
             agents = sweep.curves(rows, nominal, reference=claims.REFERENCE).get(mode, {}).get(domain, {})
-            if len(agents) > 1 and sweep.kept_rows(agents, _params_1d(agents)) is not None:
-                out.append((group.domain_label(domain), domain, agents))
+            params = sorted({p for cell in agents.values() for p in cell.get("1d", {})})
+            if len(agents) > 1 and (found := sweep.kept_rows(agents, params)) is not None:
+                out.append((group.domain_label(domain), domain, *found))
     return out
-
-
-def _params_1d(agents: dict[str, Any]) -> list[str]:
-    return sorted({p for cell in agents.values() for p in cell.get("1d", {})})
 
 
 def _points_svg(entries: list[tuple[str, Entry]], domain: str, splits: Sequence[str]) -> str:
@@ -1675,13 +1674,10 @@ def page(view: Board) -> str:
                 + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows_swept)
                 + "</table>"
             )
-        for label, _, agents in (r for r in view.retention if r[1] == domain):
-            found = sweep.kept_rows(agents, _params_1d(agents))
-            assert found is not None  # board_retention keeps only those
-            header, kept = found
+        for label, _, header, kept in (r for r in view.retention if r[1] == domain):
+            title = sweep.kept_title(html.escape(domain), html.escape(header[2]), f" (entries {html.escape(label)})")
             out.append(
-                f"<h3>{html.escape(domain)}: kept at the ends of each range, paired against {html.escape(header[2])} "
-                f"(entries {html.escape(label)})</h3><p>{html.escape(sweep.kept_note(header[2]))}</p><table><tr>"
+                f"<h3>{title}</h3><p>{html.escape(sweep.kept_note(header[2]))}</p><table><tr>"
                 + "".join(f"<th>{html.escape(h)}</th>" for h in header)
                 + "</tr>"
                 + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in kept)

@@ -792,15 +792,16 @@ def kept_note(reference: str) -> str:
     )
 
 
-def kept_table(domain: str, agents: dict[str, Any], params: list[str], whose: str = "") -> list[str]:
-    """report.md's (and a board's) markdown table of :func:`kept_rows`; ``whose`` follows the title."""
-    found = kept_rows(agents, params)
-    if found is None:
-        return []
-    header, rows = found
+def kept_title(domain: str, reference: str, whose: str = "") -> str:
+    return f"{domain}: kept at the ends of each range, paired against {reference}{whose}"
+
+
+def kept_lines(domain: str, header: list[str], rows: list[list[str]], whose: str = "") -> list[str]:
+    """The markdown table of :func:`kept_rows`' ``(header, rows)``, report.md's and a board's; ``whose`` follows
+    the title."""
     return [
         "",
-        f"### {domain}: kept at the ends of each range, paired against {header[2]}{whose}",
+        f"### {kept_title(domain, header[2], whose)}",
         "",
         kept_note(header[2]),
         "",
@@ -808,6 +809,12 @@ def kept_table(domain: str, agents: dict[str, Any], params: list[str], whose: st
         "|" + "---|" * len(header),
         *("| " + " | ".join(row) + " |" for row in rows),
     ]
+
+
+def kept_table(domain: str, agents: dict[str, Any], params: list[str]) -> list[str]:
+    """report.md's table of :func:`kept_rows` (nothing where no curve is paired)."""
+    found = kept_rows(agents, params)
+    return [] if found is None else kept_lines(domain, *found)
 
 
 def _edges(values: Sequence[float]) -> np.ndarray:
