@@ -455,7 +455,8 @@ def test_a_new_agent_defined_once_trains_alike_in_both_trainers(keep_float64, mo
     keep_float64(th.float64)
     for value_network in (False, True):  # each form's update, exactly
         grads, params, moved = updates_differences("quadratic", value_network, "fixed", th.float64)
-        assert grads < 1e-10 and params < 1e-10 and moved > 1e-4, (value_network, grads, params, moved)
+        bound = dict(DTYPES)[th.float64]
+        assert grads < bound and params < bound and moved > 1e-4, (value_network, grads, params, moved)
     diff = trajectory_differences("quadratic", False, "fixed", "nchain")  # the learn() loop: one form suffices
     assert diff["dones_agree"]
     for name, bound in TRAJECTORY_TOLERANCE.items():
