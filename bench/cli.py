@@ -388,6 +388,27 @@ def compare_command(
     typer.echo(strict_json(result) if as_json else compare.markdown(result))
 
 
+@app.command("carry")
+def carry_command(
+    run_dir: Annotated[Path, typer.Argument(help="A run directory, finished or not (or a carried copy of one).")],
+    dest: Annotated[Path, typer.Argument(help="Where to put the copy: DEST/<suite>-<hash>/.")],
+) -> None:
+    """Copy a run's finished jobs (store, suite, policies; no checkpoints) to DEST, to resume on another machine.
+
+    Safe while the run trains: the store is copied as of one moment. `bench run ... --out DEST` there
+    skips the carried jobs and trains the rest from their start.
+    """
+    from bench import carry
+
+    target, manifest = carry.carry(run_dir, dest)
+    size = sum(p.stat().st_size for p in target.rglob("*") if p.is_file())
+    _console().print(
+        f"carried {manifest['jobs_done']} of {manifest['jobs']} jobs of {manifest['run']} to {target} "
+        f"({size / 2**20:.1f} MB); resume with `bench run` and the run's own options, `--out {dest}`",
+        soft_wrap=True,
+    )
+
+
 @app.command("submit")
 def submit_command(
     run_dir: Annotated[Path, typer.Argument(help="A finished run directory.")],

@@ -22,7 +22,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from bench import checkpoints, executors, safefs
+from bench import carry, checkpoints, executors, safefs
 from bench.plan import Job, Plan, PopulationJob, versions
 from bench.store import Store, StoreError
 from bench.suite import check_plan
@@ -113,6 +113,8 @@ def prepare(plan: Plan, out: Path) -> tuple[Path, Store, RunDirectoryLock]:
         existing = store.run_info()
         if existing is not None and existing["run_hash"] != plan.hash:
             raise ValueError(other_run(run_dir, existing["suite"], existing["run_hash"], plan))
+        if existing is not None:
+            carry.adopt(run_dir)  # a carried copy is checked against its carry.json, then trains as a run
         if existing is None:
             store.init_run(plan.hash, plan.suite, plan.description, plan.scale, plan.resolved, versions())
             safefs.write_text(

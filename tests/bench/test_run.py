@@ -117,6 +117,55 @@ def test_rerun_skips_finished_jobs(smoke_run):
     assert report_json(run_dir) == scores
 
 
+def test_a_carried_run_is_its_finished_work_and_resumes_as_done(smoke_run, tmp_path):
+    run_dir, scores = smoke_run
+    result = bench("carry", str(run_dir), str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    carried = tmp_path / SMOKE.dirname
+    assert f"carried {len(SMOKE.jobs)} of {len(SMOKE.jobs)} jobs" in result.stdout
+    names = sorted(p.relative_to(carried).as_posix() for p in carried.rglob("*") if p.is_file())
+    policies = sorted(f"policies/{job.job_id}.npz" for job in SMOKE.jobs)
+    assert names == sorted(["carry.json", "results.sqlite", "suite.toml", *policies])  # no checkpoints, no -wal
+    manifest = json.loads((carried / "carry.json").read_text())
+    assert manifest["run_hash"] == SMOKE.hash and manifest["jobs_done"] == len(SMOKE.jobs)
+    assert any(line.startswith("torch==") for line in manifest["environment"])
+    for name in policies:  # the policies travel byte for byte
+        assert (carried / name).read_bytes() == (run_dir / name).read_bytes()
+
+    # A damaged or edited copy is refused before anything resumes from it; an intact one resumes as done.
+    for damage in ("policy", "store"):
+        copy = tmp_path / damage / SMOKE.dirname
+        shutil.copytree(carried, copy)
+        if damage == "policy":
+            data = bytearray((copy / policies[0]).read_bytes())
+            data[-100] ^= 1
+            (copy / policies[0]).write_bytes(bytes(data))
+        else:
+            with sqlite3.connect(copy / "results.sqlite") as db:
+                db.execute("UPDATE episodes SET episode_return = episode_return + 1 WHERE idx = 0")
+        refused = bench("run", "--suite", "smoke", "--out", str(copy.parent))
+        assert refused.returncode == 2, refused.stderr
+        named = policies[0] if damage == "policy" else "results.sqlite"
+        assert named.split("/")[-1] in refused.stderr and "carry the run again" in refused.stderr
+        assert (copy / "carry.json").exists()  # refused: still a carried copy, nothing trained
+    resumed = bench("run", "--suite", "smoke", "--out", str(tmp_path))
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"0 jobs run, {len(SMOKE.jobs)} already done" in resumed.stderr
+    assert not (carried / "carry.json").exists() and (carried / "carried.json").exists()
+    assert report_json(carried) == scores
+
+    # Carrying again replaces the earlier copy of the same run; a folder of another run there is refused.
+    again = bench("carry", str(carried), str(tmp_path / "again"))
+    assert again.returncode == 0, again.stderr
+    other = tmp_path / "other" / SMOKE.dirname
+    shutil.copytree(tmp_path / "again" / SMOKE.dirname, other)
+    with sqlite3.connect(other / "results.sqlite") as db:
+        db.execute("UPDATE runs SET run_hash = 'someoneelse'")
+    clash = bench("carry", str(run_dir), str(other.parent))
+    assert clash.returncode == 2 and "is not a carried copy of this run" in clash.stderr
+    assert bench("carry", str(tmp_path / "nothing"), str(tmp_path)).returncode == 2
+
+
 def test_csv_export(smoke_run, tmp_path):
     run_dir, _ = smoke_run
     assert bench("report", str(run_dir), "--csv", str(tmp_path / "e.csv")).returncode == 0

@@ -50,11 +50,20 @@ def plant(link, target):
     link.symlink_to(target)
 
 
+def test_carry_never_copies_what_a_policies_link_points_at(run_copy, precious, tmp_path):
+    (policy,) = (run_copy / "policies").iterdir()
+    plant(policy, precious)  # carried on, the user's file would travel inside a copy that gets sent or committed
+    refused(cli("carry", str(run_copy), str(tmp_path / "carried")), "holds a symbolic link", policy.name)
+    assert not [p for p in (tmp_path / "carried").rglob("*") if p.is_file()]
+
+
 @pytest.mark.parametrize("name", ["report.md", "suite.toml", ".lock", ".write-test", "results.sqlite-journal"])
-def test_a_link_in_a_run_directory_is_refused_by_report_and_run_and_its_target_untouched(run_copy, precious, name):
+def test_a_link_in_a_run_directory_is_refused_by_report_run_and_carry_its_target_untouched(run_copy, precious, name):
     plant(run_copy / name, precious)
     refused(cli("report", str(run_copy)), "holds a symbolic link", name, "remove it")
     refused(cli("run", *RUN, "--out", str(run_copy)), "holds a symbolic link", name)
+    refused(cli("carry", str(run_copy), str(run_copy.parent / "carried")), "holds a symbolic link", name)
+    assert not (run_copy.parent / "carried" / run_copy.name).exists()  # nothing was carried
     assert precious.read_text() == "export PATH=precious\n"
 
 
