@@ -21,10 +21,10 @@ The store is copied with SQLite's backup API, so a run can be carried while it t
 the store as of one moment, with the jobs finished by then. A unit whose members were only partly
 stored at that moment is trained again whole on resume (its members' rows are replaced by equal
 ones). ``carry.json`` beside them says what was carried: the run, how many jobs were done, the
-versions that make the run's identity, the Python, every installed distribution (``name==version``,
-to rebuild an environment whose versions give the same run hash) and the SHA-256 of each file, so a
-carried folder that was damaged or edited on the way is refused when carried again or resumed by
-this module's :func:`check`.
+versions that make the run's identity (install those to resume it: other versions give another run
+hash, which ``bench run`` refuses), the carrier's Python and the SHA-256 of each file, so a carried
+folder that was damaged or edited on the way is refused when it is carried again or resumed
+(:func:`check`).
 """
 
 from __future__ import annotations
@@ -38,7 +38,6 @@ import shutil
 import sqlite3
 import tempfile
 import time
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -64,16 +63,6 @@ def _sha256(path: Path) -> str:
     finally:
         db.close()
     return digest.hexdigest()
-
-
-def _environment() -> list[str]:
-    """Every installed distribution as ``name==version``, sorted: what rebuilds an equal environment."""
-    seen = {}
-    for dist in metadata.distributions():
-        name = dist.metadata["Name"]
-        if name and name.lower() not in seen:
-            seen[name.lower()] = f"{name}=={dist.version}"
-    return [seen[k] for k in sorted(seen)]
 
 
 def _snapshot(source: Path, target: Path) -> None:
@@ -117,6 +106,7 @@ def carry(run_dir: Path, dest: Path) -> tuple[Path, dict[str, Any]]:
             )
     dest.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=f".{run_dir.name}.carry-", dir=dest))
+    work.chmod(0o755)  # mkdtemp's 0700 would keep the copy from whoever it is carried to
     try:
         _snapshot(store_path, work / STORE)
         db = sqlite3.connect(work / STORE)
@@ -152,7 +142,6 @@ def carry(run_dir: Path, dest: Path) -> tuple[Path, dict[str, Any]]:
             "jobs": len(status),
             "versions": json.loads(info[2]),
             "python": platform.python_version(),
-            "environment": _environment(),
             "sha256": {name: _sha256(work / name) for name in files},
         }
         safefs.write_text(work / MANIFEST, json.dumps(manifest, indent=1) + "\n")

@@ -24,6 +24,11 @@ def bench(*args, **kwargs):
     return subprocess.run([*BENCH, *args], capture_output=True, text=True, timeout=600, **kwargs)
 
 
+def db_versions(run_dir):
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        return db.execute("SELECT versions FROM runs").fetchone()[0]
+
+
 def report_json(run_dir):
     result = bench("report", str(run_dir), "--json")
     assert result.returncode == 0, result.stderr
@@ -128,7 +133,7 @@ def test_a_carried_run_is_its_finished_work_and_resumes_as_done(smoke_run, tmp_p
     assert names == sorted(["carry.json", "results.sqlite", "suite.toml", *policies])  # no checkpoints, no -wal
     manifest = json.loads((carried / "carry.json").read_text())
     assert manifest["run_hash"] == SMOKE.hash and manifest["jobs_done"] == len(SMOKE.jobs)
-    assert any(line.startswith("torch==") for line in manifest["environment"])
+    assert manifest["versions"] == json.loads(db_versions(run_dir))  # what the run's identity needs to resume
     for name in policies:  # the policies travel byte for byte
         assert (carried / name).read_bytes() == (run_dir / name).read_bytes()
 
