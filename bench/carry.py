@@ -13,9 +13,10 @@ jobs, and those live in three places: ``results.sqlite`` (every stored job's cur
   (each unit starts identically in a fresh process: docs/harness.md, "Runs and resuming");
 - ``bench report``, ``bench sweep`` and ``bench submit`` read it like the original.
 
-``bench run`` checks a carried copy against its ``carry.json`` before resuming it (a damaged or
-edited copy is refused, exit 2) and then renames that file ``carried.json``: from then on the folder
-is a run directory that trains, and the file only records where its first jobs came from.
+``bench run`` and ``bench sweep`` (what adds to a store) check a carried copy against its
+``carry.json`` first (a damaged or edited copy is refused, exit 2) and then rename that file
+``carried.json``: from then on the folder is a run directory, and the file only records where its
+first jobs came from.
 
 The store is copied with SQLite's backup API, so a run can be carried while it trains: the copy is
 the store as of one moment, with the jobs finished by then. A unit whose members were only partly
@@ -108,7 +109,10 @@ def carry(run_dir: Path, dest: Path) -> tuple[Path, dict[str, Any]]:
     work = Path(tempfile.mkdtemp(prefix=f".{run_dir.name}.carry-", dir=dest))
     work.chmod(0o755)  # mkdtemp's 0700 would keep the copy from whoever it is carried to
     try:
-        _snapshot(store_path, work / STORE)
+        try:
+            _snapshot(store_path, work / STORE)
+        except sqlite3.Error as err:
+            raise ValueError(f"cannot read the run's store {str(store_path)!r}: {err}; nothing was carried") from None
         db = sqlite3.connect(work / STORE)
         try:
             info = db.execute("SELECT run_hash, suite, versions FROM runs").fetchone()
@@ -128,8 +132,9 @@ def carry(run_dir: Path, dest: Path) -> tuple[Path, dict[str, Any]]:
                 missing.append(job)
         if missing:
             raise ValueError(
-                f"{len(missing)} finished job(s) of {str(run_dir)!r} have no policies file ({missing[0]}, ...): "
-                "the carried copy could not be swept, submitted or verified; rerun those jobs first"
+                f"{len(missing)} finished job(s) of {str(run_dir)!r} keep no policies (policies/{missing[0]}.npz): "
+                "a run from before policies were kept, or of an agent capbench cannot export, cannot be carried "
+                "whole; report or submit it where it is"
             )
         if (run_dir / SUITE).is_file():
             shutil.copyfile(run_dir / SUITE, work / SUITE)

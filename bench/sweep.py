@@ -302,6 +302,9 @@ def sweep(
         raise ValueError(f"--batch must be at least 1; got {batch}")
     if grid:
         points(axes, grid)  # two axes, or the error now
+    from bench import carry
+
+    carry.adopt(run_dir)  # a sweep adds to the store: a carried copy is checked first, then becomes a run directory
     store = open_store(run_dir)
     try:
         info = store.run_info()

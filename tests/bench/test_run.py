@@ -148,7 +148,10 @@ def test_a_carried_run_is_its_finished_work_and_resumes_as_done(smoke_run, tmp_p
         else:
             with sqlite3.connect(copy / "results.sqlite") as db:
                 db.execute("UPDATE episodes SET episode_return = episode_return + 1 WHERE idx = 0")
-        refused = bench("run", "--suite", "smoke", "--out", str(copy.parent))
+        if damage == "policy":  # what writes to the store checks the copy first: a resumed run, and a sweep
+            refused = bench("run", "--suite", "smoke", "--out", str(copy.parent))
+        else:
+            refused = bench("sweep", str(copy), "--param", "force=0.9:1.1:2")
         assert refused.returncode == 2, refused.stderr
         named = policies[0] if damage == "policy" else "results.sqlite"
         assert named.split("/")[-1] in refused.stderr and "carry the run again" in refused.stderr
