@@ -42,7 +42,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bench import policies, safefs
+from bench import checkpoints, policies, safefs
 
 MANIFEST, ADOPTED = "carry.json", "carried.json"
 JOB_FILE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*\.npz$")  # policies/<job>.npz: one plain component
@@ -53,7 +53,7 @@ def _sha256(path: Path) -> str:
     """A file's SHA-256; for the store, of its rows (``iterdump``), so that opening it, which switches
     its journal mode in the header, or a ``bench report`` on the copy, does not count as a change."""
     if path.name != STORE:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
+        return checkpoints.sha256(path)
     db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
     try:
         digest = hashlib.sha256()
@@ -96,7 +96,7 @@ def carry(run_dir: Path, dest: Path) -> tuple[Path, dict[str, Any]]:
     if (run_dir / MANIFEST).is_file():
         check(run_dir)
     target = dest / run_dir.name
-    if target.resolve() == run_dir.resolve():
+    if target.resolve() == run_dir:
         raise ValueError(f"{str(dest)!r} is the run's own folder; carry it somewhere else")
     if target.exists():
         safefs.check_tree(target, "carried run")

@@ -48,7 +48,8 @@ class Loaded:
     notes: list[str]
 
 
-def _sha256(path: Path) -> str:
+def sha256(path: Path) -> str:
+    """A file's SHA-256, read in 1 MB blocks."""
     digest = hashlib.sha256()
     with path.open("rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -161,7 +162,7 @@ def save(root: Path, chunk: int, trainer: Any, progress: dict[str, Any]) -> Path
     with (tmp / REPLAY).open("wb") as f:
         np.savez(f, **arrays)
     (tmp / PROGRESS).write_text(json.dumps({**progress, "chunk": chunk, "attributes": attributes, "buffer": position}))
-    (tmp / DIGESTS).write_text(json.dumps({name: _sha256(tmp / name) for name in FILES}))
+    (tmp / DIGESTS).write_text(json.dumps({name: sha256(tmp / name) for name in FILES}))
     final = root / f"chunk-{chunk}"
     shutil.rmtree(final, ignore_errors=True)
     os.replace(tmp, final)
@@ -191,7 +192,7 @@ def _read(path: Path, agent: Any) -> dict[str, Any]:
     for name in expected:
         if not (path / name).is_file():
             raise CheckpointError(f"{name} is missing")
-        if digests.get(name) != _sha256(path / name):
+        if digests.get(name) != sha256(path / name):
             raise CheckpointError(f"{name} does not match its digest (damaged or edited)")
     try:
         progress = json.loads((path / PROGRESS).read_text())

@@ -111,11 +111,11 @@ def prepare(plan: Plan, out: Path) -> tuple[Path, Store, RunDirectoryLock]:
     try:
         store = Store(run_dir / "results.sqlite")
         existing = store.run_info()
-        if existing is not None and existing["run_hash"] != plan.hash:
-            raise ValueError(other_run(run_dir, existing["suite"], existing["run_hash"], plan))
         if existing is not None:
+            if existing["run_hash"] != plan.hash:
+                raise ValueError(other_run(run_dir, existing["suite"], existing["run_hash"], plan))
             carry.adopt(run_dir)  # a carried copy is checked against its carry.json, then trains as a run
-        if existing is None:
+        else:
             store.init_run(plan.hash, plan.suite, plan.description, plan.scale, plan.resolved, versions())
             safefs.write_text(
                 run_dir / "suite.toml",

@@ -87,7 +87,7 @@ def test_a_pickle_behind_a_valid_digest_is_refused_by_weights_only(tmp_path, cle
         chunk = root / "chunk-1"
         torch.save({"params": Planted(marker)}, chunk / "state.pt")
         digests = json.loads((chunk / "digests.json").read_text())
-        digests["state.pt"] = checkpoints._sha256(chunk / "state.pt")
+        digests["state.pt"] = checkpoints.sha256(chunk / "state.pt")
         (chunk / "digests.json").write_text(json.dumps(digests))
 
     resumed, _ = resume_with(tmp_path, source, plant)
@@ -101,7 +101,7 @@ def _rewrite(chunk, name, data):
     """Replace a checkpoint file and recompute its digest, as someone who edits a run directory can."""
     (chunk / name).write_bytes(data)
     digests = json.loads((chunk / "digests.json").read_text())
-    digests[name] = checkpoints._sha256(chunk / name)
+    digests[name] = checkpoints.sha256(chunk / name)
     (chunk / "digests.json").write_text(json.dumps(digests))
 
 
