@@ -244,10 +244,9 @@ def markdown(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _estimate(row: dict[str, Any]) -> str:
-    if row.get("estimate") is None:
-        return "n/a"
-    return f"{_number(row['estimate'])} [{_number(row.get('ci_low'))}, {_number(row.get('ci_high'))}]"
+def _estimate(claim: int, row: dict[str, Any]) -> str:
+    """A claim comparison as the boards and reports print it (one formatter: same digits, same † mark)."""
+    return "n/a" if row.get("estimate") is None else claims.estimate_text({"claim": claim}, row)
 
 
 def _claim_rows(verdicts: list[dict[str, Any]]) -> list[str]:
@@ -256,15 +255,17 @@ def _claim_rows(verdicts: list[dict[str, Any]]) -> list[str]:
     if not rows:
         return []
     lines = [
-        "Behind the verdicts, each comparison on both sides (estimate [95% CI], verdict; `-`: reported, not judged):",
+        "Behind the verdicts, each comparison on both sides (estimate [95% CI], † where claim 2's interval is over "
+        "seeds only; verdict, `-`: reported, not judged):",
         "",
         "| claim | domain | mode | quantity | versus | A | A verdict | B | B verdict |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for v, c in rows:
+        a, b = _estimate(v["claim"], c["a"]), _estimate(v["claim"], c["b"])
         lines.append(
-            f"| {v['claim']} | {v['domain']} | {v['mode']} | {c['quantity']} | {c['versus']} | {_estimate(c['a'])} | "
-            f"{c['a'].get('verdict') or '-'} | {_estimate(c['b'])} | {c['b'].get('verdict') or '-'} |"
+            f"| {v['claim']} | {v['domain']} | {v['mode']} | {c['quantity']} | {c['versus']} | {a} | "
+            f"{c['a'].get('verdict') or '-'} | {b} | {c['b'].get('verdict') or '-'} |"
         )
     return [*lines, ""]
 

@@ -707,6 +707,10 @@ def test_compare_judges_the_claims_of_both_sides_with_the_same_intervals():
     b["claims_over_seeds"] = [claim("contradicted", "seeds")]
     (row,) = compare.compare(a, b)["claims"]
     assert (row["a"], row["b"], row["same"], row["interval"]) == ("contradicted", "contradicted", True, "seeds")
+    # the rows behind it printed as the boards print them: intervals over seeds only marked †
+    assert "| sac | 1 [0.5, 1.5] † | contradicted | 1 [0.5, 1.5] † | contradicted |" in compare.markdown(
+        compare.compare(a, b)
+    )
     b["claims"] = [claim("inconclusive", "seeds and draws", low=-0.5)]
     a["claims"] = [claim("supported", "seeds and draws")]  # both over seeds and draws: those verdicts
     (row,) = compare.compare(a, b)["claims"]
