@@ -131,6 +131,8 @@ class Task:
     pairs: tuple[tuple[str, int, str], ...]  # (job_id, seed, point key)
     mode: str
     idxs: tuple[int, ...]
+    #: (job_id, point key evaluated, point key stored with the same episodes): points whose physics are the same
+    shared: tuple[tuple[str, str, str], ...] = ()
 
 
 def applicable(domain: str, axes: Sequence[Axis]) -> tuple[list[Axis], str | None]:
@@ -164,6 +166,17 @@ def check_engine(domain: str, axes: Sequence[Axis]) -> None:
         env.close()
 
 
+def physics_key(domain: str, point: dict[str, float]) -> str | None:
+    """The key of the physics a point sets: points that differ only in which parameters they name at 1.0 (each
+    1-D curve's own nominal point) set the same physics, and with the same episode seeds return the same
+    episodes. ``None`` for a domain that redraws per point (the N-chain's values), whose points never share."""
+    import domains
+
+    if domains.get(domain).complete is not None:
+        return None
+    return point_key({param: factor for param, factor in point.items() if factor != 1.0})
+
+
 def plan_tasks(
     jobs: list[dict[str, Any]],
     resolved: dict[str, Any],
@@ -173,24 +186,37 @@ def plan_tasks(
     batch: int = BATCH,
 ) -> list[Task]:
     """The batches still to run: every (job, point, mode, episode) not in ``done``, grouped by domain, agent,
-    mode and episode set, at most ``batch`` (job, point) pairs each."""
+    mode and episode set, at most ``batch`` (job, point) pairs each. Points of one job that set the same physics
+    and still need the same episodes (:func:`physics_key`) are evaluated once and stored under each key."""
     modes = list(resolved.get("eval_modes", ["deterministic"]))
     tasks = []
     by_cell: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for job in jobs:
         by_cell[(job["domain"], job["agent"])].append(job)
     for (domain, agent), members in by_cell.items():
+        physics = {point_key(p): physics_key(domain, p) for p in wanted}
         for mode in modes:
             todo: dict[tuple[int, ...], list[tuple[str, int, str]]] = defaultdict(list)
+            shared: dict[tuple[str, str], list[str]] = defaultdict(list)  # (job_id, evaluated key): other keys
             for job in sorted(members, key=lambda j: j["seed"]):
+                first: dict[tuple[str, tuple[int, ...]], str] = {}
                 for point in wanted:
                     key = point_key(point)
                     idxs = tuple(i for i in range(episodes) if (job["job_id"], mode, key, i) not in done)
-                    if idxs:
-                        todo[idxs].append((job["job_id"], int(job["seed"]), key))
+                    if not idxs:
+                        continue
+                    same = physics[key]
+                    if same is not None and (same, idxs) in first:
+                        shared[(job["job_id"], first[(same, idxs)])].append(key)
+                        continue
+                    if same is not None:
+                        first[(same, idxs)] = key
+                    todo[idxs].append((job["job_id"], int(job["seed"]), key))
             for idxs, pairs in todo.items():
                 for i in range(0, len(pairs), batch):
-                    tasks.append(Task(domain, agent, tuple(pairs[i : i + batch]), mode, idxs))
+                    chunk = tuple(pairs[i : i + batch])
+                    also = tuple((j, key, other) for j, _, key in chunk for other in shared.get((j, key), ()))
+                    tasks.append(Task(domain, agent, chunk, mode, idxs, also))
     return tasks
 
 
@@ -263,11 +289,21 @@ def run_task(
     finally:
         for env in envs:
             env.close()
-    return out
+    also: dict[tuple[str, str], list[str]] = defaultdict(list)
+    for job_id, key, other in task.get("shared", ()):
+        also[(job_id, key)].append(other)
+    return out + [{**row, "point": other} for row in out for other in also.get((row["job_id"], row["point"]), ())]
 
 
 def _task_data(task: Task) -> dict[str, Any]:
-    return {"domain": task.domain, "agent": task.agent, "pairs": task.pairs, "mode": task.mode, "idxs": task.idxs}
+    return {
+        "domain": task.domain,
+        "agent": task.agent,
+        "pairs": task.pairs,
+        "mode": task.mode,
+        "idxs": task.idxs,
+        "shared": task.shared,
+    }
 
 
 @dataclass
@@ -344,7 +380,7 @@ def sweep(
         for domain, here in wanted.items()
         for task in plan_tasks([j for j in chosen if j["domain"] == domain], resolved, here, episodes, done, batch)
     ]
-    total = sum(len(t.pairs) * len(t.idxs) for t in tasks)
+    total = sum((len(t.pairs) + len(t.shared)) * len(t.idxs) for t in tasks)
     start = time.perf_counter()
     store = open_store(run_dir)
     store.add_sweep(axes, grid, episodes)
@@ -353,7 +389,12 @@ def sweep(
         if not tasks:
             log(f"sweep: every one of its episodes is already stored ({run_dir})")
         else:
-            log(f"sweep: {total} episodes in {len(tasks)} batches to run, on {workers or os.cpu_count() or 1} workers")
+            copies = sum(len(t.shared) * len(t.idxs) for t in tasks)
+            also = f" ({copies} of them stored from the same physics at another curve's 1.0)" if copies else ""
+            log(
+                f"sweep: {total} episodes{also} in {len(tasks)} batches to run, "
+                f"on {workers or os.cpu_count() or 1} workers"
+            )
         for rows in _execute(tasks, str(run_dir), resolved, workers):
             store.record_sweep(rows)
             ran += len(rows)

@@ -113,6 +113,32 @@ def test_a_killed_sweep_resumes_without_redoing_finished_points_and_agrees(fresh
     assert again.episodes_run == 2 * 2 * 1 * 2 * 2  # a second sweep adds only its new point (1.7)
 
 
+def test_the_nominal_point_every_1d_curve_has_is_evaluated_once_and_stored_for_each(fresh):
+    """gravity's and force's curves both hold 1.0, the same physics: each job runs it once, and both curves get
+    its episodes. The N-chain, which redraws its values per point, shares nothing."""
+    axes = [sweep.parse_axis("gravity=0.5:1.5:3"), sweep.parse_axis("force=0.8:1.2:3")]
+    resolved = {"eval_modes": ["deterministic"]}
+    jobs = [{"job_id": f"j{s}", "domain": "pybullet/double_pendulum", "agent": "sac", "seed": s} for s in (0, 1)]
+    (task,) = sweep.plan_tasks(jobs, resolved, sweep.points(axes, False), 2, set())
+    assert len(task.pairs) == 2 * 5  # 6 points a job, 5 of them run
+    assert task.shared == tuple((j, '{"gravity":1.0}', '{"force":1.0}') for j in ("j0", "j1"))
+    chain = [{**j, "domain": "nchain"} for j in jobs]
+    chain_points = sweep.points([sweep.parse_axis("beta_a=0.5:1.5:3"), sweep.parse_axis("beta_b=0.5:1.5:3")], False)
+    (task,) = sweep.plan_tasks(chain, resolved, chain_points, 2, set())
+    assert not task.shared
+
+    said = []
+    summary = sweep.sweep(fresh, axes, episodes=2, workers=2, log=said.append)
+    assert summary.episodes_run == summary.episodes_stored == 2 * 2 * 6 * 2 * 2  # every curve has all its episodes
+    assert any("(16 of them stored from the same physics at another curve's 1.0)" in line for line in said)
+    rows = stored(fresh)
+    at = {
+        p: {(j, m, i): (r, n) for j, m, point, i, r, n in rows if point == p}
+        for p in ('{"gravity":1.0}', '{"force":1.0}')
+    }
+    assert len(at['{"gravity":1.0}']) == 2 * 2 * 2 * 2 and at['{"gravity":1.0}'] == at['{"force":1.0}']
+
+
 @pytest.mark.parametrize(
     ("param", "says"),
     [
