@@ -507,7 +507,15 @@ def leaderboard_verify(
     result = leaderboard.verify(boards, suite, None if full else sample, sample_seed)
     console = _console(stderr=True)
     for name, count in result.rerun.items():
-        console.print(f"{name}: {count} episodes re-run from its policies gave the stored returns", soft_wrap=True)
+        worst = result.worst.get(name, 0.0)
+        bits = (
+            f" (to {worst:.1e} relative at worst: floating-point rounding, as on another CPU; within the "
+            f"{leaderboard.RETURN_TOLERANCE:g} tolerance)"
+            if worst > 1e-12
+            else ""
+        )
+        said = f"{name}: {count} episodes re-run from its policies gave the stored returns{bits}"
+        console.print(said, soft_wrap=True)
     for name, notes in result.skipped.items():
         for note in notes:
             console.print(Text(f"{name}:", style="yellow"), note, soft_wrap=True)

@@ -42,7 +42,10 @@ from domains import SPLIT_NAMES
 #: 1: per-seed means only (shown as unverified). Entries of 1 and 2 are read (and verified) as ever.
 SCHEMA_VERSION = 3
 MODES = ("deterministic", "stochastic")
-RETURN_TOLERANCE = 1e-6  # relative: a re-run episode's return against the stored one (equal bits on the same versions)
+#: relative: a re-run episode's return against the stored one. The same versions on the same CPU give the same
+#: bits; on another instruction set (AVX-512 against AVX2) fp32 matrix products round differently, and the
+#: returns of the fp32 PyBullet entries moved by up to 1.6e-5 relative re-run on an AMD EPYC (docs/submitting.md)
+RETURN_TOLERANCE = 1e-4
 DEFAULT_SAMPLE = 2  # draws per (domain, mode, split) that `verify` re-runs without --full
 SHOW_SAMPLE = 1  # ... and that `show` re-runs before it ranks an entry
 NAME = re.compile(r"^[a-z0-9][a-z0-9._-]{0,63}$")
@@ -861,6 +864,19 @@ class Rerun:
 
     problems: list[str] = field(default_factory=list)
     episodes: int = 0
+    worst: float = 0.0  # the largest relative difference of a re-run return that held
+
+    def agrees(self, value: float | None, want: float | None) -> bool:
+        """Count one re-run episode; whether its return is the stored one (a failed one must fail again)."""
+        self.episodes += 1
+        if value is None or want is None:
+            return value is None and want is None
+        apart = abs(value - want) / max(1.0, abs(want))
+        if apart <= RETURN_TOLERANCE:
+            self.worst = max(self.worst, apart)
+            return True
+        return False
+
     skipped: list[str] = field(default_factory=list)  # domains whose engine this installation lacks
 
 
@@ -919,9 +935,8 @@ def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random) ->
             for mode, split, idx in sorted(chosen):
                 for seed in group:
                     value = known[(mode, split, idx)][seed]
-                    out.episodes += 1
                     want = entry.episodes[mode][domain][split][str(seed)][idx]
-                    if value is None or not abs(value - want) <= RETURN_TOLERANCE * max(1.0, abs(want)):
+                    if not out.agrees(value, want):
                         mismatches.append(f"{mode} {split} seed {seed} draw {idx}: re-run {value}, stored {want}")
             if mismatches:
                 out.problems.append(
@@ -963,16 +978,8 @@ def _rerun_sweeps(
                 out.problems.append(f"{domain}: its sweep episodes do not run ({type(err).__name__}: {err})")
                 return
             for (_, seed, _), row in zip(pairs, rows, strict=True):
-                out.episodes += 1
-                want = stored[point][str(seed)][idx]
-                value = row["return"]
-                same = value is None and want is None
-                same = same or (
-                    value is not None
-                    and want is not None
-                    and abs(value - want) <= RETURN_TOLERANCE * max(1.0, abs(want))
-                )
-                if not same:
+                if not out.agrees(row["return"], stored[point][str(seed)][idx]):
+                    value, want = row["return"], stored[point][str(seed)][idx]
                     mismatches.append(f"{mode} {point} seed {seed} episode {idx}: re-run {value}, stored {want}")
         if mismatches:
             out.problems.append(
@@ -993,6 +1000,7 @@ class Verification:
     sample_seed: int
     skipped: dict[str, list[str]] = field(default_factory=dict)
     entries: dict[str, Entry] = field(default_factory=dict)  # the entries that hold, read once
+    worst: dict[str, float] = field(default_factory=dict)  # per rerun entry: its largest relative difference
 
 
 def verify(root: Path, suite: str, sample: int | None = DEFAULT_SAMPLE, sample_seed: int | None = None) -> Verification:
@@ -1005,7 +1013,7 @@ def verify(root: Path, suite: str, sample: int | None = DEFAULT_SAMPLE, sample_s
     official = official_resolved(suite)
     entries, problems = _checked(suite, official, *read_board(root, suite))
     folder = board_dir(root, suite)
-    unverified, reran, skipped = {}, {}, {}
+    unverified, reran, skipped, worst = {}, {}, {}, {}
     for name, entry in sorted(entries.items()):
         if not carries_policies(entry):
             unverified[name] = trust_note(entry)
@@ -1014,11 +1022,11 @@ def verify(root: Path, suite: str, sample: int | None = DEFAULT_SAMPLE, sample_s
         if result.problems:
             problems[name] = result.problems
         else:
-            reran[name] = result.episodes
+            reran[name], worst[name] = result.episodes, result.worst
         if result.skipped:
             skipped[name] = result.skipped
     held = {n: e for n, e in entries.items() if n not in problems}
-    return Verification(problems, unverified, reran, sample, seed, skipped, held)
+    return Verification(problems, unverified, reran, sample, seed, skipped, held, worst)
 
 
 def _checked(
@@ -1487,9 +1495,12 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
     for (trainer, precision), by_agent in sorted(groups.items()):
         per_domain: dict[str, dict[str, tuple[str, Entry]]] = {}
         used: dict[str, list[str]] = {a: [] for a in by_agent}
+        lacking: dict[str, str] = {}  # a domain with entries but no claims: what it lacks
         for domain in domains_of({n: e for items in by_agent.values() for n, e in items}):
             chosen = {a: c for a, items in by_agent.items() if (c := _claims_choice(items, domain)) is not None}
             if claims.REFERENCE not in chosen or not set(claims.OTHERS) & set(chosen):
+                missing = claims.REFERENCE if claims.REFERENCE not in chosen else " or ".join(claims.OTHERS)
+                lacking[domain] = f"no {missing} entry on {domain} yet, so no claims there"
                 continue
             for a, (n, _) in chosen.items():
                 if n not in used[a]:
@@ -1499,13 +1510,18 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
             continue
         label = ", ".join(f"{' + '.join(names)} ({a})" for a, names in sorted(used.items()) if names)
         label += f"; {trainer}, {precision}"
-        unused = {a: [n for n, _ in items if n not in used[a]] for a, items in sorted(by_agent.items())}
-        notes = [
-            f"{', '.join(names)} also {a}, not used (the claims take, per domain, the entry with the most seeds, "
-            "then the newest)"
-            for a, names in unused.items()
-            if names
-        ]
+        notes = []
+        for a, items in sorted(by_agent.items()):
+            unused = [(n, e) for n, e in items if n not in used[a]]
+            alone = [n for n, e in unused if all(d in lacking for d in ranked(e)[1])]
+            if alone:  # its domains have no claims: say what they lack
+                why = "; ".join(dict.fromkeys(lacking[d] for n, e in unused if n in alone for d in ranked(e)[1]))
+                notes.append(f"{', '.join(alone)} also {a}, not used: {why}")
+            if chosen_over := [n for n, _ in unused if n not in alone]:
+                notes.append(
+                    f"{', '.join(chosen_over)} also {a}, not used (the claims take, per domain, the entry with the "
+                    "most seeds, then the newest)"
+                )
         out.append(PaperGroup(label + "".join(f"; {n}" for n in notes), per_domain, f"{trainer}, {precision}"))
     return out
 

@@ -548,6 +548,26 @@ def test_a_fabricated_entry_agreeing_with_itself_fails_verify_by_re_evaluation(b
     assert "## The paper's claims" not in readme  # no CLAC entry left to compute them from
 
 
+def test_verify_takes_another_cpus_rounding_and_says_so_but_not_a_larger_change(boards):
+    """fp32 returns re-run on another instruction set differ in their last bits (1.6e-5 relative at worst,
+    measured on the PyBullet fp32 entries): within RETURN_TOLERANCE the entry holds and verify says how far
+    apart the returns were; beyond it, it does not hold."""
+    original = (boards / "smoke" / "clac.json").read_text()
+    forge(boards / "smoke" / "clac.json", lambda split, r: r + 3e-5 * max(1.0, abs(r)))
+    result = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full")
+    text = " ".join(result.stderr.split())
+    assert result.returncode == 0, text
+    assert re.search(
+        r"clac: \d+ episodes re-run from its policies gave the stored returns \(to 3\.0e-05 relative", text
+    )
+    # the untouched entry, re-run on the machine that made it: the same bits, nothing to report
+    assert re.search(r"sac: \d+ episodes re-run from its policies gave the stored returns(?! \(to)", text)
+    (boards / "smoke" / "clac.json").write_text(original)
+    forge(boards / "smoke" / "clac.json", lambda split, r: r + 2e-4 * max(1.0, abs(r)) if split == "extreme" else r)
+    result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert result.returncode == 1 and "entry 'clac' does not hold" in result.stderr
+
+
 def test_a_sampled_verify_states_its_draws_and_full_reruns_every_episode(boards):
     sampled = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--sample", "1", "--sample-seed", "5")
     assert sampled.returncode == 0, sampled.stderr
@@ -741,6 +761,22 @@ def test_a_board_of_one_entry_per_agent_and_engine_puts_the_engines_claims_side_
     text = leaderboard.markdown(view)
     assert "### The claims across engines" in text and "| quantity | versus | mujoco | pybullet |" in text
     assert "across engines</h3>" in leaderboard.page(view)
+
+
+def test_an_engine_with_only_some_agents_entries_says_why_it_has_no_claims(boards, monkeypatch):
+    """A cross-sim board part way: SAC's second-engine entry is in, CLAC's not yet. The claims stay on the
+    first engine, and the label says the new entry is unused because its engine has no CLAC entry (not that
+    another SAC entry was preferred)."""
+    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    _, split = per_engine_entries(boards)
+    pendulum, mujoco = "pybullet/double_pendulum", "mujoco/double_pendulum"
+    entries = {f"{a}-pybullet": split[f"{a}-pybullet"] for a in ("clac", "sac")}
+    entries["sac-mujoco"] = only(split["sac-pybullet"], pendulum, mujoco)
+    [(label, found)] = leaderboard.board_claims("smoke", entries)
+    assert {c["domain"] for c in found} == {pendulum}
+    assert label.endswith(
+        "; sac-mujoco also sac, not used: no clac entry on mujoco/double_pendulum yet, so no claims there"
+    )
 
 
 def test_compare_reads_a_board_of_per_engine_entries_domain_by_domain(boards, monkeypatch):
