@@ -319,7 +319,11 @@ def test_the_committed_boards_verify():
     # policies and episodes are the paper board's byte for byte, so the re-run above covers them too
     cross, unreadable = leaderboard.read_board(root, "cross-sim")
     held, problems = leaderboard._checked("cross-sim", leaderboard.official_resolved("cross-sim"), cross, unreadable)
-    assert problems == {} and sorted(held) == ["clac-pybullet-fp32", "mirl-pybullet-fp32", "sac-pybullet-fp32"]
+    pybullet = ["clac-pybullet-fp32", "mirl-pybullet-fp32", "sac-pybullet-fp32"]
+    assert problems == {} and sorted(held) == sorted([*pybullet, "sac-mujoco-fp32"])
+    # the MuJoCo column's entries are their own runs': one draw per mode and split of every seed re-run
+    mujoco = leaderboard.rerun(root / "cross-sim", held["sac-mujoco-fp32"], 1, random.Random(0))
+    assert mujoco.problems == [] and mujoco.episodes >= 20 * 3 * 2
     for agent in ("clac", "mirl", "sac"):
         mine, theirs = held[f"{agent}-pybullet-fp32"], paper[f"{agent}-fp32"]
         assert (mine.episodes, mine.per_seed, mine.sweeps) == (theirs.episodes, theirs.per_seed, theirs.sweeps)
