@@ -865,6 +865,7 @@ class Rerun:
     problems: list[str] = field(default_factory=list)
     episodes: int = 0
     worst: float = 0.0  # the largest relative difference of a re-run return that held
+    skipped: list[str] = field(default_factory=list)  # domains whose engine this installation lacks
 
     def agrees(self, value: float | None, want: float | None) -> bool:
         """Count one re-run episode; whether its return is the stored one (a failed one must fail again)."""
@@ -876,8 +877,6 @@ class Rerun:
             self.worst = max(self.worst, apart)
             return True
         return False
-
-    skipped: list[str] = field(default_factory=list)  # domains whose engine this installation lacks
 
 
 def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random) -> Rerun:
@@ -978,8 +977,8 @@ def _rerun_sweeps(
                 out.problems.append(f"{domain}: its sweep episodes do not run ({type(err).__name__}: {err})")
                 return
             for (_, seed, _), row in zip(pairs, rows, strict=True):
-                if not out.agrees(row["return"], stored[point][str(seed)][idx]):
-                    value, want = row["return"], stored[point][str(seed)][idx]
+                value, want = row["return"], stored[point][str(seed)][idx]
+                if not out.agrees(value, want):
                     mismatches.append(f"{mode} {point} seed {seed} episode {idx}: re-run {value}, stored {want}")
         if mismatches:
             out.problems.append(
