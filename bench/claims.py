@@ -380,6 +380,8 @@ def across_engines(found: list[dict[str, Any]]) -> list[dict[str, Any]]:
             summary = f"the engines agree: {distinct.pop()} on {', '.join(engines)}"
         else:
             summary = "the engines disagree: " + ", ".join(f"{e} {v}" for e, v in verdicts.items())
+        if lacking := _lacking(rows, engines):
+            summary += f" ({lacking})"
         out.append(
             {
                 "claim": number,
@@ -394,13 +396,35 @@ def across_engines(found: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+def _judged(cell: dict[str, Any] | None) -> bool:
+    return cell is not None and cell["estimate"] is not None
+
+
+def _lacking(rows: dict[tuple[str, str], dict[str, dict[str, Any]]], engines: list[str]) -> str:
+    """The comparisons some engines judge and others lack (an agent with no entry on an engine yet), for the
+    summary of verdicts reached over different comparisons: "judged without mirl on mujoco"."""
+    rows = {key: cells for key, cells in rows.items() if any(_judged(c) for c in cells.values())}
+    out = []
+    for engine in engines:
+        absent = [(q, v) for (q, v), cells in rows.items() if not _judged(cells.get(engine))]
+        agents = [
+            v
+            for v in dict.fromkeys(v for _, v in absent)
+            if not any(_judged(c.get(engine)) for (_, w), c in rows.items() if w == v)
+        ]
+        what = agents + [f"{q} versus {v}" for q, v in absent if v not in agents]
+        if what:
+            out.append(f"judged without {' or '.join(what)} on {engine}")
+    return "; ".join(out)
+
+
 def cell_text(c: dict[str, Any] | None, claim: int = 0) -> str:
     """One engine's cell of claim ``claim``'s side-by-side table: estimate, interval (†: claim 2's over seeds
     only) and verdict."""
     if c is None:
         return "not run"
-    if c["estimate"] is None:
-        return f"n/a ({c['verdict'] or 'no seeds'})"
+    if c["estimate"] is None:  # no seed both agents have (an agent with no entry here): say that, not "inconclusive"
+        return f"n/a ({'no seeds' if not c.get('n_seeds') else c['verdict'] or 'no estimate'})"
     return f"{estimate_text({'claim': claim}, c)} {c['verdict'] or '-'}"
 
 

@@ -205,6 +205,31 @@ def test_claims_on_several_engines_are_put_side_by_side():
     assert "contradicted" in row and "supported" in row  # each engine's own verdict in its column
 
 
+def test_engines_judged_over_different_comparisons_say_which_one_lacks():
+    """A cross-sim board part way: MIRL's entry is in on PyBullet, not yet on MuJoCo. The engines' verdicts are
+    then reached over different comparisons, and the summary names what the lacking engine was judged without."""
+    pendulum = {a: (lambda s: (100.0, 99.0 - s % 2, 100.0)) for a in ("clac", "sac", "mirl")}
+    found = []
+    for engine, agents in (("pybullet", ("clac", "sac", "mirl")), ("mujoco", ("clac", "sac"))):
+        episodes = []
+        for agent in agents:
+            for seed in range(SEEDS):
+                e, _ = robot(agent, seed, *pendulum[agent](seed))
+                episodes += [{**x, "domain": f"{engine}/double_pendulum"} for x in e]
+        scores = claims.scoring.seed_scores(episodes)[f"{engine}/double_pendulum"]
+        claim = {**claims.robot_claim(scores, f"{engine}/double_pendulum"), "mode": "deterministic"}
+        claim["verdict"] = claims.overall([c["verdict"] for c in claim["comparisons"] if c["verdict"]])
+        found.append(claim)
+    (group,) = claims.across_engines(found)
+    assert group["summary"].endswith(" (judged without mirl on mujoco)"), group["summary"]
+    text = "\n".join(claims.markdown(found))
+    side_by_side = text.split("### The claims across engines")[1].splitlines()
+    row = next(line for line in side_by_side if line.startswith("| extreme gap (other - CLAC) | mirl |"))
+    assert row.split(" | ")[2] == "n/a (no seeds)"  # the mujoco column
+    same = claims.across_engines([found[0], {**found[0], "domain": "mujoco/double_pendulum"}])  # all three on both
+    assert "judged without" not in same[0]["summary"]
+
+
 DOMAIN = "pybullet/double_pendulum"
 
 
