@@ -180,19 +180,25 @@ def test_claim_3_says_how_many_seeds_would_decide_it():
     assert note in "\n".join(claims.markdown([found[3]]))
 
 
+def engine_claim(engine: str, numbers: dict) -> dict:
+    """Claim 2 (deterministic) on ``engine``'s pendulum from each agent's ``numbers(seed)`` (see :func:`robot`)."""
+    episodes = []
+    for agent, per_seed in numbers.items():
+        for seed in range(SEEDS):
+            e, _ = robot(agent, seed, *per_seed(seed))
+            episodes += [{**x, "domain": f"{engine}/double_pendulum"} for x in e]
+    scores = claims.scoring.seed_scores(episodes)[f"{engine}/double_pendulum"]
+    claim = {**claims.robot_claim(scores, f"{engine}/double_pendulum"), "mode": "deterministic"}
+    claim["verdict"] = claims.overall([c["verdict"] for c in claim["comparisons"] if c["verdict"]])
+    return claim
+
+
 def test_claims_on_several_engines_are_put_side_by_side():
     pendulum = {"clac": lambda s: (100.0, 99.0 - s % 2, 100.0), "sac": lambda s: (100.0, 50.0 + s % 2, 100.0)}
-    found = []
-    for engine, numbers in (("pybullet", pendulum), ("mujoco", {"clac": pendulum["sac"], "sac": pendulum["clac"]})):
-        episodes = []
-        for agent in ("clac", "sac"):
-            for seed in range(SEEDS):
-                e, _ = robot(agent, seed, *numbers[agent](seed))
-                episodes += [{**x, "domain": f"{engine}/double_pendulum"} for x in e]
-        scores = claims.scoring.seed_scores(episodes)[f"{engine}/double_pendulum"]
-        claim = {**claims.robot_claim(scores, f"{engine}/double_pendulum"), "mode": "deterministic"}
-        claim["verdict"] = claims.overall([c["verdict"] for c in claim["comparisons"] if c["verdict"]])
-        found.append(claim)
+    found = [
+        engine_claim("pybullet", pendulum),
+        engine_claim("mujoco", {"clac": pendulum["sac"], "sac": pendulum["clac"]}),
+    ]
     (group,) = claims.across_engines(found)
     assert group["engines"] == ["mujoco", "pybullet"] and group["task"] == "double_pendulum"
     assert group["verdicts"] == {"mujoco": "contradicted", "pybullet": "inconclusive"}  # MIRL missing: not supported
@@ -209,17 +215,7 @@ def test_engines_judged_over_different_comparisons_say_which_one_lacks():
     """A cross-sim board part way: MIRL's entry is in on PyBullet, not yet on MuJoCo. The engines' verdicts are
     then reached over different comparisons, and the summary names what the lacking engine was judged without."""
     pendulum = {a: (lambda s: (100.0, 99.0 - s % 2, 100.0)) for a in ("clac", "sac", "mirl")}
-    found = []
-    for engine, agents in (("pybullet", ("clac", "sac", "mirl")), ("mujoco", ("clac", "sac"))):
-        episodes = []
-        for agent in agents:
-            for seed in range(SEEDS):
-                e, _ = robot(agent, seed, *pendulum[agent](seed))
-                episodes += [{**x, "domain": f"{engine}/double_pendulum"} for x in e]
-        scores = claims.scoring.seed_scores(episodes)[f"{engine}/double_pendulum"]
-        claim = {**claims.robot_claim(scores, f"{engine}/double_pendulum"), "mode": "deterministic"}
-        claim["verdict"] = claims.overall([c["verdict"] for c in claim["comparisons"] if c["verdict"]])
-        found.append(claim)
+    found = [engine_claim("pybullet", pendulum), engine_claim("mujoco", {a: pendulum[a] for a in ("clac", "sac")})]
     (group,) = claims.across_engines(found)
     assert group["summary"].endswith(" (judged without mirl on mujoco)"), group["summary"]
     text = "\n".join(claims.markdown(found))
