@@ -403,16 +403,12 @@ def _judged(cell: dict[str, Any] | None) -> bool:
 def _lacking(rows: dict[tuple[str, str], dict[str, dict[str, Any]]], engines: list[str]) -> str:
     """The comparisons some engines judge and others lack (an agent with no entry on an engine yet), for the
     summary of verdicts reached over different comparisons: "judged without mirl on mujoco"."""
-    rows = {key: cells for key, cells in rows.items() if any(_judged(c) for c in cells.values())}
+    judged = [key for key, cells in rows.items() if any(_judged(c) for c in cells.values())]
     out = []
     for engine in engines:
-        absent = [(q, v) for (q, v), cells in rows.items() if not _judged(cells.get(engine))]
-        agents = [
-            v
-            for v in dict.fromkeys(v for _, v in absent)
-            if not any(_judged(c.get(engine)) for (_, w), c in rows.items() if w == v)
-        ]
-        what = agents + [f"{q} versus {v}" for q, v in absent if v not in agents]
+        absent = {key for key in judged if not _judged(rows[key].get(engine))}
+        agents = [v for v in dict.fromkeys(v for _, v in judged) if all(k in absent for k in judged if k[1] == v)]
+        what = agents + [f"{q} versus {v}" for q, v in judged if (q, v) in absent and v not in agents]
         if what:
             out.append(f"judged without {' or '.join(what)} on {engine}")
     return "; ".join(out)

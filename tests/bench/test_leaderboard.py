@@ -327,10 +327,8 @@ def test_the_committed_boards_verify():
     assert mujoco.problems == [] and mujoco.episodes >= 20 * 3 * 2
     for agent in ("clac", "sac"):  # 20 seeds, swept over the four factors, as the PyBullet column
         entry = held[f"{agent}-mujoco-fp32"]
-        assert entry.budget == {"mujoco/double_pendulum": 50_000} and (entry.trainer, entry.precision) == (
-            "population",
-            "fp32",
-        )
+        assert entry.budget == {"mujoco/double_pendulum": 50_000}
+        assert (entry.trainer, entry.precision) == ("population", "fp32")
         assert set(entry.sweeps["deterministic"]["mujoco/double_pendulum"]) >= {
             json.dumps({p: 0.5}, separators=(",", ":")) for p in ("force", "gravity", "pole1_mass", "pole2_mass")
         }
