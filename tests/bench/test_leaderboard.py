@@ -320,24 +320,28 @@ def test_the_committed_boards_verify():
     cross, unreadable = leaderboard.read_board(root, "cross-sim")
     held, problems = leaderboard._checked("cross-sim", leaderboard.official_resolved("cross-sim"), cross, unreadable)
     pybullet = ["clac-pybullet-fp32", "mirl-pybullet-fp32", "sac-pybullet-fp32"]
-    assert problems == {} and sorted(held) == sorted([*pybullet, "clac-mujoco-fp32", "sac-mujoco-fp32"])
+    mujoco_names = ["clac-mujoco-fp32", "mirl-mujoco-fp32", "sac-mujoco-fp32"]
+    assert problems == {} and sorted(held) == sorted([*pybullet, *mujoco_names])
     # the MuJoCo column's entries are their own run's (one run, so one entry's re-run checks that engine's
-    # evaluation): one draw per mode and split of every seed of CLAC's re-run; SAC's pass the data checks
+    # evaluation): one draw per mode and split of every seed of CLAC's re-run; SAC's and MIRL's pass the data checks
     mujoco = leaderboard.rerun(root / "cross-sim", held["clac-mujoco-fp32"], 1, random.Random(0))
     assert mujoco.problems == [] and mujoco.episodes >= 20 * 3 * 2
-    for agent in ("clac", "sac"):  # 20 seeds, swept over the four factors, as the PyBullet column
-        entry = held[f"{agent}-mujoco-fp32"]
+    for name in mujoco_names:  # 20 seeds, swept over the four factors, as the PyBullet column
+        entry = held[name]
         assert entry.budget == {"mujoco/double_pendulum": 50_000}
         assert (entry.trainer, entry.precision) == ("population", "fp32")
         assert set(entry.sweeps["deterministic"]["mujoco/double_pendulum"]) >= {
             json.dumps({p: 0.5}, separators=(",", ":")) for p in ("force", "gravity", "pole1_mass", "pole2_mass")
         }
     cross_readme = (root / "cross-sim" / "README.md").read_text()
-    # MuJoCo's claims are judged beside PyBullet's; the summary says MuJoCo lacks MIRL's entry so far
+    # MuJoCo's claims are judged beside PyBullet's, over the same comparisons (all three agents on both)
     assert "**Claim 2, mujoco/double_pendulum (deterministic evaluation): inconclusive.**" in cross_readme
-    assert "the engines agree: inconclusive on mujoco, pybullet (judged without mirl on mujoco)" in cross_readme
-    assert "| clac-mujoco-fp32 | force | 0.5 to 1.5 | 0.645 [0.639, 0.65] |" in cross_readme  # CLAC breaks first
+    assert "the engines agree: inconclusive on mujoco, pybullet." in cross_readme
+    assert "judged without" not in cross_readme
+    # on force, CLAC and MIRL break before SAC
+    assert "| clac-mujoco-fp32 | force | 0.5 to 1.5 | 0.645 [0.639, 0.65] |" in cross_readme
     assert "| sac-mujoco-fp32 | force | 0.5 to 1.5 | 0.549 [0.547, 0.552] |" in cross_readme
+    assert "| mirl-mujoco-fp32 | force | 0.5 to 1.5 | 0.662 [0.647, 0.686] |" in cross_readme
     for agent in ("clac", "mirl", "sac"):
         mine, theirs = held[f"{agent}-pybullet-fp32"], paper[f"{agent}-fp32"]
         assert (mine.episodes, mine.per_seed, mine.sweeps) == (theirs.episodes, theirs.per_seed, theirs.sweeps)
