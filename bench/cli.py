@@ -99,6 +99,7 @@ def domains_command(
             d: {
                 "params": {n: {"nominal": p["nominal"], "field": p["field"]} for n, p in desc["params"].items()},
                 "splits": desc["splits"],
+                "revision": desc["revision"],
                 **({"trains_on": trains_on[d]} if d in trains_on else {}),
                 **({"unavailable": desc["unavailable"]} if desc["unavailable"] else {}),
             }
@@ -109,7 +110,8 @@ def domains_command(
     console = _console()
     for d, desc in described.items():
         trains = f"; trains on {trains_on[d]}" if d in trains_on else ""
-        table = Table(title=f"{d}  ({desc['engine']}: {desc['wraps']}{trains})", title_justify="left")
+        revised = f", revision {desc['revision']}" if desc["revision"] != 1 else ""
+        table = Table(title=f"{d}  ({desc['engine']}: {desc['wraps']}{revised}{trains})", title_justify="left")
         table.add_column("parameter")
         table.add_column("nominal")
         table.add_column("engine field")

@@ -342,6 +342,9 @@ def resolve(
         later = {"block_warmup"} if not plan.block_warmup else set()
         later |= {"train"} if plan.train == "train" else set()
         dumped = plan.model_dump(exclude=later)
+        revision = domains.get(domain_id).revision
+        if revision != 1:  # likewise: a revised task (domains.Domain.revision) makes new runs and entries
+            dumped["revision"] = revision
         resolved_domains[domain_id] = {**dumped, "steps": steps, "seeds": n_seeds}
         ranges = used_ranges(suite, plan)
         all_ranges.update(ranges)

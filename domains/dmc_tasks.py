@@ -1,8 +1,12 @@
 """dm_control ports: DeepMind's control suite, a second MuJoCo implementation of the two robots.
 
-- ``dmc/double_pendulum``: ``cartpole`` / ``two_poles``, the suite's balance task with two poles
-  on the cart (poles start near upright, as in the PyBullet and gymnasium double pendulums;
-  ``two_poles`` is the balance task, not the swing-up).
+- ``dmc/double_pendulum``: the suite's cartpole with two poles, *balanced*: dm_control's own
+  ``cartpole.Balance(swing_up=False, sparse=False)`` task on the two-pole model, so the poles start
+  near upright, as in the PyBullet and gymnasium double pendulums. The suite's registered
+  ``cartpole`` / ``two_poles`` is not that task: despite its docstring ("the Cartpole Balance task
+  with two poles") it builds ``Balance(swing_up=True)``, the lower pole hanging down. capbench
+  assembles the balance variant from the suite's parts (:data:`CAPBENCH_TASKS`); domain revision 2
+  (revision 1 was ``two_poles``, the swing-up, docs/fidelity.md).
 - ``dmc/ant``: ``quadruped`` / ``walk``, the suite's four-legged walker asked to move forward at
   0.5 m/s (the Ant tasks reward forward progress; ``run`` asks for 5 m/s).
 
@@ -63,6 +67,28 @@ def _import_suite() -> Any:
     return suite
 
 
+def _two_poles_balance(random: Any = None) -> Any:
+    """dm_control's cartpole balance task on the suite's two-pole model: ``cartpole.balance`` with the
+    model of ``cartpole.two_poles`` (10 s at the model's 0.01 s step, the suite's default limit)."""
+    _import_suite()
+    from dm_control.rl import control
+    from dm_control.suite import cartpole
+
+    physics = cartpole.Physics.from_xml_string(*cartpole.get_model_and_assets(num_poles=2))
+    task = cartpole.Balance(swing_up=False, sparse=False, random=random)
+    return control.Environment(physics, task, time_limit=cartpole._DEFAULT_TIME_LIMIT)
+
+
+# tasks capbench assembles from the suite's parts, where the suite registers none that is the task wanted
+CAPBENCH_TASKS = {("cartpole", "two_poles_balance"): _two_poles_balance}
+
+
+def load_task(domain: str, task: str) -> Any:
+    """The dm_control environment of ``(domain, task)``: one of :data:`CAPBENCH_TASKS`, else the suite's own."""
+    own = CAPBENCH_TASKS.get((domain, task))
+    return own() if own is not None else _import_suite().load(domain, task)
+
+
 class DmControlEnv(gym.Env):
     """A dm_control task as a gymnasium env with a flat observation.
 
@@ -80,7 +106,7 @@ class DmControlEnv(gym.Env):
 
     def __init__(self, domain: str, task: str) -> None:
         self.suite_task = (domain, task)
-        self.dm_env = _import_suite().load(domain, task)
+        self.dm_env = load_task(domain, task)
         observation = self.dm_env.observation_spec()
         self._keys = tuple(sorted(observation))  # as shimmy + FlattenObservation order them
         size = sum(int(np.prod(spec.shape)) for spec in observation.values())
@@ -161,10 +187,10 @@ def _write_servo_gain(u: Any, values: np.ndarray) -> None:
 def double_pendulum() -> Domain:
     return Domain(
         id="dmc/double_pendulum",
-        description="dm_control cartpole, two_poles (balance two poles on a cart; 8-d observation, 1 motor)",
+        description="dm_control cartpole with two poles, balanced from near upright (8-d observation, 1 motor)",
         engine="dm_control",
-        raw_id=_raw_id("cartpole", "two_poles"),
-        build=_builder("cartpole", "two_poles"),
+        raw_id=_raw_id("cartpole", "two_poles_balance"),
+        build=_builder("cartpole", "two_poles_balance"),
         parameters=(
             mass_parameter("pole1_mass", "pole_1", "mass and inertia of the lower pole"),
             mass_parameter("pole2_mass", "pole_2", "mass and inertia of the upper pole"),
@@ -177,6 +203,7 @@ def double_pendulum() -> Domain:
         apply_after_reset=False,
         settle=_settle,
         notes="1000 steps of 0.01 s; reward in [0, 1] per step (upright, centred, small control and velocity)",
+        revision=2,  # revision 1 was the suite's two_poles, a swing-up task (module docstring)
     )
 
 

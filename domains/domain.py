@@ -27,6 +27,9 @@ class Domain:
     ``complete`` adds what a draw implies beyond its factors (the N-chain redraws its
     hidden values when its Beta shape moves). ``settle`` runs after every write
     (MuJoCo: recompute the model's derived constants).
+    ``revision`` counts changes to what the task *is* under an unchanged id (starting state, reward,
+    model): a revision above 1 enters the identity of every run and leaderboard entry that uses the
+    domain, so results of an earlier revision neither resume into a run of this one nor rank beside it.
     """
 
     id: str
@@ -40,6 +43,7 @@ class Domain:
     complete: Callable[[Draw, np.random.Generator], Draw] | None = None
     settle: Callable[[Any], None] | None = None
     notes: str = ""
+    revision: int = 1
 
     @property
     def parameter_names(self) -> tuple[str, ...]:

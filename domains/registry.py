@@ -173,6 +173,7 @@ def describe(domain_id: str) -> dict[str, Any]:
     return {
         "engine": domain.engine,
         "wraps": domain.raw_id,
+        "revision": domain.revision,
         "unavailable": why,
         "params": {
             p.name: {"nominal": physics.get(p.name), "field": p.field, "scales": p.scales, "kind": p.kind}

@@ -12,16 +12,16 @@ needs_dm_control = pytest.mark.skipif(MISSING is not None, reason=str(MISSING))
 
 
 @pytest.mark.parametrize(
-    "domain_id, task", [("dmc/ant", ("quadruped", "walk")), ("dmc/double_pendulum", ("cartpole", "two_poles"))]
+    "domain_id, task", [("dmc/ant", ("quadruped", "walk")), ("dmc/double_pendulum", ("cartpole", "two_poles_balance"))]
 )
 def test_the_adapter_steps_exactly_as_shimmy_does(domain_id, task):
     shimmy = pytest.importorskip("shimmy")
     import gymnasium as gym
 
-    from domains.dmc_tasks import _import_suite
+    from domains.dmc_tasks import load_task
 
     ours = domains.make(domain_id)
-    theirs = gym.wrappers.FlattenObservation(shimmy.DmControlCompatibilityV0(_import_suite().load(*task)))
+    theirs = gym.wrappers.FlattenObservation(shimmy.DmControlCompatibilityV0(load_task(*task)))
     assert ours.observation_space.shape == theirs.observation_space.shape
     np.testing.assert_array_equal(ours.action_space.low, theirs.action_space.low)
     np.testing.assert_array_equal(ours.action_space.high, theirs.action_space.high)
@@ -39,6 +39,44 @@ def test_the_adapter_steps_exactly_as_shimmy_does(domain_id, task):
         if ta or ua:
             break
     assert steps == 1000 and ua and not ta  # the suite's time limit: truncated, never terminated
+
+
+@needs_dm_control
+def test_the_double_pendulum_balances_two_poles_from_upright_as_the_other_engines_do():
+    # the suite's cartpole/two_poles is a swing-up despite its docstring; capbench's domain is the balance task
+    from domains.dmc_tasks import load_task
+
+    env = domains.make("dmc/double_pendulum")
+    for seed in range(10):
+        env.reset(seed=seed)
+        physics = env.unwrapped.physics
+        assert physics.pole_angle_cosine().min() > 0.997  # each hinge within 0.034 rad: the top pole within 0.068
+        _, reward, *_ = env.step(np.zeros(1))
+        assert reward > 0.99  # dm_control's balance reward: upright, centred, still, no control
+    suite_task = load_task("cartpole", "two_poles")
+    suite_task.reset()
+    assert suite_task.physics.pole_angle_cosine()[0] < -0.99  # the lower pole hangs down: a swing-up
+
+
+@needs_dm_control
+def test_the_double_pendulum_revision_keeps_runs_of_the_swing_up_apart(monkeypatch):
+    import dataclasses
+
+    from bench.suite import load_suite, resolve
+    from domains import registry
+
+    def plan(domain_id):
+        return resolve(load_suite("cross-sim"), domain_ids=[domain_id], precision="fp32", members_per_job=4)
+
+    revised = plan("dmc/double_pendulum")
+    assert domains.get("dmc/double_pendulum").revision == 2
+    assert revised.resolved["domains"]["dmc/double_pendulum"]["revision"] == 2
+    assert "revision" not in plan("mujoco/double_pendulum").resolved["domains"]["mujoco/double_pendulum"]
+    first = dataclasses.replace(domains.get("dmc/double_pendulum"), revision=1)
+    monkeypatch.setitem(registry._DOMAINS, "dmc/double_pendulum", first)
+    before = plan("dmc/double_pendulum")
+    assert "revision" not in before.resolved["domains"]["dmc/double_pendulum"]
+    assert before.hash != revised.hash  # a run directory of the swing-up never resumes into the balance task
 
 
 @pytest.mark.parametrize("domain_id, body", [("dmc/ant", "torso"), ("dmc/double_pendulum", "pole_2")])
@@ -99,4 +137,5 @@ def test_bench_domains_lists_the_dm_control_domains():
     assert set(DMC) <= set(described)
     assert set(described["dmc/ant"]["params"]) == {"friction", "torso_mass", "force", "gravity"}
     assert set(described["dmc/double_pendulum"]["params"]) == {"pole1_mass", "pole2_mass", "force", "gravity"}
+    assert (described["dmc/double_pendulum"]["revision"], described["dmc/ant"]["revision"]) == (2, 1)
     assert described["dmc/ant"]["splits"]["extreme"]["force"] == [[0.76, 0.84], [1.16, 1.24]]
