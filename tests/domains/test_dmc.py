@@ -77,6 +77,12 @@ def test_the_double_pendulum_revision_keeps_runs_of_the_swing_up_apart(monkeypat
     before = plan("dmc/double_pendulum")
     assert "revision" not in before.resolved["domains"]["dmc/double_pendulum"]
     assert before.hash != revised.hash  # a run directory of the swing-up never resumes into the balance task
+    from bench import leaderboard
+
+    def protocol(p):
+        return leaderboard.suite_hash(leaderboard.restricted(p.resolved, ["dmc/double_pendulum"]))
+
+    assert protocol(before) != protocol(revised)  # nor does an entry of it match the board's protocol
 
 
 @pytest.mark.parametrize("domain_id, body", [("dmc/ant", "torso"), ("dmc/double_pendulum", "pole_2")])
