@@ -145,3 +145,24 @@ def test_bench_domains_lists_the_dm_control_domains():
     assert set(described["dmc/double_pendulum"]["params"]) == {"pole1_mass", "pole2_mass", "force", "gravity"}
     assert (described["dmc/double_pendulum"]["revision"], described["dmc/ant"]["revision"]) == (2, 1)
     assert described["dmc/ant"]["splits"]["extreme"]["force"] == [[0.76, 0.84], [1.16, 1.24]]
+
+
+@needs_dm_control
+def test_the_pendulum_coefficients_follow_each_engines_reward_scale():
+    # a max-entropy agent's optimum is the same for (r, c) and (k r, k c): the suites scale the paper's 2.0
+    # by each engine's per-step reward for balancing, so the regularisation means the same on every engine
+    from bench.suite import load_suite
+
+    for name in ("cross-sim", "dm-control"):
+        suite = load_suite(name)
+        ratios = {}
+        for domain_id, plan in suite.domains.items():
+            if not domain_id.endswith("double_pendulum"):
+                continue
+            env = domains.make(domain_id)
+            env.reset(seed=0)
+            upright = np.mean([env.step(np.zeros(env.action_space.shape))[1] for _ in range(5)])
+            env.close()
+            ratios[domain_id] = plan.coef / upright  # coefficient per unit of reward while balanced
+        reference = 2.0 / 9.36  # the paper's, on PyBullet (9,359.8 over 1,000 balanced steps)
+        assert ratios and all(r == pytest.approx(reference, rel=0.15) for r in ratios.values()), (name, ratios)
