@@ -62,6 +62,7 @@ def test_the_double_pendulum_balances_two_poles_from_upright_as_the_other_engine
 def test_the_double_pendulum_revision_keeps_runs_of_the_swing_up_apart(monkeypatch):
     import dataclasses
 
+    from bench import leaderboard
     from bench.suite import load_suite, resolve
     from domains import registry
 
@@ -77,7 +78,6 @@ def test_the_double_pendulum_revision_keeps_runs_of_the_swing_up_apart(monkeypat
     before = plan("dmc/double_pendulum")
     assert "revision" not in before.resolved["domains"]["dmc/double_pendulum"]
     assert before.hash != revised.hash  # a run directory of the swing-up never resumes into the balance task
-    from bench import leaderboard
 
     def protocol(p):
         return leaderboard.suite_hash(leaderboard.restricted(p.resolved, ["dmc/double_pendulum"]))
