@@ -1,6 +1,8 @@
 """Outside agents that misbehave in the ways a harness must survive (used by the hardening tests)."""
 
+import os
 import time
+from pathlib import Path
 
 from algos import SAC
 
@@ -12,6 +14,33 @@ def hanging(env, seed=0, **overrides):
     def learn(*args, **kwargs):
         while True:
             time.sleep(0.05)
+
+    agent.learn = learn
+    return agent
+
+
+def gated(env, seed=0, **overrides):
+    """Trains as SAC once the test opens its gate: while the file ``$CAPBENCH_TEST_GATE/closed`` exists,
+    learn() waits (at most five minutes), so the run is busy for as long as the test needs it to be.
+    Each agent writes its seed to ``$CAPBENCH_TEST_GATE/learned`` when it first trains (the harness calls
+    learn() once per checkpoint chunk)."""
+    gate = Path(os.environ["CAPBENCH_TEST_GATE"])
+    agent = SAC("MlpPolicy", env, seed=seed, **overrides)
+    train = agent.learn
+
+    started = []
+
+    def learn(*args, **kwargs):
+        if not started:
+            started.append(True)
+            with open(gate / "learned", "a") as log:
+                log.write(f"{seed}\n")
+        deadline = time.monotonic() + 300
+        while (gate / "closed").exists():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{gate / 'closed'} was never removed")
+            time.sleep(0.05)
+        return train(*args, **kwargs)
 
     agent.learn = learn
     return agent

@@ -62,27 +62,29 @@ def test_a_second_driver_on_the_same_run_directory_is_refused(tmp_path):
 
 
 def test_two_runs_started_together_one_runs_the_jobs(tmp_path):
-    """Six jobs keep the first run busy well past the moment the second one reaches the lock."""
-    first = subprocess.Popen(
-        [*BENCH, "run", *SMALL, "--agents", "sac,clac", "--seeds", "3", "--out", str(tmp_path)],
-        text=True,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-    )
+    """The first run is busy by construction: its jobs wait on a gate the test opens only after the second
+    run has been refused. Then the first run trains every job, and each exactly once."""
+    gate, out = tmp_path / "gate", tmp_path / "runs"
+    gate.mkdir()
+    (gate / "closed").touch()
+    args = [*SMALL, "--agents", "tests.bench.odd_agents:gated", "--seeds", "3", "--out", str(out)]
+    env = {**os.environ, "CAPBENCH_TEST_GATE": str(gate)}
+    first = subprocess.Popen([*BENCH, "run", *args], text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
     try:
         deadline = time.monotonic() + 120
-        while not any(p.read_text().strip() for p in tmp_path.glob("*/.lock")) and time.monotonic() < deadline:
+        while not (gate / "learned").exists() and first.poll() is None and time.monotonic() < deadline:
             time.sleep(0.1)
-        second = bench("run", *SMALL, "--agents", "sac,clac", "--seeds", "3", "--out", str(tmp_path))
+        assert (gate / "learned").exists(), "the first run never reached training"
+        second = subprocess.run([*BENCH, "run", *args], capture_output=True, text=True, timeout=600, env=env)
         assert second.returncode == 2 and f"(PID {first.pid})" in second.stderr, second.stderr
     finally:
+        (gate / "closed").unlink()
         _, err = first.communicate(timeout=600)
     assert first.returncode == 0, err
-    (run_dir,) = tmp_path.iterdir()
+    assert sorted((gate / "learned").read_text().split()) == ["0", "1", "2"]  # every job trained once
+    (run_dir,) = out.iterdir()
     with sqlite3.connect(run_dir / "results.sqlite") as db:
-        assert db.execute("SELECT status, count(*) FROM jobs GROUP BY status").fetchall() == [
-            ("done", 6)
-        ]  # every job once
+        assert db.execute("SELECT status, count(*) FROM jobs GROUP BY status").fetchall() == [("done", 3)]
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
