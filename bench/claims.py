@@ -30,6 +30,12 @@ for a comparison. These rules and bands are the project's reading of the paper's
 states no test): docs/fidelity.md. Claim 3 also says how many seeds would let its interval fit
 inside the band at the spread observed (:func:`seeds_for_band`).
 
+Before judging a robot domain, the claims ask whether the agents learned it: each compared agent's train
+mean over seeds must beat, with 95% confidence, the better of doing nothing and uniform random actions on
+the train split (:mod:`bench.reference`). A comparison that leans on an agent that did not is
+:data:`NOT_JUDGED`, with the reason (:func:`judge_learning`): a policy that learned nothing loses nothing
+when the physics changes, and would otherwise read as robust.
+
 Where a run or board has a task on several engines (``pybullet/double_pendulum``,
 ``mujoco/double_pendulum``, ``dmc/double_pendulum``), :func:`across_engines` puts each claim's
 comparisons per engine side by side, with a line saying where the engines agree.
@@ -54,6 +60,7 @@ WITHIN = 0.05
 SIMILAR = (0.9, 1.1)
 RETAINED = 0.9  # claim 2: CLAC "keeps its training performance" when split / train stays above this
 BINS = 20
+NOT_JUDGED = "not judged"  # a comparison that leans on an agent that did not learn the task (bench.reference)
 SEEDS_ONLY, SEEDS_AND_DRAWS = "seeds", "seeds and draws"
 #: what a comparison's interval resampled: seeds (training quantities; evaluations whose episodes are not at
 #: hand), or seeds and the evaluation draws every seed shares (claim 2 from the episodes)
@@ -66,6 +73,11 @@ STATEMENTS = {
 
 
 # --- statistics ------------------------------------------------------------------------------------
+
+
+def _listed(names: list[str]) -> str:
+    """``a``, ``a and b``, ``a, b and c``."""
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} and {names[-1]}"
 
 
 def paired_interval(
@@ -111,6 +123,66 @@ def overall(verdicts: list[str]) -> str:
     if verdicts and all(v == "supported" for v in verdicts):
         return "supported"
     return "contradicted" if "contradicted" in verdicts else "inconclusive"
+
+
+def claim_verdict(comparisons: list[dict[str, Any]]) -> str:
+    """A claim's verdict from its comparisons: :func:`overall` of those judged; ``not judged`` when every
+    comparison that has a number leans on an agent that did not learn (:func:`judge_learning`)."""
+    judged = [c["verdict"] for c in comparisons if c["verdict"] not in (None, NOT_JUDGED)]
+    if not judged and any(c["verdict"] == NOT_JUDGED for c in comparisons):
+        return NOT_JUDGED
+    return overall(judged)
+
+
+def learning(seed_scores: dict[str, dict[str, dict[int, float]]], floor: dict[str, float]) -> dict[str, dict[str, Any]]:
+    """Whether each compared agent learned the task: its train-split mean over seeds, with a 95% bootstrap
+    interval, against the better of the trivial policies' returns on that split (``floor``,
+    :func:`bench.reference.trivial_returns`). An agent learned when the interval lies wholly above it."""
+    best = max((v for v in floor.values() if np.isfinite(v)), default=float("nan"))
+    out = {}
+    for agent in (REFERENCE, *OTHERS):
+        train = seed_scores.get(agent, {}).get("train", {})
+        if train:
+            value, low, high, n = paired_interval(train, None, lambda a, _: float(np.mean(a)))
+            out[agent] = {"mean": value, "ci_low": low, "ci_high": high, "n_seeds": n, "learned": bool(low > best)}
+    return out
+
+
+def judge_learning(claim: dict[str, Any], learned: dict[str, dict[str, Any]], floor: dict[str, float]) -> None:
+    """Mark ``claim``'s comparisons that lean on an agent that did not learn (a gap: either agent; CLAC's own
+    retention: CLAC; claim 3's similarity: both, since one agent learning and the other not is a real
+    difference) as :data:`NOT_JUDGED`, with the reason, and note every agent's train mean against the floor."""
+    from bench.reference import DRAWS, floor_text
+
+    untrained = {a for a, v in learned.items() if not v["learned"]}
+    marked = 0
+    for c in claim["comparisons"]:
+        if c["estimate"] is None or c["verdict"] is None:
+            continue
+        involved = {REFERENCE} if c["versus"] == REFERENCE else {REFERENCE, c["versus"]}
+        lacking = involved & untrained if claim["claim"] == 2 else (involved if involved <= untrained else set())
+        if lacking:
+            c["verdict"] = NOT_JUDGED
+            c["reason"] = f"{_listed(sorted(lacking))} did not learn the task (train mean not above the floor)"
+            marked += 1
+    agents = "; ".join(
+        f"{a} {v['mean']:.4g} [{v['ci_low']:.4g}, {v['ci_high']:.4g}]{'' if v['learned'] else ' (did not learn)'}"
+        for a, v in learned.items()
+    )
+    note = (
+        f"Did the agents learn? Each one's train-split mean return over seeds [95% CI] against the floor, the "
+        f"better of {floor_text(floor)} on the split's first {DRAWS} draws: {agents}."
+    )
+    if marked:
+        why = (
+            "a policy that learned nothing has little to lose when the physics changes"
+            if claim["claim"] == 2
+            else "two agents that both learned nothing are similar for no reason the claim is about"
+        )
+        note += f" {marked} comparison{'s' if marked > 1 else ''} leaning on {_listed(sorted(untrained))} "
+        note += f"{'are' if marked > 1 else 'is'} not judged: {why}."
+    claim["learning"] = {"floor": floor, "agents": learned}
+    claim.setdefault("notes", []).insert(0, note)
 
 
 def _comparison(
@@ -205,10 +277,15 @@ Draws = dict[str, dict[str, dict[int, dict[int, float | None]]]]
 
 
 def robot_claim(
-    seed_scores: dict[str, dict[str, dict[int, float]]], domain: str, draws: Draws | None = None
+    seed_scores: dict[str, dict[str, dict[int, float]]],
+    domain: str,
+    draws: Draws | None = None,
+    floor: dict[str, float] | None = None,
 ) -> dict[str, Any]:
     """Claim 2 on one domain from each agent's per-seed scores; with ``draws`` (the episodes behind them) each
-    interval resamples the draws as well as the seeds (:func:`two_way_interval`)."""
+    interval resamples the draws as well as the seeds (:func:`two_way_interval`); with ``floor`` (what trivial
+    policies score on the train split, :mod:`bench.reference`) the comparisons leaning on an agent that did
+    not beat it are not judged (:func:`judge_learning`)."""
     comparisons = []
     for split in ("random", "extreme"):
         gaps, ratios = {}, {}
@@ -227,7 +304,10 @@ def robot_claim(
         comparisons.append(
             _comparison(f"{split} / train of CLAC itself (kept: > {RETAINED})", REFERENCE, kept, verdict, over)
         )
-    return {"claim": 2, "domain": domain, "statement": STATEMENTS[2], "comparisons": comparisons}
+    claim = {"claim": 2, "domain": domain, "statement": STATEMENTS[2], "comparisons": comparisons}
+    if floor:
+        judge_learning(claim, learning(seed_scores, floor), floor)
+    return claim
 
 
 def gap_difference(other: str, split: str) -> Callable[[dict[tuple[str, str], np.ndarray]], np.ndarray]:
@@ -327,8 +407,10 @@ def training_areas(curves: list[dict], domain: str, steps: int) -> dict[str, dic
     return {agent: {s: training_area(rows, steps) for s, rows in seeds.items()} for agent, seeds in by.items()}
 
 
-def training_claim(curves: list[dict], domain: str, steps: int) -> dict[str, Any]:
-    return training_verdict(training_areas(curves, domain, steps), domain)
+def training_claim(
+    curves: list[dict], domain: str, steps: int, learned: tuple[dict, dict] | None = None
+) -> dict[str, Any]:
+    return training_verdict(training_areas(curves, domain, steps), domain, learned)
 
 
 def seeds_for_band(estimate: float, low: float, high: float, n: int, band: tuple[float, float] = SIMILAR) -> str:
@@ -349,12 +431,19 @@ def seeds_for_band(estimate: float, low: float, high: float, n: int, band: tuple
     )
 
 
-def training_verdict(area: dict[str, dict[int, float]], domain: str) -> dict[str, Any]:
+def training_verdict(
+    area: dict[str, dict[int, float]], domain: str, learned: tuple[dict, dict] | None = None
+) -> dict[str, Any]:
+    """Claim 3 on one domain; ``learned``: ``(learning, floor)`` of the deterministic evaluation
+    (:func:`learning`), to leave the similarity of two agents that both did not learn unjudged."""
     est = paired_interval(area.get(REFERENCE, {}), area.get(BASELINE, {}), ratio_of_means)
     verdict = side(est[1], est[2], *SIMILAR)
     comparisons = [_comparison("training area, CLAC / SAC", BASELINE, est, verdict)]
     notes = [f"Seeds for a decision: {seeds_for_band(*est)}."]
-    return {"claim": 3, "domain": domain, "statement": STATEMENTS[3], "comparisons": comparisons, "notes": notes}
+    claim = {"claim": 3, "domain": domain, "statement": STATEMENTS[3], "comparisons": comparisons, "notes": notes}
+    if learned is not None:
+        judge_learning(claim, *learned)
+    return claim
 
 
 def across_engines(found: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -424,6 +513,12 @@ def cell_text(c: dict[str, Any] | None, claim: int = 0) -> str:
     return f"{estimate_text({'claim': claim}, c)} {c['verdict'] or '-'}"
 
 
+def verdict_text(c: dict[str, Any]) -> str:
+    """A comparison's verdict cell: the verdict, ``-`` for a number reported beside them, and why one is not
+    judged (``not judged (sac did not learn the task ...)``)."""
+    return f"{c['verdict']} ({c['reason']})" if c.get("reason") else c["verdict"] or "-"
+
+
 def engines_markdown(side_by_side: list[dict[str, Any]]) -> list[str]:
     """:func:`across_engines` as Markdown tables, one per claim, task and mode."""
     lines: list[str] = []
@@ -468,12 +563,15 @@ def from_entries(
     training: dict[str, dict[str, dict[str, dict[str, float]]]],
     domains: list[str],
     episodes: dict[str, dict[str, dict[str, dict[str, dict[str, list[float | None]]]]]] | None = None,
+    protocol: dict[str, Any] | None = None,
 ) -> list[dict[str, Any]]:
     """The claims from leaderboard entries: ``per_seed[mode][agent][domain][split][seed]`` (evaluation, per
     evaluation mode) and ``training[agent][domain][quantity][seed]`` (:func:`training_summary`), for the
     domains given; ``episodes[mode][agent][domain][split][seed]`` (each draw's return, in manifest order: the
-    entries that carry them) lets claim 2's intervals resample the draws too."""
+    entries that carry them) lets claim 2's intervals resample the draws too; ``protocol`` (the entries'
+    resolved suite) gives the floor each agent must clear to count as having learned (:func:`floors`)."""
     episodes = episodes or {}
+    floor_of = floors(protocol, domains)
 
     def ints(values: dict[str, float]) -> dict[int, float]:
         return {int(s): v for s, v in values.items()}
@@ -499,13 +597,35 @@ def from_entries(
                     if domain in p
                 }
                 if scores or mode == "deterministic":
-                    out.append({**robot_claim(scores, domain, draws), "mode": mode})
+                    out.append({**robot_claim(scores, domain, draws, floor_of.get(domain)), "mode": mode})
             areas = {a: ints(t.get(domain, {}).get("training_area", {})) for a, t in training.items()}
-            out.append(training_verdict(areas, domain))
+            out.append(training_verdict(areas, domain, _learned_of(out, domain)))
     for claim in out:
         claim.setdefault("mode", "training")
-        claim["verdict"] = overall([c["verdict"] for c in claim["comparisons"] if c["verdict"] is not None])
+        claim["verdict"] = claim_verdict(claim["comparisons"])
     return sorted(out, key=lambda c: (c["claim"], c["domain"], c["mode"]))
+
+
+def floors(protocol: dict[str, Any] | None, domains: list[str]) -> dict[str, dict[str, float]]:
+    """``{domain: floor}`` of the robot domains among ``domains``: what trivial policies score on each one's
+    train split under ``protocol`` (:func:`bench.reference.trivial_returns`); none without a protocol that
+    says how the episodes are drawn (a run's or an entry's resolved suite)."""
+    if not protocol or "eval_seed" not in protocol:
+        return {}
+    from bench.reference import trivial_returns
+
+    plans = protocol.get("domains", {})
+    found = {d: trivial_returns(protocol, d) for d in domains if is_robot(d) and "splits" in plans.get(d, {})}
+    # a trivial policy whose every episode failed sets no floor
+    return {d: kept for d, floor in found.items() if (kept := {k: v for k, v in floor.items() if np.isfinite(v)})}
+
+
+def _learned_of(found: list[dict[str, Any]], domain: str) -> tuple[dict, dict] | None:
+    """The deterministic evaluation's ``(learning, floor)`` of ``domain`` among the claims ``found`` so far."""
+    for claim in found:
+        if claim["domain"] == domain and claim.get("mode") == "deterministic" and "learning" in claim:
+            return claim["learning"]["agents"], claim["learning"]["floor"]
+    return None
 
 
 def _returned(returns: list[float | None]) -> dict[int, float | None]:
@@ -521,6 +641,7 @@ def claims(data: dict[str, Any], draws: bool = True) -> list[dict[str, Any]]:
     if data.get("stochastic_episodes"):
         episodes_of["stochastic"] = data["stochastic_episodes"]
     by_mode = {mode: scoring.seed_scores(episodes) for mode, episodes in episodes_of.items()}
+    floor_of = floors(resolved, list(resolved["domains"]))
     out = []
     for domain, plan in resolved["domains"].items():
         if domain == "nchain":
@@ -531,11 +652,12 @@ def claims(data: dict[str, Any], draws: bool = True) -> list[dict[str, Any]]:
             continue
         for mode, seed_scores in by_mode.items():  # claim 2 in each evaluation mode the run has
             by_draw = draws_by_agent(episodes_of[mode], domain) if draws else None
-            out.append({**robot_claim(seed_scores.get(domain, {}), domain, by_draw), "mode": mode})
-        out.append(training_claim(data["curves"], domain, plan["steps"]))
+            claim = robot_claim(seed_scores.get(domain, {}), domain, by_draw, floor_of.get(domain))
+            out.append({**claim, "mode": mode})
+        out.append(training_claim(data["curves"], domain, plan["steps"], _learned_of(out, domain)))
     for claim in out:
         claim.setdefault("mode", "training")  # claims 1 and 3 read the training curves, not an evaluation
-        claim["verdict"] = overall([c["verdict"] for c in claim["comparisons"] if c["verdict"] is not None])
+        claim["verdict"] = claim_verdict(claim["comparisons"])
     return sorted(out, key=lambda c: (c["claim"], c["domain"], c["mode"]))
 
 
@@ -558,8 +680,9 @@ def markdown(found: list[dict[str, Any]]) -> list[str]:
         f"{INTERVAL_NOTE}; a comparison supports the claim when its interval lies "
         f"wholly on the claimed side (gaps: above 0; CLAC's own split / train: above {RETAINED}; claim 3: inside "
         f"[{SIMILAR[0]}, {SIMILAR[1]}]) and contradicts it when wholly on the other; a claim is supported when every "
-        "comparison is, contradicted when any is. The bands are the project's reading of the paper "
-        "(docs/fidelity.md)."
+        "comparison is, contradicted when any is; a comparison leaning on an agent whose train-split mean does not "
+        "beat the better of doing nothing and uniform random actions is not judged. The bands are the project's "
+        "reading of the paper (docs/fidelity.md)."
     )
     for claim in found:
         mode = claim.get("mode", "training")
@@ -572,7 +695,7 @@ def markdown(found: list[dict[str, Any]]) -> list[str]:
         lines += ["| quantity | versus | estimate [95% CI] | seeds | verdict |", "|---|---|---|---|---|"]
         for c in claim["comparisons"]:
             interval = "n/a (no seeds to compare)" if c["estimate"] is None else estimate_text(claim, c)
-            lines.append(f"| {c['quantity']} | {c['versus']} | {interval} | {c['n_seeds']} | {c['verdict'] or '-'} |")
+            lines.append(f"| {c['quantity']} | {c['versus']} | {interval} | {c['n_seeds']} | {verdict_text(c)} |")
         for note in claim.get("notes", []):
             lines += ["", note]
     side_by_side = across_engines(found)

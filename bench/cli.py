@@ -465,7 +465,7 @@ def leaderboard_show(
     from bench import leaderboard
 
     boards, writable = _read_boards(boards)
-    entries, readme, index, left_out = leaderboard.render(boards, suite, by, write=writable, sample=sample)
+    entries, readme, index, left_out, differed = leaderboard.render(boards, suite, by, write=writable, sample=sample)
     console = _console()
     for domain in leaderboard.domains_of(entries):
         table = Table(title=f"{suite} / {domain}, ranked by {by}", title_justify="left")
@@ -481,6 +481,12 @@ def leaderboard_show(
         console.print(f"the {suite!r} board has no verified entries yet")
     for name, problems in left_out.items():
         _console(stderr=True).print(Text("left out", style="yellow"), f"{name}: {'; '.join(problems)}", soft_wrap=True)
+    for name, (where, episodes) in differed.items():
+        said = (
+            f"{name}: {len(episodes)} re-run episodes came out differently on this CPU kind ({where}), within the "
+            f"{leaderboard.OTHER_CPU_SHARE:.0%} that another CPU kind's rounding explains: {'; '.join(episodes[:3])}"
+        )
+        _console(stderr=True).print(Text("kept", style="yellow"), said, soft_wrap=True)
     if writable:
         console.print(f"wrote {readme} and {index}", soft_wrap=True)
     else:
@@ -500,13 +506,21 @@ def leaderboard_verify(
     sample_seed: Annotated[
         int | None, typer.Option("--sample-seed", help="Choose the sampled draws from this seed (to repeat a check).")
     ] = None,
+    strict: Annotated[
+        bool,
+        typer.Option(
+            "--strict",
+            help="Require every re-run return to be the stored one even on another CPU kind than the entry's "
+            "(there a chaotic episode can round into another one; by default up to 5% of them may).",
+        ),
+    ] = False,
 ) -> None:
     """Check every entry: its scores against its per-seed data and episodes, then its policies re-run on a
     sample of the frozen draws (--full: all); exit 1 naming each entry that does not hold."""
     from bench import leaderboard
 
     boards, _ = _read_boards(boards)
-    result = leaderboard.verify(boards, suite, None if full else sample, sample_seed)
+    result = leaderboard.verify(boards, suite, None if full else sample, sample_seed, strict)
     console = _console(stderr=True)
     for name, count in result.rerun.items():
         worst = result.worst.get(name, 0.0)
@@ -516,6 +530,16 @@ def leaderboard_verify(
             if worst > 1e-12
             else ""
         )
+        if name in result.differed:
+            where, episodes = result.differed[name]
+            said = (
+                f"{name}: {count - len(episodes)} of {count} episodes re-run from its policies gave the stored "
+                f"returns{bits}; {len(episodes)} came out differently on this CPU kind ({where}), within the "
+                f"{leaderboard.OTHER_CPU_SHARE:.0%} that rounding on another CPU kind explains: "
+                + "; ".join(episodes[:3])
+            )
+            console.print(Text(said, style="yellow"), soft_wrap=True)
+            continue
         said = f"{name}: {count} episodes re-run from its policies gave the stored returns{bits}"
         console.print(said, soft_wrap=True)
     for name, notes in result.skipped.items():

@@ -46,6 +46,11 @@ MODES = ("deterministic", "stochastic")
 #: bits; on another instruction set (AVX-512 against AVX2) fp32 matrix products round differently, and the
 #: returns of the fp32 PyBullet entries moved by up to 1.6e-5 relative re-run on an AMD EPYC (docs/submitting.md)
 RETURN_TOLERANCE = 1e-4
+#: on another CPU kind than the one that evaluated an entry, the share of re-run episodes that may come out
+#: differently before the entry no longer holds: there a chaotic episode can grow a last-bit difference into
+#: another episode (a pole that falls a few steps earlier), which proves nothing about the stored numbers.
+#: Measured: 12 of 14,800 (0.08%) for the fp32 PyBullet MIRL entry re-run in full on an AMD EPYC (docs/submitting.md)
+OTHER_CPU_SHARE = 0.05
 DEFAULT_SAMPLE = 2  # draws per (domain, mode, split) that `verify` re-runs without --full
 SHOW_SAMPLE = 1  # ... and that `show` re-runs before it ranks an entry
 NAME = re.compile(r"^[a-z0-9][a-z0-9._-]{0,63}$")
@@ -127,6 +132,9 @@ class Entry(BaseModel):
     # points are computed from them (bench.sweep.curves), a curve's nominal its own 1.0 point where it has one
     # and the entry's train-split episodes otherwise
     sweeps: dict[str, dict[str, dict[str, dict[str, list[float | None]]]]] = Field(default_factory=dict)
+    # the CPU kind of the machine that submitted it (torch's dispatch level: AVX512, AVX2, ...), which evaluated
+    # the run as `bench submit` expects: re-runs on that kind must give its returns to the bit ("": not recorded)
+    cpu: str = ""
 
     @model_validator(mode="before")
     @classmethod
@@ -445,6 +453,7 @@ def submit(
         policies=None if archive is None else PolicyArchive(file=target_archive.name, **archive_info),
         unverified_reason=why_not,
         sweeps=_sweep_returns(data.get("sweep_episodes", []), agent),
+        cpu=cpu_kind(),
     )
     problems = entry_problems(entry, shown_on, official_resolved(shown_on) if shown_on != suite else official)
     if problems:
@@ -858,14 +867,51 @@ def read_policies(folder: Path, entry: Entry) -> dict[str, dict[int, Any]]:
 _EPISODES: dict[tuple, dict[tuple[str, str, int], dict[int, float | None]]] = {}
 
 
+def cpu_kind() -> str:
+    """This machine's CPU kind as torch dispatches its kernels by it (``AVX512``, ``AVX2``, ``DEFAULT``...): what
+    decides how fp32 arithmetic rounds, with the versions an entry records."""
+    import torch
+
+    return str(torch.backends.cpu.get_cpu_capability())
+
+
 @dataclass
 class Rerun:
-    """What re-running an entry's episodes found: the problems (empty: every return matched) and what was run."""
+    """What re-running an entry's episodes found: the problems (empty: every return matched) and what was run.
+
+    ``strict``: every re-run return must be the stored one (this CPU kind is the entry's); otherwise the
+    episodes that came out differently are listed in ``differed`` and only more than :data:`OTHER_CPU_SHARE` of
+    them is a problem (:meth:`settle`)."""
 
     problems: list[str] = field(default_factory=list)
     episodes: int = 0
     worst: float = 0.0  # the largest relative difference of a re-run return that held
     skipped: list[str] = field(default_factory=list)  # domains whose engine this installation lacks
+    strict: bool = True
+    differed: list[str] = field(default_factory=list)  # off the entry's CPU kind: the episodes that differ
+    where: str = ""  # off the entry's CPU kind: this CPU kind against the entry's
+
+    def mismatched(self, domain: str, what: str, mismatches: list[str]) -> None:
+        """Record ``mismatches`` (one per episode, of ``what``: "re-run episodes", "re-run sweep episodes")."""
+        if not mismatches:
+            return
+        if self.strict:
+            self.problems.append(
+                f"{domain}: {len(mismatches)} {what} do not give the stored returns "
+                f"({'; '.join(mismatches[:3])}{'; ...' if len(mismatches) > 3 else ''})"
+            )
+        else:
+            self.differed += [f"{domain}: {m}" for m in mismatches]
+
+    def settle(self) -> None:
+        """Off the entry's CPU kind, a problem when more than :data:`OTHER_CPU_SHARE` of the episodes differ."""
+        if self.differed and len(self.differed) > OTHER_CPU_SHARE * max(1, self.episodes):
+            self.problems.append(
+                f"{len(self.differed)} of {self.episodes} re-run episodes do not give the stored returns on this "
+                f"machine ({self.where}), more than the {OTHER_CPU_SHARE:.0%} that another CPU kind's rounding "
+                f"explains ({'; '.join(self.differed[:3])}{'; ...' if len(self.differed) > 3 else ''}); verify on "
+                "the CPU kind that made it to check every episode to the bit"
+            )
 
     def agrees(self, value: float | None, want: float | None) -> bool:
         """Count one re-run episode; whether its return is the stored one (a failed one must fail again)."""
@@ -879,12 +925,17 @@ class Rerun:
         return False
 
 
-def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random) -> Rerun:
+def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random, strict: bool = False) -> Rerun:
     """Re-run ``sample`` random draws of every (domain, mode, split) of each seed (``None``: every draw) from
-    the entry's policies, grouped as the run evaluated them, and compare the returns with the stored ones."""
+    the entry's policies, grouped as the run evaluated them, and compare the returns with the stored ones:
+    to the bit (within :data:`RETURN_TOLERANCE`) on the entry's CPU kind or with ``strict``; elsewhere a few
+    episodes may differ (:class:`Rerun`)."""
     from algos.policy import PolicyError
 
-    out = Rerun()
+    here = cpu_kind()
+    out = Rerun(strict=strict or (entry.cpu != "" and entry.cpu == here))
+    if not out.strict:
+        out.where = f"{here}; the entry was made on {entry.cpu}" if entry.cpu else f"{here}; the entry does not say"
     try:
         stored_policies = read_policies(folder, entry)
     except ValueError as err:
@@ -937,12 +988,9 @@ def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random) ->
                     want = entry.episodes[mode][domain][split][str(seed)][idx]
                     if not out.agrees(value, want):
                         mismatches.append(f"{mode} {split} seed {seed} draw {idx}: re-run {value}, stored {want}")
-            if mismatches:
-                out.problems.append(
-                    f"{domain}: {len(mismatches)} re-run episodes do not give the stored returns "
-                    f"({'; '.join(mismatches[:3])}{'; ...' if len(mismatches) > 3 else ''})"
-                )
+            out.mismatched(domain, "re-run episodes", mismatches)
             _rerun_sweeps(entry, domain, group, have, sample, rng, out)
+    out.settle()
     return out
 
 
@@ -980,11 +1028,7 @@ def _rerun_sweeps(
                 value, want = row["return"], stored[point][str(seed)][idx]
                 if not out.agrees(value, want):
                     mismatches.append(f"{mode} {point} seed {seed} episode {idx}: re-run {value}, stored {want}")
-        if mismatches:
-            out.problems.append(
-                f"{domain}: {len(mismatches)} re-run sweep episodes do not give the stored returns "
-                f"({'; '.join(mismatches[:3])}{'; ...' if len(mismatches) > 3 else ''})"
-            )
+        out.mismatched(domain, "re-run sweep episodes", mismatches)
 
 
 @dataclass
@@ -1000,32 +1044,43 @@ class Verification:
     skipped: dict[str, list[str]] = field(default_factory=dict)
     entries: dict[str, Entry] = field(default_factory=dict)  # the entries that hold, read once
     worst: dict[str, float] = field(default_factory=dict)  # per rerun entry: its largest relative difference
+    # per entry that holds off its CPU kind with a few episodes that came out differently: (where, [episodes])
+    differed: dict[str, tuple[str, list[str]]] = field(default_factory=dict)
 
 
-def verify(root: Path, suite: str, sample: int | None = DEFAULT_SAMPLE, sample_seed: int | None = None) -> Verification:
+def verify(
+    root: Path,
+    suite: str,
+    sample: int | None = DEFAULT_SAMPLE,
+    sample_seed: int | None = None,
+    strict: bool = False,
+) -> Verification:
     """Check every entry of a board: the data checks, then ``sample`` re-run draws per (domain, mode, split)
     of each seed from the entry's policies (``None``: all of them). The draws are chosen at random from
-    ``sample_seed`` (a fresh one when ``None``; the result says which, to repeat a check)."""
+    ``sample_seed`` (a fresh one when ``None``; the result says which, to repeat a check). ``strict``: every
+    re-run return must be the stored one even on another CPU kind than the entry's (:class:`Rerun`)."""
     if sample is not None and sample < 1:
         raise ValueError(f"--sample must be at least 1 draw per split; got {sample}")
     seed = random.SystemRandom().randrange(2**32) if sample_seed is None else sample_seed
     official = official_resolved(suite)
     entries, problems = _checked(suite, official, *read_board(root, suite))
     folder = board_dir(root, suite)
-    unverified, reran, skipped, worst = {}, {}, {}, {}
+    unverified, reran, skipped, worst, differed = {}, {}, {}, {}, {}
     for name, entry in sorted(entries.items()):
         if not carries_policies(entry):
             unverified[name] = trust_note(entry)
             continue
-        result = rerun(folder, entry, sample, random.Random(f"{seed}/{name}"))
+        result = rerun(folder, entry, sample, random.Random(f"{seed}/{name}"), strict)
         if result.problems:
             problems[name] = result.problems
         else:
             reran[name], worst[name] = result.episodes, result.worst
+            if result.differed:
+                differed[name] = (result.where, result.differed)
         if result.skipped:
             skipped[name] = result.skipped
     held = {n: e for n, e in entries.items() if n not in problems}
-    return Verification(problems, unverified, reran, sample, seed, skipped, held, worst)
+    return Verification(problems, unverified, reran, sample, seed, skipped, held, worst, differed)
 
 
 def _checked(
@@ -1447,7 +1502,20 @@ def entry_claims(by_agent: dict[str, Entry], domains: list[str], draws: bool = T
     episodes = {
         mode: {a: e.episodes[mode] for a, e in by_agent.items() if draws and mode in e.episodes} for mode in MODES
     }
-    return claims.from_entries(per_seed, {a: e.training for a, e in by_agent.items()}, domains, episodes)
+    training = {a: e.training for a, e in by_agent.items()}
+    return claims.from_entries(per_seed, training, domains, episodes, _claims_protocol(by_agent, domains))
+
+
+def _claims_protocol(by_agent: dict[str, Entry], domains: list[str]) -> dict[str, Any] | None:
+    """The resolved suite whose train split sets the claims' floor (:func:`bench.claims.floors`): CLAC's entry's
+    own protocol where it carries one (schema 2 on), else its suite's official protocol."""
+    entry = by_agent.get(claims.REFERENCE) or next(iter(by_agent.values()), None)
+    if entry is None:
+        return None
+    protocol = entry.protocol or official_resolved(entry.suite)
+    if protocol is None or not all(d in protocol.get("domains", {}) for d in domains if claims.is_robot(d)):
+        return None
+    return protocol
 
 
 def domain_claims(by_domain: dict[str, dict[str, Entry]], draws: bool = True) -> list[dict[str, Any]]:
@@ -1630,7 +1698,9 @@ CLAIM_RULES = (
     "seed indices, 95% intervals; a gap comparison supports the claim when its interval lies above 0, CLAC's own "
     f"split / train when it lies above {claims.RETAINED}, claim 3's ratio when it lies inside "
     f"[{claims.SIMILAR[0]}, {claims.SIMILAR[1]}]; wholly on the other side contradicts, straddling is "
-    "inconclusive; a claim is supported when every comparison is, contradicted when any is."
+    "inconclusive; a claim is supported when every comparison is, contradicted when any is. A comparison "
+    "leaning on an agent whose train-split mean does not beat, with 95% confidence, the better of doing nothing "
+    "and uniform random actions on that split is not judged (the agent did not learn the task)."
 )
 
 
@@ -1715,7 +1785,7 @@ def page(view: Board) -> str:
                 value = "n/a" if c["estimate"] is None else html.escape(claims.estimate_text(claim, c))
                 out.append(
                     f"<tr><td>{html.escape(c['quantity'])}</td><td>{html.escape(c['versus'])}</td><td>{value}</td>"
-                    f"<td>{c['n_seeds']}</td><td>{c['verdict'] or '-'}</td></tr>"
+                    f"<td>{c['n_seeds']}</td><td>{html.escape(claims.verdict_text(c))}</td></tr>"
                 )
             out.append("</table>")
             out += [f"<p>{html.escape(note)}</p>" for note in claim.get("notes", [])]
@@ -1751,12 +1821,13 @@ def page(view: Board) -> str:
 
 def render(
     root: Path, suite: str, by: str = "extreme.iqm", write: bool = True, sample: int | None = SHOW_SAMPLE
-) -> tuple[dict[str, Entry], Path, Path, dict[str, list[str]]]:
+) -> tuple[dict[str, Entry], Path, Path, dict[str, list[str]], dict[str, tuple[str, list[str]]]]:
     """Write the board's README.md and index.html from the entries that verify (unless ``write`` is False).
 
-    Returns those entries, the two paths and ``{entry: [problems]}`` for each entry left out: an entry
+    Returns those entries, the two paths, ``{entry: [problems]}`` for each entry left out (an entry
     that fails the data checks, or whose policies do not give its numbers on ``sample`` re-run draws per
-    (domain, mode, split), is never ranked, so it cannot push the others around.
+    (domain, mode, split), is never ranked, so it cannot push the others around), and the entries kept
+    with a few episodes that came out differently on this CPU kind (:attr:`Verification.differed`).
     """
     parse_metric(by)
     checked = verify(root, suite, sample)
@@ -1774,7 +1845,7 @@ def render(
         view = board(suite, entries, by, left_out, **extra)
         safefs.write_text(readme, markdown(view))
         safefs.write_text(index, page(view))
-    return entries, readme, index, left_out
+    return entries, readme, index, left_out, checked.differed
 
 
 # --- an entry as a run directory -------------------------------------------------------------------

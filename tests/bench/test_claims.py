@@ -327,3 +327,81 @@ def test_claims_from_entries_resample_the_draws_the_entries_carry():
     )
     assert with_draws == from_run and with_draws["interval"] == "seeds and draws"
     assert without["interval"] == "seeds" and without["estimate"] == pytest.approx(with_draws["estimate"])
+
+
+def flat(level, others_split, seeds=SEEDS):
+    """Per-seed scores: CLAC at ``level`` on every split (it loses nothing), SAC and MIRL at ``level`` in
+    training and ``others_split`` on the other splits."""
+    return {
+        a: {
+            sp: {s: (others_split if (a != "clac" and sp != "train") else level) + s % 2 for s in range(seeds)}
+            for sp in ("train", "random", "extreme")
+        }
+        for a in ("clac", "sac", "mirl")
+    }
+
+
+FLOOR = {"zero": 320.0, "random": 245.0}  # the dm_control pendulum's, roughly: doing nothing beats random actions
+
+
+def test_an_agent_that_learned_nothing_is_not_read_as_robust():
+    """CLAC below the floor on every split keeps all of its (nothing): without the floor that reads as claim 2
+    supported; with it, every comparison leaning on CLAC is not judged and says why, and so is the claim."""
+    blind = claims.robot_claim(flat(300.0, 200.0), DOMAIN)
+    assert {c["verdict"] for c in blind["comparisons"]} == {"supported"}  # what a reader would have been told
+    found = claims.robot_claim(flat(300.0, 200.0), DOMAIN, floor=FLOOR)
+    assert {c["verdict"] for c in found["comparisons"]} == {claims.NOT_JUDGED}
+    assert all(c["reason"].startswith("clac") for c in found["comparisons"])
+    assert claims.claim_verdict(found["comparisons"]) == claims.NOT_JUDGED
+    assert found["learning"]["agents"]["clac"]["learned"] is False
+    note = found["notes"][0]
+    assert "doing nothing (320) and uniform random actions (245)" in note
+    assert "clac 300.5 [300.1, 300.9] (did not learn)" in note and "6 comparisons leaning on clac, mirl and sac" in note
+    # trained agents at the same shape are judged as before
+    learned = claims.robot_claim(flat(9000.0, 5000.0), DOMAIN, floor=FLOOR)
+    assert {c["verdict"] for c in learned["comparisons"]} == {"supported"}
+    assert "not judged" not in learned["notes"][0] and "(did not learn)" not in learned["notes"][0]
+
+
+def test_only_the_comparisons_leaning_on_the_untrained_agent_go_unjudged():
+    scores = flat(9000.0, 5000.0)
+    scores["mirl"] = {sp: {s: 300.0 for s in range(SEEDS)} for sp in ("train", "random", "extreme")}
+    found = claims.robot_claim(scores, DOMAIN, floor=FLOOR)
+    verdicts = {(c["quantity"].split(" ")[0], c["versus"]): c["verdict"] for c in found["comparisons"]}
+    assert verdicts == {
+        ("random", "sac"): "supported",
+        ("random", "mirl"): claims.NOT_JUDGED,
+        ("random", "clac"): "supported",
+        ("extreme", "sac"): "supported",
+        ("extreme", "mirl"): claims.NOT_JUDGED,
+        ("extreme", "clac"): "supported",
+    }
+    assert claims.claim_verdict(found["comparisons"]) == "supported"  # judged on what can be judged
+    # claim 3: one agent learning and the other not is a real difference; both at the floor is not similarity
+    learning, floor = found["learning"]["agents"], found["learning"]["floor"]
+    area = {a: {s: 100.0 + s for s in range(SEEDS)} for a in ("clac", "sac")}
+    assert claims.training_verdict(area, DOMAIN, (learning, floor))["comparisons"][0]["verdict"] == "supported"
+    neither = {**learning, "clac": {**learning["clac"], "learned": False}, "sac": {**learning["sac"], "learned": False}}
+    alike = claims.training_verdict(area, DOMAIN, (neither, floor))
+    assert alike["comparisons"][0]["verdict"] == claims.NOT_JUDGED
+    one = claims.training_verdict(area, DOMAIN, ({**learning, "sac": neither["sac"]}, floor))
+    assert one["comparisons"][0]["verdict"] == "supported"
+
+
+def test_the_floor_is_what_doing_nothing_scores_on_the_train_split():
+    """The trivial policies play the train split's first draws with the agents' own episode seeds: on the
+    dm_control pendulum, zero force scores 278-364 per start (docs/domains.md) and beats random actions; on
+    MuJoCo's the pendulum falls within a few dozen steps. From a resolved suite the claims compute it."""
+    from bench import reference
+    from bench.suite import load_suite, resolve
+
+    protocol = resolve(load_suite("cross-sim")).resolved
+    dmc = reference.trivial_returns(protocol, "dmc/double_pendulum")
+    assert 278 < dmc["zero"] < 364 and dmc["random"] < dmc["zero"]
+    mujoco = reference.trivial_returns(protocol, "mujoco/double_pendulum")
+    assert 0 < mujoco["random"] < mujoco["zero"] < 9.36 * 50  # under 50 balanced steps' worth
+    per_seed = {"deterministic": {a: {"dmc/double_pendulum": flat(300.0, 200.0)[a]} for a in ("clac", "sac", "mirl")}}
+    found = claims.from_entries(per_seed, {}, ["dmc/double_pendulum"], protocol=protocol)
+    claim2 = next(c for c in found if c["claim"] == 2)
+    assert claim2["learning"]["floor"] == dmc and claim2["verdict"] == "not judged"
+    assert claims.from_entries(per_seed, {}, ["dmc/double_pendulum"])[0]["verdict"] == "supported"  # no protocol

@@ -338,6 +338,10 @@ def test_the_committed_boards_verify():
     assert "**Claim 2, mujoco/double_pendulum (deterministic evaluation): inconclusive.**" in cross_readme
     assert "the engines agree: inconclusive on mujoco, pybullet." in cross_readme
     assert "judged without" not in cross_readme
+    # every agent cleared the floor on both engines (doing nothing: 88 on MuJoCo, 330 on PyBullet), so all is judged
+    assert "the better of doing nothing (87.58) and uniform random actions (43.54)" in cross_readme
+    assert "the better of doing nothing (329.7) and uniform random actions (310.1)" in cross_readme
+    assert "(did not learn)" not in cross_readme and "| not judged |" not in cross_readme
     # on force, CLAC and MIRL break before SAC
     assert "| clac-mujoco-fp32 | force | 0.5 to 1.5 | 0.645 [0.639, 0.65] |" in cross_readme
     assert "| sac-mujoco-fp32 | force | 0.5 to 1.5 | 0.549 [0.547, 0.552] |" in cross_readme
@@ -590,6 +594,51 @@ def test_verify_takes_another_cpus_rounding_and_says_so_but_not_a_larger_change(
     assert result.returncode == 1 and "entry 'clac' does not hold" in result.stderr
 
 
+def test_off_its_cpu_kind_an_entry_holds_with_a_few_episodes_that_came_out_differently(boards, monkeypatch):
+    """An entry records the CPU kind that made it; re-run there, every return must be the stored one. On
+    another kind a chaotic episode can round into another episode, so a few (up to 5%) may differ: the entry
+    holds and verify and show say which; more than that, or --strict, and it does not."""
+    path = boards / "smoke" / "clac.json"
+    assert json.loads(path.read_text())["cpu"] == leaderboard.cpu_kind()  # what submit records
+    seen = []
+
+    def one_episode(split, r):  # the first extreme return of the first seed's first domain and mode
+        seen.append(split)
+        return r + 500.0 if split == "extreme" and seen.count("extreme") == 1 else r
+
+    forge(path, one_episode)
+    here = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full")
+    assert here.returncode == 1 and "entry 'clac' does not hold" in here.stderr  # on its own CPU kind: to the bit
+    entry = json.loads(path.read_text())
+    entry["cpu"] = "ANOTHER-KIND"
+    path.write_text(json.dumps(entry))
+    elsewhere = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full")
+    text = " ".join(elsewhere.stderr.split())
+    assert elsewhere.returncode == 0, text
+    found = re.search(r"clac: (\d+) of (\d+) episodes re-run from its policies gave the stored returns", text)
+    assert found and int(found[2]) - int(found[1]) == 1
+    assert (
+        f"1 came out differently on this CPU kind ({leaderboard.cpu_kind()}; the entry was made on ANOTHER-KIND)"
+        in text
+    )
+    assert "stored " in text.split("came out differently")[1]  # the episode, with both returns
+    strict = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full", "--strict")
+    assert strict.returncode == 1 and "entry 'clac' does not hold" in strict.stderr
+    shown = cli("leaderboard", "show", "smoke", "--boards", str(boards), "--sample", "100")
+    assert shown.returncode == 0 and "kept clac: 1 re-run episodes came out differently" in " ".join(
+        shown.stderr.split()
+    )
+    assert "## Entries left out" not in (boards / "smoke" / "README.md").read_text()
+    forge(path, lambda split, r: r + 500.0 if split == "extreme" else r)  # a third of them: not rounding
+    entry = json.loads(path.read_text())
+    assert entry["cpu"] == "ANOTHER-KIND"
+    many = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    text = " ".join(many.stderr.split())
+    assert many.returncode == 1 and "entry 'clac' does not hold" in text
+    assert "more than the 5% that another CPU kind's rounding explains" in text
+    assert "verify on the CPU kind that made it" in text
+
+
 def test_a_sampled_verify_states_its_draws_and_full_reruns_every_episode(boards):
     sampled = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--sample", "1", "--sample-seed", "5")
     assert sampled.returncode == 0, sampled.stderr
@@ -769,6 +818,9 @@ def test_a_board_of_one_entry_per_agent_and_engine_puts_the_engines_claims_side_
     the PyBullet entries' numbers relabelled as a second engine). Its pages judge both engines and set them
     side by side, as report.md does for one run of both."""
     monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    # PyBullet's numbers under MuJoCo's name would meet MuJoCo's floor (what doing nothing scores there): the
+    # learning check is test_claims's subject, and here it would judge one engine's returns by another's physics
+    monkeypatch.setattr(claims, "floors", lambda protocol, domains: {})
     _, split = per_engine_entries(boards)
     pendulum = "pybullet/double_pendulum"
     entries = {f"{a}-pybullet": split[f"{a}-pybullet"] for a in ("clac", "sac")}

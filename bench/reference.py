@@ -1,0 +1,79 @@
+"""What a policy that learned nothing scores: the floor a trained agent must clear before its claims mean anything.
+
+Two trivial policies play the first :data:`DRAWS` draws of a robot domain's train split, on the frozen
+manifest and with the episode seeds every agent met (:func:`bench.jobs.episode_seed`):
+
+- ``zero``: the midpoint of the action box at every step (no torque: doing nothing);
+- ``random``: actions uniform over the box, from a generator seeded by the draw (:func:`bench.jobs.noise_seed`).
+
+The claims (:mod:`bench.claims`) set each agent's train-split mean beside the better of the two: an agent whose
+mean over seeds does not beat it with 95% confidence did not learn the task at that budget, and a comparison
+that leans on it is reported as *not judged* with that reason, rather than read as robustness (a policy
+that does nothing loses nothing when the physics changes). docs/fidelity.md, "Agents that did not learn".
+"""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+DRAWS = 10  # the first draws of the train split: the nominal physics, different starts
+POLICIES = ("zero", "random")
+LABELS = {"zero": "doing nothing", "random": "uniform random actions"}
+
+
+def trivial_returns(protocol: dict[str, Any], domain: str, draws: int = DRAWS) -> dict[str, float]:
+    """``{"zero": mean return, "random": mean return}`` over the first ``draws`` draws of ``domain``'s train
+    split under a resolved suite's ``protocol`` (memoised: a page asks for each domain several times)."""
+    relevant = {
+        "domain_plan": protocol["domains"][domain],
+        "eval_seed": protocol["eval_seed"],
+        "split_ranges": protocol.get("split_ranges"),
+        "checkpoints": protocol.get("checkpoints", 1),
+    }
+    return dict(_trivial(json.dumps(relevant, sort_keys=True), domain, draws))
+
+
+@lru_cache(maxsize=64)
+def _trivial(relevant: str, domain: str, draws: int) -> tuple[tuple[str, float], ...]:
+    import domains
+    from bench import jobs, policies
+
+    data = json.loads(relevant)
+    protocol = {
+        "domains": {domain: data["domain_plan"]},
+        "eval_seed": data["eval_seed"],
+        "split_ranges": data["split_ranges"],
+        "checkpoints": data["checkpoints"],
+    }
+    (job,) = policies.eval_jobs(protocol, domain, [0])
+    manifest = domains.eval_manifest(domain, job.split_of(job.train), job.eval_episodes, seed=job.eval_seed)
+    env = domains.make(domain, seed=0)
+    low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
+    rng = np.random.default_rng(0)
+    acts = {
+        "zero": lambda obs, deterministic: [((low + high) / 2.0).astype(np.float32)],
+        "random": lambda obs, deterministic: [rng.uniform(low, high).astype(np.float32)],
+    }
+    out = []
+    try:
+        for name in POLICIES:
+            totals = []
+            for idx, draw in enumerate(manifest[:draws]):
+                rng = np.random.default_rng(jobs.noise_seed(job.eval_seed, job.train, idx))
+                obs, _ = env.reset(seed=jobs.episode_seed(job.eval_seed, job.train, idx), options={"params": draw})
+                total, _, errors = jobs.lockstep([env], [obs], acts[name], True)
+                if errors[0] is None:
+                    totals.append(total[0])
+            out.append((name, float(np.mean(totals)) if totals else float("nan")))
+    finally:
+        env.close()
+    return tuple(out)
+
+
+def floor_text(floor: dict[str, float]) -> str:
+    """``doing nothing (321) and uniform random actions (245)``."""
+    return " and ".join(f"{LABELS[name]} ({floor[name]:.4g})" for name in POLICIES if name in floor)
