@@ -132,8 +132,9 @@ class Entry(BaseModel):
     # points are computed from them (bench.sweep.curves), a curve's nominal its own 1.0 point where it has one
     # and the entry's train-split episodes otherwise
     sweeps: dict[str, dict[str, dict[str, dict[str, list[float | None]]]]] = Field(default_factory=dict)
-    # the CPU kind of the machine that submitted it (torch's dispatch level: AVX512, AVX2, ...), which evaluated
-    # the run as `bench submit` expects: re-runs on that kind must give its returns to the bit ("": not recorded)
+    # the CPU kind that evaluated the run (torch's dispatch level: AVX512, AVX2, ...; its policy files record it,
+    # and for a run before they did, the submitting machine's): re-runs on that kind must give its returns to
+    # the bit ("": not recorded, or several kinds)
     cpu: str = ""
 
     @model_validator(mode="before")
@@ -453,7 +454,7 @@ def submit(
         policies=None if archive is None else PolicyArchive(file=target_archive.name, **archive_info),
         unverified_reason=why_not,
         sweeps=_sweep_returns(data.get("sweep_episodes", []), agent),
-        cpu=cpu_kind(),
+        cpu=_evaluated_on(run_dir, mine),
     )
     problems = entry_problems(entry, shown_on, official_resolved(shown_on) if shown_on != suite else official)
     if problems:
@@ -597,6 +598,16 @@ def _policies_of(
     data = policies.archive(by_domain)
     groups = {d: policy_groups(resolved, agent, list(seeds)) for d, seeds in by_domain.items()}
     return data, {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data), "groups": groups}, ""
+
+
+def _evaluated_on(run_dir: Path, jobs: list[dict[str, Any]]) -> str:
+    """The CPU kind that evaluated the agent's jobs, as their policy files record it; for a run before they
+    did (2026-12-18), this machine's (``bench submit`` is meant to run where the run was evaluated); ``""``
+    when the jobs were evaluated on several kinds."""
+    kinds = {policies.evaluated_on(run_dir, job["job_id"]) for job in jobs}
+    if kinds == {None}:
+        return policies.cpu_kind()
+    return str(kinds.pop()) if len(kinds) == 1 else ""
 
 
 def _traces(episodes: list[dict[str, Any]], agent: str) -> dict[str, list[str]]:
@@ -867,14 +878,6 @@ def read_policies(folder: Path, entry: Entry) -> dict[str, dict[int, Any]]:
 _EPISODES: dict[tuple, dict[tuple[str, str, int], dict[int, float | None]]] = {}
 
 
-def cpu_kind() -> str:
-    """This machine's CPU kind as torch dispatches its kernels by it (``AVX512``, ``AVX2``, ``DEFAULT``...): what
-    decides how fp32 arithmetic rounds, with the versions an entry records."""
-    import torch
-
-    return str(torch.backends.cpu.get_cpu_capability())
-
-
 @dataclass
 class Rerun:
     """What re-running an entry's episodes found: the problems (empty: every return matched) and what was run.
@@ -932,7 +935,7 @@ def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random, st
     episodes may differ (:class:`Rerun`)."""
     from algos.policy import PolicyError
 
-    here = cpu_kind()
+    here = policies.cpu_kind()
     out = Rerun(strict=strict or (entry.cpu != "" and entry.cpu == here))
     if not out.strict:
         out.where = f"{here}; the entry was made on {entry.cpu}" if entry.cpu else f"{here}; the entry does not say"
@@ -1917,7 +1920,7 @@ def materialise(entry_file: Path, out: Path) -> Path:
                     },
                 )
                 jobs.append(job)
-                policy_files.write(run_dir, job.job_id, policy)
+                policy_files.write(run_dir, job.job_id, policy, cpu=entry.cpu)  # evaluated where the entry was
                 episodes = []
                 for mode, by_domain in entry.episodes.items():
                     for split, by_seed_returns in by_domain.get(domain, {}).items():

@@ -32,11 +32,33 @@ def path_of(run_dir: Path, job_id: str) -> Path:
     return Path(run_dir) / FOLDER / f"{job_id}.npz"
 
 
-def write(run_dir: Path, job_id: str, policy: Policy) -> None:
-    """``policies/<job_id>.npz``, written atomically and without following links."""
+def cpu_kind() -> str:
+    """This machine's CPU kind as torch dispatches its kernels by it (``AVX512``, ``AVX2``, ``DEFAULT``...): with
+    the versions, what decides how the evaluation's fp32 arithmetic rounds."""
+    import torch
+
+    return str(torch.backends.cpu.get_cpu_capability())
+
+
+def write(run_dir: Path, job_id: str, policy: Policy, cpu: str | None = None) -> None:
+    """``policies/<job_id>.npz``, written atomically and without following links, by the process that then
+    evaluates it: its meta records that machine's :func:`cpu_kind` (``cpu``: the kind that evaluated it
+    elsewhere, for a run made from a leaderboard entry; :func:`evaluated_on`)."""
     target = path_of(run_dir, job_id)
     target.parent.mkdir(parents=True, exist_ok=True)
-    safefs.write_bytes(target, to_bytes(policy.to_arrays(), {"activation": policy.activation, "head": policy.head}))
+    meta = {"activation": policy.activation, "head": policy.head, "cpu": cpu_kind() if cpu is None else cpu}
+    safefs.write_bytes(target, to_bytes(policy.to_arrays(), meta))
+
+
+def evaluated_on(run_dir: Path, job_id: str) -> str | None:
+    """The CPU kind that evaluated the job's policy, as its file records it (``""``: not known); ``None`` for
+    a file that does not say (a run before 2026-12-18) or no file."""
+    path = path_of(run_dir, job_id)
+    if path.is_symlink() or not path.is_file():
+        return None
+    with safefs.open_no_follow(path, flags=0, mode="rb") as f:  # type: ignore[call-overload]
+        _, meta = from_bytes(f.read())
+    return str(meta["cpu"]) if "cpu" in meta else None
 
 
 def read(run_dir: Path, job_id: str) -> Policy | None:

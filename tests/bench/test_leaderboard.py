@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from bench import claims, leaderboard
+from algos import policy as policy_data
+from bench import claims, leaderboard, policies
 from bench.suite import load_suite, resolve
 from tests.bench.inprocess import cli
 
@@ -594,12 +595,27 @@ def test_verify_takes_another_cpus_rounding_and_says_so_but_not_a_larger_change(
     assert result.returncode == 1 and "entry 'clac' does not hold" in result.stderr
 
 
+def test_an_entry_records_the_cpu_kind_its_policy_files_were_evaluated_on(run_dir, tmp_path):
+    """Each policy file records the CPU kind of the worker that evaluated it, and submit takes theirs, not the
+    submitting machine's: a run carried elsewhere keeps what made its numbers."""
+    copy = shutil.copytree(run_dir, tmp_path / run_dir.name)
+    files = sorted((copy / "policies").glob("*sac-*.npz"))
+    assert files and all(policies.evaluated_on(copy, f.stem) == policies.cpu_kind() for f in files)
+    for f in files:
+        arrays, meta = policy_data.from_bytes(f.read_bytes())
+        f.write_bytes(policy_data.to_bytes(arrays, {**meta, "cpu": "ELSEWHERE"}))
+    root = tmp_path / "leaderboards"
+    done = cli("submit", str(copy), "--name", "sac", "--agent", "sac", "--boards", str(root), "--machine", "m")
+    assert done.returncode == 0, done.stderr
+    assert json.loads((root / "smoke" / "sac.json").read_text())["cpu"] == "ELSEWHERE"
+
+
 def test_off_its_cpu_kind_an_entry_holds_with_a_few_episodes_that_came_out_differently(boards, monkeypatch):
     """An entry records the CPU kind that made it; re-run there, every return must be the stored one. On
     another kind a chaotic episode can round into another episode, so a few (up to 5%) may differ: the entry
     holds and verify and show say which; more than that, or --strict, and it does not."""
     path = boards / "smoke" / "clac.json"
-    assert json.loads(path.read_text())["cpu"] == leaderboard.cpu_kind()  # what submit records
+    assert json.loads(path.read_text())["cpu"] == policies.cpu_kind()  # what the run's policy files record
     seen = []
 
     def one_episode(split, r):  # the first extreme return of the first seed's first domain and mode
@@ -618,8 +634,7 @@ def test_off_its_cpu_kind_an_entry_holds_with_a_few_episodes_that_came_out_diffe
     found = re.search(r"clac: (\d+) of (\d+) episodes re-run from its policies gave the stored returns", text)
     assert found and int(found[2]) - int(found[1]) == 1
     assert (
-        f"1 came out differently on this CPU kind ({leaderboard.cpu_kind()}; the entry was made on ANOTHER-KIND)"
-        in text
+        f"1 came out differently on this CPU kind ({policies.cpu_kind()}; the entry was made on ANOTHER-KIND)" in text
     )
     assert "stored " in text.split("came out differently")[1]  # the episode, with both returns
     strict = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full", "--strict")
