@@ -54,6 +54,7 @@ OTHER_CPU_SHARE = 0.05
 DEFAULT_SAMPLE = 2  # draws per (domain, mode, split) that `verify` re-runs without --full
 SHOW_SAMPLE = 1  # ... and that `show` re-runs before it ranks an entry
 NAME = re.compile(r"^[a-z0-9][a-z0-9._-]{0,63}$")
+CPU_KIND = re.compile(r"^[A-Za-z0-9_]{0,32}$")  # torch's dispatch levels: DEFAULT, AVX2, AVX512, ZVECTOR, ...
 SEED_KEY = re.compile(r"^(0|[1-9][0-9]{0,8})$")
 MAX_SEEDS = 10_000  # per split: the paper's suites use 8-20
 MAX_ENTRY_BYTES = 8 * 1024 * 1024  # the committed entries are 6-9 KB; 10,000 seeds fit with room to spare
@@ -135,7 +136,7 @@ class Entry(BaseModel):
     # the CPU kind that evaluated the run (torch's dispatch level: AVX512, AVX2, ...; its policy files record it,
     # and for a run before they did, the submitting machine's): re-runs on that kind must give its returns to
     # the bit ("": not recorded, or several kinds)
-    cpu: str = ""
+    cpu: str = Field(default="", pattern=CPU_KIND.pattern)
 
     @model_validator(mode="before")
     @classmethod
@@ -607,7 +608,8 @@ def _evaluated_on(run_dir: Path, jobs: list[dict[str, Any]]) -> str:
     kinds = {policies.evaluated_on(run_dir, job["job_id"]) for job in jobs}
     if kinds == {None}:
         return policies.cpu_kind()
-    return str(kinds.pop()) if len(kinds) == 1 else ""
+    kind = str(kinds.pop()) if len(kinds) == 1 else ""
+    return kind if CPU_KIND.match(kind) else ""  # a file that says something else says nothing
 
 
 def _traces(episodes: list[dict[str, Any]], agent: str) -> dict[str, list[str]]:

@@ -626,7 +626,7 @@ def test_off_its_cpu_kind_an_entry_holds_with_a_few_episodes_that_came_out_diffe
     here = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full")
     assert here.returncode == 1 and "entry 'clac' does not hold" in here.stderr  # on its own CPU kind: to the bit
     entry = json.loads(path.read_text())
-    entry["cpu"] = "ANOTHER-KIND"
+    entry["cpu"] = "ANOTHER_KIND"
     path.write_text(json.dumps(entry))
     elsewhere = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full")
     text = " ".join(elsewhere.stderr.split())
@@ -634,7 +634,7 @@ def test_off_its_cpu_kind_an_entry_holds_with_a_few_episodes_that_came_out_diffe
     found = re.search(r"clac: (\d+) of (\d+) episodes re-run from its policies gave the stored returns", text)
     assert found and int(found[2]) - int(found[1]) == 1
     assert (
-        f"1 came out differently on this CPU kind ({policies.cpu_kind()}; the entry was made on ANOTHER-KIND)" in text
+        f"1 came out differently on this CPU kind ({policies.cpu_kind()}; the entry was made on ANOTHER_KIND)" in text
     )
     assert "stored " in text.split("came out differently")[1]  # the episode, with both returns
     strict = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full", "--strict")
@@ -646,7 +646,7 @@ def test_off_its_cpu_kind_an_entry_holds_with_a_few_episodes_that_came_out_diffe
     assert "## Entries left out" not in (boards / "smoke" / "README.md").read_text()
     forge(path, lambda split, r: r + 500.0 if split == "extreme" else r)  # a third of them: not rounding
     entry = json.loads(path.read_text())
-    assert entry["cpu"] == "ANOTHER-KIND"
+    assert entry["cpu"] == "ANOTHER_KIND"
     many = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
     text = " ".join(many.stderr.split())
     assert many.returncode == 1 and "entry 'clac' does not hold" in text
