@@ -482,10 +482,7 @@ def leaderboard_show(
     for name, problems in left_out.items():
         _console(stderr=True).print(Text("left out", style="yellow"), f"{name}: {'; '.join(problems)}", soft_wrap=True)
     for name, (where, episodes) in differed.items():
-        said = (
-            f"{name}: {len(episodes)} re-run episodes came out differently on this CPU kind ({where}), within the "
-            f"{leaderboard.OTHER_CPU_SHARE:.0%} that another CPU kind's rounding explains: {'; '.join(episodes[:3])}"
-        )
+        said = f"{name}: {len(episodes)} re-run episodes {leaderboard.differed_text(where, episodes)}"
         _console(stderr=True).print(Text("kept", style="yellow"), said, soft_wrap=True)
     if writable:
         console.print(f"wrote {readme} and {index}", soft_wrap=True)
@@ -534,9 +531,7 @@ def leaderboard_verify(
             where, episodes = result.differed[name]
             said = (
                 f"{name}: {count - len(episodes)} of {count} episodes re-run from its policies gave the stored "
-                f"returns{bits}; {len(episodes)} came out differently on this CPU kind ({where}), within the "
-                f"{leaderboard.OTHER_CPU_SHARE:.0%} that rounding on another CPU kind explains: "
-                + "; ".join(episodes[:3])
+                f"returns{bits}; {len(episodes)} {leaderboard.differed_text(where, episodes)}"
             )
             console.print(Text(said, style="yellow"), soft_wrap=True)
             continue

@@ -426,7 +426,7 @@ def submit(
         for mode, key in (("deterministic", "episodes"), ("stochastic", "stochastic_episodes"))
         if data.get(key)
     }
-    archive, archive_info, why_not = _policies_of(run_dir, mine, resolved, agent)
+    archive, archive_info, why_not, cpu = _policies_of(run_dir, mine, resolved, agent)
     target_archive = board_dir(root, shown_on) / f"{name}.policies.npz"
     entry = Entry(
         name=name,
@@ -455,7 +455,7 @@ def submit(
         policies=None if archive is None else PolicyArchive(file=target_archive.name, **archive_info),
         unverified_reason=why_not,
         sweeps=_sweep_returns(data.get("sweep_episodes", []), agent),
-        cpu=_evaluated_on(run_dir, mine),
+        cpu=cpu,
     )
     problems = entry_problems(entry, shown_on, official_resolved(shown_on) if shown_on != suite else official)
     if problems:
@@ -582,31 +582,34 @@ def policy_groups(resolved: dict[str, Any], agent: str, seeds: Sequence[int]) ->
 
 def _policies_of(
     run_dir: Path, jobs: list[dict[str, Any]], resolved: dict[str, Any], agent: str
-) -> tuple[bytes | None, dict[str, Any], str]:
-    """``(archive, its PolicyArchive fields, "")`` of the agent's policies in the run, or ``(None, {}, why)``
-    when the run does not hold every one of them (an older run, or an agent capbench cannot export)."""
+) -> tuple[bytes | None, dict[str, Any], str, str]:
+    """``(archive, its PolicyArchive fields, "", cpu)`` of the agent's policies in the run, or ``(None, {}, why,
+    cpu)`` when the run does not hold every one of them (an older run, or an agent capbench cannot export);
+    ``cpu``: the kind that evaluated them (:func:`_evaluated_on`)."""
     from algos.policy import PolicyError
 
     by_domain: dict[str, dict[int, Any]] = {}
+    kinds: set[str | None] = set()
     for job in jobs:
         try:
-            found = policies.read(run_dir, job["job_id"])
+            found = policies.read_with_kind(run_dir, job["job_id"])
         except (PolicyError, OSError) as err:
             raise ValueError(f"{policies.path_of(run_dir, job['job_id'])}: {err}") from None
         if found is None:
-            return None, {}, f"the run has no {policies.FOLDER}/{job['job_id']}.npz"
-        by_domain.setdefault(job["domain"], {})[int(job["seed"])] = found
+            return None, {}, f"the run has no {policies.FOLDER}/{job['job_id']}.npz", _evaluated_on(kinds)
+        by_domain.setdefault(job["domain"], {})[int(job["seed"])] = found[0]
+        kinds.add(found[1])
     data = policies.archive(by_domain)
     groups = {d: policy_groups(resolved, agent, list(seeds)) for d, seeds in by_domain.items()}
-    return data, {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data), "groups": groups}, ""
+    info = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data), "groups": groups}
+    return data, info, "", _evaluated_on(kinds)
 
 
-def _evaluated_on(run_dir: Path, jobs: list[dict[str, Any]]) -> str:
-    """The CPU kind that evaluated the agent's jobs, as their policy files record it; for a run before they
+def _evaluated_on(kinds: set[str | None]) -> str:
+    """The CPU kind that evaluated an agent's jobs, from what their policy files record; for a run before they
     did (2026-12-18), this machine's (``bench submit`` is meant to run where the run was evaluated); ``""``
     when the jobs were evaluated on several kinds."""
-    kinds = {policies.evaluated_on(run_dir, job["job_id"]) for job in jobs}
-    if kinds == {None}:
+    if kinds <= {None}:
         return policies.cpu_kind()
     kind = str(kinds.pop()) if len(kinds) == 1 else ""
     return kind if CPU_KIND.match(kind) else ""  # a file that says something else says nothing
@@ -878,6 +881,15 @@ def read_policies(folder: Path, entry: Entry) -> dict[str, dict[int, Any]]:
 # {(archive digest, protocol digest, domain, seeds): {(mode, split, draw): {seed: return}}}: episodes re-run
 # in this process, which the same policies on the same protocol and draw give again (``show`` after ``verify``)
 _EPISODES: dict[tuple, dict[tuple[str, str, int], dict[int, float | None]]] = {}
+
+
+def differed_text(where: str, episodes: list[str]) -> str:
+    """What ``verify`` and ``show`` say of an entry that holds with ``episodes`` that came out differently on
+    this CPU kind (``where``: :attr:`Rerun.where`), after their count."""
+    return (
+        f"came out differently on this CPU kind ({where}), within the {OTHER_CPU_SHARE:.0%} that another CPU "
+        f"kind's rounding explains: {'; '.join(episodes[:3])}"
+    )
 
 
 @dataclass

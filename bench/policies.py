@@ -53,17 +53,19 @@ def write(run_dir: Path, job_id: str, policy: Policy, cpu: str | None = None) ->
 def evaluated_on(run_dir: Path, job_id: str) -> str | None:
     """The CPU kind that evaluated the job's policy, as its file records it (``""``: not known); ``None`` for
     a file that does not say (a run before 2026-12-18) or no file."""
-    path = path_of(run_dir, job_id)
-    if path.is_symlink() or not path.is_file():
-        return None
-    with safefs.open_no_follow(path, flags=0, mode="rb") as f:  # type: ignore[call-overload]
-        _, meta = from_bytes(f.read())
-    return str(meta["cpu"]) if "cpu" in meta else None
+    found = read_with_kind(run_dir, job_id)
+    return None if found is None else found[1]
 
 
 def read(run_dir: Path, job_id: str) -> Policy | None:
     """The job's policy, or ``None`` if the run has none for it (an older run, or an agent capbench cannot
     export); :class:`algos.policy.PolicyError` if the file is there but is not a policy."""
+    found = read_with_kind(run_dir, job_id)
+    return None if found is None else found[0]
+
+
+def read_with_kind(run_dir: Path, job_id: str) -> tuple[Policy, str | None] | None:
+    """:func:`read` and :func:`evaluated_on` from one read of the file."""
     path = path_of(run_dir, job_id)
     if not path.exists() and not path.is_symlink():
         return None
@@ -71,7 +73,8 @@ def read(run_dir: Path, job_id: str) -> Policy | None:
         raise PolicyError(f"{path} is not a regular file")
     with safefs.open_no_follow(path, flags=0, mode="rb") as f:  # type: ignore[call-overload]
         arrays, meta = from_bytes(f.read())
-    return Policy.from_arrays(arrays, str(meta.get("activation")), str(meta.get("head")))
+    kind = str(meta["cpu"]) if "cpu" in meta else None
+    return Policy.from_arrays(arrays, str(meta.get("activation")), str(meta.get("head"))), kind
 
 
 # --- an entry's archive ----------------------------------------------------------------------------

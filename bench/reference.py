@@ -15,7 +15,6 @@ that does nothing loses nothing when the physics changes). docs/fidelity.md, "Ag
 from __future__ import annotations
 
 import json
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -27,51 +26,47 @@ LABELS = {"zero": "doing nothing", "random": "uniform random actions"}
 
 def trivial_returns(protocol: dict[str, Any], domain: str, draws: int = DRAWS) -> dict[str, float]:
     """``{"zero": mean return, "random": mean return}`` over the first ``draws`` draws of ``domain``'s train
-    split under a resolved suite's ``protocol`` (memoised: a page asks for each domain several times)."""
-    relevant = {
-        "domain_plan": protocol["domains"][domain],
-        "eval_seed": protocol["eval_seed"],
-        "split_ranges": protocol.get("split_ranges"),
-        "checkpoints": protocol.get("checkpoints", 1),
-    }
-    return dict(_trivial(json.dumps(relevant, sort_keys=True), domain, draws))
+    split under a resolved suite's ``protocol``, memoised on what decides those episodes (a page asks for
+    each domain several times)."""
+    key = json.dumps(
+        [protocol["domains"][domain], protocol["eval_seed"], protocol.get("split_ranges"), domain, draws],
+        sort_keys=True,
+    )
+    if key not in _FLOORS:
+        _FLOORS[key] = _trivial(protocol, domain, draws)
+    return dict(_FLOORS[key])
 
 
-@lru_cache(maxsize=64)
-def _trivial(relevant: str, domain: str, draws: int) -> tuple[tuple[str, float], ...]:
+_FLOORS: dict[str, dict[str, float]] = {}
+
+
+def _trivial(protocol: dict[str, Any], domain: str, draws: int) -> dict[str, float]:
     import domains
     from bench import jobs, policies
 
-    data = json.loads(relevant)
-    protocol = {
-        "domains": {domain: data["domain_plan"]},
-        "eval_seed": data["eval_seed"],
-        "split_ranges": data["split_ranges"],
-        "checkpoints": data["checkpoints"],
-    }
     (job,) = policies.eval_jobs(protocol, domain, [0])
     manifest = domains.eval_manifest(domain, job.split_of(job.train), job.eval_episodes, seed=job.eval_seed)
     env = domains.make(domain, seed=0)
     low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
-    rng = np.random.default_rng(0)
-    acts = {
-        "zero": lambda obs, deterministic: [((low + high) / 2.0).astype(np.float32)],
-        "random": lambda obs, deterministic: [rng.uniform(low, high).astype(np.float32)],
-    }
-    out = []
+    middle = ((low + high) / 2.0).astype(np.float32)
+    out = {}
     try:
         for name in POLICIES:
             totals = []
             for idx, draw in enumerate(manifest[:draws]):
                 rng = np.random.default_rng(jobs.noise_seed(job.eval_seed, job.train, idx))
+
+                def act(obs: list, deterministic: bool, rng: np.random.Generator = rng, name: str = name) -> list:
+                    return [middle if name == "zero" else rng.uniform(low, high).astype(np.float32)]
+
                 obs, _ = env.reset(seed=jobs.episode_seed(job.eval_seed, job.train, idx), options={"params": draw})
-                total, _, errors = jobs.lockstep([env], [obs], acts[name], True)
+                total, _, errors = jobs.lockstep([env], [obs], act, True)
                 if errors[0] is None:
                     totals.append(total[0])
-            out.append((name, float(np.mean(totals)) if totals else float("nan")))
+            out[name] = float(np.mean(totals)) if totals else float("nan")
     finally:
         env.close()
-    return tuple(out)
+    return out
 
 
 def floor_text(floor: dict[str, float]) -> str:
