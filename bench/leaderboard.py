@@ -496,10 +496,13 @@ def _sweep_returns(rows: list[dict[str, Any]], agent: str) -> dict[str, dict[str
 def sweep_curves(name: str, entry: Entry) -> dict[str, Any]:
     """:func:`bench.sweep.curves` of an entry's sweeps (``{mode: {domain: {name: ...}}}``): a curve's nominal is
     its own 1.0 point where it has one, else the entry's train-split episodes (each seed's mean where it carries
-    none)."""
+    none); a curve whose line is under its domain's floor (:func:`bench.sweep.under_floor`) is marked, the
+    floor from the entry's protocol (else its suite's official one)."""
     from bench import sweep
 
-    return sweep.curves(*_sweep_inputs(name, entry))
+    protocol = entry.protocol or official_resolved(entry.suite)
+    floors = claims.floors(protocol, sorted({d for by_domain in entry.sweeps.values() for d in by_domain}))
+    return sweep.curves(*_sweep_inputs(name, entry), floors=floors)
 
 
 def _sweep_inputs(
@@ -1393,11 +1396,7 @@ def _sweep_rows(by_param: dict[str, dict[str, Any]]) -> list[tuple[str, str, str
             if "breaking" not in curve:
                 continue
             lo, hi = curve["points"][0]["factor"], curve["points"][-1]["factor"]
-            below, above = (
-                f"{sweep.factor_text(b['factor'], lo, hi)} [{sweep.factor_text(b['ci_low'], lo, hi)}, "
-                f"{sweep.factor_text(b['ci_high'], lo, hi)}]"
-                for b in (curve["breaking"]["below"], curve["breaking"]["above"])
-            )
+            below, above = (sweep.breaking_text(curve, side) for side in ("below", "above"))
             rows.append((name, param, f"{lo:g} to {hi:g}", below, above))
     return rows
 
@@ -1410,6 +1409,8 @@ SWEEP_NOTE = (
 
 
 def _sweep_table(by_param: dict[str, dict[str, Any]]) -> list[str]:
+    from bench import sweep
+
     rows = _sweep_rows(by_param)
     if not rows:
         return []
@@ -1420,7 +1421,12 @@ def _sweep_table(by_param: dict[str, dict[str, Any]]) -> list[str]:
         "| entry | parameter | swept | breaks below 1 | breaks above 1 |",
         "|---|---|---|---|---|",
         *(f"| {md(n)} | {md(p)} | {r} | {b} | {a} |" for n, p, r, b, a in rows),
+        *sweep.under_floor_lines(_curves_of(by_param)),
     ]
+
+
+def _curves_of(by_param: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    return [curve for by_entry in by_param.values() for curve in by_entry.values()]
 
 
 _PALETTE = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860")  # the board's SVG colours
@@ -1769,12 +1775,13 @@ def page(view: Board) -> str:
         for param, by_entry in sorted(view.sweeps.get(domain, {}).items()):
             out.append(f"<h3>{html.escape(domain)}: sweep over {html.escape(param)}</h3>")
             out.append(_sweep_svg(domain, param, by_entry))
-        if rows_swept := _sweep_rows(view.sweeps.get(domain, {})):
+        if rows_swept := _sweep_rows(swept := view.sweeps.get(domain, {})):
             out.append(
                 f"<p>{html.escape(SWEEP_NOTE)}.</p><table><tr><th>entry</th><th>parameter</th><th>swept</th>"
                 "<th>breaks below 1</th><th>breaks above 1</th></tr>"
                 + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows_swept)
                 + "</table>"
+                + "".join(f"<p>{html.escape(t)}</p>" for t in sweep.under_floor_lines(_curves_of(swept)) if t)
             )
         for label, _, header, kept in (r for r in view.retention if r[1] == domain):
             title = sweep.kept_title(html.escape(domain), html.escape(header[2]), f" (entries {html.escape(label)})")

@@ -96,7 +96,8 @@ def _effects_by_mode(data: dict[str, Any]) -> dict[str, dict[str, Any]]:
 
 def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
     """The run's sweeps scored (:func:`bench.sweep.curves`): each curve's nominal its own 1.0 point, else the
-    agent's train-split episodes; each agent's retention paired against CLAC's where the run has CLAC."""
+    agent's train-split episodes; each agent's retention paired against CLAC's where the run has CLAC; a curve
+    whose line is under its domain's floor (:func:`bench.sweep.under_floor`) is marked."""
     from bench import sweep
 
     if not data.get("sweep_episodes"):
@@ -108,7 +109,8 @@ def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
                 nominal.setdefault((mode, e["domain"], e["agent"]), {}).setdefault(e["seed"], {})[e["idx"]] = e[
                     "return"
                 ]
-    return sweep.curves(data["sweep_episodes"], nominal, reference=claims.REFERENCE)
+    floors = claims.floors(data["info"]["resolved"], sorted({e["domain"] for e in data["sweep_episodes"]}))
+    return sweep.curves(data["sweep_episodes"], nominal, reference=claims.REFERENCE, floors=floors)
 
 
 def figures(data: dict[str, Any], run_dir: Path, swept: dict[str, Any] | None = None) -> list[Path]:

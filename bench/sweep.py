@@ -35,7 +35,7 @@ import os
 import sys
 import time
 from collections import defaultdict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -472,6 +472,41 @@ def crossing(factors: Sequence[float], means: Sequence[float], line: float, side
     return beyond
 
 
+def under_floor(nominal: float, fraction: float, floor: dict[str, float] | None) -> bool:
+    """Whether the breaking line (``fraction`` of ``nominal``, :func:`threshold`) lies at or under ``floor``, the
+    better of the trivial policies' returns on the domain's train split (:func:`bench.claims.floors`). Such a
+    curve can fall all the way to what doing nothing scores without crossing its line, so a breaking point
+    beyond the range says the agent never fell to that fraction, not that it is robust."""
+    values = [v for v in (floor or {}).values() if math.isfinite(v)]
+    return bool(values) and threshold(nominal, fraction) <= max(values)
+
+
+#: marks a breaking point whose line lies at or under the floor (:func:`under_floor`), in every table
+UNDER_FLOOR_MARK = "‡"
+
+
+def under_floor_note(floor: dict[str, float]) -> str:
+    """The footnote under a table with :data:`UNDER_FLOOR_MARK`."""
+    from bench.reference import DRAWS, floor_text
+
+    return (
+        f"{UNDER_FLOOR_MARK} the line ({FRACTION:g} of the nominal return) is at or under the floor, the better of "
+        f"{floor_text(floor)} on the train split's first {DRAWS} draws: the curve can sink to a trivial "
+        "policy's return without crossing its line, so a breaking point there, beyond the range or not, does not "
+        'show robustness (docs/fidelity.md, "Agents that did not learn")'
+    )
+
+
+def breaking_text(curve: dict[str, Any], side: str) -> str:
+    """One side's breaking point and interval as a table shows it, marked where its line is under the floor."""
+    lo, hi = curve["points"][0]["factor"], curve["points"][-1]["factor"]
+    b = curve["breaking"][side]
+    text = (
+        f"{factor_text(b['factor'], lo, hi)} [{factor_text(b['ci_low'], lo, hi)}, {factor_text(b['ci_high'], lo, hi)}]"
+    )
+    return f"{text} {UNDER_FLOOR_MARK}" if "under_floor" in curve else text
+
+
 def breaking_point(
     factors: Sequence[float],
     per_seed: np.ndarray,
@@ -666,6 +701,7 @@ def curves(
     nominal: dict[tuple[str, str, str], dict[int, dict[int, float]]],
     fraction: float = FRACTION,
     reference: str | None = None,
+    floors: dict[str, dict[str, float]] | None = None,
 ) -> dict[str, Any]:
     """``{mode: {domain: {agent: {"1d": {param: {...}}, "2d": {"p,q": {...}}}}}}`` from stored sweep episodes
     (joined with their jobs: domain, agent, seed; ``idx`` the episode's start, the same at every point) and
@@ -674,7 +710,9 @@ def curves(
     resample seeds and episodes (and the nominal's draws) together: every seed and point shares the starts.
     A 1-D curve with a 1.0 point also gives each point's ``kept`` (:func:`kept`, with its interval) and, for
     every agent but ``reference`` where that agent has the same curve, ``versus``: the difference of the two
-    retentions, paired by seed and start."""
+    retentions, paired by seed and start. ``floors`` (``{domain: floor}``, :func:`bench.claims.floors`): a
+    curve whose line lies at or under its domain's floor gets ``under_floor``, the floor (:func:`under_floor`)."""
+    floors = floors or {}
     by: dict[tuple, dict[str, dict[int, dict[int, float]]]] = defaultdict(
         lambda: defaultdict(lambda: defaultdict(dict))
     )
@@ -723,6 +761,8 @@ def curves(
                     if line is not None:
                         entry["nominal"], entry["nominal_from"], entry["breaking"] = line
                         entry["fraction"] = fraction
+                        if under_floor(entry["nominal"], fraction, floors.get(domain)):
+                            entry["under_floor"] = floors[domain]
                     grid = _rectangle([seeds for _, seeds in found], common)
                     if 1.0 in factors and grid is not None:
                         ((value, low, high),) = kept([grid], factors.index(1.0))
@@ -772,20 +812,21 @@ def markdown(found: dict[str, Any], mode: str = "deterministic") -> list[str]:
                     curve = cell.get("1d", {}).get(param)
                     if curve is None or "breaking" not in curve:
                         continue
-                    lo, hi = curve["points"][0]["factor"], curve["points"][-1]["factor"]
-                    shown = []
-                    for side in ("below", "above"):
-                        b = curve["breaking"][side]
-                        shown.append(
-                            f"{factor_text(b['factor'], lo, hi)} [{factor_text(b['ci_low'], lo, hi)}, "
-                            f"{factor_text(b['ci_high'], lo, hi)}]"
-                        )
+                    shown = [breaking_text(curve, side) for side in ("below", "above")]
                     lines.append(f"| {agent} | {param} | {curve['nominal']:.1f} | {shown[0]} | {shown[1]} |")
+            lines += under_floor_lines(c for cell in agents.values() for c in cell.get("1d", {}).values())
         lines += kept_table(domain, agents, params)
         grids = sorted({g for cell in agents.values() for g in cell.get("2d", {})})
         if grids:
             lines += ["", f"2-D grids of {domain}: " + "; ".join(g.replace(",", " x ") for g in grids) + "."]
     return lines
+
+
+def under_floor_lines(curves: Iterable[dict[str, Any]]) -> list[str]:
+    """The footnote (:func:`under_floor_note`) under a table of one domain's 1-D ``curves``, where any is marked;
+    every curve of a domain shares its floor."""
+    floor = next((c["under_floor"] for c in curves if "under_floor" in c), None)
+    return [] if floor is None else ["", f"{under_floor_note(floor)}."]
 
 
 def kept_rows(agents: dict[str, Any], params: list[str]) -> tuple[list[str], list[list[str]]] | None:

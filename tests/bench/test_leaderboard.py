@@ -322,7 +322,8 @@ def test_the_committed_boards_verify():
     held, problems = leaderboard._checked("cross-sim", leaderboard.official_resolved("cross-sim"), cross, unreadable)
     pybullet = ["clac-pybullet-fp32", "mirl-pybullet-fp32", "sac-pybullet-fp32"]
     mujoco_names = ["clac-mujoco-fp32", "mirl-mujoco-fp32", "sac-mujoco-fp32"]
-    assert problems == {} and sorted(held) == sorted([*pybullet, *mujoco_names])
+    dmc_names = ["sac-dmc-fp32"]  # CLAC's and MIRL's dm_control seeds are still training (docs/results.md)
+    assert problems == {} and sorted(held) == sorted([*pybullet, *mujoco_names, *dmc_names])
     # the MuJoCo column's entries are their own run's (one run, so one entry's re-run checks that engine's
     # evaluation): one draw per mode and split of every seed of CLAC's re-run; SAC's and MIRL's pass the data checks
     mujoco = leaderboard.rerun(root / "cross-sim", held["clac-mujoco-fp32"], 1, random.Random(0))
@@ -347,6 +348,21 @@ def test_the_committed_boards_verify():
     assert "| clac-mujoco-fp32 | force | 0.5 to 1.5 | 0.645 [0.639, 0.65] |" in cross_readme
     assert "| sac-mujoco-fp32 | force | 0.5 to 1.5 | 0.549 [0.547, 0.552] |" in cross_readme
     assert "| mirl-mujoco-fp32 | force | 0.5 to 1.5 | 0.662 [0.647, 0.686] |" in cross_readme
+    # dm_control: SAC clears the floor (its train mean 380 [372, 388] against doing nothing's 310) but is far from
+    # balancing (~1,000), so its half-nominal line (184) lies under the floor: its never-breaking sweep is marked
+    for name in dmc_names:
+        entry = held[name]
+        assert entry.budget == {"dmc/double_pendulum": 50_000} and (entry.trainer, entry.precision) == (
+            "population",
+            "fp32",
+        )
+        assert entry.cpu == "AVX2" and entry.protocol["domains"]["dmc/double_pendulum"]["revision"] == 2
+    assert "| sac-dmc-fp32 | sac | 20 | 380.45 [371.6, 387.8] |" in cross_readme
+    assert "| sac-dmc-fp32 | force | 0.5 to 1.5 | < 0.5 [< 0.5, < 0.5] ‡ | > 1.5 [> 1.5, > 1.5] ‡ |" in cross_readme
+    assert "‡ the line (0.5 of the nominal return) is at or under the floor, the better of doing nothing (309.7)" in (
+        cross_readme
+    )
+    assert "| clac-mujoco-fp32 | gravity | 0.5 to 1.5 | < 0.5 [< 0.5, < 0.5] |" in cross_readme  # clears it: unmarked
     for agent in ("clac", "mirl", "sac"):
         mine, theirs = held[f"{agent}-pybullet-fp32"], paper[f"{agent}-fp32"]
         assert (mine.episodes, mine.per_seed, mine.sweeps) == (theirs.episodes, theirs.per_seed, theirs.sweeps)

@@ -255,6 +255,30 @@ def test_a_curve_is_judged_against_its_own_nominal_point_else_the_train_split():
     assert "breaking" not in sweep.curves(rows([0.5, 1.5]), {})["deterministic"]["d"]["a"]["1d"]["force"]
 
 
+def test_a_breaking_point_whose_line_is_under_the_floor_is_marked_and_footnoted():
+    # an agent at 360 whose line (180) lies under what doing nothing scores (310) can sink to doing nothing
+    # without crossing it: its "never breaks" must not read as robustness; one clearing the floor is unmarked
+    def rows(agent, level):
+        return [
+            {"mode": "deterministic", "domain": "d", "agent": agent, "seed": s, "point": json.dumps({"force": f}),
+             "idx": 0, "return": level * (0.86 if f != 1.0 else 1.0)}
+            for s in (0, 1)
+            for f in (0.5, 1.0, 1.5)
+        ]  # fmt: skip
+
+    floor = {"zero": 310.0, "random": 247.0}
+    found = sweep.curves(rows("stuck", 360.0) + rows("able", 900.0), {}, floors={"d": floor})
+    stuck, able = (found["deterministic"]["d"][a]["1d"]["force"] for a in ("stuck", "able"))
+    assert stuck["under_floor"] == floor and "under_floor" not in able
+    assert stuck["breaking"]["below"]["factor"] == -math.inf  # 0.86 of 360 = 310: still above its own line
+    text = "\n".join(sweep.markdown(found))
+    assert "| stuck | force | 360.0 | < 0.5 [< 0.5, < 0.5] ‡ | > 1.5 [> 1.5, > 1.5] ‡ |" in text
+    assert "| able | force | 900.0 | < 0.5 [< 0.5, < 0.5] | > 1.5 [> 1.5, > 1.5] |" in text
+    assert "‡ the line (0.5 of the nominal return) is at or under the floor, the better of doing nothing (310)" in text
+    assert "‡" not in "\n".join(sweep.markdown(sweep.curves(rows("stuck", 360.0), {})))  # no floor known: no mark
+    assert sweep.under_floor(620.0, 0.5, floor) is True and sweep.under_floor(621.0, 0.5, floor) is False
+
+
 def test_what_a_policy_keeps_is_a_ratio_of_means_on_its_own_resamples_by_hand():
     """Seed 0 goes 100 to 50 at 0.5, seed 1 (its nominal 300) to 0: kept is (50 + 0) / (100 + 300), not the
     mean of the seeds' ratios (0.25). A policy that loses exactly half from every seed and start keeps 0.5 in
