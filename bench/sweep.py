@@ -946,6 +946,16 @@ def figures(found: dict[str, Any], out_dir: Path, save: Callable[[Any, Any, Path
                         at = curve["breaking"][side]["factor"]
                         if math.isfinite(at):
                             ax.axvline(at, color=line.get_color(), linestyle=":", linewidth=1.0)
+            curves = [c["1d"][param] for c in agents.values() if param in c.get("1d", {})]
+            floor = next((c["under_floor"] for c in curves if "under_floor" in c), None)
+            if floor is not None:  # a line under it (under_floor): show what a trivial policy scores
+                ax.axhline(
+                    max(floor.values()),
+                    color="#444",
+                    linestyle="-.",
+                    linewidth=0.8,
+                    label="floor: a trivial policy (‡)",
+                )
             ax.axvline(1.0, color="#888", linewidth=0.8)
             ax.set_xlabel(f"{param} (factor of nominal)")
             ax.set_ylabel("mean return across seeds (95% CI)")

@@ -255,7 +255,7 @@ def test_a_curve_is_judged_against_its_own_nominal_point_else_the_train_split():
     assert "breaking" not in sweep.curves(rows([0.5, 1.5]), {})["deterministic"]["d"]["a"]["1d"]["force"]
 
 
-def test_a_breaking_point_whose_line_is_under_the_floor_is_marked_and_footnoted():
+def test_a_breaking_point_whose_line_is_under_the_floor_is_marked_and_footnoted(tmp_path):
     # an agent at 360 whose line (180) lies under what doing nothing scores (310) can sink to doing nothing
     # without crossing it: its "never breaks" must not read as robustness; one clearing the floor is unmarked
     def rows(agent, level):
@@ -277,6 +277,15 @@ def test_a_breaking_point_whose_line_is_under_the_floor_is_marked_and_footnoted(
     assert "‡ the line (0.5 of the nominal return) is at or under the floor, the better of doing nothing (310)" in text
     assert "‡" not in "\n".join(sweep.markdown(sweep.curves(rows("stuck", 360.0), {})))  # no floor known: no mark
     assert sweep.under_floor(620.0, 0.5, floor) is True and sweep.under_floor(621.0, 0.5, floor) is False
+    legends = []
+
+    def save(fig, ax, path):
+        legends.append(ax.get_legend_handles_labels()[1])
+        fig.clf()
+        return path
+
+    sweep.figures(found, tmp_path, save)  # the figure draws the floor it is read against
+    assert legends == [["able", "stuck", "floor: a trivial policy (‡)"]]
 
 
 def test_what_a_policy_keeps_is_a_ratio_of_means_on_its_own_resamples_by_hand():
