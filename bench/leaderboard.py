@@ -500,9 +500,13 @@ def sweep_curves(name: str, entry: Entry) -> dict[str, Any]:
     floor from the entry's protocol (else its suite's official one)."""
     from bench import sweep
 
-    protocol = entry.protocol or official_resolved(entry.suite)
-    floors = claims.floors(protocol, sorted({d for by_domain in entry.sweeps.values() for d in by_domain}))
+    floors = _floors_of(entry, sorted({d for by_domain in entry.sweeps.values() for d in by_domain}))
     return sweep.curves(*_sweep_inputs(name, entry), floors=floors)
+
+
+def _floors_of(entry: Entry, domains: list[str]) -> dict[str, dict[str, float]]:
+    """:func:`bench.claims.floors` of ``domains`` under the entry's protocol, else its suite's official one."""
+    return claims.floors(entry.protocol or official_resolved(entry.suite), domains)
 
 
 def _sweep_inputs(
@@ -1637,8 +1641,10 @@ def board_retention(suite: str, entries: dict[str, Entry]) -> list[tuple[str, st
                 agent_rows, agent_nominal = _sweep_inputs(agent, e, domain)
                 rows += agent_rows
                 nominal |= agent_nominal
-            mode = ranked(chosen[claims.REFERENCE])[2]
-            agents = sweep.curves(rows, nominal, reference=claims.REFERENCE).get(mode, {}).get(domain, {})
+            reference = chosen[claims.REFERENCE]
+            floors = _floors_of(reference, [domain])
+            found = sweep.curves(rows, nominal, reference=claims.REFERENCE, floors=floors)
+            agents = found.get(ranked(reference)[2], {}).get(domain, {})
             params = sorted({p for cell in agents.values() for p in cell.get("1d", {})})
             if len(agents) > 1 and (found := sweep.kept_rows(agents, params)) is not None:
                 out.append((group.domain_label(domain), domain, *found))
@@ -1791,6 +1797,7 @@ def page(view: Board) -> str:
                 + "</tr>"
                 + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in kept)
                 + "</table>"
+                + "".join(f"<p>{html.escape(t)}</p>" for t in sweep.kept_under_floor_lines(kept) if t)
             )
     for domain in view.not_run:
         out.append(

@@ -851,6 +851,9 @@ def kept_rows(agents: dict[str, Any], params: list[str]) -> tuple[list[str], lis
     def ratio(v: float, lo: float, hi: float, sign: str = "") -> str:
         return f"{v:{sign}.2f} [{lo:{sign}.2f}, {hi:{sign}.2f}]" if math.isfinite(v) else "n/a"
 
+    def mark(curve: dict[str, Any]) -> str:
+        return f" {UNDER_FLOOR_MARK}" if "under_floor" in curve else ""
+
     rows = []
     for param in params:
         curve = agents.get(reference, {}).get("1d", {}).get(param)
@@ -858,11 +861,14 @@ def kept_rows(agents: dict[str, Any], params: list[str]) -> tuple[list[str], lis
             continue
         for end in (0, -1):
             point = curve["points"][end]
-            row = [param, f"{point['factor']:g}", ratio(point["kept"], point["kept_ci_low"], point["kept_ci_high"])]
+            row = [param, f"{point['factor']:g}"]
+            row.append(ratio(point["kept"], point["kept_ci_low"], point["kept_ci_high"]) + mark(curve))
             for a in others:
-                theirs = agents[a].get("1d", {}).get(param, {}).get("points", [])
+                their_curve = agents[a].get("1d", {}).get(param, {})
+                theirs = their_curve.get("points", [])
                 mine = theirs[end] if theirs and theirs[end]["factor"] == point["factor"] else {}
-                row.append(ratio(mine["kept"], mine["kept_ci_low"], mine["kept_ci_high"]) if "kept" in mine else "n/a")
+                kept_text = ratio(mine["kept"], mine["kept_ci_low"], mine["kept_ci_high"]) + mark(their_curve)
+                row.append(kept_text if "kept" in mine else "n/a")
                 v = mine.get("versus")
                 row.append(ratio(v["difference"], v["ci_low"], v["ci_high"], "+") if v else "n/a")
             rows.append(row)
@@ -893,6 +899,18 @@ def kept_lines(domain: str, header: list[str], rows: list[list[str]], whose: str
         "| " + " | ".join(header) + " |",
         "|" + "---|" * len(header),
         *("| " + " | ".join(row) + " |" for row in rows),
+        *kept_under_floor_lines(rows),
+    ]
+
+
+def kept_under_floor_lines(rows: list[list[str]]) -> list[str]:
+    """The footnote under a :func:`kept_rows` table where a ratio is marked :data:`UNDER_FLOOR_MARK`."""
+    if not any(cell.endswith(UNDER_FLOOR_MARK) for row in rows for cell in row):
+        return []
+    return [
+        "",
+        f"{UNDER_FLOOR_MARK} that agent's breaking line is under the floor (the note under the breaking points): "
+        "keeping its return may only mean it stayed near a trivial policy's.",
     ]
 
 

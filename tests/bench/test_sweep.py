@@ -286,6 +286,11 @@ def test_a_breaking_point_whose_line_is_under_the_floor_is_marked_and_footnoted(
 
     sweep.figures(found, tmp_path, save)  # the figure draws the floor it is read against
     assert legends == [["able", "stuck", "floor: a trivial policy (‡)"]]
+    # what each keeps, paired against the reference: the stuck agent's 0.86 is marked, the able one's is not
+    paired = sweep.curves(rows("stuck", 360.0) + rows("able", 900.0), {}, reference="able", floors={"d": floor})
+    kept = "\n".join(sweep.kept_table("d", paired["deterministic"]["d"], ["force"]))
+    assert "| force | 0.5 | 0.86 [0.86, 0.86] | 0.86 [0.86, 0.86] ‡ | +0.00 [+0.00, +0.00] |" in kept
+    assert "‡ that agent's breaking line is under the floor" in kept
 
 
 def test_what_a_policy_keeps_is_a_ratio_of_means_on_its_own_resamples_by_hand():
