@@ -504,7 +504,18 @@ def breaking_text(curve: dict[str, Any], side: str) -> str:
     text = (
         f"{factor_text(b['factor'], lo, hi)} [{factor_text(b['ci_low'], lo, hi)}, {factor_text(b['ci_high'], lo, hi)}]"
     )
-    return f"{text} {UNDER_FLOOR_MARK}" if "under_floor" in curve else text
+    return text + _mark(curve)
+
+
+def _mark(curve: dict[str, Any]) -> str:
+    """A table cell's :data:`UNDER_FLOOR_MARK` suffix for a curve whose line is under the floor, else nothing."""
+    return f" {UNDER_FLOOR_MARK}" if "under_floor" in curve else ""
+
+
+def floor_under(curves: Iterable[dict[str, Any]]) -> dict[str, float] | None:
+    """The floor of the first of one domain's 1-D ``curves`` whose line lies under it (every curve of a domain
+    shares its floor), or None where none does."""
+    return next((c["under_floor"] for c in curves if "under_floor" in c), None)
 
 
 def breaking_point(
@@ -825,7 +836,7 @@ def markdown(found: dict[str, Any], mode: str = "deterministic") -> list[str]:
 def under_floor_lines(curves: Iterable[dict[str, Any]]) -> list[str]:
     """The footnote (:func:`under_floor_note`) under a table of one domain's 1-D ``curves``, where any is marked;
     every curve of a domain shares its floor."""
-    floor = next((c["under_floor"] for c in curves if "under_floor" in c), None)
+    floor = floor_under(curves)
     return [] if floor is None else ["", f"{under_floor_note(floor)}."]
 
 
@@ -851,9 +862,6 @@ def kept_rows(agents: dict[str, Any], params: list[str]) -> tuple[list[str], lis
     def ratio(v: float, lo: float, hi: float, sign: str = "") -> str:
         return f"{v:{sign}.2f} [{lo:{sign}.2f}, {hi:{sign}.2f}]" if math.isfinite(v) else "n/a"
 
-    def mark(curve: dict[str, Any]) -> str:
-        return f" {UNDER_FLOOR_MARK}" if "under_floor" in curve else ""
-
     rows = []
     for param in params:
         curve = agents.get(reference, {}).get("1d", {}).get(param)
@@ -862,12 +870,12 @@ def kept_rows(agents: dict[str, Any], params: list[str]) -> tuple[list[str], lis
         for end in (0, -1):
             point = curve["points"][end]
             row = [param, f"{point['factor']:g}"]
-            row.append(ratio(point["kept"], point["kept_ci_low"], point["kept_ci_high"]) + mark(curve))
+            row.append(ratio(point["kept"], point["kept_ci_low"], point["kept_ci_high"]) + _mark(curve))
             for a in others:
                 their_curve = agents[a].get("1d", {}).get(param, {})
                 theirs = their_curve.get("points", [])
                 mine = theirs[end] if theirs and theirs[end]["factor"] == point["factor"] else {}
-                kept_text = ratio(mine["kept"], mine["kept_ci_low"], mine["kept_ci_high"]) + mark(their_curve)
+                kept_text = ratio(mine["kept"], mine["kept_ci_low"], mine["kept_ci_high"]) + _mark(their_curve)
                 row.append(kept_text if "kept" in mine else "n/a")
                 v = mine.get("versus")
                 row.append(ratio(v["difference"], v["ci_low"], v["ci_high"], "+") if v else "n/a")
@@ -964,8 +972,7 @@ def figures(found: dict[str, Any], out_dir: Path, save: Callable[[Any, Any, Path
                         at = curve["breaking"][side]["factor"]
                         if math.isfinite(at):
                             ax.axvline(at, color=line.get_color(), linestyle=":", linewidth=1.0)
-            curves = [c["1d"][param] for c in agents.values() if param in c.get("1d", {})]
-            floor = next((c["under_floor"] for c in curves if "under_floor" in c), None)
+            floor = floor_under(c["1d"][param] for c in agents.values() if param in c.get("1d", {}))
             if floor is not None:  # a line under it (under_floor): show what a trivial policy scores
                 ax.axhline(
                     max(floor.values()),
