@@ -1447,12 +1447,19 @@ def _svg_open(width: int, height: int, label: str, y: Callable[[float], float], 
 
 
 def _sweep_svg(domain: str, param: str, by_entry: dict[str, Any]) -> str:
-    """One 1-D sweep: mean return against the factor per entry, with its 95% CI band, inline SVG."""
+    """One 1-D sweep: mean return against the factor per entry, with its 95% CI band, inline SVG; the domain's
+    floor too where an entry's breaking line is under it (:func:`bench.sweep.under_floor`)."""
+    from bench import sweep
+
     points = [p for curve in by_entry.values() for p in curve["points"]]
     if not points:
         return ""
     x_lo, x_hi = min(p["factor"] for p in points), max(p["factor"] for p in points)
     y_lo, y_hi = min(p["ci_low"] for p in points), max(p["ci_high"] for p in points)
+    floor = sweep.floor_under(by_entry.values())  # drawn where a line is under it, as the report's figure does
+    level = None if floor is None else max(floor.values())
+    if level is not None:
+        y_lo, y_hi = min(y_lo, level), max(y_hi, level)
     if x_hi == x_lo or y_hi == y_lo:
         return ""
     width, height, left, bottom = 420, 240, 56, 34
@@ -1471,6 +1478,14 @@ def _sweep_svg(domain: str, param: str, by_entry: dict[str, Any]) -> str:
     ]
     if x_lo < 1.0 < x_hi:
         parts.append(f'<line x1="{x(1.0):.1f}" x2="{x(1.0):.1f}" y1="10" y2="{height - bottom}" stroke="#bbb"/>')
+    if level is not None:
+        parts.append(
+            f'<line x1="{left}" x2="{width - 90}" y1="{y(level):.1f}" y2="{y(level):.1f}" stroke="#444" '
+            f'stroke-dasharray="6 3 1 3"><title>floor: a trivial policy ({level:.0f}) {sweep.UNDER_FLOOR_MARK}'
+            "</title></line>"
+            f'<text x="{width - 84}" y="{y(level) + 4:.1f}" font-size="10" fill="#444">floor '
+            f"{sweep.UNDER_FLOOR_MARK}</text>"
+        )
     for k, (name, curve) in enumerate(by_entry.items()):
         colour = _PALETTE[k % len(_PALETTE)]
         pts = curve["points"]

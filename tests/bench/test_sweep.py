@@ -286,6 +286,9 @@ def test_a_breaking_point_whose_line_is_under_the_floor_is_marked_and_footnoted(
 
     sweep.figures(found, tmp_path, save)  # the figure draws the floor it is read against
     assert legends == [["able", "stuck", "floor: a trivial policy (‡)"]]
+    page = leaderboard._sweep_svg("d", "force", {"stuck": stuck, "able": able})  # the board's web page draws it too
+    assert page.count("floor: a trivial policy (310) ‡") == 1 and page.count("<polyline") == 2
+    assert "floor" not in leaderboard._sweep_svg("d", "force", {"able": able})  # no line under it: not drawn
     # what each keeps, paired against the reference: the stuck agent's 0.86 is marked, the able one's is not
     paired = sweep.curves(rows("stuck", 360.0) + rows("able", 900.0), {}, reference="able", floors={"d": floor})
     kept = "\n".join(sweep.kept_table("d", paired["deterministic"]["d"], ["force"]))
