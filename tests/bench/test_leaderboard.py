@@ -322,7 +322,7 @@ def test_the_committed_boards_verify():
     held, problems = leaderboard._checked("cross-sim", leaderboard.official_resolved("cross-sim"), cross, unreadable)
     pybullet = ["clac-pybullet-fp32", "mirl-pybullet-fp32", "sac-pybullet-fp32"]
     mujoco_names = ["clac-mujoco-fp32", "mirl-mujoco-fp32", "sac-mujoco-fp32"]
-    dmc_names = ["clac-dmc-fp32", "sac-dmc-fp32"]  # MIRL's dm_control seeds are still training (docs/results.md)
+    dmc_names = ["clac-dmc-fp32", "mirl-dmc-fp32", "sac-dmc-fp32"]
     assert problems == {} and sorted(held) == sorted([*pybullet, *mujoco_names, *dmc_names])
     # the MuJoCo column's entries are their own run's (one run, so one entry's re-run checks that engine's
     # evaluation): one draw per mode and split of every seed of CLAC's re-run; SAC's and MIRL's pass the data checks
@@ -338,8 +338,9 @@ def test_the_committed_boards_verify():
     cross_readme = (root / "cross-sim" / "README.md").read_text()
     # MuJoCo's claims are judged beside PyBullet's, over the same comparisons (all three agents on both)
     assert "**Claim 2, mujoco/double_pendulum (deterministic evaluation): inconclusive.**" in cross_readme
-    # dm_control joins with CLAC and SAC only (MIRL still training), and the line says so
-    assert "the engines agree: inconclusive on dmc, mujoco, pybullet (judged without mirl on dmc)." in cross_readme
+    # dm_control with all three agents: claim 2 is inconclusive on every engine
+    assert "the engines agree: inconclusive on dmc, mujoco, pybullet." in cross_readme
+    assert "| extreme gap (other - CLAC) | mirl | 5.83 [-2.38, 15.1] | 20 | inconclusive |" in cross_readme
     assert "**Claim 2, dmc/double_pendulum (deterministic evaluation): inconclusive.**" in cross_readme
     # every agent cleared the floor on both engines (doing nothing: 88 on MuJoCo, 330 on PyBullet), so all is judged
     assert "the better of doing nothing (87.58) and uniform random actions (43.54)" in cross_readme
@@ -360,7 +361,13 @@ def test_the_committed_boards_verify():
         assert entry.cpu == "AVX2" and entry.protocol["domains"]["dmc/double_pendulum"]["revision"] == 2
     assert "| sac-dmc-fp32 | sac | 20 | 380.45 [371.6, 387.8] |" in cross_readme
     assert "| clac-dmc-fp32 | clac | 20 | 385.63 [380.0, 390.0] |" in cross_readme
-    assert "| force | 0.5 | 0.99 [0.94, 1.04] ‡ | 1.00 [0.96, 1.03] ‡ |" in cross_readme  # kept, marked
+    assert "| mirl-dmc-fp32 | mirl | 20 | 336.66 [322.4, 352.8] |" in cross_readme  # above the floor (310), barely
+    page = (root / "cross-sim" / "index.html").read_text()
+    assert page.count("floor: a trivial policy (310) ‡") == 4  # drawn in dm_control's four sweep charts only
+    assert (
+        "| force | 0.5 | 0.99 [0.94, 1.04] ‡ | 0.96 [0.92, 1.00] ‡ | -0.03 [-0.10, +0.03] | 1.00 [0.96, 1.03] ‡ |"
+        in cross_readme
+    )  # kept, marked
     assert "| sac-dmc-fp32 | force | 0.5 to 1.5 | < 0.5 [< 0.5, < 0.5] ‡ | > 1.5 [> 1.5, > 1.5] ‡ |" in cross_readme
     assert "‡ the line (0.5 of the nominal return) is at or under the floor, the better of doing nothing (309.7)" in (
         cross_readme
