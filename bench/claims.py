@@ -138,7 +138,9 @@ def learning(seed_scores: dict[str, dict[str, dict[int, float]]], floor: dict[st
     """Whether each compared agent learned the task: its train-split mean over seeds, with a 95% bootstrap
     interval, against the better of the trivial policies' returns on that split (``floor``,
     :func:`bench.reference.trivial_returns`). An agent learned when the interval lies wholly above it."""
-    best = max((v for v in floor.values() if np.isfinite(v)), default=float("nan"))
+    from bench.reference import floor_level
+
+    best = floor_level(floor)
     out = {}
     for agent in (REFERENCE, *OTHERS):
         train = seed_scores.get(agent, {}).get("train", {})

@@ -34,6 +34,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from bench import claims, policies, safefs, scoring
+from bench.reference import floor_level
 from bench.report import PAPER_SUITES, load
 from bench.suite import list_suites, load_suite, resolve
 from domains import SPLIT_NAMES
@@ -1457,7 +1458,7 @@ def _sweep_svg(domain: str, param: str, by_entry: dict[str, Any]) -> str:
     x_lo, x_hi = min(p["factor"] for p in points), max(p["factor"] for p in points)
     y_lo, y_hi = min(p["ci_low"] for p in points), max(p["ci_high"] for p in points)
     floor = sweep.floor_under(by_entry.values())  # drawn where a line is under it, as the report's figure does
-    level = None if floor is None else max(floor.values())
+    level = None if floor is None else floor_level(floor)
     if level is not None:
         y_lo, y_hi = min(y_lo, level), max(y_hi, level)
     if x_hi == x_lo or y_hi == y_lo:

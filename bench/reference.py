@@ -69,6 +69,11 @@ def _trivial(protocol: dict[str, Any], domain: str, draws: int) -> dict[str, flo
     return out
 
 
+def floor_level(floor: dict[str, float]) -> float:
+    """The floor's level: the better of the trivial policies' returns (its finite ones), NaN where it has none."""
+    return max((v for v in floor.values() if np.isfinite(v)), default=float("nan"))
+
+
 def floor_text(floor: dict[str, float]) -> str:
     """``doing nothing (321) and uniform random actions (245)``."""
     return " and ".join(f"{LABELS[name]} ({floor[name]:.4g})" for name in POLICIES if name in floor)

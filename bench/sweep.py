@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from bench import scoring
+from bench.reference import DRAWS, floor_level, floor_text
 from domains.parameters import check_factor
 from domains.splits import stream_seed
 
@@ -477,8 +478,8 @@ def under_floor(nominal: float, fraction: float, floor: dict[str, float] | None)
     better of the trivial policies' returns on the domain's train split (:func:`bench.claims.floors`). Such a
     curve can fall all the way to what doing nothing scores without crossing its line, so a breaking point
     beyond the range says the agent never fell to that fraction, not that it is robust."""
-    values = [v for v in (floor or {}).values() if math.isfinite(v)]
-    return bool(values) and threshold(nominal, fraction) <= max(values)
+    level = floor_level(floor or {})
+    return math.isfinite(level) and threshold(nominal, fraction) <= level
 
 
 #: marks a breaking point whose line lies at or under the floor (:func:`under_floor`), in every table
@@ -487,8 +488,6 @@ UNDER_FLOOR_MARK = "‡"
 
 def under_floor_note(floor: dict[str, float]) -> str:
     """The footnote under a table with :data:`UNDER_FLOOR_MARK`."""
-    from bench.reference import DRAWS, floor_text
-
     return (
         f"{UNDER_FLOOR_MARK} the line ({FRACTION:g} of the nominal return) is at or under the floor, the better of "
         f"{floor_text(floor)} on the train split's first {DRAWS} draws: the curve can sink to a trivial "
@@ -975,7 +974,7 @@ def figures(found: dict[str, Any], out_dir: Path, save: Callable[[Any, Any, Path
             floor = floor_under(c["1d"][param] for c in agents.values() if param in c.get("1d", {}))
             if floor is not None:  # a line under it (under_floor): show what a trivial policy scores
                 ax.axhline(
-                    max(floor.values()),
+                    floor_level(floor),
                     color="#444",
                     linestyle="-.",
                     linewidth=0.8,
