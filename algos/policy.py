@@ -148,14 +148,22 @@ def actions(
 
     ``noise()`` gives ``eps [K, act]`` for a stochastic squashed-Gaussian action.
     """
+    return squash(out[:, 0], head, action_dim, deterministic, noise, low, high)
+
+
+def squash(
+    out: th.Tensor, head: str, action_dim: int, deterministic: bool, noise: Any, low: np.ndarray, high: np.ndarray
+) -> np.ndarray:
+    """Actions ``[..., act]`` from the last layer's output ``[..., out]`` (any leading shape): the head's mean, plus
+    ``noise() * std`` (``noise()`` of the same leading shape) for a stochastic squashed-Gaussian action."""
     if head == "squashed_gaussian":
-        mean = out[:, 0, :action_dim]
-        log_std = th.clamp(out[:, 0, action_dim:], LOG_STD_MIN, LOG_STD_MAX)
+        mean = out[..., :action_dim]
+        log_std = th.clamp(out[..., action_dim:], LOG_STD_MIN, LOG_STD_MAX)
         if not deterministic:
             mean = mean + noise() * (th.ones_like(mean) * log_std.exp())
         pre = mean
     else:
-        pre = out[:, 0]
+        pre = out
     return unscale(th.tanh(pre).float().cpu().numpy(), low, high)
 
 
@@ -204,6 +212,24 @@ class PolicyStack:
         with th.no_grad():
             out = forward(x, self.weights, self.biases, self.activation)
             return actions(out, self.head, self.action_dim, deterministic, self._noise, self.low, self.high)
+
+    def predict_draws(
+        self, obs: np.ndarray, deterministic: bool = True, generators: Sequence[th.Generator] | None = None
+    ) -> np.ndarray:
+        """``[K, B, obs] -> [K, B, act]``: each member on B draws at once (one ``[K, B]`` forward per layer).
+        ``generators``: one per (member, draw), member-major, each giving its episode's noise as
+        :meth:`predict`'s member generator would (a stochastic action)."""
+        x = th.as_tensor(np.asarray(obs, np.float32).reshape(self.K, -1, obs.shape[-1]))
+        width = x.shape[1]
+
+        def noise() -> th.Tensor:
+            assert generators is not None and len(generators) == self.K * width, "one generator per (member, draw)"
+            eps = th.stack([th.randn(1, self.action_dim, generator=g) for g in generators])[:, 0]
+            return eps.reshape(self.K, width, self.action_dim)
+
+        with th.no_grad():
+            out = forward(x, self.weights, self.biases, self.activation)
+            return squash(out, self.head, self.action_dim, deterministic, noise, self.low, self.high)
 
 
 # --- from SB3 models ------------------------------------------------------------------------------

@@ -373,6 +373,31 @@ def sweep_command(
     )
 
 
+@app.command("reevaluate")
+def reevaluate_command(
+    entries: Annotated[list[Path], typer.Argument(help="Leaderboard entry files (.json) that carry their policies.")],
+    out: Annotated[Path, typer.Option("--out", help="The parent folder of the run directories made.")] = Path("runs"),
+    workers: Annotated[int, typer.Option("--workers", help="Worker processes.")] = 1,
+) -> None:
+    """Evaluate entries' kept policies anew under their suite's current protocol version (no training): one
+    resumable run directory per entry, which `bench submit` turns into a new entry."""
+    from bench import reevaluate
+
+    console = _console(stderr=True)
+
+    def progress(done: int, total: int, episodes: int, elapsed: float) -> None:
+        console.print(f"  {done}/{total} tasks, {episodes} episodes, {elapsed:.0f} s", soft_wrap=True)
+
+    for entry in entries:
+        summary = reevaluate.reevaluate(entry, out, workers=workers, progress=progress)
+        state = "finished" if summary.finished else "unfinished: rerun the same command"
+        console.print(
+            f"{entry}: {summary.ran} of {summary.tasks} tasks run ({summary.episodes} episodes, "
+            f"{summary.wall_s:.0f} s); {state}; run directory {summary.run_dir}",
+            soft_wrap=True,
+        )
+
+
 @app.command("compare")
 def compare_command(
     a: Annotated[

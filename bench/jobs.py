@@ -20,6 +20,7 @@ finite is kept as a failed episode with its reason, not scored.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import sys
 import time
@@ -200,6 +201,23 @@ def noise_seed(eval_seed: int, split: str, idx: int) -> int:
     return int(stream_seed(eval_seed, split, idx, "capbench/eval-noise").generate_state(1)[0])
 
 
+PAIRED_ANCHOR = "train"  # eval_pairing "start": the split whose draw i gives every split's draw i its start
+
+
+def draw_seeds(job: Job, split: str, idx: int) -> tuple[int, int]:
+    """``(reset seed, noise seed)`` of draw ``idx`` of ``split`` for ``job``'s protocol: the split's own
+    (``eval_pairing = "split"``, protocol 1), or train draw ``idx``'s on every split (``"start"``: paired draws,
+    so a per-draw contrast between splits is the physics alone)."""
+    anchor = PAIRED_ANCHOR if job.eval_pairing == "start" else split
+    return episode_seed(job.eval_seed, anchor, idx), noise_seed(job.eval_seed, anchor, idx)
+
+
+def chunks(n: int, width: int) -> list[range]:
+    """The lockstep chunks of a split's ``n`` draws at ``eval_batch = width``: consecutive draws, the last one
+    shorter; re-runs of a sample of draws re-run whole chunks, so every episode meets the forward it met."""
+    return [range(start, min(start + width, n)) for start in range(0, n, width)]
+
+
 def evaluate(trainer: Any, run_dir: Path | None = None, notes: list[str] | None = None) -> list[list[dict[str, Any]]]:
     """One episode per manifest draw of every split, in each of the jobs' evaluation modes, for every
     member of a trained unit at once (each member's list of episodes).
@@ -235,11 +253,19 @@ def evaluate(trainer: Any, run_dir: Path | None = None, notes: list[str] | None 
         def act(obs: list, deterministic: bool) -> list[np.ndarray]:
             return [m.predict(o, deterministic=deterministic)[0] for m, o in zip(models, obs, strict=True)]
 
+        if jobs[0].eval_batch > 1:  # one global torch generator: draws one after another, each seeded alone
+            jobs = tuple(dataclasses.replace(j, eval_batch=1) for j in jobs)
+            if notes is not None:
+                notes.append("evaluated draw by draw (eval_batch 1): the agent acts through its own predict()")
         return _evaluate(jobs, envs, act, th.manual_seed, models, run_dir)
     if run_dir is not None:
         for job, member in zip(jobs, members, strict=True):
             policies.write(run_dir, job.job_id, member)
     stack = policies_data.PolicyStack(members)
+    if jobs[0].eval_batch > 1:
+        for env in envs:
+            env.close()
+        return evaluate_batched(jobs, trainer.envs, stack, models, run_dir)
     return _evaluate(jobs, envs, stack_actor(stack, envs), stack.seed_noise_all, models, run_dir)
 
 
@@ -314,11 +340,11 @@ def _evaluate(
         for idx, draw in enumerate(manifest):
             if chosen is not None and (mode, split, idx) not in chosen:
                 continue
-            seed = episode_seed(first.eval_seed, split, idx)
+            seed, noise = draw_seeds(first, split, idx)
             started = [env.reset(seed=seed, options={"params": draw}) for env in envs]
             obs = [o for o, _ in started]
             if not deterministic:  # the noise stream starts from the draw: reproducible, and paired across agents
-                seed_noise(noise_seed(first.eval_seed, split, idx))
+                seed_noise(noise)
             traced = [t is not None and idx < j.trace for t, j in zip(tracers, jobs, strict=True)]
             for k, (env, (_, info)) in enumerate(zip(envs, started, strict=True)):
                 if traced[k]:
@@ -347,6 +373,156 @@ def _evaluate(
     for env in envs:
         env.close()
     return episodes
+
+
+def _draw_envs(jobs: tuple[Job, ...], train_envs: list, width: int) -> list[list[Any]]:
+    """``width`` evaluation environments per job (``[job][draw slot]``), each made as :func:`_eval_envs` makes one."""
+    columns = [_eval_envs(jobs, train_envs) for _ in range(width)]
+    return [[column[k] for column in columns] for k in range(len(jobs))]
+
+
+def evaluate_batched(
+    jobs: tuple[Job, ...],
+    train_envs: list,
+    stack: Any,
+    models: list,
+    run_dir: Path | None,
+    chosen: set[tuple[str, str, int]] | None = None,
+    tracers_at: dict[tuple[str, str, int], list[Any]] | None = None,
+) -> list[list[dict[str, Any]]]:
+    """The evaluation of ``eval_batch > 1`` (protocol version 2): every member of ``stack`` (one per job) steps
+    ``eval_batch`` consecutive draws of a split together, one ``[members, draws]`` forward per step
+    (:meth:`algos.policy.PolicyStack.predict_draws`), the chunks of :func:`chunks`. Each (member, draw)
+    episode has its own environment and, in the stochastic mode, its own noise stream seeded from the draw
+    (:func:`draw_seeds`), so its return depends on its chunk's layout only (the forward's width), never on the
+    other episodes' states. ``chosen`` (a sample of ``(mode, split, draw)``) re-runs the chunks holding those
+    draws and keeps those draws' episodes. The first ``job.trace`` deterministic episodes of each split are
+    traced by re-running their chunk with a recording on them (the same episode, since the chunk is the same);
+    ``tracers_at`` gives the recordings of such a re-run directly (:func:`trace_one`).
+    """
+    import torch as th
+
+    import domains
+
+    first, members = jobs[0], len(jobs)
+    width = first.eval_batch
+    grid = _draw_envs(jobs, train_envs, width)
+    episodes: list[list[dict[str, Any]]] = [[] for _ in jobs]
+    try:
+        for mode, split in [(m, sp) for m in first.eval_modes for sp in first.splits]:
+            deterministic = mode == "deterministic"
+            manifest = domains.eval_manifest(first.domain, first.split_of(split), first.eval_episodes, first.eval_seed)
+            layout = chunks(len(manifest), width)
+            for chunk in layout:
+                keep = [i for i in chunk if chosen is None or (mode, split, i) in chosen]
+                if tracers_at is not None:
+                    keep = [i for i in chunk if (mode, split, i) in tracers_at]
+                if not keep:
+                    continue
+                tracers = {i: tracers_at[(mode, split, i)] for i in keep} if tracers_at is not None else {}
+                rows = _run_chunk(first, grid, stack, manifest, chunk, split, deterministic, models, tracers, th)
+                for k in range(members):
+                    episodes[k] += [{"mode": mode, **rows[k][i]} for i in keep]
+            if run_dir is not None and deterministic and any(j.trace for j in jobs):
+                _trace_chunks(jobs, grid, stack, manifest, layout, split, models, run_dir, episodes, th)
+    finally:
+        for row in grid:
+            for env in row:
+                env.close()
+    return episodes
+
+
+def _run_chunk(
+    first: Job,
+    grid: list[list[Any]],
+    stack: Any,
+    manifest: list,
+    chunk: range,
+    split: str,
+    deterministic: bool,
+    models: list,
+    tracers: dict[int, list[Any]],
+    th: Any,
+) -> list[dict[int, dict[str, Any]]]:
+    """One chunk's episodes, every member at once: ``[member]{draw: episode}``; ``tracers``: ``{draw: [a recording
+    per member, or None]}`` to trace those episodes."""
+    members, width = len(grid), len(chunk)
+    envs, started, generators, traced, recorders = [], [], [], [], []
+    for k in range(members):
+        for j, idx in enumerate(chunk):
+            seed, noise = draw_seeds(first, split, idx)
+            env = grid[k][j]
+            envs.append(env)
+            started.append(env.reset(seed=seed, options={"params": manifest[idx]}))
+            generators.append(th.Generator().manual_seed(noise))
+            tracer = tracers.get(idx, [None] * members)[k]
+            traced.append(tracer is not None)
+            recorders.append(tracer)
+            if tracer is not None:
+                tracer.start(idx, env, started[-1][1])
+    shape = envs[0].action_space.shape
+
+    def act(obs: list, det: bool) -> list[np.ndarray]:
+        stacked = np.stack([np.asarray(o, np.float32).reshape(-1) for o in obs]).reshape(members, width, -1)
+        out = stack.predict_draws(stacked, det, None if det else generators)
+        return [a.reshape(shape) for a in out.reshape(members * width, -1)]
+
+    flat_models = [models[k] for k in range(members) for _ in range(width)]
+    hooks = _TraceHooks(recorders, traced, flat_models, envs) if any(traced) else None
+    totals, lengths, errors = lockstep(envs, [o for o, _ in started], act, deterministic, hooks)
+    rows: list[dict[int, dict[str, Any]]] = [{} for _ in range(members)]
+    for n, ((_, info), total, length, error) in enumerate(zip(started, totals, lengths, errors, strict=True)):
+        k, idx = n // width, chunk[n % width]
+        if recorders[n] is not None:
+            recorders[n].end()
+        rows[k][idx] = {
+            "split": split,
+            "idx": idx,
+            "return": total if error is None else None,
+            "length": length,
+            "params": info["params"],
+            "physics": info["physics"],
+            "trace": None,
+            "error": error,
+        }
+    return rows
+
+
+def _trace_chunks(
+    jobs: tuple[Job, ...],
+    grid: list[list[Any]],
+    stack: Any,
+    manifest: list,
+    layout: list[range],
+    split: str,
+    models: list,
+    run_dir: Path,
+    episodes: list[list[dict[str, Any]]],
+    th: Any,
+) -> None:
+    """Trace each job's first ``job.trace`` deterministic episodes of ``split`` (``traces/<job>-<split>.rrd``) by
+    re-running their chunks with the recordings on; the stored episodes are marked with their recording."""
+    recordings = [f"traces/{j.job_id}-{split}.rrd" for j in jobs]
+    tracers = [
+        traces.EpisodeTrace(run_dir / r, j.job_id, split) if j.trace else None
+        for j, r in zip(jobs, recordings, strict=True)
+    ]
+    try:
+        for idx in range(max(j.trace for j in jobs)):
+            chunk = next((c for c in layout if idx in c), None)
+            if chunk is None:
+                break
+            on = [t if j.trace > idx else None for t, j in zip(tracers, jobs, strict=True)]
+            _run_chunk(jobs[0], grid, stack, manifest, chunk, split, True, models, {idx: on}, th)
+            for k, tracer in enumerate(on):
+                if tracer is not None:
+                    for e in episodes[k]:
+                        if e["mode"] == "deterministic" and e["split"] == split and e["idx"] == idx:
+                            e["trace"] = recordings[k]
+    finally:
+        for tracer in tracers:
+            if tracer is not None:
+                tracer.close()
 
 
 class _TraceHooks:
@@ -432,11 +608,12 @@ def trace_one(
     path = Path(run_dir) / "traces" / f"{job_id}-{split}-{mode}-{idx}.rrd"
     try:
         draw = domains.eval_manifest(domain, job.split_of(split), job.eval_episodes, seed=job.eval_seed)[idx]
-        obs, info = env.reset(seed=episode_seed(job.eval_seed, split, idx), options={"params": draw})
+        reset_seed, noise = draw_seeds(job, split, idx)
+        obs, info = env.reset(seed=reset_seed, options={"params": draw})
         stack = PolicyStack([policy])
         deterministic = mode == "deterministic"
         if not deterministic:
-            stack.seed_noise_all(noise_seed(job.eval_seed, split, idx))
+            stack.seed_noise_all(noise)
         tracer = traces.EpisodeTrace(path, job_id, f"{split}-{mode}-{idx}")
         tracer.start(0, env, info)  # one episode per recording: the viewer's layout shows episode 0
         hooks = _TraceHooks([tracer], [True], [None], [env])

@@ -16,6 +16,7 @@ is ranked as *unverified* and takes no part in the paper's claims.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import html
 import json
@@ -237,9 +238,58 @@ def trust_note(entry: Entry) -> str:
     return f"unverified: per-seed numbers taken on trust (no policies to re-run: {why})"
 
 
-def official_resolved(suite: str) -> dict[str, Any] | None:
-    """The official suite as resolved at full budget, or ``None`` for a board of a suite capbench does not ship."""
-    return resolve(load_suite(suite)).resolved if suite in list_suites() else None
+def official_resolved(suite: str, version: int | None = None) -> dict[str, Any] | None:
+    """The official suite as resolved at full budget (its current protocol version, or ``version``), or ``None``
+    for a board of a suite capbench does not ship."""
+    if suite not in list_suites():
+        return None
+    return resolve(load_suite(suite if version is None else f"{suite}@{version}")).resolved
+
+
+@functools.cache
+def protocol_versions(suite: str) -> tuple[int, ...]:
+    """The protocol versions of a shipped suite, the current one first (``version`` and ``[earlier]``)."""
+    if suite not in list_suites():
+        return ()
+    current = load_suite(suite)
+    return (current.version, *sorted((int(v) for v in current.earlier), reverse=True))
+
+
+def version_of(suite_hash_: str, domains: Sequence[str], suite: str) -> int | None:
+    """Which of ``suite``'s protocol versions a run or entry of ``domains`` whose suite hash is ``suite_hash_`` ran:
+    the one whose official protocol, cut to those domains, hashes the same."""
+    for version in protocol_versions(suite):
+        official = official_resolved(suite, version)
+        if (
+            official is not None
+            and all(d in official["domains"] for d in domains)
+            and suite_hash(restricted(official, domains)) == suite_hash_
+        ):
+            return version
+    return None
+
+
+def entry_version(entry: Entry) -> int | None:
+    """The protocol version of its suite that ``entry`` ran (None: not a shipped suite's, or none of its versions)."""
+    if entry.suite not in list_suites():
+        return None
+    domains = list(entry.protocol.get("domains", {})) or list(ranked(entry)[0])
+    return version_of(entry.suite_hash, domains, entry.suite)
+
+
+def official_for(entry: Entry, suite: str, official: dict[str, Any] | None) -> dict[str, Any] | None:
+    """``official`` (the board's suite at its current version), or the earlier version of it that ``entry`` ran: an
+    entry of an earlier protocol version stays on the board, judged against the protocol it ran."""
+    if official is None:
+        return official
+    own = entry_version(entry)
+    if own is None or own == protocol_versions(entry.suite)[0] or own not in protocol_versions(suite):
+        return official
+    return official_resolved(suite, own)
+
+
+#: the suite-wide keys that decide a domain's evaluation (``eval_pairing`` and ``eval_batch``: protocol version 2)
+EVALUATION_KEYS = ("eval_seed", "eval_modes", "checkpoints", "scale", "eval_pairing", "eval_batch")
 
 
 def domain_protocol(resolved: dict[str, Any], domain: str) -> dict[str, Any]:
@@ -249,7 +299,10 @@ def domain_protocol(resolved: dict[str, Any], domain: str) -> dict[str, Any]:
     names = set(plan.get("splits", [])) | {plan.get("train", "train")}
     return {
         "plan": plan,
-        **{k: resolved.get(k) for k in ("eval_seed", "eval_modes", "checkpoints", "scale")},
+        **{
+            k: resolved.get(k)
+            for k in ("eval_seed", "eval_modes", "checkpoints", "scale", "eval_pairing", "eval_batch")
+        },
         "split_ranges": {n: r for n, r in (resolved.get("split_ranges") or {}).items() if n in names},
     }
 
@@ -450,7 +503,7 @@ def submit(
             if seeds
         },
         traces=_traces(data["episodes"], agent),
-        training=claims.training_summary(data["curves"], resolved, agent),
+        training=_training_of(run_dir, data["curves"], resolved, agent),
         protocol=protocol_of(resolved),
         episodes=episodes,
         policies=None if archive is None else PolicyArchive(file=target_archive.name, **archive_info),
@@ -468,6 +521,17 @@ def submit(
         target_archive.unlink()  # --replace: an older entry's policies must not pass for this one's
     safefs.write_text(target, entry.model_dump_json(indent=2) + "\n")
     return target
+
+
+def _training_of(run_dir: Path, curves: list[dict[str, Any]], resolved: dict[str, Any], agent: str) -> dict:
+    """What the claims need of the agent's training: from the run's curves, or for a re-evaluation (no training,
+    :mod:`bench.reevaluate`) the training summary of the entry whose policies it evaluated."""
+    from bench import reevaluate
+
+    source = Path(run_dir) / reevaluate.SOURCE
+    if not curves and source.is_file() and not source.is_symlink():
+        return json.loads(source.read_text())["training"]
+    return claims.training_summary(curves, resolved, agent)
 
 
 def _episode_returns(rows: list[dict[str, Any]], agent: str) -> dict[str, dict[str, dict[str, list[float]]]]:
@@ -678,9 +742,11 @@ def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) ->
     """
     found = []
     results, _, _ = ranked(entry)
+    official = official_for(entry, suite, official)
     own = official
     if entry.suite != suite:  # another shipped suite's run, on this board for domains it runs alike
-        own = official_resolved(entry.suite) if official is not None and entry.suite in list_suites() else None
+        shipped = official is not None and entry.suite in list_suites()
+        own = official_resolved(entry.suite, entry_version(entry)) if shipped else None
         why = same_domains(own, official, list(results), suite) if own is not None else "not a shipped suite"
         if why:
             found.append(f"it is an entry of suite {entry.suite!r}, not {suite!r} ({why})")
@@ -1962,6 +2028,8 @@ def materialise(entry_file: Path, out: Path) -> Path:
                     split_ranges={
                         n: r for n, r in (entry.protocol.get("split_ranges") or {}).items() if n in protocol["splits"]
                     },
+                    eval_pairing=str(entry.protocol.get("eval_pairing", "split")),
+                    eval_batch=int(entry.protocol.get("eval_batch", 1)),
                 )
                 jobs.append(job)
                 policy_files.write(run_dir, job.job_id, policy, cpu=entry.cpu)  # evaluated where the entry was

@@ -40,6 +40,10 @@ class Job:
     train: str = "train"  # the split the agent trains on: domain-randomised training when not "train"
     # the splits the suite defines that this job uses: {name: {parameter: [[lo, hi], ...]}}
     split_ranges: dict[str, dict[str, list[list[float]]]] = field(default_factory=dict)
+    # protocol version 2 (docs/analysis-plan.md): "start" gives draw i of every split train draw i's reset seed
+    # and noise stream ("split": each split's draws their own, the protocol-1 design)
+    eval_pairing: str = "split"
+    eval_batch: int = 1  # draws of a split each policy steps through together (one [members, draws] forward)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -157,6 +157,8 @@ def eval_jobs(protocol: dict[str, Any], domain: str, seeds: Sequence[int]) -> tu
                 for name, ranges in (protocol.get("split_ranges") or {}).items()
                 if name in (*plan["splits"], plan.get("train", "train"))
             },
+            eval_pairing=str(protocol.get("eval_pairing", "split")),
+            eval_batch=int(protocol.get("eval_batch", 1)),
         )
         for seed in seeds
     )
@@ -186,19 +188,34 @@ def reevaluate(
     stack = PolicyStack([group[s] for s in seeds])
     try:
         envs = job_code._eval_envs(jobs, train_envs)
-        for env in envs:
-            space = env.observation_space.shape, env.action_space.shape
-            if space != ((group[seeds[0]].obs_dim,), (group[seeds[0]].action_dim,)):
-                raise PolicyError(
-                    f"{domain}: the policies take {group[seeds[0]].obs_dim} observations and give "
-                    f"{group[seeds[0]].action_dim} actions; the domain's spaces are {space[0]} and {space[1]}"
-                )
+        if jobs[0].eval_batch > 1:  # protocol 2: draws in lockstep chunks, re-run chunk by chunk as the run ran them
+            _check_spaces(domain, envs, group[seeds[0]])
+            for env in envs:
+                env.close()
+            episodes = job_code.evaluate_batched(jobs, train_envs, stack, [None] * len(jobs), None, chosen)
+            return _by_mode(seeds, episodes)
+        _check_spaces(domain, envs, group[seeds[0]])
         episodes = job_code._evaluate(
             jobs, envs, job_code.stack_actor(stack, envs), stack.seed_noise_all, [None] * len(jobs), None, chosen
         )
     finally:
         for env in train_envs:
             env.close()
+    return _by_mode(seeds, episodes)
+
+
+def _check_spaces(domain: str, envs: list, policy: Policy) -> None:
+    for env in envs:
+        space = env.observation_space.shape, env.action_space.shape
+        if space != ((policy.obs_dim,), (policy.action_dim,)):
+            raise PolicyError(
+                f"{domain}: the policies take {policy.obs_dim} observations and give "
+                f"{policy.action_dim} actions; the domain's spaces are {space[0]} and {space[1]}"
+            )
+
+
+def _by_mode(seeds: list[int], episodes: list[list[dict[str, Any]]]) -> dict[str, dict[str, dict[int, dict]]]:
+    """``{mode: {split: {seed: {draw: return or None}}}}`` of the members' episodes."""
     out: dict[str, dict[str, dict[int, dict[int, float | None]]]] = {}
     for seed, rows in zip(seeds, episodes, strict=True):
         for e in rows:

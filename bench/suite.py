@@ -81,6 +81,23 @@ class SuiteModel(BaseModel):
         description="how each draw is evaluated: the policy's mean action, and/or a sample from the policy "
         "seeded from the draw (the authors' CLAC always sampled)",
     )
+    eval_pairing: Literal["split", "start"] = Field(
+        default="split",
+        description='"start": draw i of every split starts from train draw i\'s reset seed and noise stream, so a '
+        'gap is the physics alone (protocol version 2); "split": each split\'s draws start from their own',
+    )
+    eval_batch: PositiveInt = Field(
+        default=1,
+        le=64,
+        description="draws of a split each policy steps through together in one process (one stacked forward "
+        "per step); part of the protocol, since a wider forward rounds differently",
+    )
+    version: PositiveInt = Field(default=1, description="the suite's protocol version (earlier ones: [earlier])")
+    earlier: dict[str, dict[str, Any]] = Field(
+        default_factory=dict,
+        description="the suite's earlier protocol versions, each as the keys it had otherwise "
+        '([earlier.1] eval_episodes = ..., [earlier.1.domains."x"] ...); load one as NAME@VERSION',
+    )
     value_network: bool = False
     trace: int = Field(default=0, ge=0)
     agent_defaults: dict[str, Any] = Field(default_factory=dict)
@@ -201,8 +218,40 @@ def _line_of(text: str, loc: tuple[Any, ...]) -> int | None:
     return start + 1
 
 
+VERSIONED_NAME = re.compile(r"^(?P<name>.+)@(?P<version>[0-9]+)$")
+
+
+def split_version(name_or_path: str) -> tuple[str, int | None]:
+    """``("paper", 1)`` for ``"paper@1"``; ``(name, None)`` for a name without a version."""
+    found = VERSIONED_NAME.match(name_or_path)
+    return (found["name"], int(found["version"])) if found else (name_or_path, None)
+
+
+def at_version(data: dict[str, Any], version: int, source: str) -> dict[str, Any]:
+    """A suite's data as its protocol version ``version`` was: the current one, or an ``[earlier.N]`` table's keys
+    laid over it (a ``domains`` table domain by domain, key by key)."""
+    current = data.get("version", 1)
+    if version == current:
+        return data
+    earlier = data.get("earlier", {})
+    if not isinstance(earlier, dict) or str(version) not in earlier:
+        known = sorted({current, *(int(k) for k in earlier if str(k).isdigit())}) if isinstance(earlier, dict) else []
+        raise ValueError(f"{source} has no protocol version {version}; it has {', '.join(map(str, known)) or current}")
+    changes = earlier[str(version)]
+    out = {k: v for k, v in data.items() if k != "earlier"}
+    for key, value in changes.items():
+        if key == "domains" and isinstance(value, dict):
+            out["domains"] = {d: {**p, **value.get(d, {})} for d, p in out.get("domains", {}).items()}
+        else:
+            out[key] = value
+    out["version"] = version
+    return out
+
+
 def load_suite(name_or_path: str) -> SuiteModel:
-    """Read and validate a suite; ``ValueError`` naming the file, the line and what was wrong."""
+    """Read and validate a suite (``NAME@N``: its protocol version N); ``ValueError`` naming the file, the line and
+    what was wrong."""
+    name_or_path, version = split_version(name_or_path)
     source, text = suite_text(name_or_path)
     try:
         data = tomllib.loads(text)
@@ -210,6 +259,8 @@ def load_suite(name_or_path: str) -> SuiteModel:
         raise ValueError(f"{source} is not valid TOML: {err}") from None
     shipped = name_or_path in list_suites()
     data = extended(data, source, None if shipped else Path(name_or_path))
+    if version is not None:
+        data = at_version(data, version, source)
     try:
         suite = SuiteModel.model_validate(data)
     except ValidationError as err:
@@ -369,6 +420,8 @@ def resolve(
                         eval_modes=tuple(suite.eval_modes),
                         train=plan.train,
                         split_ranges=copy.deepcopy(ranges),
+                        eval_pairing=suite.eval_pairing,
+                        eval_batch=suite.eval_batch,
                     )
                 )
     owners: dict[str, str] = {}
@@ -391,6 +444,10 @@ def resolve(
     }
     if suite.eval_modes != ["deterministic"]:  # a key added later: in the identity only when it changes anything
         resolved["eval_modes"] = list(suite.eval_modes)
+    if suite.eval_pairing != "split":  # protocol version 2's keys: absent from earlier runs' identities
+        resolved["eval_pairing"] = suite.eval_pairing
+    if suite.eval_batch != 1:
+        resolved["eval_batch"] = suite.eval_batch
     if all_ranges:  # likewise: the suite's own splits, only those its chosen domains use
         resolved["split_ranges"] = all_ranges
     if training is not None:  # absent on the per-job path, so its runs keep the hashes they always had
