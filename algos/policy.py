@@ -196,6 +196,18 @@ class PolicyStack:
                 raise PolicyError("policies with different action bounds cannot be stacked")
         self.generators = [th.Generator().manual_seed(0) for _ in policies]
 
+    def members(self, lo: int, hi: int) -> PolicyStack:
+        """Members ``lo`` to ``hi - 1`` alone, as a stack sharing this one's tensors: its forward gives, to the bit,
+        their rows of the whole stack's (each member is its own matrix product in the batched one)."""
+        part = object.__new__(PolicyStack)
+        part.head, part.action_dim, part.activation = self.head, self.action_dim, self.activation
+        part.low, part.high = self.low, self.high
+        part.K = hi - lo
+        part.weights = [w[lo:hi] for w in self.weights]
+        part.biases = [b[lo:hi] for b in self.biases]
+        part.generators = self.generators[lo:hi]
+        return part
+
     def seed_noise(self, seeds: Sequence[int]) -> None:
         """Start every member's noise stream (a stochastic episode's start)."""
         self.generators = [th.Generator().manual_seed(int(s)) for s in seeds]

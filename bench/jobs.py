@@ -201,6 +201,10 @@ def noise_seed(eval_seed: int, split: str, idx: int) -> int:
     return int(stream_seed(eval_seed, split, idx, "capbench/eval-noise").generate_state(1)[0])
 
 
+#: members of a stack stepped together in the lockstep evaluation (benchmarks/eval_speed.py): enough environments
+#: to spread the forward's per-step cost, few enough that their states and the members' weights stay in cache;
+#: a member's returns are the same to the bit for any value (its rows of a forward do not depend on the others)
+TOGETHER = 2
 PAIRED_ANCHOR = "train"  # eval_pairing "start": the split whose draw i gives every split's draw i its start
 
 
@@ -390,9 +394,11 @@ def evaluate_batched(
     chosen: set[tuple[str, str, int]] | None = None,
     tracers_at: dict[tuple[str, str, int], list[Any]] | None = None,
 ) -> list[list[dict[str, Any]]]:
-    """The evaluation of ``eval_batch > 1`` (protocol version 2): every member of ``stack`` (one per job) steps
-    ``eval_batch`` consecutive draws of a split together, one ``[members, draws]`` forward per step
-    (:meth:`algos.policy.PolicyStack.predict_draws`), the chunks of :func:`chunks`. Each (member, draw)
+    """The evaluation of ``eval_batch > 1`` (protocol version 2): each member of ``stack`` (one per job) steps
+    ``eval_batch`` consecutive draws of a split together, one ``[1, draws]`` forward per step
+    (:meth:`algos.policy.PolicyStack.predict_draws`), the chunks of :func:`chunks`; member after member, which
+    keeps one policy's weights and a few environments in the core's caches (a member's rows of a forward are
+    the same to the bit whether it runs alone or stacked with the others). Each (member, draw)
     episode has its own environment and, in the stochastic mode, its own noise stream seeded from the draw
     (:func:`draw_seeds`), so its return depends on its chunk's layout only (the forward's width), never on the
     other episodes' states. ``chosen`` (a sample of ``(mode, split, draw)``) re-runs the chunks holding those
@@ -420,9 +426,15 @@ def evaluate_batched(
                 if not keep:
                     continue
                 tracers = {i: tracers_at[(mode, split, i)] for i in keep} if tracers_at is not None else {}
-                rows = _run_chunk(first, grid, stack, manifest, chunk, split, deterministic, models, tracers, th)
-                for k in range(members):
-                    episodes[k] += [{"mode": mode, **rows[k][i]} for i in keep]
+                for lo in range(0, members, TOGETHER):  # a few members at a time: their weights and environments
+                    hi = min(lo + TOGETHER, members)  # stay in the core's caches
+                    part = stack.members(lo, hi)
+                    own = {i: t[lo:hi] for i, t in tracers.items()}
+                    found = _run_chunk(
+                        first, grid[lo:hi], part, manifest, chunk, split, deterministic, models[lo:hi], own, th
+                    )
+                    for k, rows in zip(range(lo, hi), found, strict=True):
+                        episodes[k] += [{"mode": mode, **rows[i]} for i in keep]
             if run_dir is not None and deterministic and any(j.trace for j in jobs):
                 _trace_chunks(jobs, grid, stack, manifest, layout, split, models, run_dir, episodes, th)
     finally:
@@ -462,10 +474,10 @@ def _run_chunk(
                 tracer.start(idx, env, started[-1][1])
     shape = envs[0].action_space.shape
 
-    def act(obs: list, det: bool) -> list[np.ndarray]:
+    def act(obs: list, det: bool) -> np.ndarray:
         stacked = np.stack([np.asarray(o, np.float32).reshape(-1) for o in obs]).reshape(members, width, -1)
         out = stack.predict_draws(stacked, det, None if det else generators)
-        return [a.reshape(shape) for a in out.reshape(members * width, -1)]
+        return out.reshape(members * width, *shape)  # an array: lockstep checks every row at once
 
     flat_models = [models[k] for k in range(members) for _ in range(width)]
     hooks = _TraceHooks(recorders, traced, flat_models, envs) if any(traced) else None
@@ -513,7 +525,20 @@ def _trace_chunks(
             if chunk is None:
                 break
             on = [t if j.trace > idx else None for t, j in zip(tracers, jobs, strict=True)]
-            _run_chunk(jobs[0], grid, stack, manifest, chunk, split, True, models, {idx: on}, th)
+            for k, tracer in enumerate(on):
+                if tracer is not None:
+                    _run_chunk(
+                        jobs[0],
+                        [grid[k]],
+                        stack.members(k, k + 1),
+                        manifest,
+                        chunk,
+                        split,
+                        True,
+                        [models[k]],
+                        {idx: [tracer]},
+                        th,
+                    )
             for k, tracer in enumerate(on):
                 if tracer is not None:
                     for e in episodes[k]:
@@ -546,8 +571,15 @@ class _TraceHooks:
             self.tracers[k].fail(length, action, error, None if action is None else stats[k])
 
 
+def _finite_rows(actions: Any, n: int) -> list[bool]:
+    """Whether each member's action is finite: one check over an ``[n, ...]`` array, or one per action."""
+    if isinstance(actions, np.ndarray) and len(actions) == n:
+        return np.isfinite(actions.reshape(n, -1)).all(axis=1).tolist()
+    return [bool(np.all(np.isfinite(a))) for a in actions]
+
+
 def lockstep(
-    envs: list, obs: list, act: Callable[[list, bool], list[np.ndarray]], deterministic: bool, hooks: Any = None
+    envs: list, obs: list, act: Callable[[list, bool], Any], deterministic: bool, hooks: Any = None
 ) -> tuple[list[float], list[int], list[str | None]]:
     """One episode in each of ``envs`` (already reset, their first observations ``obs``), stepped together:
     ``act(observations, deterministic)`` gives every member's action at once. Returns each episode's total
@@ -561,11 +593,12 @@ def lockstep(
     while any(running):
         stats = hooks.stats(obs, running) if hooks is not None else None
         actions = act(obs, deterministic)
+        finite = _finite_rows(actions, len(envs))
         for k, env in enumerate(envs):
             if not running[k]:
                 continue
             action = actions[k]
-            if not np.all(np.isfinite(action)):
+            if not finite[k]:
                 errors[k] = f"the agent's action at step {lengths[k] + 1} is {np.asarray(action).tolist()}"
                 running[k] = False
                 if hooks is not None:
