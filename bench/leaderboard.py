@@ -34,7 +34,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from bench import claims, policies, safefs, scoring
+from bench import analysis, claims, policies, safefs, scoring
 from bench.reference import floor_level
 from bench.report import PAPER_SUITES, load
 from bench.suite import list_suites, load_suite, resolve
@@ -1320,6 +1320,7 @@ class Board:
     found_claims: tuple[tuple[str, list[dict[str, Any]]], ...]
     left_out: tuple[tuple[str, str], ...]  # (entry, its problems)
     retention: tuple[tuple[str, str, list[str], list[list[str]]], ...] = ()  # board_retention's tables
+    plan: tuple[tuple[str, dict[str, list[dict[str, Any]]]], ...] = ()  # board_plan's: (group, claims 2 and 3)
 
 
 def board(
@@ -1330,6 +1331,7 @@ def board(
     not_run: Sequence[str] = (),
     found_claims: Sequence[tuple[str, list[dict[str, Any]]]] = (),
     retention: Sequence[tuple[str, str, list[str], list[list[str]]]] = (),
+    plan: Sequence[tuple[str, dict[str, list[dict[str, Any]]]]] = (),
 ) -> Board:
     tables, table_columns = {}, {}
     for domain in domains_of(entries):
@@ -1374,6 +1376,7 @@ def board(
         found_claims=tuple(found_claims),
         left_out=tuple((n, "; ".join(p)) for n, p in sorted((left_out or {}).items())),
         retention=tuple(retention),
+        plan=tuple(plan),
     )
 
 
@@ -1441,10 +1444,13 @@ def markdown(view: Board) -> str:
         ]
         lines += [f"- {md(n)}: {md(why)}" for n, why in view.unverified]
         lines.append("")
+    plans = dict(view.plan)
     for group, found in view.found_claims:
         block = claims.markdown(found)
         block[1] += f" (entries {md(group)})"
         lines += [*block, ""]
+        if group in plans:
+            lines += [*analysis.markdown(plans[group], old_verdicts(found)), ""]
     if view.left_out:
         lines += [
             "## Entries left out",
@@ -1641,7 +1647,8 @@ class PaperGroup:
 
     label: str  # the entries used per agent, the trainer and precision, and the entries not used
     chosen: dict[str, dict[str, tuple[str, Entry]]]  # {domain: {agent: (entry name, entry)}}
-    kind: str  # "trainer, precision"
+    kind: str  # "trainer, precision" (and the protocol version where a board has several)
+    version: int = 0  # the suite's protocol version its entries ran (0: not a shipped suite's)
 
     @property
     def by_domain(self) -> dict[str, dict[str, Entry]]:
@@ -1663,12 +1670,14 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
     """
     if suite not in PAPER_SUITES:
         return []
-    groups: dict[tuple[str, str], dict[str, list[tuple[str, Entry]]]] = {}
+    groups: dict[tuple[int, str, str], dict[str, list[tuple[str, Entry]]]] = {}
     for name, e in sorted(entries.items()):
         if e.agent.name in (claims.REFERENCE, *claims.OTHERS) and carries_policies(e):
-            groups.setdefault((e.trainer, e.precision), {}).setdefault(e.agent.name, []).append((name, e))
+            key = (entry_version(e) or 0, e.trainer, e.precision)  # claims never mix protocol versions
+            groups.setdefault(key, {}).setdefault(e.agent.name, []).append((name, e))
+    versions = {v for v, _, _ in groups}
     out = []
-    for (trainer, precision), by_agent in sorted(groups.items()):
+    for (version, trainer, precision), by_agent in sorted(groups.items(), key=lambda g: (-g[0][0], g[0][1:])):
         per_domain: dict[str, dict[str, tuple[str, Entry]]] = {}
         used: dict[str, list[str]] = {a: [] for a in by_agent}
         lacking: dict[str, str] = {}  # a domain with entries but no claims: what it lacks
@@ -1685,7 +1694,8 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
         if not per_domain:
             continue
         label = ", ".join(f"{' + '.join(names)} ({a})" for a, names in sorted(used.items()) if names)
-        label += f"; {trainer}, {precision}"
+        kind = f"{trainer}, {precision}" + (f", {protocol_label(version)}" if len(versions) > 1 else "")
+        label += f"; {kind}"
         notes = []
         for a, items in sorted(by_agent.items()):
             unused = [(n, e) for n, e in items if n not in used[a]]
@@ -1698,8 +1708,55 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
                     f"{', '.join(chosen_over)} also {a}, not used (the claims take, per domain, the entry with the "
                     "most seeds, then the newest)"
                 )
-        out.append(PaperGroup(label + "".join(f"; {n}" for n in notes), per_domain, f"{trainer}, {precision}"))
+        out.append(PaperGroup(label + "".join(f"; {n}" for n in notes), per_domain, kind, version))
     return out
+
+
+def old_verdicts(found: list[dict[str, Any]]) -> dict[tuple[int, str, str], str]:
+    """``{(claim, domain, mode): verdict}`` of the protocol-1 rules (:mod:`bench.claims`), beside the plan's."""
+    return {(c["claim"], c["domain"], c.get("mode", "training")): c["verdict"] for c in found}
+
+
+def markdown_html(lines: list[str]) -> str:
+    """The plain Markdown the analysis writes (headings, paragraphs with ``**bold**``, pipe tables) as HTML, every
+    text escaped: the page shows what the README shows."""
+    out, table = [], []
+
+    def inline(text: str) -> str:
+        parts = html.escape(text).split("**")
+        return "".join(f"<b>{p}</b>" if i % 2 else p for i, p in enumerate(parts))
+
+    def flush() -> None:
+        if table:
+            rows = [row for row in table if not row.startswith("|---")]
+            head, *body = [[c.strip() for c in row.strip("|").split("|")] for row in rows]
+            out.append("<table><tr>" + "".join(f"<th>{inline(c)}</th>" for c in head) + "</tr>")
+            out.extend("<tr>" + "".join(f"<td>{inline(c)}</td>" for c in row) + "</tr>" for row in body)
+            out.append("</table>")
+            table.clear()
+
+    for line in lines:
+        if line.startswith("|"):
+            table.append(line)
+            continue
+        flush()
+        if line.startswith("#### "):
+            out.append(f"<h3>{inline(line[5:])}</h3>")
+        elif line:
+            out.append(f"<p>{inline(line)}</p>")
+    flush()
+    return "".join(out)
+
+
+def protocol_label(version: int) -> str:
+    """How a board names a protocol version of the paper suites."""
+    names = {1: "protocol 1 (each split's own draws)", 2: "protocol 2 (paired draws)"}
+    return names.get(version, f"protocol {version}")
+
+
+def board_plan(suite: str, entries: dict[str, Entry]) -> list[tuple[str, dict[str, list[dict[str, Any]]]]]:
+    """Claims 2 and 3 under the analysis plan (:mod:`bench.analysis`) for each :func:`paper_groups` group."""
+    return [(g.label, analysis.from_entries(g.by_domain)) for g in paper_groups(suite, entries)]
 
 
 def board_claims(suite: str, entries: dict[str, Entry]) -> list[tuple[str, list[dict[str, Any]]]]:
@@ -1885,6 +1942,7 @@ def page(view: Board) -> str:
         out.append(
             f"<h2>{html.escape(domain)}</h2><p>Not run: no entry has results for this domain of the suite yet.</p>"
         )
+    plans = dict(view.plan)
     for group, found in view.found_claims:
         out.append(f"<h2>The paper's claims, computed as the paper states them (entries {html.escape(group)})</h2>")
         out.append(f"<p>{html.escape(claims.INTERVAL_NOTE)} (docs/fidelity.md).</p>")
@@ -1917,6 +1975,8 @@ def page(view: Board) -> str:
                 )
             out.append("</table>")
         out.append(f"<p>{html.escape(CLAIM_RULES)}</p>")
+        if group in plans:
+            out.append(markdown_html(analysis.markdown(plans[group], old_verdicts(found))))
     if view.unverified:
         out.append(
             "<h2>Unverified entries</h2><p>No policies to re-run: their per-seed numbers are taken on trust; "
@@ -1953,6 +2013,7 @@ def render(
         "not_run": domains_not_run(official, entries),
         "found_claims": board_claims(suite, entries),
         "retention": board_retention(suite, entries),
+        "plan": board_plan(suite, entries),
     }
     if write:
         view = board(suite, entries, by, left_out, **extra)

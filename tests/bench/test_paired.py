@@ -88,7 +88,9 @@ def test_a_rerun_of_a_sample_of_draws_gives_the_episodes_of_the_whole_evaluation
     for member, rows in enumerate(again):
         assert {(e["mode"], e["split"], e["idx"]) for e in rows} == chosen
         for e in rows:
-            (same,) = [w for w in whole[member] if (w["mode"], w["split"], w["idx"]) == (e["mode"], e["split"], e["idx"])]
+            (same,) = [
+                w for w in whole[member] if (w["mode"], w["split"], w["idx"]) == (e["mode"], e["split"], e["idx"])
+            ]
             assert e["return"] == same["return"] and e["length"] == same["length"]
     # the stochastic mode's episodes differ from the deterministic ones: each has its own noise stream
     det = {(e["split"], e["idx"]): e["return"] for e in whole[0] if e["mode"] == "deterministic"}

@@ -1,0 +1,100 @@
+"""The analysis plan's rules (docs/analysis-plan.md), on made data whose answer is known and on the committed boards."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bench import analysis, leaderboard
+
+BOARDS = Path(__file__).resolve().parents[2] / "leaderboards"
+
+
+def _episodes(gap_sac: float, gap_clac: float, seeds: int = 20, draws: int = 40, level: float = 9000.0, noise=50.0):
+    """Paired episodes: every agent's train draw i and split draw i differ by its gap plus per-(seed, draw) noise."""
+    rng = np.random.default_rng(1)
+    out = {}
+    for agent, gap in (("sac", gap_sac), ("clac", gap_clac), ("mirl", gap_clac)):
+        modes = {}
+        for mode in analysis.MODES:
+            start = {s: {i: level + rng.normal(0, 300) for i in range(draws)} for s in range(seeds)}
+            splits = {"train": start}
+            for split in analysis.SPLITS:
+                splits[split] = {
+                    s: {i: start[s][i] - gap + rng.normal(0, noise) for i in range(draws)} for s in range(seeds)
+                }
+            modes[mode] = splits
+        out[agent] = modes
+    return out
+
+
+def test_a_clear_effect_is_supported_and_its_opposite_contradicted():
+    supported = analysis.claim2(_episodes(gap_sac=400, gap_clac=100), "mujoco/double_pendulum")
+    assert supported["verdict"] == analysis.SUPPORTED
+    primary = next(r for r in supported["comparisons"] if r["primary"])
+    assert (primary["versus"], primary["split"], primary["mode"]) == ("sac", "extreme", "deterministic")
+    assert primary["bca"][0] > 0 and primary["estimate"] == pytest.approx(300, abs=30)
+    against = analysis.claim2(_episodes(gap_sac=100, gap_clac=400), "mujoco/double_pendulum")
+    assert against["verdict"] == analysis.CONTRADICTED
+    null = analysis.claim2(_episodes(gap_sac=100, gap_clac=100), "mujoco/double_pendulum")
+    assert null["verdict"] == analysis.INCONCLUSIVE
+
+
+def test_paired_draws_cancel_the_start_states_luck():
+    """Start states vary by 300 between draws; the physics' effect is the same on all: the interval is narrow."""
+    found = analysis.claim2(_episodes(gap_sac=150, gap_clac=100, noise=20), "mujoco/double_pendulum")
+    primary = next(r for r in found["comparisons"] if r["primary"])
+    assert primary["bca"][1] - primary["bca"][0] < 40
+
+
+def test_competence_and_dm_control_are_not_judged():
+    low = analysis.claim2(_episodes(400, 100, level=1000.0), "mujoco/double_pendulum")
+    assert low["verdict"] == analysis.NOT_JUDGED and "competent" in low["why"]
+    assert low["competence"]["clac"]["failure_rate"] == 1.0
+    dmc = analysis.claim2(_episodes(4, 1, level=900.0), "dmc/double_pendulum")
+    assert dmc["verdict"] == analysis.NOT_JUDGED and "dm_control" in dmc["why"]
+
+
+def test_holm_and_the_monte_carlo_margin():
+    assert analysis.holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    row = {"bca": [0.5, 10.0], "mc_se": [0.2, 0.2]}  # the lower bound within 3 MC errors of 0
+    assert analysis.verdict(row) == analysis.AT_MARGIN
+    assert analysis.verdict({"bca": [0.7, 10.0], "mc_se": [0.2, 0.2]}) == analysis.SUPPORTED
+
+
+def test_bca_agrees_with_the_t_interval_on_normal_data():
+    x = np.random.default_rng(0).normal(5.0, 2.0, size=200)
+    (low, high), (t_low, t_high, _) = analysis.bca(x), analysis.t_check(x)
+    assert low == pytest.approx(t_low, abs=0.05) and high == pytest.approx(t_high, abs=0.05)
+
+
+@pytest.fixture(scope="module")
+def cross_sim():
+    chosen = {}
+    for agent in ("clac", "sac", "mirl"):
+        for engine in ("pybullet", "mujoco", "dmc"):
+            entry = leaderboard.Entry.model_validate_json(
+                (BOARDS / "cross-sim" / f"{agent}-{engine}-fp32.json").read_text()
+            )
+            chosen.setdefault(next(iter(entry.protocol["domains"])), {})[agent] = entry
+    return chosen
+
+
+def test_the_committed_boards_verdicts_do_not_rest_on_the_bootstrap_seed(cross_sim):
+    def labels(seed):
+        found = analysis.from_entries(cross_sim, seed=seed)
+        claim2 = {
+            (c["domain"], r["versus"], r["split"], r["mode"]): r.get("verdict")
+            for c in found["claim2"]
+            for r in c["comparisons"]
+        }
+        return (
+            {c["domain"]: c["verdict"] for c in found["claim2"]},
+            claim2,
+            {c["domain"]: c["verdict"] for c in found["claim3"]},
+        )
+
+    first = labels(0)
+    assert first[0]["dmc/double_pendulum"] == analysis.NOT_JUDGED
+    for seed in (1, 2):
+        assert labels(seed) == first
