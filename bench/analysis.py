@@ -282,7 +282,7 @@ def _claim_verdict(
         return NOT_JUDGED, NOT_JUDGED_DOMAINS[domain]
     if primary is None:
         return INCONCLUSIVE, "no primary comparison (SAC's and CLAC's deterministic episodes) on this domain"
-    unable = [a for a in (REFERENCE, PRIMARY[0]) if len(able[a]["competent"]) < able[a]["seeds"] / 2]
+    unable = _unable(able)
     if unable:
         return NOT_JUDGED, f"fewer than half of {' and '.join(unable)}'s seeds are competent"
     against = [r for r in secondary if r.get("p_holm", 1.0) < FAMILY_ALPHA and (r["estimate"] or 0) < 0]
@@ -297,14 +297,23 @@ def _claim_verdict(
     return INCONCLUSIVE, f"the primary comparison is {primary['verdict']}"
 
 
-def claim3(area: dict[str, dict[int, float]], domain: str, seed: int = 0) -> dict[str, Any]:
-    """Claim 3 under the plan: CLAC / SAC of the mean training area, its BCa interval, against [0.9, 1.1]."""
+def _unable(able: dict[str, dict[str, Any]], agents: tuple[str, ...] | None = None) -> list[str]:
+    """The compared agents fewer than half of whose seeds are competent (the plan's section 6)."""
+    return [a for a, v in able.items() if (agents is None or a in agents) and len(v["competent"]) < v["seeds"] / 2]
+
+
+def claim3(
+    area: dict[str, dict[int, float]], domain: str, seed: int = 0, able: dict[str, dict[str, Any]] | None = None
+) -> dict[str, Any]:
+    """Claim 3 under the plan: CLAC / SAC of the mean training area, its BCa interval, against [0.9, 1.1]; not judged
+    where fewer than half of CLAC's or SAC's seeds are competent (``able``: :func:`competence`)."""
     mine, theirs = area.get(REFERENCE, {}), area.get("sac", {})
     seeds = sorted(set(mine) & set(theirs))
     a, b = np.array([mine[s] for s in seeds]), np.array([theirs[s] for s in seeds])
     value = float(a.mean() / b.mean()) if len(seeds) and b.mean() > 0 else float("nan")
     low, high = bca_ratio(a, b, seed) if len(seeds) >= 3 and b.mean() > 0 else (float("nan"), float("nan"))
-    if domain in NOT_JUDGED_DOMAINS:
+    unable = _unable(able, (REFERENCE, "sac")) if able else []
+    if domain in NOT_JUDGED_DOMAINS or unable:
         label = NOT_JUDGED
     elif not (np.isfinite(low) and np.isfinite(high)):
         label = INCONCLUSIVE
@@ -340,6 +349,7 @@ def from_entries(by_domain: dict[str, dict[str, Any]], seed: int = 0) -> dict[st
         if not domain.endswith(("double_pendulum", "/ant")):
             continue
         episodes = episodes_of(chosen, domain)
+        able = competence(episodes, domain) if domain in COMPETENT_AT else None
         if REFERENCE in episodes and any(a in episodes for a in OTHERS):
             found["claim2"].append(claim2(episodes, domain, seed))
         area = {
@@ -347,7 +357,7 @@ def from_entries(by_domain: dict[str, dict[str, Any]], seed: int = 0) -> dict[st
             for a, e in chosen.items()
         }
         if area.get(REFERENCE) and area.get("sac"):
-            found["claim3"].append(claim3(area, domain, seed))
+            found["claim3"].append(claim3(area, domain, seed, able))
     return found
 
 
@@ -382,7 +392,8 @@ def markdown(found: dict[str, list[dict[str, Any]]], old: dict[tuple[int, str, s
         "",
         "#### Under the analysis plan (docs/analysis-plan.md)",
         "",
-        "Per-seed gap difference over paired draws (other's train - split minus CLAC's; claim 2 says > 0), "
+        "Per-seed gap difference over draws i (other's train - split minus CLAC's; claim 2 says > 0; draw i of "
+        "every split shares its start state under protocol 2 only), "
         f"mean over seeds; BCa 95% bootstrap over seeds ({RESAMPLES:,} resamples) with the Monte-Carlo standard error "
         "of each bound, the paired t interval and p-value, Holm's p over the secondary family, and the two-way "
         "interval over seeds and draws as a sensitivity. Numbers are rounded to their bounds' Monte-Carlo error.",

@@ -38,7 +38,11 @@ when the physics changes, and would otherwise read as robust.
 
 Where a run or board has a task on several engines (``pybullet/double_pendulum``,
 ``mujoco/double_pendulum``, ``dmc/double_pendulum``), :func:`across_engines` puts each claim's
-comparisons per engine side by side, with a line saying where the engines agree.
+comparisons per engine side by side, with each engine's verdict (labels side by side: no difference between
+engines is claimed from them, docs/analysis-plan.md).
+
+A domain the analysis plan does not judge (:data:`bench.analysis.NOT_JUDGED_DOMAINS`: dm_control's pendulum,
+where no agent balances) reads "not judged" in every claim under these rules too.
 """
 
 from __future__ import annotations
@@ -466,11 +470,12 @@ def across_engines(found: list[dict[str, Any]]) -> list[dict[str, Any]]:
             for c in by_engine[engine]["comparisons"]:
                 rows.setdefault((c["quantity"], c["versus"]), {})[engine] = c
         verdicts = {e: by_engine[e]["verdict"] for e in engines}
-        distinct = set(verdicts.values())
-        if len(distinct) == 1:
-            summary = f"the engines agree: {distinct.pop()} on {', '.join(engines)}"
-        else:
-            summary = "the engines disagree: " + ", ".join(f"{e} {v}" for e, v in verdicts.items())
+        judged = [e for e in engines if verdicts[e] != NOT_JUDGED]
+        # labels side by side, never read as a difference between engines: that takes a test of the difference
+        summary = "each engine's verdict: " + ", ".join(f"{e} {verdicts[e]}" for e in judged)
+        if len(judged) < len(engines):
+            summary += ("; " if judged else "") + ", ".join(f"{e} not judged" for e in engines if e not in judged)
+        summary += " (labels side by side, not a test of a difference between engines)"
         if lacking := _lacking(rows, engines):
             summary += f" ({lacking})"
         out.append(
@@ -604,8 +609,22 @@ def from_entries(
             out.append(training_verdict(areas, domain, _learned_of(out, domain)))
     for claim in out:
         claim.setdefault("mode", "training")
+        _unjudged_domain(claim)
         claim["verdict"] = claim_verdict(claim["comparisons"])
     return sorted(out, key=lambda c: (c["claim"], c["domain"], c["mode"]))
+
+
+def _unjudged_domain(claim: dict[str, Any]) -> None:
+    """Every comparison of a claim on a domain that is not judged (:data:`bench.analysis.NOT_JUDGED_DOMAINS`)
+    reads :data:`NOT_JUDGED`, with the reason."""
+    from bench.analysis import NOT_JUDGED_DOMAINS
+
+    why = NOT_JUDGED_DOMAINS.get(claim["domain"])
+    if why is None:
+        return
+    for c in claim["comparisons"]:
+        if c["verdict"] is not None:
+            c["verdict"], c["reason"] = NOT_JUDGED, why.removeprefix("not judged: ")
 
 
 def floors(protocol: dict[str, Any] | None, domains: list[str]) -> dict[str, dict[str, float]]:
@@ -659,6 +678,7 @@ def claims(data: dict[str, Any], draws: bool = True) -> list[dict[str, Any]]:
         out.append(training_claim(data["curves"], domain, plan["steps"], _learned_of(out, domain)))
     for claim in out:
         claim.setdefault("mode", "training")  # claims 1 and 3 read the training curves, not an evaluation
+        _unjudged_domain(claim)
         claim["verdict"] = claim_verdict(claim["comparisons"])
     return sorted(out, key=lambda c: (c["claim"], c["domain"], c["mode"]))
 

@@ -10,7 +10,8 @@ workers are (one torch thread, denormals flushed), since that is how the run tra
 two at once, and ran at about 208 per worker). The wall time of each trainer is then
 the longest worker's share when the units that trainer would run (:func:`_units_for`: the built-in
 agents in populations, plug-ins per job) are dealt to ``workers`` processes, longest first.
-Evaluation and the workers' start-up are not included.
+The workers' start-up is not included; evaluation is estimated apart (:func:`evaluation`: an upper bound,
+every episode at the step limit, at the raw engine's measured rate times evaluation's measured share of it).
 
 A run that already ran (the same run hash under ``--out``) is estimated for what is left: its finished
 jobs (from the store) and each unfinished unit's newest checkpoint are read, read-only, and the time
@@ -284,6 +285,51 @@ def estimate(
     return figures
 
 
+#: evaluation's share of the raw engine's step rate (benchmarks/eval_speed.py, 2026-12-18: 0.60-0.66 in lockstep,
+#: 0.48-0.58 one draw at a time, on the PyBullet pendulum with the paper's actor)
+EVAL_SHARE = {True: 0.6, False: 0.5}
+EVAL_CALIBRATION_S = 1.0
+
+
+def engine_rate(domain: str, seconds: float = EVAL_CALIBRATION_S) -> float:
+    """The raw engine's steps per second here: one environment stepped with the action box's midpoint for about
+    ``seconds``, its resets included (episodes that end early make it an underestimate of a balancing policy's)."""
+    import numpy as np
+
+    import domains
+
+    env = domains.make(domain, split="train", seed=0)
+    try:
+        env.reset(seed=0)
+        action = ((env.action_space.low + env.action_space.high) / 2).astype(np.float32)
+        steps, started = 0, time.perf_counter()
+        while time.perf_counter() - started < seconds:
+            _, _, terminated, truncated, _ = env.step(action)
+            steps += 1
+            if terminated or truncated:
+                env.reset()
+        return steps / (time.perf_counter() - started)
+    finally:
+        env.close()
+
+
+def evaluation(plan: Plan, workers: int) -> dict[str, Any]:
+    """The evaluation's size and an upper bound on its wall time: every episode of every job at the step limit
+    (1,000), at the raw engine's measured rate times evaluation's share of it (:data:`EVAL_SHARE`)."""
+    from bench.jobs import MAX_EVAL_STEPS
+
+    by_domain: dict[str, Any] = {}
+    for job in plan.jobs:
+        row = by_domain.setdefault(job.domain, {"episodes": 0, "lockstep": job.eval_batch > 1})
+        row["episodes"] += job.eval_episodes * len(job.splits) * len(job.eval_modes)
+    seconds = 0.0
+    for domain, row in by_domain.items():
+        row["max_steps"] = row["episodes"] * MAX_EVAL_STEPS
+        row["engine_rate"] = engine_rate(domain)
+        seconds += row["max_steps"] / (row["engine_rate"] * EVAL_SHARE[row["lockstep"]])
+    return {"domains": by_domain, "wall_s": seconds / max(workers, 1)}
+
+
 def precision_note(figures: dict[str, Any], native: bool | None) -> str | None:
     """A line for the dry run when the run's population precision was measured slower than the other here.
 
@@ -366,6 +412,17 @@ def print_estimate(plan: Plan, workers: int | None, console: Console, out: Path 
     for trainer, seconds in figures["wall_s"].items():
         mark = "  <- this run" if trainer == figures["chosen"] else ""
         console.print(f"estimated wall time, {trainer}: {_hours(seconds)}{mark}")
+    figures["evaluation"] = evaluation(plan, figures["workers"])
+    rows = figures["evaluation"]["domains"]
+    console.print(
+        f"evaluation: {sum(r['episodes'] for r in rows.values()):,} episodes, at most "
+        f"{sum(r['max_steps'] for r in rows.values()):,} environment steps; at most "
+        f"{_hours(figures['evaluation']['wall_s'])} on {figures['workers']} workers (every episode at 1,000 steps, at "
+        "the raw engine's rate measured now ("
+        + ", ".join(f"{d} {r['engine_rate']:,.0f} steps/s" for d, r in rows.items())
+        + f") times {EVAL_SHARE[True]} in lockstep, {EVAL_SHARE[False]} one draw at a time: benchmarks/eval_speed.py)",
+        soft_wrap=True,
+    )
     from algos.population import native_bf16
 
     if (note := precision_note(figures, native_bf16() if plan.device == "cpu" else None)) is not None:

@@ -523,12 +523,14 @@ def submit(
     return target
 
 
+#: in a run directory made by ``bench reevaluate``: the entry whose policies it evaluated (its training summary)
+SOURCE_ENTRY = "source-entry.json"
+
+
 def _training_of(run_dir: Path, curves: list[dict[str, Any]], resolved: dict[str, Any], agent: str) -> dict:
     """What the claims need of the agent's training: from the run's curves, or for a re-evaluation (no training,
     :mod:`bench.reevaluate`) the training summary of the entry whose policies it evaluated."""
-    from bench import reevaluate
-
-    source = Path(run_dir) / reevaluate.SOURCE
+    source = Path(run_dir) / SOURCE_ENTRY
     if not curves and source.is_file() and not source.is_symlink():
         return json.loads(source.read_text())["training"]
     return claims.training_summary(curves, resolved, agent)

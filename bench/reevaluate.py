@@ -30,7 +30,6 @@ from bench import safefs
 from bench.plan import Plan, versions
 
 TASK_DRAWS = 100  # draws of one split per task: about 4 minutes of a 20-seed pendulum group on one core
-SOURCE = "source-entry.json"
 
 
 @dataclass(frozen=True)
@@ -163,7 +162,7 @@ def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = No
     safefs.check_tree(run_dir, "run directory")
     source = {"entry": entry.name, "suite_hash": entry.suite_hash, "run_hash": entry.run_hash}
     source |= {"training": entry.training, "versions": entry.versions, "cpu": entry.cpu}
-    safefs.write_text(run_dir / SOURCE, json.dumps(source, indent=2, sort_keys=True) + "\n")
+    safefs.write_text(run_dir / leaderboard.SOURCE_ENTRY, json.dumps(source, indent=2, sort_keys=True) + "\n")
     tasks = tasks_of(plan, groups)
     done = {t.name for t in tasks if (run_dir / "reeval" / f"{t.name}.json").is_file()}
     todo = [t for t in tasks if t.name not in done]
@@ -237,7 +236,7 @@ def _store(
                         "notes": [
                             f"re-evaluated from leaderboard entry {entry.name} (run {entry.run_hash}, suite hash "
                             f"{entry.suite_hash}) under the current protocol; no training here: its training summary "
-                            f"is the entry's ({SOURCE})"
+                            "is the entry's (source-entry.json)"
                         ],
                     }
                 )

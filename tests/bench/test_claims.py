@@ -202,9 +202,14 @@ def test_claims_on_several_engines_are_put_side_by_side():
     (group,) = claims.across_engines(found)
     assert group["engines"] == ["mujoco", "pybullet"] and group["task"] == "double_pendulum"
     assert group["verdicts"] == {"mujoco": "contradicted", "pybullet": "inconclusive"}  # MIRL missing: not supported
-    assert group["summary"] == "the engines disagree: mujoco contradicted, pybullet inconclusive"
+    # labels side by side, never "the engines disagree": that would take a test of the difference
+    assert group["summary"] == (
+        "each engine's verdict: mujoco contradicted, pybullet inconclusive "
+        "(labels side by side, not a test of a difference between engines)"
+    )
     text = "\n".join(claims.markdown(found))
-    assert "**Claim 2, double_pendulum (deterministic evaluation) across engines:** the engines disagree" in text
+    assert "**Claim 2, double_pendulum (deterministic evaluation) across engines:** each engine's verdict" in text
+    assert "agree" not in text
     assert "| quantity | versus | mujoco | pybullet |" in text
     side_by_side = text.split("### The claims across engines")[1].splitlines()
     row = next(line for line in side_by_side if line.startswith("| extreme gap (other - CLAC) | sac |"))

@@ -338,10 +338,21 @@ def test_the_committed_boards_verify():
     cross_readme = (root / "cross-sim" / "README.md").read_text()
     # MuJoCo's claims are judged beside PyBullet's, over the same comparisons (all three agents on both)
     assert "**Claim 2, mujoco/double_pendulum (deterministic evaluation): inconclusive.**" in cross_readme
-    # dm_control with all three agents: claim 2 is inconclusive on every engine
-    assert "the engines agree: inconclusive on dmc, mujoco, pybullet." in cross_readme
-    assert "| extreme gap (other - CLAC) | mirl | 5.83 [-2.38, 15.1] | 20 | inconclusive |" in cross_readme
-    assert "**Claim 2, dmc/double_pendulum (deterministic evaluation): inconclusive.**" in cross_readme
+    # dm_control, where no agent balances, is not judged in any claim, under either rule; the engines' labels are
+    # side by side, never read as agreeing or differing
+    assert (
+        "each engine's verdict: mujoco inconclusive, pybullet inconclusive; dmc not judged "
+        "(labels side by side, not a test of a difference between engines)." in cross_readme
+    )
+    assert "| extreme gap (other - CLAC) | mirl | 5.83 [-2.38, 15.1] | 20 | not judged (at the paper's" in cross_readme
+    assert "**Claim 2, dmc/double_pendulum (deterministic evaluation): not judged.**" in cross_readme
+    assert "**Claim 3, dmc/double_pendulum (training curves): not judged.**" in cross_readme
+    assert "agree" not in cross_readme
+    # the analysis plan's claims beside the protocol-1 rule's (docs/analysis-plan.md)
+    plan = cross_readme.split("#### Under the analysis plan (docs/analysis-plan.md)")[1]
+    assert "**Claim 2, dmc/double_pendulum: not judged**" in plan
+    assert "| **primary** sac - clac, extreme gap | deterministic |" in plan
+    assert "| claim | domain | mode | the protocol-1 rule | the analysis plan |" in plan
     # every agent cleared the floor on both engines (doing nothing: 88 on MuJoCo, 330 on PyBullet), so all is judged
     assert "the better of doing nothing (87.58) and uniform random actions (43.54)" in cross_readme
     assert "the better of doing nothing (329.7) and uniform random actions (310.1)" in cross_readme
@@ -871,7 +882,7 @@ def test_a_board_of_one_entry_per_agent_and_engine_puts_the_engines_claims_side_
     assert {c["domain"] for c in found} == {pendulum, mujoco}
     groups = claims.across_engines(found)
     assert {(g["claim"], g["mode"]) for g in groups} == {(2, "deterministic"), (2, "stochastic"), (3, "training")}
-    assert all(g["engines"] == ["mujoco", "pybullet"] and g["summary"].startswith("the engines agree") for g in groups)
+    assert all(g["engines"] == ["mujoco", "pybullet"] and g["summary"].startswith("each engine's verdict") for g in groups)
     view = leaderboard.board("smoke", entries, "extreme.iqm", {}, not_run=[], found_claims=[(label, found)])
     text = leaderboard.markdown(view)
     assert "### The claims across engines" in text and "| quantity | versus | mujoco | pybullet |" in text

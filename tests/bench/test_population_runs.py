@@ -204,6 +204,9 @@ def test_dry_run_prints_the_estimate_and_trains_nothing(tmp_path):
     ):
         assert words in text, text
     assert "<- this run" in text
+    plan = resolve(load_suite("smoke"))  # evaluation bounded too: every episode at the step limit
+    episodes = sum(j.eval_episodes * len(j.splits) * len(j.eval_modes) for j in plan.jobs)
+    assert f"evaluation: {episodes:,} episodes, at most {episodes * 1000:,} environment steps; at most" in text
     assert not list(tmp_path.iterdir())
 
 
