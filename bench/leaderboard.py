@@ -1336,10 +1336,15 @@ def board(
     plan: Sequence[tuple[str, dict[str, list[dict[str, Any]]]]] = (),
 ) -> Board:
     tables, table_columns = {}, {}
+    version = {n: entry_version(e) or 0 for n, e in entries.items()}
+    several = len(set(version.values())) > 1  # entries of several protocol versions: each version ranked apart
     for domain in domains_of(entries):
         rows = []
         shown = columns(entries, domain)
-        for rank, (name, e) in enumerate(ranking(entries, domain, by), 1):
+        order = sorted(ranking(entries, domain, by), key=lambda item: -version[item[0]])  # stable: by metric within
+        ranks: dict[int, int] = {}
+        for name, e in order:
+            rank = ranks[version[name]] = ranks.get(version[name], 0) + 1
             scores = ranked(e)[1][domain]
             rows.append(
                 BoardRow(
@@ -1349,7 +1354,7 @@ def board(
                     seeds=scores[next(iter(scores))].n_seeds,
                     values=tuple(_cell(e, domain, split, stat) for split, stat in shown),
                     intervals=tuple(_ci(e, domain, split, stat) for split, stat in shown),
-                    checked=checked_label(e),
+                    checked=checked_label(e) + (f"; {protocol_label(version[name])}" if several else ""),
                     budget=e.budget.get(domain, 0),
                     trainer=e.trainer,
                     precision=e.precision,

@@ -882,7 +882,8 @@ def test_a_board_of_one_entry_per_agent_and_engine_puts_the_engines_claims_side_
     assert {c["domain"] for c in found} == {pendulum, mujoco}
     groups = claims.across_engines(found)
     assert {(g["claim"], g["mode"]) for g in groups} == {(2, "deterministic"), (2, "stochastic"), (3, "training")}
-    assert all(g["engines"] == ["mujoco", "pybullet"] and g["summary"].startswith("each engine's verdict") for g in groups)
+    assert all(g["engines"] == ["mujoco", "pybullet"] for g in groups)
+    assert all(g["summary"].startswith("each engine's verdict") for g in groups)
     view = leaderboard.board("smoke", entries, "extreme.iqm", {}, not_run=[], found_claims=[(label, found)])
     text = leaderboard.markdown(view)
     assert "### The claims across engines" in text and "| quantity | versus | mujoco | pybullet |" in text

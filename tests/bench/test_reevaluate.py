@@ -11,12 +11,12 @@ from bench import leaderboard, reevaluate
 from bench.store import Store
 
 BOARDS = Path(__file__).resolve().parents[2] / "leaderboards"
-DRAWS = 2  # per split, in this test: the protocol-2 key of interest is the pairing, not the count
+DRAWS = 1  # per split, in this test: what is tested is the pairing, the resumption and the board, not the count
 
 
 @pytest.fixture()
 def small_current(monkeypatch):
-    """The cross-sim suite's current version (2) with 2 draws per split: everything else as shipped."""
+    """The cross-sim suite's current version (2) with DRAWS draws per split: everything else as shipped."""
     real = leaderboard.official_resolved
 
     def official(suite, version=None):
@@ -55,7 +55,7 @@ def test_reevaluation_resumes_submits_and_verifies(tmp_path, small_current, monk
         reevaluate.reevaluate(entry_file, tmp_path / "runs")
     monkeypatch.setattr(reevaluate, "run_task", run_task)
     summary = reevaluate.reevaluate(entry_file, tmp_path / "runs")
-    tasks = 5 * 2 * 3  # 5 groups of 4 seeds x 2 modes x 3 splits, one stretch of 2 draws each
+    tasks = 5 * 2 * 3  # 5 groups of 4 seeds x 2 modes x 3 splits, one stretch of draws each
     assert (summary.tasks, summary.ran, summary.finished) == (tasks, tasks - 2, True)
 
     store = Store(summary.run_dir / "results.sqlite")
@@ -81,3 +81,9 @@ def test_reevaluation_resumes_submits_and_verifies(tmp_path, small_current, monk
     groups = leaderboard.paper_groups("cross-sim", checked.entries)
     assert [g.version for g in groups] == [1]
     assert "sac-mujoco-paired" not in groups[0].label
+    # and its tables rank each version's entries apart, the current version first
+    view = leaderboard.board("cross-sim", checked.entries, "extreme.iqm")
+    rows = [(r.rank, r.name, r.checked) for r in view.tables["mujoco/double_pendulum"]]
+    assert rows[0][:2] == (1, "sac-mujoco-paired") and rows[0][2].endswith("protocol 2 (paired draws)")
+    assert sorted(r[0] for r in rows[1:]) == [1, 2]
+    assert all(r[2].endswith("protocol 1 (each split's own draws)") for r in rows[1:])
