@@ -251,7 +251,10 @@ def protocol_versions(suite: str) -> tuple[int, ...]:
     """The protocol versions of a shipped suite, the current one first (``version`` and ``[earlier]``)."""
     if suite not in list_suites():
         return ()
-    current = load_suite(suite)
+    try:
+        current = load_suite(suite)
+    except ValueError:  # a board's suite that this capbench cannot read as a shipped one: one version
+        return (1,)
     return (current.version, *sorted((int(v) for v in current.earlier), reverse=True))
 
 

@@ -409,4 +409,10 @@ def test_the_floor_is_what_doing_nothing_scores_on_the_train_split():
     found = claims.from_entries(per_seed, {}, ["dmc/double_pendulum"], protocol=protocol)
     claim2 = next(c for c in found if c["claim"] == 2)
     assert claim2["learning"]["floor"] == dmc and claim2["verdict"] == "not judged"
-    assert claims.from_entries(per_seed, {}, ["dmc/double_pendulum"])[0]["verdict"] == "supported"  # no protocol
+    unjudged = claims.from_entries(per_seed, {}, ["dmc/double_pendulum"])[0]  # no protocol: no floor, but
+    assert "learning" not in unjudged and unjudged["verdict"] == "not judged"  # dm_control is never judged
+    assert "no agent balances" in unjudged["comparisons"][0]["reason"]
+    mujoco_seeds = {
+        "deterministic": {a: {"mujoco/double_pendulum": flat(300.0, 200.0)[a]} for a in ("clac", "sac", "mirl")}
+    }
+    assert claims.from_entries(mujoco_seeds, {}, ["mujoco/double_pendulum"])[0]["verdict"] == "supported"

@@ -356,7 +356,8 @@ def test_the_committed_boards_verify():
     # every agent cleared the floor on both engines (doing nothing: 88 on MuJoCo, 330 on PyBullet), so all is judged
     assert "the better of doing nothing (87.58) and uniform random actions (43.54)" in cross_readme
     assert "the better of doing nothing (329.7) and uniform random actions (310.1)" in cross_readme
-    assert "(did not learn)" not in cross_readme and "| not judged |" not in cross_readme
+    old_rule = cross_readme.split("#### Under the analysis plan")[0]
+    assert "(did not learn)" not in cross_readme and "| not judged |" not in old_rule  # dmc's say why
     # on force, CLAC and MIRL break before SAC
     assert "| clac-mujoco-fp32 | force | 0.5 to 1.5 | 0.645 [0.639, 0.65] |" in cross_readme
     assert "| sac-mujoco-fp32 | force | 0.5 to 1.5 | 0.549 [0.547, 0.552] |" in cross_readme
@@ -980,7 +981,9 @@ def test_a_run_goes_on_another_shipped_suites_board_that_runs_its_domains_alike(
     other = copy.deepcopy(twin)
     other["domains"]["nchain"]["eval_episodes"] = 5
     officials = {"smoke": smoke, "smoke-twin": twin, "smoke-other": other}
-    monkeypatch.setattr(leaderboard, "official_resolved", lambda suite: copy.deepcopy(officials.get(suite)))
+    monkeypatch.setattr(
+        leaderboard, "official_resolved", lambda suite, version=None: copy.deepcopy(officials.get(suite))
+    )
     monkeypatch.setattr(leaderboard, "list_suites", lambda: sorted(officials))
     boards = tmp_path / "boards"
     result = cli(

@@ -202,8 +202,8 @@ def test_the_shipped_suites_keep_their_protocol_hashes():
     from bench import leaderboard
 
     root = Path(__file__).resolve().parents[2] / "leaderboards"
-    for suite in ("quick", "paper"):
-        plan = resolve(load_suite(suite))
+    for suite, version in (("quick", "quick"), ("paper", "paper@1")):  # the committed paper entries ran version 1
+        plan = resolve(load_suite(version))
         assert "split_ranges" not in plan.resolved and all("train" not in d for d in plan.resolved["domains"].values())
         entries, _ = leaderboard.read_board(root, suite)
         for name, entry in entries.items():  # an entry of some of the suite's domains hashes those
