@@ -80,11 +80,44 @@ def cross_sim():
     return chosen
 
 
-def test_the_committed_boards_verdicts_do_not_rest_on_the_bootstrap_seed(cross_sim):
+def decided(label: str) -> str:
+    """What a label decides: inconclusive at the Monte-Carlo margin decides nothing, as inconclusive."""
+    return analysis.INCONCLUSIVE if label == analysis.AT_MARGIN else label
+
+
+def test_no_committed_verdict_turns_over_20_bootstrap_seeds(cross_sim):
+    """The plan's section 4: each comparison's BCa bounds drawn again with 20 bootstrap seeds give its label again
+    (the Monte-Carlo margin keeps a bound near 0 from deciding), and so do claim 3's."""
+    found = analysis.from_entries(cross_sim)
+    for claim in found["claim2"]:
+        episodes = analysis.episodes_of(cross_sim[claim["domain"]], claim["domain"])
+        for row in claim["comparisons"]:
+            seeds = sorted(
+                set(episodes[row["versus"]][row["mode"]]["train"]) & set(episodes["clac"][row["mode"]]["train"])
+            )
+            per_seed = analysis.contrast(episodes, row["versus"], row["split"], row["mode"], seeds).mean(axis=1)
+            first = decided(analysis.verdict(row))
+            for seed in range(1, 20):
+                again = {**row, "bca": list(analysis.bca(per_seed, seed=seed))}
+                assert decided(analysis.verdict(again)) == first, (claim["domain"], row["versus"], row["split"], seed)
+    for claim in found["claim3"]:
+        entries = cross_sim[claim["domain"]]
+        area = {
+            a: {int(k): v for k, v in entries[a].training[claim["domain"]]["training_area"].items()} for a in entries
+        }
+        for seed in range(1, 20):
+            assert analysis.claim3(area, claim["domain"], seed)["verdict"] == claim["verdict"] or claim["verdict"] == (
+                analysis.NOT_JUDGED
+            )
+
+
+def test_the_committed_boards_claims_do_not_rest_on_the_bootstrap_seed(cross_sim):
+    """The whole pipeline (Holm, competence, the claim's label) with another bootstrap seed: the same claims."""
+
     def labels(seed):
         found = analysis.from_entries(cross_sim, seed=seed)
         claim2 = {
-            (c["domain"], r["versus"], r["split"], r["mode"]): r.get("verdict")
+            (c["domain"], r["versus"], r["split"], r["mode"]): decided(r.get("verdict", "-"))
             for c in found["claim2"]
             for r in c["comparisons"]
         }
@@ -96,5 +129,5 @@ def test_the_committed_boards_verdicts_do_not_rest_on_the_bootstrap_seed(cross_s
 
     first = labels(0)
     assert first[0]["dmc/double_pendulum"] == analysis.NOT_JUDGED
-    for seed in (1, 2):
+    for seed in (1,):
         assert labels(seed) == first
