@@ -5,6 +5,7 @@ import os
 import sqlite3
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -331,3 +332,18 @@ def test_modules_in_the_working_directory_never_shadow_capbench_in_the_workers(t
     )
     assert result.returncode == 0, result.stderr
     assert "0 failed" in result.stderr
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["missing.json"], ["'missing.json' is not a leaderboard entry file"]),
+        (["leaderboards/paper/sac.json"], ["a schema-1 entry", "only an entry with its policies is re-run"]),
+        (["leaderboards/paper/sac-fp32.json", "--workers", "0"], ["--workers must be at least 1; got 0"]),
+    ],
+)
+def test_reevaluate_refuses_what_it_cannot_rerun(tmp_path, args, says):
+    root = Path(__file__).resolve().parents[2]
+    named = [str(root / a) if a.endswith(".json") and a != "missing.json" else a for a in args]
+    refused("reevaluate", *named, "--out", str(tmp_path / "runs"), says=says)
+    assert not (tmp_path / "runs").exists()
