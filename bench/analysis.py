@@ -421,7 +421,10 @@ def markdown(found: dict[str, list[dict[str, Any]]], old: dict[tuple[int, str, s
                 f"{r['n_seeds']} x {r['n_draws']}: {_interval(r['two_way'], [error, error])} | {competent} |"
             )
         primary = next((r for r in c["comparisons"] if r["primary"]), None)
-        if primary is not None and primary.get("verdict") != SUPPORTED and primary["seeds_to_decide"]:
+        undecided = (
+            c["verdict"] == INCONCLUSIVE and primary is not None and primary.get("verdict") in (INCONCLUSIVE, AT_MARGIN)
+        )
+        if undecided and primary["seeds_to_decide"]:
             lines += [
                 "",
                 f"Seeds for a decision: the primary's t interval would clear 0 at about {primary['seeds_to_decide']} "

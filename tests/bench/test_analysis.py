@@ -131,3 +131,15 @@ def test_the_committed_boards_claims_do_not_rest_on_the_bootstrap_seed(cross_sim
     assert first[0]["dmc/double_pendulum"] == analysis.NOT_JUDGED
     for seed in (1,):
         assert labels(seed) == first
+
+
+def test_the_page_says_how_many_seeds_would_decide_only_an_undecided_primary():
+    def text(gap_sac, gap_clac, domain="mujoco/double_pendulum", noise=50.0):
+        found = {"claim2": [analysis.claim2(_episodes(gap_sac, gap_clac, noise=noise), domain)], "claim3": []}
+        return "\n".join(analysis.markdown(found))
+
+    assert "Seeds for a decision" not in text(400, 100)  # decided: supported
+    undecided = text(105, 100, noise=2000.0)
+    assert "**Claim 2, mujoco/double_pendulum: inconclusive**" in undecided
+    assert "Seeds for a decision: the primary's t interval would clear 0 at about" in undecided
+    assert "Seeds for a decision" not in text(105, 100, "dmc/double_pendulum", noise=2000.0)  # not judged
