@@ -385,8 +385,13 @@ def reevaluate_command(
 
     console = _console(stderr=True)
 
-    def progress(done: int, total: int, episodes: int, elapsed: float) -> None:
-        console.print(f"  {done}/{total} tasks, {episodes} episodes, {elapsed:.0f} s", soft_wrap=True)
+    def progress(done: int, total: int, episodes: int, elapsed: float, ran: int) -> None:
+        left = (total - done) * elapsed / ran if ran else 0.0
+        console.print(
+            f"  {done}/{total} tasks, {episodes} episodes in {elapsed:.0f} s ({episodes / max(elapsed, 1e-9):.1f}/s); "
+            f"about {left / 60:.0f} min left",
+            soft_wrap=True,
+        )
 
     for entry in entries:
         summary = reevaluate.reevaluate(entry, out, workers=workers, progress=progress)

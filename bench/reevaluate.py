@@ -129,7 +129,8 @@ class Summary:
 
 
 def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = None) -> Summary:
-    """Re-evaluate one entry's policies under its suite's current protocol into ``out`` (resumable)."""
+    """Re-evaluate one entry's policies under its suite's current protocol into ``out`` (resumable); ``progress(done,
+    total, episodes, seconds, ran)`` is called as each task is written (``ran``: tasks finished by this call)."""
     from bench import leaderboard
     from bench.store import Store
     from bench.suite import _job_id
@@ -166,7 +167,7 @@ def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = No
     tasks = tasks_of(plan, groups)
     done = {t.name for t in tasks if (run_dir / "reeval" / f"{t.name}.json").is_file()}
     todo = [t for t in tasks if t.name not in done]
-    started, episodes = time.perf_counter(), 0
+    started, episodes, finished_before = time.perf_counter(), 0, len(done)
 
     def keep(task: Task, rows: list[list[dict]]) -> None:
         nonlocal episodes
@@ -175,7 +176,7 @@ def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = No
         episodes += sum(len(r) for r in rows)
         done.add(task.name)
         if progress is not None:
-            progress(len(done), len(tasks), episodes, time.perf_counter() - started)
+            progress(len(done), len(tasks), episodes, time.perf_counter() - started, len(done) - finished_before)
 
     data = {d: dict(b) for d, b in archive.items()}
     if workers == 1 or len(todo) <= 1:
