@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 
 from bench import scoring
+from bench.analysis import NOT_JUDGED_DOMAINS
 from domains.nchain import N_STATES
 
 REFERENCE, OTHERS, BASELINE = "clac", ("sac", "mirl"), "sac"
@@ -617,8 +618,6 @@ def from_entries(
 def _unjudged_domain(claim: dict[str, Any]) -> None:
     """Every comparison of a claim on a domain that is not judged (:data:`bench.analysis.NOT_JUDGED_DOMAINS`)
     reads :data:`NOT_JUDGED`, with the reason."""
-    from bench.analysis import NOT_JUDGED_DOMAINS
-
     why = NOT_JUDGED_DOMAINS.get(claim["domain"])
     if why is None:
         return

@@ -243,7 +243,6 @@ def evaluate(trainer: Any, run_dir: Path | None = None, notes: list[str] | None 
     from bench import policies
 
     jobs, models = trainer.jobs, trainer.models
-    envs = _eval_envs(jobs, trainer.envs)
     try:
         members = trainer.policies()
     except policies_data.PolicyError as err:
@@ -261,16 +260,28 @@ def evaluate(trainer: Any, run_dir: Path | None = None, notes: list[str] | None 
             jobs = tuple(dataclasses.replace(j, eval_batch=1) for j in jobs)
             if notes is not None:
                 notes.append("evaluated draw by draw (eval_batch 1): the agent acts through its own predict()")
-        return _evaluate(jobs, envs, act, th.manual_seed, models, run_dir)
+        return _evaluate(jobs, _eval_envs(jobs, trainer.envs), act, th.manual_seed, models, run_dir)
     if run_dir is not None:
         for job, member in zip(jobs, members, strict=True):
             policies.write(run_dir, job.job_id, member)
-    stack = policies_data.PolicyStack(members)
+    return evaluate_stack(jobs, trainer.envs, policies_data.PolicyStack(members), models, run_dir)
+
+
+def evaluate_stack(
+    jobs: tuple[Job, ...],
+    train_envs: list,
+    stack: Any,
+    models: list,
+    run_dir: Path | None,
+    chosen: set[tuple[str, str, int]] | None = None,
+) -> list[list[dict[str, Any]]]:
+    """A :class:`algos.policy.PolicyStack` (one member per job) evaluated as the jobs' protocol says: in lockstep
+    chunks of draws (``eval_batch > 1``, :func:`evaluate_batched`) or one draw at a time (:func:`_evaluate`). The
+    run, ``verify``'s re-runs and ``bench reevaluate`` all evaluate a stack here."""
     if jobs[0].eval_batch > 1:
-        for env in envs:
-            env.close()
-        return evaluate_batched(jobs, trainer.envs, stack, models, run_dir)
-    return _evaluate(jobs, envs, stack_actor(stack, envs), stack.seed_noise_all, models, run_dir)
+        return evaluate_batched(jobs, train_envs, stack, models, run_dir, chosen)
+    envs = _eval_envs(jobs, train_envs)
+    return _evaluate(jobs, envs, stack_actor(stack, envs), stack.seed_noise_all, models, run_dir, chosen)
 
 
 class _Trained:

@@ -173,6 +173,18 @@ def reevaluate(
     """Re-run episodes of ``group`` (``{seed: policy}``, evaluated together as the run evaluated them) on
     ``domain``: ``{mode: {split: {seed: {draw: return or None if it failed}}}}``. ``chosen`` limits it to
     those ``(mode, split, draw)``; ``None`` re-runs every one."""
+    return _by_mode(sorted(group), group_episodes(protocol, domain, group, chosen))
+
+
+def group_episodes(
+    protocol: dict[str, Any],
+    domain: str,
+    group: dict[int, Policy],
+    chosen: set[tuple[str, str, int]] | None = None,
+) -> list[list[dict[str, Any]]]:
+    """The episodes (``[member][episode]``, members in seed order) of ``group`` evaluated together on ``domain``
+    under ``protocol``, as a run evaluates them (:func:`bench.jobs.evaluate_stack`); ``chosen`` as in
+    :func:`reevaluate`."""
     import domains
     from bench import jobs as job_code
 
@@ -180,28 +192,18 @@ def reevaluate(
     seeds = sorted(group)
     jobs = eval_jobs(protocol, domain, seeds)
     train_envs = []
-    for job in jobs:  # the N-chain is evaluated on the chain of the job's final block
-        env = domains.make(domain, split="train", seed=job.seed)
-        if job.blocks > 1:
-            job_code.set_block(env, job, job.chunks - 1)
-        train_envs.append(env)
-    stack = PolicyStack([group[s] for s in seeds])
     try:
-        envs = job_code._eval_envs(jobs, train_envs)
-        if jobs[0].eval_batch > 1:  # protocol 2: draws in lockstep chunks, re-run chunk by chunk as the run ran them
-            _check_spaces(domain, envs, group[seeds[0]])
-            for env in envs:
-                env.close()
-            episodes = job_code.evaluate_batched(jobs, train_envs, stack, [None] * len(jobs), None, chosen)
-            return _by_mode(seeds, episodes)
-        _check_spaces(domain, envs, group[seeds[0]])
-        episodes = job_code._evaluate(
-            jobs, envs, job_code.stack_actor(stack, envs), stack.seed_noise_all, [None] * len(jobs), None, chosen
-        )
+        for job in jobs:  # the N-chain is evaluated on the chain of the job's final block
+            env = domains.make(domain, split="train", seed=job.seed)
+            train_envs.append(env)
+            if job.blocks > 1:
+                job_code.set_block(env, job, job.chunks - 1)
+        _check_spaces(domain, train_envs, group[seeds[0]])
+        stack = PolicyStack([group[s] for s in seeds])
+        return job_code.evaluate_stack(jobs, train_envs, stack, [None] * len(jobs), None, chosen)
     finally:
         for env in train_envs:
             env.close()
-    return _by_mode(seeds, episodes)
 
 
 def _check_spaces(domain: str, envs: list, policy: Policy) -> None:

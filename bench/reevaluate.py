@@ -42,8 +42,8 @@ class Task:
 
     @property
     def name(self) -> str:
-        split = self.split.replace("/", "-")
-        return f"{self.domain.replace('/', '-')}-s{self.seeds[0]}-{self.seeds[-1]}-{self.mode}-{split}-{self.draws[0]}"
+        first, last = self.seeds[0], self.seeds[-1]
+        return f"{self.domain.replace('/', '-')}-s{first}-{last}-{self.mode}-{self.split}-{self.draws[0]}"
 
 
 def plan_of(entry: Any) -> Plan:
@@ -88,34 +88,11 @@ def tasks_of(plan: Plan, groups: dict[str, list[list[int]]]) -> list[Task]:
 
 def run_task(task: dict[str, Any], protocol: dict[str, Any], archive: dict[str, dict[int, Any]]) -> list[list[dict]]:
     """One task in a worker: the group's episodes of the task's draws, ``[member][episode]``."""
-    import domains as domain_layer
-    from algos.policy import PolicyStack
-    from bench import jobs as job_code
     from bench import policies
 
-    job_code.worker_torch()
     domain, seeds = task["domain"], [int(s) for s in task["seeds"]]
-    jobs = tuple(
-        job.__class__(**{**job.to_dict(), "eval_modes": (task["mode"],), "splits": (task["split"],)})
-        for job in policies.eval_jobs(protocol, domain, seeds)
-    )
-    train_envs = []
-    for job in jobs:
-        env = domain_layer.make(domain, split="train", seed=job.seed)
-        if job.blocks > 1:
-            job_code.set_block(env, job, job.chunks - 1)
-        train_envs.append(env)
-    try:
-        stack = PolicyStack([archive[domain][s] for s in seeds])
-        chosen = {(task["mode"], task["split"], int(i)) for i in task["draws"]}
-        if jobs[0].eval_batch > 1:
-            return job_code.evaluate_batched(jobs, train_envs, stack, [None] * len(jobs), None, chosen)
-        envs = job_code._eval_envs(jobs, train_envs)
-        act = job_code.stack_actor(stack, envs)
-        return job_code._evaluate(jobs, envs, act, stack.seed_noise_all, [None] * len(jobs), None, chosen)
-    finally:
-        for env in train_envs:
-            env.close()
+    chosen = {(task["mode"], task["split"], int(i)) for i in task["draws"]}
+    return policies.group_episodes(protocol, domain, {s: archive[domain][s] for s in seeds}, chosen)
 
 
 @dataclass
@@ -132,8 +109,6 @@ def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = No
     """Re-evaluate one entry's policies under its suite's current protocol into ``out`` (resumable); ``progress(done,
     total, episodes, seconds, ran)`` is called as each task is written (``ran``: tasks finished by this call)."""
     from bench import leaderboard
-    from bench.store import Store
-    from bench.suite import _job_id
 
     if workers < 1:
         raise ValueError(f"--workers must be at least 1; got {workers}")
@@ -178,10 +153,9 @@ def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = No
         if progress is not None:
             progress(len(done), len(tasks), episodes, time.perf_counter() - started, len(done) - finished_before)
 
-    data = {d: dict(b) for d, b in archive.items()}
     if workers == 1 or len(todo) <= 1:
         for task in todo:
-            keep(task, run_task(task.__dict__, resolved, data))
+            keep(task, run_task(task.__dict__, resolved, archive))
     else:
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             queued = list(todo)
@@ -189,24 +163,24 @@ def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = No
             while queued or pending:
                 while queued and len(pending) < 2 * workers:
                     task = queued.pop(0)
-                    pending[pool.submit(run_task, task.__dict__, resolved, data)] = task
+                    pending[pool.submit(run_task, task.__dict__, resolved, archive)] = task
                 finished, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in finished:
                     keep(pending.pop(future), future.result())
     complete = len(done) == len(tasks)
     if complete:
-        _store(run_dir, plan, entry, archive, tasks, _job_id, Store)
+        _store(run_dir, plan, entry, archive, tasks)
     return Summary(run_dir, len(tasks), len(todo), episodes, time.perf_counter() - started, complete)
 
 
-def _store(
-    run_dir: Path, plan: Plan, entry: Any, archive: dict, tasks: list[Task], job_id: Any, store_cls: Any
-) -> None:
+def _store(run_dir: Path, plan: Plan, entry: Any, archive: dict, tasks: list[Task]) -> None:
     """Every task done: the jobs as finished, with their episodes in manifest order, and their policies."""
     from bench import policies as policy_files
     from bench.policies import eval_jobs
+    from bench.store import Store
+    from bench.suite import _job_id
 
-    store = store_cls(run_dir / "results.sqlite")
+    store = Store(run_dir / "results.sqlite")
     try:
         if store.run_info() is not None and all(s == "done" for s in store.status().values()):
             return
@@ -220,7 +194,7 @@ def _store(
         agent = entry.agent.name
         for domain, by_seed in archive.items():
             for job in eval_jobs(plan.resolved, domain, sorted(by_seed)):
-                named = job.__class__(**{**job.to_dict(), "job_id": job_id(domain, agent, job.seed), "agent": agent})
+                named = job.__class__(**{**job.to_dict(), "job_id": _job_id(domain, agent, job.seed), "agent": agent})
                 jobs.append(named)
                 policy_files.write(run_dir, named.job_id, by_seed[job.seed], cpu=policy_files.cpu_kind())
                 split_order = {s: n for n, s in enumerate(job.splits)}
