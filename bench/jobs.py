@@ -415,7 +415,8 @@ def evaluate_batched(
     other episodes' states. ``chosen`` (a sample of ``(mode, split, draw)``) re-runs the chunks holding those
     draws and keeps those draws' episodes. The first ``job.trace`` deterministic episodes of each split are
     traced by re-running their chunk with a recording on them (the same episode, since the chunk is the same);
-    ``tracers_at`` gives the recordings of such a re-run directly (:func:`trace_one`).
+    ``tracers_at`` (``{(mode, split, draw): [a recording per member]}``) re-runs only the chunks of those draws
+    with those recordings on, and keeps their episodes (:func:`trace_one`).
     """
     import torch as th
 
@@ -647,9 +648,25 @@ def trace_one(
     train_env = domains.make(domain, split=job.split_of(job.train), seed=seed)
     if job.blocks > 1:
         set_block(train_env, job, job.chunks - 1)
+    path = Path(run_dir) / "traces" / f"{job_id}-{split}-{mode}-{idx}.rrd"
+    if job.eval_batch > 1:  # protocol 2: the episode's chunk again, the recording on it alone (the stored episode)
+        tracer = traces.EpisodeTrace(path, job_id, f"{split}-{mode}-{idx}")
+        try:
+            (rows,) = evaluate_batched(
+                (job,),
+                [train_env],
+                PolicyStack([policy]),
+                [None],
+                None,
+                tracers_at={(mode, split, idx): [_First(tracer)]},
+            )
+        finally:
+            tracer.close()
+            train_env.close()
+        (found,) = rows
+        return path, found["return"], found["length"]
     (env,) = _eval_envs((job,), [train_env])
     train_env.close()
-    path = Path(run_dir) / "traces" / f"{job_id}-{split}-{mode}-{idx}.rrd"
     try:
         draw = domains.eval_manifest(domain, job.split_of(split), job.eval_episodes, seed=job.eval_seed)[idx]
         reset_seed, noise = draw_seeds(job, split, idx)
@@ -667,6 +684,19 @@ def trace_one(
     finally:
         env.close()
     return path, (None if errors[0] else totals[0]), lengths[0]
+
+
+class _First:
+    """A recording whose one episode is episode 0 (the viewer's layout shows episode 0), whatever draw it is."""
+
+    def __init__(self, tracer: Any) -> None:
+        self.tracer = tracer
+
+    def start(self, _k: int, env: Any, info: dict[str, Any]) -> None:
+        self.tracer.start(0, env, info)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.tracer, name)
 
 
 def _run(unit: Job | PopulationJob, run_dir: str) -> list[dict[str, Any]]:

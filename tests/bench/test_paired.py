@@ -108,3 +108,30 @@ def test_predict_draws_one_draw_wide_is_predict(stack_and_jobs):
     sampled = stack.predict(obs, False)
     drawn = stack.predict_draws(obs[:, None, :], False, [th.Generator().manual_seed(s) for s in (11, 12)])
     np.testing.assert_array_equal(drawn[:, 0], sampled)
+
+
+def test_a_traced_protocol_2_episode_is_the_stored_one(tmp_path):
+    """`bench trace` re-runs an episode of protocol 2 in its chunk, so the recording shows the episode stored."""
+    from bench import policies
+
+    plan = resolve(load_suite("cross-sim"), scale=0.001, seeds=1, agents=["sac"], domain_ids=["mujoco/double_pendulum"])
+    protocol = plan.resolved
+    protocol["domains"]["mujoco/double_pendulum"]["eval_episodes"] = 7
+    (job,) = policies.eval_jobs(protocol, "mujoco/double_pendulum", [0])
+    env = domains.make(job.domain, split="train", seed=0)
+    policy = export(algos.make("sac", env, seed=0))
+    whole = jobs.evaluate_batched((job,), [env], PolicyStack([policy]), [None], None)[0]
+    env.close()
+    policies.write(tmp_path, "p-s0", policy)
+    # draws 0-2 are a chunk 3 wide, whose forward rounds otherwise than one draw alone: the old re-run missed them
+    for mode, split, idx in (
+        ("stochastic", "extreme", 1),
+        ("deterministic", "random", 2),
+        ("deterministic", "train", 6),
+    ):
+        path, returned, length = jobs.trace_one(
+            tmp_path, protocol, "p-s0", 0, job.domain, {"mode": mode, "split": split, "idx": idx}
+        )
+        (stored,) = [e for e in whole if (e["mode"], e["split"], e["idx"]) == (mode, split, idx)]
+        assert (returned, length) == (stored["return"], stored["length"])
+        assert path.is_file() and path.stat().st_size > 0
