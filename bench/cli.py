@@ -538,7 +538,8 @@ def leaderboard_verify(
         typer.Option(
             "--strict",
             help="Require every re-run return to be the stored one even on another CPU kind than the entry's "
-            "(there a chaotic episode can round into another one; by default up to 5% of them may).",
+            "(there a chaotic episode can round into another one; by default its re-run return is put in place "
+            "and the board must print the same).",
         ),
     ] = False,
 ) -> None:

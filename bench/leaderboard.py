@@ -16,6 +16,7 @@ is ranked as *unverified* and takes no part in the paper's claims.
 
 from __future__ import annotations
 
+import copy
 import functools
 import hashlib
 import html
@@ -48,11 +49,11 @@ MODES = ("deterministic", "stochastic")
 #: bits; on another instruction set (AVX-512 against AVX2) fp32 matrix products round differently, and the
 #: returns of the fp32 PyBullet entries moved by up to 1.6e-5 relative re-run on an AMD EPYC (docs/submitting.md)
 RETURN_TOLERANCE = 1e-4
-#: on another CPU kind than the one that evaluated an entry, the share of re-run episodes that may come out
-#: differently before the entry no longer holds: there a chaotic episode can grow a last-bit difference into
-#: another episode (a pole that falls a few steps earlier), which proves nothing about the stored numbers.
-#: Measured: 12 of 14,800 (0.08%) for the fp32 PyBullet MIRL entry re-run in full on an AMD EPYC (docs/submitting.md)
-OTHER_CPU_SHARE = 0.05
+#: on another CPU kind than the one an entry records, a chaotic episode can grow a last-bit difference into
+#: another episode (a pole that falls a few steps earlier: 12 of 14,800 for the fp32 PyBullet MIRL entry re-run
+#: in full on an AMD EPYC). There verify puts the re-run returns in place and the board must print every
+#: number, rank and claim as before (:func:`printed`); an entry that records no CPU kind is re-run to the bit.
+DEFAULT_BY = "extreme.iqm"  # what a board ranks by unless told otherwise
 DEFAULT_SAMPLE = 2  # draws per (domain, mode, split) that `verify` re-runs without --full
 SHOW_SAMPLE = 1  # ... and that `show` re-runs before it ranks an entry
 NAME = re.compile(r"^[a-z0-9][a-z0-9._-]{0,63}$")
@@ -966,48 +967,66 @@ def differed_text(where: str, episodes: list[str]) -> str:
     """What ``verify`` and ``show`` say of an entry that holds with ``episodes`` that came out differently on
     this CPU kind (``where``: :attr:`Rerun.where`), after their count."""
     return (
-        f"came out differently on this CPU kind ({where}), within the {OTHER_CPU_SHARE:.0%} that another CPU "
-        f"kind's rounding explains: {'; '.join(episodes[:3])}"
+        f"came out differently on this CPU kind ({where}); with their re-run returns in place the board prints "
+        f"every number, rank and claim as before: {'; '.join(episodes[:3])}{'; ...' if len(episodes) > 3 else ''}"
     )
+
+
+@dataclass(frozen=True)
+class Changed:
+    """One re-run episode whose return is not the stored one: ``kind`` "episodes" (``at``: its split) or
+    "sweeps" (``at``: its sweep point), by mode, domain, seed and draw."""
+
+    kind: str
+    mode: str
+    domain: str
+    at: str
+    seed: int
+    idx: int
+    value: float | None
+    stored: float | None
+
+    def __str__(self) -> str:
+        draw = "draw" if self.kind == "episodes" else "episode"
+        return (
+            f"{self.domain}: {self.mode} {self.at} seed {self.seed} {draw} {self.idx}: re-run {self.value}, "
+            f"stored {self.stored}"
+        )
 
 
 @dataclass
 class Rerun:
     """What re-running an entry's episodes found: the problems (empty: every return matched) and what was run.
 
-    ``strict``: every re-run return must be the stored one (this CPU kind is the entry's); otherwise the
-    episodes that came out differently are listed in ``differed`` and only more than :data:`OTHER_CPU_SHARE` of
-    them is a problem (:meth:`settle`)."""
+    ``strict``: every re-run return must be the stored one (this CPU kind is the one the entry records, or the
+    entry records none). Otherwise the episodes that came out differently are kept in ``changes``, and
+    :func:`verify` puts their re-run returns in place and requires the board to print the same (:func:`printed`).
+    """
 
     problems: list[str] = field(default_factory=list)
     episodes: int = 0
     worst: float = 0.0  # the largest relative difference of a re-run return that held
     skipped: list[str] = field(default_factory=list)  # domains whose engine this installation lacks
     strict: bool = True
-    differed: list[str] = field(default_factory=list)  # off the entry's CPU kind: the episodes that differ
+    changes: list[Changed] = field(default_factory=list)  # off the entry's CPU kind: the episodes that differ
     where: str = ""  # off the entry's CPU kind: this CPU kind against the entry's
 
-    def mismatched(self, domain: str, what: str, mismatches: list[str]) -> None:
-        """Record ``mismatches`` (one per episode, of ``what``: "re-run episodes", "re-run sweep episodes")."""
+    @property
+    def differed(self) -> list[str]:
+        return [str(c) for c in self.changes]
+
+    def mismatched(self, domain: str, what: str, mismatches: list[Changed]) -> None:
+        """Record ``mismatches`` (of ``what``: "re-run episodes", "re-run sweep episodes")."""
         if not mismatches:
             return
         if self.strict:
+            texts = [str(m).split(": ", 1)[1] for m in mismatches]
             self.problems.append(
                 f"{domain}: {len(mismatches)} {what} do not give the stored returns "
-                f"({'; '.join(mismatches[:3])}{'; ...' if len(mismatches) > 3 else ''})"
+                f"({'; '.join(texts[:3])}{'; ...' if len(texts) > 3 else ''})"
             )
         else:
-            self.differed += [f"{domain}: {m}" for m in mismatches]
-
-    def settle(self) -> None:
-        """Off the entry's CPU kind, a problem when more than :data:`OTHER_CPU_SHARE` of the episodes differ."""
-        if self.differed and len(self.differed) > OTHER_CPU_SHARE * max(1, self.episodes):
-            self.problems.append(
-                f"{len(self.differed)} of {self.episodes} re-run episodes do not give the stored returns on this "
-                f"machine ({self.where}), more than the {OTHER_CPU_SHARE:.0%} that another CPU kind's rounding "
-                f"explains ({'; '.join(self.differed[:3])}{'; ...' if len(self.differed) > 3 else ''}); verify on "
-                "the CPU kind that made it to check every episode to the bit"
-            )
+            self.changes += mismatches
 
     def agrees(self, value: float | None, want: float | None) -> bool:
         """Count one re-run episode; whether its return is the stored one (a failed one must fail again)."""
@@ -1029,9 +1048,9 @@ def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random, st
     from algos.policy import PolicyError
 
     here = policies.cpu_kind()
-    out = Rerun(strict=strict or (entry.cpu != "" and entry.cpu == here))
+    out = Rerun(strict=strict or entry.cpu in ("", here))  # an entry that records no CPU kind: to the bit
     if not out.strict:
-        out.where = f"{here}; the entry was made on {entry.cpu}" if entry.cpu else f"{here}; the entry does not say"
+        out.where = f"{here}; the entry was made on {entry.cpu}"
     try:
         stored_policies = read_policies(folder, entry)
     except ValueError as err:
@@ -1083,10 +1102,9 @@ def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random, st
                     value = known[(mode, split, idx)][seed]
                     want = entry.episodes[mode][domain][split][str(seed)][idx]
                     if not out.agrees(value, want):
-                        mismatches.append(f"{mode} {split} seed {seed} draw {idx}: re-run {value}, stored {want}")
+                        mismatches.append(Changed("episodes", mode, domain, split, seed, idx, value, want))
             out.mismatched(domain, "re-run episodes", mismatches)
             _rerun_sweeps(entry, domain, group, have, sample, rng, out)
-    out.settle()
     return out
 
 
@@ -1123,8 +1141,102 @@ def _rerun_sweeps(
             for (_, seed, _), row in zip(pairs, rows, strict=True):
                 value, want = row["return"], stored[point][str(seed)][idx]
                 if not out.agrees(value, want):
-                    mismatches.append(f"{mode} {point} seed {seed} episode {idx}: re-run {value}, stored {want}")
+                    mismatches.append(Changed("sweeps", mode, domain, point, seed, idx, value, want))
         out.mismatched(domain, "re-run sweep episodes", mismatches)
+
+
+def with_reruns(entry: Entry, changes: Sequence[Changed]) -> Entry | str:
+    """The entry with each changed episode's re-run return in place of the stored one, and every per-seed mean
+    and summary recomputed from them; a text saying why not where a re-run episode failed (no return)."""
+    if failed := [c for c in changes if c.value is None]:
+        return f"{len(failed)} re-run episodes failed where the stored ones have returns ({failed[0]})"
+    episodes, sweeps = copy.deepcopy(entry.episodes), copy.deepcopy(entry.sweeps)
+    per_seed, scores = copy.deepcopy(entry.per_seed), dict(entry.scores)
+    touched: set[tuple[str, str]] = set()
+    for c in changes:
+        if c.kind == "sweeps":
+            sweeps[c.mode][c.domain][c.at][str(c.seed)][c.idx] = c.value
+            continue
+        returns = episodes[c.mode][c.domain][c.at][str(c.seed)]
+        returns[c.idx] = float(c.value)  # type: ignore[arg-type]  # not None: checked above
+        per_seed[c.mode][c.domain][c.at][str(c.seed)] = float(np.mean(returns))
+        touched.add((c.mode, c.domain))
+    for mode, domain in touched:
+        found = summarise(per_seed[mode][domain], episodes[mode][domain])
+        scores[mode] = {**scores[mode], domain: {split: Cell(**cell) for split, cell in found.items()}}
+    return entry.model_copy(update={"episodes": episodes, "sweeps": sweeps, "per_seed": per_seed, "scores": scores})
+
+
+def printed(suite: str, entries: dict[str, Entry]) -> list[str]:
+    """Everything a board of ``entries`` prints that comes from their numbers, as it prints it: its page (every
+    table, interval, sweep, claim and verdict, at the board's own rounding), and each domain's order under
+    every ranking metric ``--by`` can ask for."""
+    view = board(suite, entries, DEFAULT_BY, None, not_run=(), **_board_extra(suite, entries))
+    lines = markdown(view).splitlines()
+    for domain in domains_of(entries):
+        splits = sorted({s for e in entries.values() for s in ranked(e)[1].get(domain, {})})
+        for split in splits:
+            for stat in RANKABLE:
+                try:
+                    order = [n for n, _ in ranking(entries, domain, f"{split}.{stat}")]
+                except (KeyError, ValueError):
+                    continue
+                lines.append(f"ranked by {split}.{stat} on {domain}: {', '.join(order)}")
+    return lines
+
+
+#: a number as a board prints it: 9,360.2, -17.2, 0.939, 1.6e-05
+_NUMBER = re.compile(r"-?\d{1,3}(?:,\d{3})+(?:\.\d+)?|-?\d+(?:\.\d+)?(?:[eE][+-]?\d+)?")
+
+
+def print_tolerance(entries: dict[str, Entry]) -> float:
+    """How far a printed number may move off an entry's CPU kind: :data:`RETURN_TOLERANCE` of the largest
+    return on the board (one re-run return's own tolerance there; 0.94 on the pendulum boards)."""
+    largest = max(
+        (
+            abs(r)
+            for e in entries.values()
+            for d in e.episodes.values()
+            for s in d.values()
+            for b in s.values()
+            for rs in b.values()
+            for r in rs
+            if _finite(r)
+        ),
+        default=1.0,
+    )
+    return RETURN_TOLERANCE * max(1.0, largest)
+
+
+def _same_line(a: str, b: str, tolerance: float) -> bool:
+    """The same words (verdicts, names, ranks' order) and every number within ``tolerance``."""
+    if _NUMBER.split(a) != _NUMBER.split(b):
+        return False
+    return all(
+        abs(float(x.replace(",", "")) - float(y.replace(",", ""))) <= tolerance
+        for x, y in zip(_NUMBER.findall(a), _NUMBER.findall(b), strict=True)
+    )
+
+
+def _printed_change(suite: str, held: dict[str, Entry], name: str, changes: Sequence[Changed]) -> str:
+    """``""`` where the board prints the same with the entry's changed episodes at their re-run returns (every
+    word, verdict and rank, every number within :func:`print_tolerance`); otherwise what would change."""
+    again = with_reruns(held[name], changes)
+    if isinstance(again, str):
+        return again
+    tolerance = print_tolerance(held)
+    before, after = printed(suite, held), printed(suite, {**held, name: again})
+    moved = [(a, b) for a, b in zip(before, after, strict=False) if not _same_line(a, b, tolerance)]
+    if len(before) != len(after) and not moved:
+        moved = [(f"a page of {len(before)} lines", f"{len(after)} lines")]
+    if not moved:
+        return ""
+    line, other = moved[0]
+    return (
+        f"with the re-run returns of its {len(changes)} differing episodes in place, the board would print "
+        f"{len(moved)} lines differently beyond the {tolerance:.2g} a printed number may move (first: "
+        f"{' '.join(line.split())[:160]!r} would read {' '.join(other.split())[:160]!r})"
+    )
 
 
 @dataclass
@@ -1162,6 +1274,7 @@ def verify(
     entries, problems = _checked(suite, official, *read_board(root, suite))
     folder = board_dir(root, suite)
     unverified, reran, skipped, worst, differed = {}, {}, {}, {}, {}
+    changed: dict[str, Rerun] = {}
     for name, entry in sorted(entries.items()):
         if not carries_policies(entry):
             unverified[name] = trust_note(entry)
@@ -1171,11 +1284,22 @@ def verify(
             problems[name] = result.problems
         else:
             reran[name], worst[name] = result.episodes, result.worst
-            if result.differed:
-                differed[name] = (result.where, result.differed)
+            if result.changes:
+                changed[name] = result
         if result.skipped:
             skipped[name] = result.skipped
     held = {n: e for n, e in entries.items() if n not in problems}
+    for name, result in sorted(changed.items()):  # off their CPU kind: the numbers must print the same
+        if why := _printed_change(suite, held, name, result.changes):
+            problems[name] = [
+                f"{why}; {len(result.changes)} of {result.episodes} re-run episodes came out differently on this "
+                f"machine ({result.where}): {'; '.join(result.differed[:3])}"
+                f"{'; ...' if len(result.changes) > 3 else ''}. Verify on the CPU kind that made it to check every "
+                "episode to the bit"
+            ]
+            del held[name], reran[name], worst[name]
+        else:
+            differed[name] = (result.where, result.differed)
     return Verification(problems, unverified, reran, sample, seed, skipped, held, worst, differed)
 
 
@@ -1218,7 +1342,7 @@ def check_metric(by: str, entries: dict[str, Entry]) -> None:
         raise ValueError(f"--by {by!r}: unknown split {split!r}; this board's entries have {known}")
 
 
-def ranking(entries: dict[str, Entry], domain: str, by: str = "extreme.iqm") -> list[tuple[str, Entry]]:
+def ranking(entries: dict[str, Entry], domain: str, by: str = DEFAULT_BY) -> list[tuple[str, Entry]]:
     """Entries with scores on ``domain``, best first (highest return; smallest gap or std)."""
     split, stat = parse_metric(by)
     scored = [(n, e) for n, e in entries.items() if split in ranked(e)[1].get(domain, {})]
@@ -2002,8 +2126,17 @@ def page(view: Board) -> str:
     return "\n".join(out)
 
 
+def _board_extra(suite: str, entries: dict[str, Entry]) -> dict[str, Any]:
+    """What a board page shows beside its tables, computed once: the claims, retention and the plan's verdicts."""
+    return {
+        "found_claims": board_claims(suite, entries),
+        "retention": board_retention(suite, entries),
+        "plan": board_plan(suite, entries),
+    }
+
+
 def render(
-    root: Path, suite: str, by: str = "extreme.iqm", write: bool = True, sample: int | None = SHOW_SAMPLE
+    root: Path, suite: str, by: str = DEFAULT_BY, write: bool = True, sample: int | None = SHOW_SAMPLE
 ) -> tuple[dict[str, Entry], Path, Path, dict[str, list[str]], dict[str, tuple[str, list[str]]]]:
     """Write the board's README.md and index.html from the entries that verify (unless ``write`` is False).
 
@@ -2019,14 +2152,9 @@ def render(
     official = official_resolved(suite)
     folder = board_dir(root, suite)
     readme, index = folder / "README.md", folder / "index.html"
-    extra = {  # once
-        "not_run": domains_not_run(official, entries),
-        "found_claims": board_claims(suite, entries),
-        "retention": board_retention(suite, entries),
-        "plan": board_plan(suite, entries),
-    }
     if write:
-        view = board(suite, entries, by, left_out, **extra)
+        extra = _board_extra(suite, entries)
+        view = board(suite, entries, by, left_out, not_run=domains_not_run(official, entries), **extra)
         safefs.write_text(readme, markdown(view))
         safefs.write_text(index, page(view))
     return entries, readme, index, left_out, checked.differed

@@ -648,48 +648,109 @@ def test_an_entry_records_the_cpu_kind_its_policy_files_were_evaluated_on(run_di
     assert json.loads((root / "smoke" / "sac.json").read_text())["cpu"] == "ELSEWHERE"
 
 
-def test_off_its_cpu_kind_an_entry_holds_with_a_few_episodes_that_came_out_differently(boards, monkeypatch):
-    """An entry records the CPU kind that made it; re-run there, every return must be the stored one. On
-    another kind a chaotic episode can round into another episode, so a few (up to 5%) may differ: the entry
-    holds and verify and show say which; more than that, or --strict, and it does not."""
-    path = boards / "smoke" / "clac.json"
-    assert json.loads(path.read_text())["cpu"] == policies.cpu_kind()  # what the run's policy files record
+def _one_episode(path, change):
+    """``change`` applied to the first extreme return of the entry's first seed, domain and mode only."""
     seen = []
 
-    def one_episode(split, r):  # the first extreme return of the first seed's first domain and mode
+    def once(split, r):
         seen.append(split)
-        return r + 500.0 if split == "extreme" and seen.count("extreme") == 1 else r
+        return change(r) if split == "extreme" and seen.count("extreme") == 1 else r
 
-    forge(path, one_episode)
-    here = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full")
-    assert here.returncode == 1 and "entry 'clac' does not hold" in here.stderr  # on its own CPU kind: to the bit
+    forge(path, once)
+
+
+def _swap_two_draws(path):
+    """The first extreme seed's draws 0 and 1 swapped: episodes that differ, numbers that print the same."""
     entry = json.loads(path.read_text())
-    entry["cpu"] = "ANOTHER_KIND"
+    returns = next(iter(entry["episodes"]["deterministic"]["pybullet/double_pendulum"]["extreme"].values()))
+    assert returns[0] != returns[1]
+    returns[0], returns[1] = returns[1], returns[0]
     path.write_text(json.dumps(entry))
+
+
+def _say_cpu(path, kind):
+    entry = json.loads(path.read_text())
+    entry["cpu"] = kind
+    path.write_text(json.dumps(entry))
+
+
+def test_one_edited_episode_fails_a_full_verify_whatever_the_entry_says_its_cpu_was(boards):
+    """One episode +3,000 with every mean and summary recomputed: on the entry's own CPU kind, with no CPU kind
+    recorded (once the tolerant mode), and naming another kind, verify --full refuses it. Off its kind the
+    re-run returns are put in place and the board would print other numbers: that is what it says."""
+    path = boards / "smoke" / "clac.json"
+    assert json.loads(path.read_text())["cpu"] == policies.cpu_kind()  # what the run's policy files record
+    original = path.read_text()
+    _one_episode(path, lambda r: r + 3000.0)
+    edited = path.read_text()
+    for kind in (policies.cpu_kind(), "", "ANOTHER_KIND"):
+        path.write_text(edited)
+        _say_cpu(path, kind)
+        result = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full")
+        text = " ".join(result.stderr.split())
+        assert result.returncode == 1 and "entry 'clac' does not hold" in text, (kind, text)
+        assert "Traceback" not in text
+        if kind == "ANOTHER_KIND":
+            assert "the board would print" in text and "lines differently" in text
+            assert re.search(r"1 of \d+ re-run episodes came out differently on this machine", text)
+            assert re.search(r"extreme seed \d+ draw 0: re-run -?[0-9.]+, stored -?[0-9.]+", text)
+        else:
+            assert "re-run episodes do not give the stored returns" in text
+    path.write_text(original)
+    _say_cpu(path, "")  # an honest entry that records no kind: re-run to the bit, and it holds
+    assert cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full").returncode == 0
+
+
+def test_off_its_cpu_kind_an_entry_holds_when_its_differing_episodes_print_the_same(boards):
+    """On another CPU kind a chaotic episode can round into another episode. Verify lists each such episode by
+    seed and draw, puts its re-run return in place, and the entry holds only if the board prints every number,
+    rank and claim as before: two draws of one seed swapped change no printed number (a seed's mean, the pooled
+    tails), so that entry holds; --strict, or the entry's own kind, requires every episode to the bit."""
+    path = boards / "smoke" / "clac.json"
+    _swap_two_draws(path)
+    _say_cpu(path, "ANOTHER_KIND")
     elsewhere = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full")
     text = " ".join(elsewhere.stderr.split())
     assert elsewhere.returncode == 0, text
     found = re.search(r"clac: (\d+) of (\d+) episodes re-run from its policies gave the stored returns", text)
-    assert found and int(found[2]) - int(found[1]) == 1
+    assert found and int(found[2]) - int(found[1]) == 2
     assert (
-        f"1 came out differently on this CPU kind ({policies.cpu_kind()}; the entry was made on ANOTHER_KIND)" in text
+        f"2 came out differently on this CPU kind ({policies.cpu_kind()}; the entry was made on ANOTHER_KIND)" in text
     )
-    assert "stored " in text.split("came out differently")[1]  # the episode, with both returns
+    assert "prints every number, rank and claim as before" in text
+    assert len(re.findall(r"extreme seed \d+ draw [01]: re-run -?[0-9.]+, stored -?[0-9.]+", text)) == 2
     strict = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full", "--strict")
     assert strict.returncode == 1 and "entry 'clac' does not hold" in strict.stderr
     shown = cli("leaderboard", "show", "smoke", "--boards", str(boards), "--sample", "100")
-    assert shown.returncode == 0 and "kept clac: 1 re-run episodes came out differently" in " ".join(
+    assert shown.returncode == 0 and "kept clac: 2 re-run episodes came out differently" in " ".join(
         shown.stderr.split()
     )
     assert "## Entries left out" not in (boards / "smoke" / "README.md").read_text()
-    forge(path, lambda split, r: r + 500.0 if split == "extreme" else r)  # a third of them: not rounding
-    entry = json.loads(path.read_text())
-    assert entry["cpu"] == "ANOTHER_KIND"
-    many = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
-    text = " ".join(many.stderr.split())
-    assert many.returncode == 1 and "entry 'clac' does not hold" in text
-    assert "more than the 5% that another CPU kind's rounding explains" in text
-    assert "verify on the CPU kind that made it" in text
+    _say_cpu(path, policies.cpu_kind())
+    here = cli("leaderboard", "verify", "smoke", "--boards", str(boards), "--full")
+    assert here.returncode == 1 and "entry 'clac' does not hold" in here.stderr
+
+
+def test_printed_numbers_move_with_one_episode_and_not_with_a_swap(submitted):
+    """What verify compares off an entry's CPU kind: the page's every number and each ranking."""
+    entries, _ = leaderboard.read_board(submitted, "smoke")
+    before = leaderboard.printed("smoke", entries)
+    clac = entries["clac"]
+    domain = "pybullet/double_pendulum"
+    seed = next(iter(clac.episodes["deterministic"][domain]["extreme"]))
+    stored = clac.episodes["deterministic"][domain]["extreme"][seed]
+    swap = [
+        leaderboard.Changed("episodes", "deterministic", domain, "extreme", int(seed), 0, stored[1], stored[0]),
+        leaderboard.Changed("episodes", "deterministic", domain, "extreme", int(seed), 1, stored[0], stored[1]),
+    ]
+    swapped = leaderboard.with_reruns(clac, swap)
+    assert leaderboard.printed("smoke", {**entries, "clac": swapped}) == before
+    moved = leaderboard.with_reruns(clac, swap[:1])
+    assert (
+        moved.per_seed["deterministic"][domain]["extreme"][seed]
+        != clac.per_seed["deterministic"][domain]["extreme"][seed]
+    )
+    assert leaderboard.printed("smoke", {**entries, "clac": moved}) != before
 
 
 def test_a_sampled_verify_states_its_draws_and_full_reruns_every_episode(boards):
