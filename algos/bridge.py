@@ -8,6 +8,8 @@ back into such a model with :meth:`algos.population.Population.export`.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch as th
 from torch import nn
@@ -66,6 +68,24 @@ def settings(model: RegularisedSAC) -> tuple:
         repr(model.policy.net_arch),
         model.definition,
     )
+
+
+def out_of_range(model: Any) -> list[str]:
+    """The settings of an off-policy ``model`` outside the range training can use (``batch_size 0``: each names
+    the key, its value and the range), which otherwise fail in a worker after the run has started."""
+    found = []
+    for key, low in (("batch_size", 1), ("buffer_size", 1), ("target_update_interval", 1), ("learning_starts", 0)):
+        value = getattr(model, key, None)
+        if value is not None and int(value) < low:
+            found.append(f"{key} = {value} (must be at least {low})")
+    for key, low, high, closed_low in (("tau", 0.0, 1.0, False), ("gamma", 0.0, 1.0, True)):
+        value = getattr(model, key, None)
+        if value is None:
+            continue
+        inside = (low <= float(value) if closed_low else low < float(value)) and float(value) <= high
+        if not inside:
+            found.append(f"{key} = {value} (must be in {'[' if closed_low else '('}{low:g}, {high:g}])")
+    return found
 
 
 def check_supported(model: RegularisedSAC) -> None:

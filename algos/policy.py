@@ -28,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -379,8 +380,55 @@ def to_bytes(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> bytes:
     return buffer.getvalue()
 
 
+#: a policy archive holds each policy's few weight arrays as stored (uncompressed) ``.npy`` members, so what
+#: its arrays take in memory is about its size; one that would take more than this many times its size (a
+#: deflated run of zeros: a "zip bomb") or more than :data:`MAX_ARRAY_BYTES` in all is refused before any of
+#: it is decompressed
+MAX_EXPANSION = 4
+MAX_ARRAY_BYTES = 256 * 1024 * 1024  # 20 seeds of the paper's 256x256 actor are ~5.5 MB
+_NPY_DTYPES = ("<f4", "<f8", "<U")  # weights, and the meta text
+
+
+def _declared_bytes(archive: zipfile.ZipFile) -> int:
+    """What the archive's arrays take once read, from each member's ``.npy`` header (read alone: a member is
+    decompressed only as far as its header); :class:`PolicyError` for a member that is not a plain array."""
+    total = 0
+    for info in archive.infolist():
+        if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED) or not info.filename.endswith(".npy"):
+            raise PolicyError(f"member {info.filename!r} is not a stored or deflated .npy array")
+        with archive.open(info) as member:
+            try:
+                version = np.lib.format.read_magic(member)
+                read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                shape, fortran, dtype = read(member, max_header_size=10_000)
+            except (ValueError, OSError, SyntaxError) as err:
+                raise PolicyError(f"member {info.filename!r}: not a .npy array ({err})") from None
+        if not dtype.str.startswith(_NPY_DTYPES) or dtype.hasobject or fortran:
+            raise PolicyError(f"member {info.filename!r}: an array of {dtype}, not of floats")
+        size = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize if shape else dtype.itemsize
+        if size < 0 or size > info.file_size:
+            raise PolicyError(
+                f"member {info.filename!r}: its header declares {size} bytes, the member {info.file_size}"
+            )
+        total += info.file_size
+    return total
+
+
 def from_bytes(data: bytes) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """The arrays and ``meta`` of :func:`to_bytes`'s output; :class:`PolicyError` if it is not one."""
+    """The arrays and ``meta`` of :func:`to_bytes`'s output; :class:`PolicyError` if it is not one, or if its
+    arrays would take more memory than :data:`MAX_EXPANSION` times its size or :data:`MAX_ARRAY_BYTES` (checked
+    from the members' headers before any array is read)."""
+    try:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
+            total = _declared_bytes(archive)
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError) as err:
+        raise PolicyError(f"not a policy archive ({type(err).__name__}: {err})") from None
+    cap = min(MAX_ARRAY_BYTES, MAX_EXPANSION * len(data) + 65_536)
+    if total > cap:
+        raise PolicyError(
+            f"its arrays would take {total:,} bytes once read, more than {cap:,} for an archive of {len(data):,} "
+            "bytes (a policy archive stores its arrays uncompressed; this one expands like a zip bomb)"
+        )
     try:
         with np.load(io.BytesIO(data), allow_pickle=False) as archive:
             arrays = {key: archive[key] for key in archive.files}

@@ -249,7 +249,9 @@ def _impossible(progress: Any, path: Path, agent: Any) -> str | None:
     seconds = progress.get("train_s", 0.0)  # absent in checkpoints written before it was recorded
     if not (_finite(seconds) and seconds >= 0):
         return f"training seconds {seconds!r}"
-    curves = progress.get("curves", [progress.get("curve", [])])
+    if "curves" not in progress and "curve" not in progress:  # a per-job checkpoint of old holds one "curve"
+        return "no training curve (curves)"
+    curves = progress["curves"] if "curves" in progress else [progress["curve"]]
     for curve in curves if isinstance(curves, list) else [None]:
         if not isinstance(curve, list):
             return "a training curve that is not a list"

@@ -27,7 +27,12 @@ app = typer.Typer(
 
 def _console(stderr: bool = False) -> Console:
     """A console that prints text as given: names, paths and messages from users are never read as markup."""
-    return Console(stderr=stderr, markup=False, highlight=False)
+    return Console(stderr=stderr, markup=False, highlight=False, emoji=False)
+
+
+def _check_workers(workers: int | None) -> None:
+    if workers is not None and workers < 1:
+        raise ValueError(f"--workers must be at least 1; got {workers}")
 
 
 def strict_json(value: object) -> str:
@@ -243,6 +248,7 @@ def run_command(
     from bench import report, runner
     from bench.suite import load_suite, resolve
 
+    _check_workers(workers)  # before anything else: --dry-run once took --workers 0
     plan = resolve(
         load_suite(suite),
         scale=scale,
@@ -358,6 +364,7 @@ def sweep_command(
     run's store; then rewrite report.md with the curves, heatmaps and breaking points."""
     from bench import leaderboard, report, sweep
 
+    _check_workers(workers)
     axes = [sweep.parse_axis(p) for p in param]
     if run_dir.suffix == ".json":  # a board's entry: swept through a run directory made from it
         run_dir = leaderboard.materialise(run_dir, out)
@@ -659,6 +666,9 @@ def _trace_worst(
 
     if mode not in ("deterministic", "stochastic"):
         raise ValueError(f"--mode must be deterministic or stochastic; got {mode!r}")
+    from bench import safefs
+
+    safefs.check_tree(Path(run_dir), "run directory")  # the recordings go under its traces/: never through a link
     data = report.load(run_dir)
     rows = data["episodes" if mode == "deterministic" else "stochastic_episodes"]
     chosen = [

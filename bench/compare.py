@@ -89,11 +89,14 @@ def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
                 if domain in e.seeds(mode):
                     scores.setdefault(mode, {}).setdefault(domain, {})[agent] = e.seeds(mode)[domain]
         scores[mode] = {d: _seedwise(by) for d, by in scores.get(mode, {}).items()}
-    judged = {
-        domain: {a: e for a, (_, e) in by_agent.items()}
-        for domain, by_agent in sorted(by_domain.items())
-        if claims.REFERENCE in by_agent
-    }
+    judged = {}
+    for domain, by_agent in sorted(by_domain.items()):
+        if claims.REFERENCE not in by_agent:
+            continue
+        if copies := leaderboard.identical_across_agents({a: [c] for a, c in by_agent.items()}, domain):
+            raise ValueError(f"{spec!r}: {copies} on {domain}; an agent's label is its submitter's word")
+        run = by_agent[claims.REFERENCE][1].trained_in  # the claims pair seed k within one training run
+        judged[domain] = {a: e for a, (_, e) in by_agent.items() if e.trained_in == run}
     found, over_seeds = leaderboard.domain_claims(judged), leaderboard.domain_claims(judged, draws=False)
     return {
         "label": spec,

@@ -123,6 +123,7 @@ def local(
 
 
 RAY_CONNECT_TIMEOUT_S = 10.0
+RAY_RETRIES = 3  # times a job lost with its node or worker is started again elsewhere
 
 
 def check_ray_address(address: str | None, timeout: float = RAY_CONNECT_TIMEOUT_S) -> None:
@@ -169,7 +170,9 @@ def ray(
         except ConnectionError as err:  # e.g. `auto` with no cluster running
             raise ValueError(f"--executor ray: cannot start or join a Ray cluster: {err}") from None
     try:
-        task = ray_lib.remote(num_cpus=1, max_retries=0)(run_job_safely)
+        # a node or worker lost mid-job (not an error of the job's own: run_job_safely returns those) is retried
+        # on another node, where the job resumes from its last checkpoint in the run directory
+        task = ray_lib.remote(num_cpus=1, max_retries=RAY_RETRIES)(run_job_safely)
         pending = {task.remote(job.to_dict(), run_dir, job_timeout): job.job_id for job in jobs}
         while pending:
             done, _ = ray_lib.wait(list(pending), num_returns=1)
@@ -177,8 +180,18 @@ def ray(
                 job_id = pending.pop(ref)
                 try:
                     yield job_id, ray_lib.get(ref)
-                except Exception:  # the worker died: Ray reports it on get
-                    yield job_id, {"ok": False, "error": traceback.format_exc()}
+                except Exception as err:  # the worker or its node died more often than retried: Ray says so on get
+                    yield (
+                        job_id,
+                        {
+                            "ok": False,
+                            "error": (
+                                f"the Ray worker or node running it was lost {RAY_RETRIES + 1} times "
+                                f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}); rerun to "
+                                "continue the job from its last checkpoint"
+                            ),
+                        },
+                    )
     finally:
         if started_here:
             ray_lib.shutdown()

@@ -53,6 +53,16 @@ RETURN_TOLERANCE = 1e-4
 #: another episode (a pole that falls a few steps earlier: 12 of 14,800 for the fp32 PyBullet MIRL entry re-run
 #: in full on an AMD EPYC). There verify puts the re-run returns in place and the board must print every
 #: number, rank and claim as before (:func:`printed`); an entry that records no CPU kind is re-run to the bit.
+#: the schema-1 entries taken (sha256 of their files): the shipped bf16 paper entries, made before entries
+#: carried episodes and policies (2026-12-15). A schema-1 entry can be written by anyone and re-run by no one,
+#: so no other is read: a run's entry is schema 3, with its policies.
+LEGACY_ENTRIES = frozenset(
+    {
+        "bac77c40bb45b17fb3d48db0bd8f835c30e922a440b6e2ab4df3ab1eca633daf",  # paper/clac.json
+        "d362c3e9bfeac853cd3784dd662f086ec329d8a115ba1bbd016c26e579e08bf5",  # paper/mirl.json
+        "76069d3811ce676c39933e5450cef91f0792e7626925c92b39da314e2df68c01",  # paper/sac.json
+    }
+)
 DEFAULT_BY = "extreme.iqm"  # what a board ranks by unless told otherwise
 DEFAULT_SAMPLE = 2  # draws per (domain, mode, split) that `verify` re-runs without --full
 SHOW_SAMPLE = 1  # ... and that `show` re-runs before it ranks an entry
@@ -140,6 +150,14 @@ class Entry(BaseModel):
     # and for a run before they did, the submitting machine's): re-runs on that kind must give its returns to
     # the bit ("": not recorded, or several kinds)
     cpu: str = Field(default="", pattern=CPU_KIND.pattern)
+    # the run that trained the policies, where it is not ``run_hash`` (a re-evaluation, bench.reevaluate): the
+    # claims pair seed k across agents only within one training run (:attr:`trained_in`)
+    training_run: str = Field(default="", pattern=r"^[0-9a-f]{0,40}$")
+
+    @property
+    def trained_in(self) -> str:
+        """The run hash of the run that trained the entry's policies."""
+        return self.training_run or self.run_hash
 
     @model_validator(mode="before")
     @classmethod
@@ -514,6 +532,7 @@ def submit(
         unverified_reason=why_not,
         sweeps=_sweep_returns(data.get("sweep_episodes", []), agent),
         cpu=cpu,
+        training_run=_training_run(run_dir, info["run_hash"]),
     )
     problems = entry_problems(entry, shown_on, official_resolved(shown_on) if shown_on != suite else official)
     if problems:
@@ -534,10 +553,24 @@ SOURCE_ENTRY = "source-entry.json"
 def _training_of(run_dir: Path, curves: list[dict[str, Any]], resolved: dict[str, Any], agent: str) -> dict:
     """What the claims need of the agent's training: from the run's curves, or for a re-evaluation (no training,
     :mod:`bench.reevaluate`) the training summary of the entry whose policies it evaluated."""
-    source = Path(run_dir) / SOURCE_ENTRY
-    if not curves and source.is_file() and not source.is_symlink():
-        return json.loads(source.read_text())["training"]
+    source = _source_entry(run_dir)
+    if not curves and source is not None:
+        return source["training"]
     return claims.training_summary(curves, resolved, agent)
+
+
+def _source_entry(run_dir: Path) -> dict[str, Any] | None:
+    """A re-evaluation's :data:`SOURCE_ENTRY` (the entry whose policies it evaluated), or ``None``."""
+    source = Path(run_dir) / SOURCE_ENTRY
+    return json.loads(source.read_text()) if source.is_file() and not source.is_symlink() else None
+
+
+def _training_run(run_dir: Path, run_hash: str) -> str:
+    """The run that trained the policies of a run directory: a re-evaluation's source's, else ``""`` (its own)."""
+    source = _source_entry(run_dir)
+    if source is None:
+        return ""
+    return str(source.get("training_run") or source["run_hash"])
 
 
 def _episode_returns(rows: list[dict[str, Any]], agent: str) -> dict[str, dict[str, dict[str, list[float]]]]:
@@ -719,7 +752,8 @@ def read_board(root: Path, suite: str) -> tuple[dict[str, Entry], dict[str, str]
             problems[path.stem] = f"too large ({size} bytes; an entry is at most {MAX_ENTRY_BYTES})"
             continue
         try:
-            entry = Entry.model_validate_json(path.read_text())
+            raw = path.read_bytes()
+            entry = Entry.model_validate_json(raw)
         except ValidationError as err:
             first = err.errors()[0]
             problems[path.stem] = f"schema: {'.'.join(map(str, first['loc']))}: {first['msg']}"
@@ -729,6 +763,13 @@ def read_board(root: Path, suite: str) -> tuple[dict[str, Entry], dict[str, str]
             continue
         if entry.name != path.stem:
             problems[path.stem] = f"the file is named {path.name} but the entry calls itself {entry.name!r}"
+            continue
+        if entry.schema_version == 1 and hashlib.sha256(raw).hexdigest() not in LEGACY_ENTRIES:
+            problems[path.stem] = (
+                "a schema-1 entry (no episodes, no policies: nothing to re-run) is taken only as one of the shipped "
+                "ones made before entries carried them (leaderboard.LEGACY_ENTRIES); submit the run again with "
+                "`bench submit` for an entry verify can re-run"
+            )
             continue
         entries[path.stem] = entry
     return entries, problems
@@ -805,6 +846,17 @@ def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) ->
                 if deterministic and set(seeds) != set(deterministic.get(domain, {}).get(split, {})):
                     found.append(f"stochastic {domain}/{split}: other seeds than its deterministic evaluation")
         found += _data_problems(stochastic, entry.cells("stochastic"), "stochastic ")
+    bad_training = [
+        f"{domain}/{quantity}/seed {seed} = {value}"
+        for domain, by_quantity in entry.training.items()
+        for quantity, by_seed in by_quantity.items()
+        for seed, value in by_seed.items()
+        if not _finite(value)
+    ]
+    if bad_training:
+        found.append(f"its training summary holds non-finite numbers ({', '.join(bad_training[:3])})")
+    if (entry.agent.source == "builtin") != ((source := _source(entry.agent.name)) == "builtin"):
+        found.append(f"its agent {entry.agent.name!r} is {source!r}, not {entry.agent.source!r} as the entry says")
     if not results:
         found.append("it has no results")
     if entry.schema_version >= 2:
@@ -880,6 +932,12 @@ def _schema2_problems(entry: Entry) -> list[str]:
             grouped = sorted(s for group in archive.groups.get(domain, []) for s in group)
             if grouped != seeds:
                 found.append(f"{domain}: policies grouped for seeds {grouped}, results for {seeds}")
+    elif _source(entry.agent.name) == "builtin":
+        found.append(
+            f"it is an entry of the built-in agent {entry.agent.name!r} without its policies "
+            f"({entry.unverified_reason or 'no reason given'}); capbench exports every built-in agent's policies, "
+            "so its entry always carries them: submit a run directory that holds its policies/"
+        )
     elif not entry.unverified_reason:
         found.append("a schema-2 entry without policies must say why (unverified_reason)")
     return found
@@ -1516,7 +1574,8 @@ def board(
 
 def md(text: object) -> str:
     """User text in a Markdown table cell: HTML escaped, ``|`` and backticks escaped, one line."""
-    escaped = html.escape(str(text), quote=False).replace("|", "\\|").replace("`", "\\`")
+    escaped = html.escape(str(text), quote=False).replace("\\", "\\\\").replace("|", "\\|").replace("`", "\\`")
+    escaped = escaped.replace("[", "\\[").replace("]", "\\]").replace("!", "\\!")  # no links or images
     return " ".join(escaped.split())
 
 
@@ -1743,6 +1802,62 @@ def _claims_choice(items: list[tuple[str, Entry]], domain: str) -> tuple[str, En
     return having[0] if having else None
 
 
+def _one_run_choice(
+    by_agent: dict[str, list[tuple[str, Entry]]], domain: str
+) -> tuple[dict[str, tuple[str, Entry]], list[str]]:
+    """The entries the claims compare on ``domain``: CLAC's (:func:`_claims_choice`), and of each other agent the
+    choice among its entries from the run that trained CLAC's (seed k of every agent shares its initial weights
+    and random streams only within one run: the comparison is paired by seed); with a note per agent that has
+    entries on the domain but none from that run."""
+    reference = _claims_choice(by_agent.get(claims.REFERENCE, []), domain)
+    if reference is None:
+        return {a: c for a, items in by_agent.items() if (c := _claims_choice(items, domain)) is not None}, []
+    run = reference[1].trained_in
+    chosen, notes = {claims.REFERENCE: reference}, []
+    for agent, items in sorted(by_agent.items()):
+        if agent == claims.REFERENCE:
+            continue
+        if (c := _claims_choice([(n, e) for n, e in items if e.trained_in == run], domain)) is not None:
+            chosen[agent] = c
+        elif _claims_choice(items, domain) is not None:
+            notes.append(
+                f"{agent} not compared on {domain}: none of its entries is from run {run}, which trained "
+                f"{reference[0]} (the claims pair seed k across agents, so within one training run)"
+            )
+    return chosen, notes
+
+
+def same_policies(a: Entry, b: Entry, domain: str) -> bool:
+    """Whether two entries' policies on ``domain`` are one: the same archive, or every episode of the domain
+    (each mode, split, seed and draw) the same return within :data:`RETURN_TOLERANCE`."""
+    if a.policies is not None and b.policies is not None and a.policies.sha256 == b.policies.sha256:
+        return True
+    pairs = [
+        (x, y)
+        for mode in MODES
+        for split, by_seed in a.episodes.get(mode, {}).get(domain, {}).items()
+        for seed, x in by_seed.items()
+        if (y := b.episodes.get(mode, {}).get(domain, {}).get(split, {}).get(seed)) is not None
+    ]
+    return bool(pairs) and all(
+        len(x) == len(y) and all(abs(u - v) <= RETURN_TOLERANCE * max(1.0, abs(v)) for u, v in zip(x, y, strict=True))
+        for x, y in pairs
+    )
+
+
+def identical_across_agents(by_agent: dict[str, list[tuple[str, Entry]]], domain: str) -> str:
+    """``""``, or which entries of different agents carry the same policies on ``domain`` (:func:`same_policies`:
+    one agent's results relabelled as another's)."""
+    having = [(a, n, e) for a, items in sorted(by_agent.items()) for n, e in items if domain in ranked(e)[1]]
+    found = [
+        f"{n1} ({a1}) and {n2} ({a2}) carry the same policies"
+        for i, (a1, n1, e1) in enumerate(having)
+        for a2, n2, e2 in having[i + 1 :]
+        if a1 != a2 and same_policies(e1, e2, domain)
+    ]
+    return "; ".join(found)
+
+
 def entry_claims(by_agent: dict[str, Entry], domains: list[str], draws: bool = True) -> list[dict[str, Any]]:
     """The paper's claims (:func:`bench.claims.from_entries`) from one entry per agent, in every evaluation
     mode the entries have, on ``domains``: what a board page and ``bench compare`` of a board show
@@ -1815,8 +1930,15 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
         per_domain: dict[str, dict[str, tuple[str, Entry]]] = {}
         used: dict[str, list[str]] = {a: [] for a in by_agent}
         lacking: dict[str, str] = {}  # a domain with entries but no claims: what it lacks
+        withheld: list[str] = []
         for domain in domains_of({n: e for items in by_agent.values() for n, e in items}):
-            chosen = {a: c for a, items in by_agent.items() if (c := _claims_choice(items, domain)) is not None}
+            if copies := identical_across_agents(by_agent, domain):
+                withheld.append(
+                    f"no claims on {domain}: {copies} (an agent's label is its submitter's word; remove the copy)"
+                )
+                continue
+            chosen, apart = _one_run_choice(by_agent, domain)
+            withheld += apart
             if claims.REFERENCE not in chosen or not set(claims.OTHERS) & set(chosen):
                 missing = claims.REFERENCE if claims.REFERENCE not in chosen else " or ".join(claims.OTHERS)
                 lacking[domain] = f"no {missing} entry on {domain} yet, so no claims there"
@@ -1825,7 +1947,7 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
                 if n not in used[a]:
                     used[a].append(n)
             per_domain[domain] = chosen
-        if not per_domain:
+        if not per_domain and not withheld:
             continue
         label = ", ".join(f"{' + '.join(names)} ({a})" for a, names in sorted(used.items()) if names)
         kind = f"{trainer}, {precision}" + (f", {protocol_label(version)}" if len(versions) > 1 else "")
@@ -1842,6 +1964,7 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
                     f"{', '.join(chosen_over)} also {a}, not used (the claims take, per domain, the entry with the "
                     "most seeds, then the newest)"
                 )
+        notes += withheld
         out.append(PaperGroup(label + "".join(f"; {n}" for n in notes), per_domain, kind, version))
     return out
 

@@ -137,6 +137,7 @@ def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = No
     (run_dir / "reeval").mkdir(parents=True, exist_ok=True)
     safefs.check_tree(run_dir, "run directory")
     source = {"entry": entry.name, "suite_hash": entry.suite_hash, "run_hash": entry.run_hash}
+    source["training_run"] = entry.trained_in
     source |= {"training": entry.training, "versions": entry.versions, "cpu": entry.cpu}
     safefs.write_text(run_dir / leaderboard.SOURCE_ENTRY, json.dumps(source, indent=2, sort_keys=True) + "\n")
     tasks = tasks_of(plan, groups)

@@ -62,6 +62,30 @@ CREATE INDEX IF NOT EXISTS curves_job ON curves (job_id);
 """
 
 
+DAMAGED = "the store was edited or damaged: run the suite again into a fresh --out"
+_PLAN_KEYS = {"eval_episodes": int, "splits": list, "steps": int, "seeds": int}
+
+
+def malformed(resolved: Any) -> str:
+    """``""`` for a resolved suite with what every reader of a run takes from it, else what it lacks."""
+    if not isinstance(resolved, dict):
+        return "is not a mapping"
+    for key, kind in (("domains", dict), ("agents", dict), ("scale", (int, float))):
+        if not isinstance(resolved.get(key), kind):
+            return f"has no {key!r}" if key not in resolved else f"has a {key!r} of the wrong type"
+    if not resolved["domains"]:
+        return "has no domains"
+    for domain, plan in resolved["domains"].items():
+        if not isinstance(plan, dict):
+            return f"has a malformed plan for {domain!r}"
+        for key, kind in _PLAN_KEYS.items():
+            if not isinstance(plan.get(key), kind):
+                return (
+                    f"has no {key!r} for {domain!r}" if key not in plan else f"has a malformed {key!r} for {domain!r}"
+                )
+    return ""
+
+
 class StoreError(ValueError):
     """The results store cannot be read or written; the message names the file and what to do."""
 
@@ -147,7 +171,12 @@ class Store:
             return None
         keys = ("run_hash", "suite", "description", "scale", "resolved", "versions")
         info = dict(zip(keys, row, strict=True))
-        info["resolved"], info["versions"] = json.loads(info["resolved"]), json.loads(info["versions"])
+        try:
+            info["resolved"], info["versions"] = json.loads(info["resolved"]), json.loads(info["versions"])
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{self.path}: the run's protocol is not JSON ({err}); {DAMAGED}") from None
+        if why := malformed(info["resolved"]):
+            raise ValueError(f"{self.path}: the run's protocol (runs.resolved) {why}; {DAMAGED}")
         return info
 
     @_guarded

@@ -68,6 +68,9 @@ class DomainPlanModel(BaseModel):
         return value
 
 
+MAX_SPLIT_RANGES = 64  # a suite's own [split_ranges] tables; each is checked against every domain using it
+
+
 class SuiteModel(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
 
@@ -110,6 +113,8 @@ class SuiteModel(BaseModel):
     @field_validator("split_ranges")
     @classmethod
     def _split_names(cls, value: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+        if len(value) > MAX_SPLIT_RANGES:
+            raise ValueError(f"{len(value)} split ranges; a suite defines at most {MAX_SPLIT_RANGES}")
         for name in value:
             if name in domains.SPLIT_NAMES:
                 raise ValueError(f"{name!r} is a built-in split; give yours another name")
@@ -292,6 +297,14 @@ def load_suite(name_or_path: str) -> SuiteModel:
             raise ValueError(
                 f"{source}: {domain_id}: steps ({plan.steps}) must be a multiple of blocks ({plan.blocks})"
             )
+    used = {split for plan in suite.domains.values() for split in (*plan.splits, plan.train)}
+    if unused := [name for name in suite.split_ranges if name not in used]:
+        line = _line_of(text, ("split_ranges", unused[0]))
+        raise ValueError(
+            f"{source}{f' (line {line})' if line else ''}: [split_ranges] defines {', '.join(map(repr, unused))}, "
+            "which no domain evaluates or trains on (its parameters cannot be checked against a domain's); add it "
+            "to a domain's splits or remove it"
+        )
     return suite
 
 
@@ -561,6 +574,10 @@ def check_plan(plan: Plan) -> None:
                 ) from None
             finally:
                 env.close()
+            from algos.bridge import out_of_range
+
+            if bad := out_of_range(model):
+                raise ValueError(f"agent {job.agent!r} on {job.domain}: {'; '.join(bad)}; fix the suite's agent table")
             if plan.trainer(job.agent) == "population":  # once every job failed in the workers, "rerun to retry"
                 from algos.population import UnsupportedModel, check_supported
 

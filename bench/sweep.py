@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from bench import scoring
+from bench import safefs, scoring
 from bench.reference import DRAWS, floor_level, floor_text
 from domains.parameters import check_factor
 from domains.splits import stream_seed
@@ -341,6 +341,7 @@ def sweep(
         points(axes, grid)  # two axes, or the error now
     from bench import carry
 
+    safefs.check_tree(Path(run_dir), "run directory")  # a linked results.sqlite: a store outside the run
     carry.adopt(run_dir)  # a sweep adds to the store: a carried copy is checked first, then becomes a run directory
     store = open_store(run_dir)
     try:

@@ -8,7 +8,10 @@ does (up to float rounding), and an archive is data that refuses to load when da
 
 from __future__ import annotations
 
+import json
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -131,3 +134,46 @@ def test_policy_shapes_are_checked(env):
         Policy(odd, (*good.biases[:-1], good.biases[-1][:1]), "relu", "squashed_gaussian", good.low, good.high)
     with pytest.raises(PolicyError, match="unknown activation"):
         Policy(good.weights, good.biases, "sigmoid", "squashed_gaussian", good.low, good.high)
+
+
+def _bomb(path, floats=2**28):
+    """A 2 GB float32 array of zeros, deflated into about a megabyte, beside a valid meta: a zip bomb."""
+    import io
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as archive:
+        with archive.open("meta.npy", "w") as f:
+            np.lib.format.write_array(f, np.array(json.dumps({"domains": [], "forms": {}})))
+        with archive.open("d0-s0-w0.npy", "w", force_zip64=True) as f:
+            header = io.BytesIO()
+            np.lib.format.write_array_header_1_0(header, {"descr": "<f4", "fortran_order": False, "shape": (floats,)})
+            f.write(header.getvalue())
+            chunk = bytes(2**24)
+            for _ in range(floats * 4 // len(chunk)):
+                f.write(chunk)
+
+
+def test_a_zip_bomb_is_refused_from_its_headers_with_bounded_memory(tmp_path):
+    """A 2 GB array deflated into a small policies.npz once made verify use 2.5 GB before refusing it. Each
+    member's .npy header is read before any array: the archive is refused, and the peak memory of the process
+    that reads it grows by far less than the array."""
+    bomb = tmp_path / "policies.npz"
+    _bomb(bomb)
+    assert bomb.stat().st_size < 16 * 1024 * 1024
+    script = (
+        "import resource, sys\n"
+        "from bench import policies\n"
+        "from algos.policy import PolicyError\n"
+        "data = open(sys.argv[1], 'rb').read()\n"
+        "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+        "try:\n"
+        "    policies.unarchive(data)\n"
+        "except PolicyError as err:\n"
+        "    print('refused:', err)\n"
+        "print('grew_kb', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script, str(bomb)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "refused:" in done.stdout and "expands like a zip bomb" in done.stdout
+    grew_kb = int(done.stdout.split("grew_kb")[1])
+    assert grew_kb < 64 * 1024, done.stdout  # under 64 MB, against the 2 GB array

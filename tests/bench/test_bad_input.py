@@ -137,6 +137,24 @@ SMALL = 'name = "x"\n[agents.sac]\n[domains.nchain]\nsteps = 10\n'
         (SMALL.replace("[agents.sac]", "[agents.sac]\ntrain_freq = 2"), ["train_freq", "use --trainer sb3"]),
         (SMALL.replace("[agents.sac]", "[agents.sac]\nuse_sde = true"), ["use_sde", "which gSDE does not draw"]),
         (SMALL.replace("[agents.sac]", "[agents.sac]\ngradient_steps = 0"), ["gradient_steps 0", "--trainer sb3"]),
+        # limits once met only in the workers, after the run directory existed (and a ZeroDivisionError in --dry-run)
+        (SMALL.replace("[agents.sac]", "[agents.sac]\nbatch_size = 0"), ["batch_size = 0 (must be at least 1)"]),
+        (SMALL.replace("[agents.sac]", "[agents.sac]\nbuffer_size = 0"), ["buffer_size = 0 (must be at least 1)"]),
+        (
+            SMALL.replace("[agents.sac]", "[agents.sac]\ntarget_update_interval = 0"),
+            ["target_update_interval = 0 (must be at least 1)"],
+        ),
+        (SMALL.replace("[agents.sac]", "[agents.sac]\ntau = -1.0"), ["tau = -1.0 (must be in (0, 1])"]),
+        (
+            'name = "x"\n[agents.sac]\n[split_ranges.unused]\nmystery = [0.5, 1.5]\n[domains.nchain]\nsteps = 10\n',
+            ["[split_ranges] defines 'unused', which no domain evaluates or trains on"],
+        ),
+        (
+            'name = "x"\n[agents.sac]\n'
+            + "".join(f"[split_ranges.r{i}]\nforce = 1.1\n" for i in range(20_000))
+            + "[domains.nchain]\nsteps = 10\n",
+            ["20000 split ranges; a suite defines at most 64"],  # once validation hung past 120 s
+        ),
     ],
 )
 def test_the_whole_plan_is_checked_before_the_first_job(tmp_path, text, says):
@@ -187,10 +205,41 @@ def test_bad_options(tmp_path, args, says):
         (["report", "runs/[/]"], "runs/[/]"),
         (["domains", "[red]ant"], "[red]ant"),
         (["leaderboard", "show", "[/]"], "the board (suite) name '[/]' is not a plain name"),
+        (["leaderboard", "show", "x:b:y"], "the board (suite) name 'x:b:y' is not a plain name"),  # no emoji
     ],
 )
 def test_user_text_is_printed_as_text_never_as_markup(args, literal):
     refused(*args, says=[literal])
+
+
+def test_an_error_message_is_plain_text_without_emoji(tmp_path):
+    """``gravity=a:b:c`` was echoed as ``gravity=a🅱c``: rich read ``:b:`` as an emoji code."""
+    path = tmp_path / "suite.toml"
+    path.write_text(
+        'name = "x"\n[agents.sac]\n[split_ranges.wide]\ngravity = "a:b:c"\n'
+        '[domains."pybullet/double_pendulum"]\nsteps = 10\nsplits = ["train", "wide"]\n'
+    )
+    refused("run", "--suite", str(path), "--dry-run", "--out", str(tmp_path / "r"), says=["got 'a:b:c'"])
+
+
+@pytest.mark.parametrize("command", [["run", "--suite", "smoke", "--dry-run"], ["sweep", "x", "--param", "force=1"]])
+@pytest.mark.parametrize("workers", ["0", "-3"])
+def test_workers_below_one_are_refused_everywhere(tmp_path, command, workers):
+    result = cli(*command, "--workers", workers, "--out", str(tmp_path / "r"))
+    text = " ".join(result.stderr.split())
+    assert result.returncode == 2 and "--workers" in text and "Traceback" not in text, text
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_store_whose_protocol_is_empty_is_a_message_not_a_traceback(tmp_path):
+    small = ["--suite", "smoke", "--domains", "nchain", "--agents", "sac", "--seeds", "1"]
+    first = bench("run", *small, "--out", str(tmp_path))
+    assert first.returncode == 0, first.stderr
+    (run_dir,) = tmp_path.iterdir()
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        db.execute("UPDATE runs SET resolved = '{}'")
+    for args in (["report", str(run_dir)], ["sweep", str(run_dir), "--param", "force=1.1"]):
+        refused(*args, says=["the run's protocol (runs.resolved) has no 'domains'", "edited or damaged"])
 
 
 def test_domains_make_refuses_a_seed_that_is_not_a_non_negative_integer():

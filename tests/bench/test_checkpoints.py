@@ -130,6 +130,7 @@ IMPOSSIBLE = {
         "buffer position 1000000000",
     ),
     "negative training seconds": (_edit_progress(lambda p: p.update(train_s=-5.0)), "training seconds -5.0"),
+    "no curves": (_edit_progress(lambda p: p.pop("curves")), "no training curve (curves)"),
     "a NaN in the curve": (
         _edit_progress(lambda p: p["curves"][0].append([5, float("nan"), 3])),
         "training-curve point",

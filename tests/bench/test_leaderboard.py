@@ -780,27 +780,64 @@ def test_edited_policies_fail_verify(boards):
     assert result.returncode == 1 and "re-run episodes do not give the stored returns" in result.stderr
 
 
-def test_an_entry_without_policies_is_unverified_and_takes_no_part_in_the_claims(boards, monkeypatch):
-    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
-    path = boards / "smoke" / "clac.json"
+def _without_policies(boards, name, reason):
+    path = boards / "smoke" / f"{name}.json"
     entry = json.loads(path.read_text())
-    for key in ("protocol", "episodes", "policies", "unverified_reason"):
-        entry.pop(key)
-    entry["schema_version"] = 1  # as the entries made before policies were kept, in their layout:
-    entry["per_seed"], entry["scores"] = entry["per_seed"]["deterministic"], entry["scores"]["deterministic"]
+    entry.pop("policies")
+    entry["unverified_reason"] = reason
     path.write_text(json.dumps(entry))
-    (boards / "smoke" / "clac.policies.npz").unlink()
+    (boards / "smoke" / f"{name}.policies.npz").unlink()
+    return path
+
+
+def test_a_plug_in_entry_without_policies_is_unverified_and_takes_no_part_in_the_claims(boards, monkeypatch):
+    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    _without_policies(boards, "td3-example", "the agent overrides predict")
     result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
     assert result.returncode == 0, result.stderr
     text = " ".join(result.stderr.split())
-    assert "clac: unverified: per-seed numbers taken on trust (no policies to re-run: a schema-1 entry)" in text
+    assert "td3-example: unverified: per-seed numbers taken on trust (no policies to re-run: the agent" in text
     assert "3 entries verified (2 re-run" in text and "1 unverified)" in text
     assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
     readme = (boards / "smoke" / "README.md").read_text()
-    clac_row = next(line for line in readme.splitlines() if line.startswith("| ") and "| clac |" in line)
-    assert "| on trust |" in clac_row
+    row = next(line for line in readme.splitlines() if line.startswith("| ") and "| td3-example |" in line)
+    assert "| on trust |" in row
     assert "## Unverified entries" in readme
-    assert "## The paper's claims" not in readme  # the claims need a CLAC entry that carries policies
+
+
+def test_a_built_in_agents_entry_always_carries_its_policies(boards, run_dir, tmp_path):
+    """A built-in agent's entry without policies ("the agent overrides predict", never true of one) and every
+    return +3,000 once ranked first on trust. Verify refuses it, as it does a schema-1 entry that is not one of
+    the shipped ones (anyone can write one; no one can re-run it), and submit refuses a run without them."""
+    path = _without_policies(boards, "clac", "the agent overrides predict")
+    forge(path, lambda split, r: r + 3000.0)
+    result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    text = " ".join(result.stderr.split())
+    assert result.returncode == 1 and "entry 'clac' does not hold" in text
+    assert "the built-in agent 'clac' without its policies (the agent overrides predict)" in text
+    assert "Traceback" not in text
+    entry = json.loads(path.read_text())
+    for key in ("protocol", "episodes", "unverified_reason"):
+        entry.pop(key)
+    entry["schema_version"] = 1  # in the layout of the entries made before policies were kept
+    entry["per_seed"], entry["scores"] = entry["per_seed"]["deterministic"], entry["scores"]["deterministic"]
+    path.write_text(json.dumps(entry))
+    result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    text = " ".join(result.stderr.split())
+    assert result.returncode == 1 and "entry 'clac' does not hold" in text
+    assert "a schema-1 entry (no episodes, no policies: nothing to re-run) is taken only as one of the shipped" in text
+    entry = json.loads((boards / "smoke" / "sac.json").read_text())  # a built-in posing as a plug-in
+    entry["agent"]["source"] = "entry-point"
+    (boards / "smoke" / "sac.json").write_text(json.dumps(entry))
+    relabelled = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    assert relabelled.returncode == 1 and "its agent 'sac' is 'builtin', not 'entry-point'" in relabelled.stderr
+    copy = shutil.copytree(run_dir, tmp_path / run_dir.name)
+    for f in (copy / "policies").glob("*sac-*.npz"):
+        f.unlink()
+    root = tmp_path / "fresh"
+    done = cli("submit", str(copy), "--name", "sac", "--agent", "sac", "--boards", str(root), "--machine", "m")
+    assert done.returncode != 0 and "without its policies" in " ".join(done.stderr.split())
+    assert not (root / "smoke" / "sac.json").exists()
 
 
 def test_a_built_in_agent_must_run_with_the_official_suites_settings(boards, tmp_path):
@@ -1067,3 +1104,75 @@ def test_a_run_goes_on_another_shipped_suites_board_that_runs_its_domains_alike(
         moved.returncode == 1
         and "it is an entry of suite 'smoke', not 'smoke-other' (nchain runs another" in moved.stderr
     )
+
+
+def test_a_real_entry_relabelled_as_another_agent_cannot_enter_the_claims(boards, monkeypatch):
+    """SAC's entry and policies copied as CLAC's (agent clac, CLAC's config, a newer date): it verifies (its
+    policies give its numbers; the label is the submitter's word), but the claims refuse entries of different
+    agents that carry the same policies, instead of choosing the copy and turning claim 3 "supported"."""
+    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    folder = boards / "smoke"
+    entry = json.loads((folder / "sac.json").read_text())
+    clac = json.loads((folder / "clac.json").read_text())
+    entry["name"], entry["agent"] = "clac-b", clac["agent"]
+    entry["submitted"] = "2027-01-01T00:00:00+00:00"
+    entry["policies"]["file"] = "clac-b.policies.npz"
+    (folder / "clac-b.json").write_text(json.dumps(entry))
+    shutil.copy(folder / "sac.policies.npz", folder / "clac-b.policies.npz")
+    checked = leaderboard.verify(boards, "smoke", 1, 0)
+    assert "clac-b" in checked.entries  # verify proves the numbers come from the policies, not whose they are
+    (group,) = leaderboard.paper_groups("smoke", checked.entries)
+    assert "clac-b (clac) and sac (sac) carry the same policies" in group.label
+    assert "pybullet/double_pendulum" not in group.by_domain and "nchain" not in group.by_domain
+    claims_found = leaderboard.board_claims("smoke", checked.entries)
+    assert all(not found for _, found in claims_found)
+    (folder / "clac-b.json").unlink()
+    (group,) = leaderboard.paper_groups("smoke", leaderboard.verify(boards, "smoke", 1, 0).entries)
+    assert group.by_domain["pybullet/double_pendulum"]["sac"].name == "sac"  # without the copy: compared again
+
+
+def test_the_claims_pair_agents_only_within_one_training_run(boards, monkeypatch):
+    """Seed k of every agent shares its initial weights and random streams within one run: an entry of another
+    run is not compared with CLAC's, and the board says so."""
+    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    path = boards / "smoke" / "sac.json"
+    entry = json.loads(path.read_text())
+    own = entry["run_hash"]
+    entry["run_hash"] = "0123456789"
+    path.write_text(json.dumps(entry))
+    entries = leaderboard.verify(boards, "smoke", 1, 0).entries
+    groups = leaderboard.paper_groups("smoke", entries)
+    assert not groups or all("sac" not in g.by_domain.get("pybullet/double_pendulum", {}) for g in groups)
+    path.write_text(json.dumps({**entry, "run_hash": own}))
+    (group,) = leaderboard.paper_groups("smoke", leaderboard.verify(boards, "smoke", 1, 0).entries)
+    assert "sac" in group.by_domain["pybullet/double_pendulum"]
+    entry["training_run"] = own  # a re-evaluation names the run that trained its policies
+    path.write_text(json.dumps(entry))
+    (group,) = leaderboard.paper_groups("smoke", leaderboard.verify(boards, "smoke", 1, 0).entries)
+    assert "sac" in group.by_domain["pybullet/double_pendulum"]
+
+
+def test_non_finite_training_numbers_fail_verify(boards):
+    path = boards / "smoke" / "clac.json"
+    entry = json.loads(path.read_text())
+    domain = next(iter(entry["training"]))
+    quantity = next(iter(entry["training"][domain]))
+    seed = next(iter(entry["training"][domain][quantity]))
+    text = json.dumps(entry).replace(
+        json.dumps({seed: entry["training"][domain][quantity][seed]})[1:-1], f'"{seed}": NaN', 1
+    )
+    path.write_text(text)
+    result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
+    said = " ".join(result.stderr.split())
+    assert result.returncode == 1 and "its training summary holds non-finite numbers" in said, said
+
+
+def test_markdown_links_and_images_in_entry_fields_render_as_text(boards):
+    path = boards / "smoke" / "td3-example.json"
+    entry = json.loads(path.read_text())
+    entry["machine"] = "[click me](https://example.org) ![pixel](https://example.org/p.png)"
+    path.write_text(json.dumps(entry))
+    assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
+    readme = (boards / "smoke" / "README.md").read_text()
+    assert "\\[click me\\](https://example.org) \\!\\[pixel\\]" in readme
+    assert "[click me](" not in readme.replace("\\[click me\\](", "") and "![pixel]" not in readme

@@ -113,3 +113,41 @@ def test_a_write_replaces_a_planted_link_instead_of_following_it(tmp_path, preci
     assert not link.is_symlink() and link.read_text() == "new"
     assert precious.read_text() == "export PATH=precious\n"
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temporary file left
+
+
+def _snapshot(folder):
+    return {p: (p.read_bytes() if p.is_file() else None) for p in sorted(folder.rglob("*"))}
+
+
+@pytest.mark.parametrize("name", ["traces", "results.sqlite", "figures", "report.md"])
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["trace", "{run}", "--worst", "1"],
+        ["sweep", "{run}", "--param", "force=0.9,1.1", "--episodes", "1"],
+        ["report", "{run}"],
+        ["run", *RUN, "--out", "{parent}"],
+        ["carry", "{run}", "{parent}/carried"],
+    ],
+)
+def test_every_writing_command_refuses_a_link_at_what_it_writes_and_nothing_outside_changes(
+    run_copy, tmp_path, command, name
+):
+    """`bench trace --worst` once wrote its recording through a linked traces/, and `bench sweep` stored its
+    episodes into a database outside the run through a linked results.sqlite. A link planted at each file and
+    folder the commands write: every command refuses before it writes, and what the link points at is as before."""
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    real = run_copy / name
+    moved = outside / name
+    if real.exists():
+        shutil.move(str(real), str(moved))  # the link points at the real thing, moved out of the run
+    elif name in ("traces", "figures"):
+        moved.mkdir()
+    else:
+        moved.write_text("the user's file\n")
+    real.symlink_to(moved)
+    before = _snapshot(outside)
+    args = [a.format(run=run_copy, parent=run_copy.parent) for a in command]
+    refused(cli(*args), "holds a symbolic link", name)
+    assert _snapshot(outside) == before
