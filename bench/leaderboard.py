@@ -1952,6 +1952,9 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
         label = ", ".join(f"{' + '.join(names)} ({a})" for a, names in sorted(used.items()) if names)
         kind = f"{trainer}, {precision}" + (f", {protocol_label(version)}" if len(versions) > 1 else "")
         label += f"; {kind}"
+        runs = sorted({e.trained_in for chosen in per_domain.values() for _, e in chosen.values()})
+        if runs:  # the claims pair seed k of every agent within one training run (_one_run_choice)
+            label += f"; paired by seed within {'run' if len(runs) == 1 else 'runs'} {', '.join(runs)}"
         notes = []
         for a, items in sorted(by_agent.items()):
             unused = [(n, e) for n, e in items if n not in used[a]]

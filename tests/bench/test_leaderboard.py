@@ -310,7 +310,10 @@ def test_the_committed_boards_verify():
     assert readme.count("Not run: no entry has results") == 2  # the N-chain and Ant
     assert "## Unverified entries" in readme and readme.count("| on trust |") == 3
     # the claims come from the verified fp32 entries only (docs/results.md keeps the bf16 record)
-    assert "(entries clac-fp32 (clac), mirl-fp32 (mirl), sac-fp32 (sac); population, fp32)" in readme
+    assert (
+        "(entries clac-fp32 (clac), mirl-fp32 (mirl), sac-fp32 (sac); population, fp32; paired by seed within run "
+        "0f1ed1d88c)" in readme
+    )
     assert "| clac-fp32 | force | 0.5 to 1.5 | 0.56 [0.524, 0.617] |" in readme  # CLAC's breaking point
     # at half the force CLAC keeps 0.22 of its return, SAC 0.71 and MIRL 0.82: their differences with CLAC's, paired
     # by seed and start, exclude 0 (docs/results.md)
@@ -572,7 +575,11 @@ def test_the_claims_of_a_board_of_per_engine_entries_take_each_domain_from_the_e
         (3, "pybullet/double_pendulum", "training"),
     }
     assert json.dumps(found, sort_keys=True) == json.dumps(expected, sort_keys=True)
-    assert label == "clac-nchain + clac-pybullet (clac), sac-nchain + sac-pybullet (sac); population, fp32"
+    run = whole["clac"].run_hash
+    assert label == (
+        "clac-nchain + clac-pybullet (clac), sac-nchain + sac-pybullet (sac); population, fp32; paired by seed "
+        f"within run {run}"
+    )
 
 
 # --- entries are checked against their own policies (issue 18, class 2) ----------------------------
@@ -1176,3 +1183,27 @@ def test_markdown_links_and_images_in_entry_fields_render_as_text(boards):
     readme = (boards / "smoke" / "README.md").read_text()
     assert "\\[click me\\](https://example.org) \\!\\[pixel\\]" in readme
     assert "[click me](" not in readme.replace("\\[click me\\](", "") and "![pixel]" not in readme
+
+
+@pytest.mark.parametrize("name", ["README.md", "index.html", "sac.json", "sac.policies.npz", "."])
+def test_submit_and_show_never_write_through_a_link_in_a_board(boards, run_dir, tmp_path, name):
+    """A link planted at each file the board commands write (and at the board folder itself): the command
+    replaces the link or refuses, and the file it pointed at is as before."""
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    folder = boards / "smoke"
+    if name == ".":
+        shutil.move(str(folder), str(outside / "smoke"))
+        folder.symlink_to(outside / "smoke")
+    else:
+        (outside / name).write_text("the user's file\n")
+        (folder / name).unlink(missing_ok=True)
+        (folder / name).symlink_to(outside / name)
+    before = {p: p.read_bytes() for p in outside.rglob("*") if p.is_file()}
+    for args in (
+        ["submit", str(run_dir), "--name", "sac", "--agent", "sac", "--boards", str(boards), "--replace"],
+        ["leaderboard", "show", "smoke", "--boards", str(boards)],
+    ):
+        result = cli(*args)
+        assert "Traceback" not in result.stderr and result.returncode in (0, 1, 2), result.stderr
+    assert {p: p.read_bytes() for p in outside.rglob("*") if p.is_file()} == before
