@@ -532,7 +532,7 @@ def submit(
         unverified_reason=why_not,
         sweeps=_sweep_returns(data.get("sweep_episodes", []), agent),
         cpu=cpu,
-        training_run=_training_run(run_dir, info["run_hash"]),
+        training_run=_training_run(run_dir),
     )
     problems = entry_problems(entry, shown_on, official_resolved(shown_on) if shown_on != suite else official)
     if problems:
@@ -565,7 +565,7 @@ def _source_entry(run_dir: Path) -> dict[str, Any] | None:
     return json.loads(source.read_text()) if source.is_file() and not source.is_symlink() else None
 
 
-def _training_run(run_dir: Path, run_hash: str) -> str:
+def _training_run(run_dir: Path) -> str:
     """The run that trained the policies of a run directory: a re-evaluation's source's, else ``""`` (its own)."""
     source = _source_entry(run_dir)
     if source is None:
