@@ -1,7 +1,7 @@
 """The one build step pyproject.toml cannot state: the committed leaderboards go into the wheel.
 
 ``leaderboards/<suite>/*.json|npz|md|html`` are data, not a package; they are copied to
-``bench/leaderboards/<suite>/`` in the build, where ``bench.leaderboard.shipped_boards`` finds
+``bench/leaderboards/<suite>/`` in the build, where ``bench.boards.schema.shipped_boards`` finds
 them in an installed capbench. Everything else is configured in pyproject.toml.
 """
 

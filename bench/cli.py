@@ -140,7 +140,7 @@ def _suite_splits(
 ) -> tuple[list[str], dict[str, str], dict[str, dict[str, dict[str, list[list[float]]]]]]:
     """A suite's domains (or ``domain_id`` of them), the split each trains on, and the splits each evaluates on
     and trains on as ``{domain: {split: {parameter: [[lo, hi], ...]}}}``, the suite's own splits among them."""
-    from bench.suite import load_suite, used_ranges
+    from bench.plan.suite import load_suite, used_ranges
 
     model = load_suite(suite)
     if domain_id is not None and domain_id not in model.domains:
@@ -173,7 +173,7 @@ def suites_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")] = False,
 ) -> None:
     """The suites shipped with capbench: their domains, agents, budgets and seeds."""
-    from bench.suite import list_suites, load_suite
+    from bench.plan.suite import list_suites, load_suite
 
     described = {}
     for name in list_suites():
@@ -245,8 +245,9 @@ def run_command(
     ] = False,
 ) -> None:
     """Train and evaluate every agent on every split of a suite; resume it if it ran before."""
-    from bench import report, runner
-    from bench.suite import load_suite, resolve
+    from bench.plan.suite import load_suite, resolve
+    from bench.results import report
+    from bench.run import runner
 
     _check_workers(workers)  # before anything else: --dry-run once took --workers 0
     plan = resolve(
@@ -262,8 +263,8 @@ def run_command(
         members_per_job=members_per_job,
     )
     if dry_run:
-        from bench import estimate
-        from bench.suite import check_plan
+        from bench.plan.suite import check_plan
+        from bench.run import estimate
 
         check_plan(plan)  # the estimate is of a run that would start: the same checks first
         estimate.print_estimate(plan, workers, _console(), out)
@@ -323,7 +324,7 @@ def report_command(
 ) -> None:
     """Write report.md and figures/ for a run; --json prints {"schema": 2, "scores": {mode: {domain: {agent: {split:
     scores}}}}} (and the paper's claims where the suite has them)."""
-    from bench import report
+    from bench.results import report
 
     scores = report.write_report(run_dir)
     if (warning := report.unfinished(report.job_status(run_dir))) is not None:
@@ -362,12 +363,13 @@ def sweep_command(
     """Evaluate a run's final policies over a grid of factors, no training: one parameter at a time (the
     others nominal) or two on a grid (--grid), in the run's evaluation modes; resumable, results in the
     run's store; then rewrite report.md with the curves, heatmaps and breaking points."""
-    from bench import leaderboard, report, sweep
+    from bench.boards import submission
+    from bench.results import report, sweep
 
     _check_workers(workers)
     axes = [sweep.parse_axis(p) for p in param]
     if run_dir.suffix == ".json":  # a board's entry: swept through a run directory made from it
-        run_dir = leaderboard.materialise(run_dir, out)
+        run_dir = submission.materialise(run_dir, out)
         _console(stderr=True).print(f"sweeping the entry as {run_dir}", soft_wrap=True)
     summary = sweep.sweep(run_dir, axes, grid=grid, episodes=episodes, workers=workers)
     report.write_report(run_dir)
@@ -388,7 +390,7 @@ def reevaluate_command(
 ) -> None:
     """Evaluate entries' kept policies anew under their suite's current protocol version (no training): one
     resumable run directory per entry, which `bench submit` turns into a new entry."""
-    from bench import reevaluate
+    from bench.boards import reevaluate
 
     console = _console(stderr=True)
 
@@ -419,7 +421,7 @@ def compare_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print the comparison as JSON.")] = False,
 ) -> None:
     """Two results of one protocol seed by seed: paired differences with CIs, failed seeds, claim verdicts."""
-    from bench import compare
+    from bench.boards import compare
 
     result = compare.compare(compare.load_side(a), compare.load_side(b))
     if not result["rows"]:
@@ -437,7 +439,7 @@ def carry_command(
     Safe while the run trains: the store is copied as of one moment. `bench run ... --out DEST` there
     skips the carried jobs and trains the rest from their start.
     """
-    from bench import carry
+    from bench.run import carry
 
     target, manifest = carry.carry(run_dir, dest)
     size = sum(p.stat().st_size for p in target.rglob("*") if p.is_file())
@@ -463,9 +465,9 @@ def submit_command(
     ] = None,
 ) -> None:
     """Validate a finished run and write its entry into leaderboards/<suite>/<name>.json."""
-    from bench import leaderboard
+    from bench.boards import submission
 
-    path = leaderboard.submit(
+    path = submission.submit(
         run_dir, name, agent=agent, description=description, root=boards, replace=replace, machine=machine, board=board
     )
     _console().print(f"wrote {path}; render the board with `bench leaderboard show {path.parent.name}`", soft_wrap=True)
@@ -481,9 +483,9 @@ _READ_BOARDS_HELP = (
 
 
 def _read_boards(boards: Path | None) -> tuple[Path, bool]:
-    from bench import leaderboard
+    from bench.boards import schema
 
-    return (boards, True) if boards is not None else leaderboard.default_boards()
+    return (boards, True) if boards is not None else schema.default_boards()
 
 
 _SAMPLE_HELP = "Draws per domain, mode and split whose episodes are re-run from each entry's policies."
@@ -499,27 +501,27 @@ def leaderboard_show(
     sample: Annotated[int, typer.Option("--sample", help=_SAMPLE_HELP, min=1)] = 1,
 ) -> None:
     """Print the ranking and write the board's README.md and index.html (not into the shipped boards)."""
-    from bench import leaderboard
+    from bench.boards import pages, tables, verification
 
     boards, writable = _read_boards(boards)
-    entries, readme, index, left_out, differed = leaderboard.render(boards, suite, by, write=writable, sample=sample)
+    entries, readme, index, left_out, differed = pages.render(boards, suite, by, write=writable, sample=sample)
     console = _console()
-    for domain in leaderboard.domains_of(entries):
+    for domain in tables.domains_of(entries):
         table = Table(title=f"{suite} / {domain}, ranked by {by}", title_justify="left")
-        shown = leaderboard.columns(entries, domain)
+        shown = tables.columns(entries, domain)
         for column in ("rank", "entry", "agent", *(f"{s} {m}" for s, m in shown), "checked"):
             table.add_column(column)
-        for rank, (name, e) in enumerate(leaderboard.ranking(entries, domain, by), 1):
-            values = [leaderboard._cell(e, domain, s, m) for s, m in shown]
+        for rank, (name, e) in enumerate(tables.ranking(entries, domain, by), 1):
+            values = [tables.cell_value(e, domain, s, m) for s, m in shown]
             cells = ("n/a" if v is None else f"{v:.2f}" for v in values)
-            table.add_row(str(rank), name, e.agent.name, *cells, leaderboard.checked_label(e))
+            table.add_row(str(rank), name, e.agent.name, *cells, tables.checked_label(e))
         console.print(table)
     if not entries:
         console.print(f"the {suite!r} board has no verified entries yet")
     for name, problems in left_out.items():
         _console(stderr=True).print(Text("left out", style="yellow"), f"{name}: {'; '.join(problems)}", soft_wrap=True)
     for name, (where, episodes) in differed.items():
-        said = f"{name}: {len(episodes)} re-run episodes {leaderboard.differed_text(where, episodes)}"
+        said = f"{name}: {len(episodes)} re-run episodes {verification.differed_text(where, episodes)}"
         _console(stderr=True).print(Text("kept", style="yellow"), said, soft_wrap=True)
     if writable:
         console.print(f"wrote {readme} and {index}", soft_wrap=True)
@@ -552,16 +554,16 @@ def leaderboard_verify(
 ) -> None:
     """Check every entry: its scores against its per-seed data and episodes, then its policies re-run on a
     sample of the frozen draws (--full: all); exit 1 naming each entry that does not hold."""
-    from bench import leaderboard
+    from bench.boards import schema, verification
 
     boards, _ = _read_boards(boards)
-    result = leaderboard.verify(boards, suite, None if full else sample, sample_seed, strict)
+    result = verification.verify(boards, suite, None if full else sample, sample_seed, strict)
     console = _console(stderr=True)
     for name, count in result.rerun.items():
         worst = result.worst.get(name, 0.0)
         bits = (
             f" (to {worst:.1e} relative at worst: floating-point rounding, as on another CPU; within the "
-            f"{leaderboard.RETURN_TOLERANCE:g} tolerance)"
+            f"{schema.RETURN_TOLERANCE:g} tolerance)"
             if worst > 1e-12
             else ""
         )
@@ -569,7 +571,7 @@ def leaderboard_verify(
             where, episodes = result.differed[name]
             said = (
                 f"{name}: {count - len(episodes)} of {count} episodes re-run from its policies gave the stored "
-                f"returns{bits}; {len(episodes)} {leaderboard.differed_text(where, episodes)}"
+                f"returns{bits}; {len(episodes)} {verification.differed_text(where, episodes)}"
             )
             console.print(Text(said, style="yellow"), soft_wrap=True)
             continue
@@ -616,7 +618,7 @@ def trace_command(
 ) -> None:
     """List a run's rerun recordings, or open one (--job J --split S --open); --worst N finds the N lowest
     evaluation episodes (of --split, --agent, --domain, --mode) and traces those not traced yet."""
-    from bench import report
+    from bench.results import report
 
     if worst is not None:
         files = _trace_worst(run_dir, worst, split, mode, agent, domain, job)
@@ -661,8 +663,8 @@ def _trace_worst(
     run_dir: Path, n: int, split: str | None, mode: str, agent: str | None, domain: str | None, job: str | None
 ) -> list[Path]:
     """The ``n`` lowest scored evaluation episodes that match, each with a recording (made now if missing)."""
-    from bench import jobs as job_code
-    from bench import report
+    from bench.results import report
+    from bench.worker import policies
 
     if mode not in ("deterministic", "stochastic"):
         raise ValueError(f"--mode must be deterministic or stochastic; got {mode!r}")
@@ -694,7 +696,7 @@ def _trace_worst(
         if e["trace"] and mode == "deterministic" and (Path(run_dir) / e["trace"]).is_file():
             path, note = Path(run_dir) / e["trace"], "(the run's)"  # the run traced this draw already
         else:
-            path, again, _ = job_code.trace_one(
+            path, again, _ = policies.trace_one(
                 Path(run_dir), data["info"]["resolved"], e["job_id"], e["seed"], e["domain"], {**e, "mode": mode}
             )
             matches = again is not None and abs(again - e["return"]) <= 1e-6 * max(1.0, abs(e["return"]))

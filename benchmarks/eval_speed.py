@@ -3,9 +3,9 @@
 One policy group of a leaderboard entry (default: the fp32 paper pendulum's SAC seeds 0-9) evaluates
 ``--draws`` extreme draws deterministically, in turn:
 
-- **lockstep, width W** (``bench.jobs.evaluate_batched``, protocol 2's path): every member steps W draws
+- **lockstep, width W** (``bench.worker.evaluation.evaluate_batched``, protocol 2's path): every member steps W draws
   at once, one ``[members, W]`` forward per step;
-- **one draw at a time** (protocol 1's path, ``bench.jobs._evaluate``): every member on one draw, one
+- **one draw at a time** (protocol 1's path, ``bench.worker.evaluation.evaluate_draws``): every member on one draw, one
   ``[members, 1]`` forward per step;
 - **raw engine**: the same episodes replayed in a plain loop, ``env.reset`` with the draw's seed and
   physics, then ``env.step`` with the actions the lockstep run recorded (the same trajectories, so the
@@ -32,10 +32,11 @@ import torch as th
 
 import domains
 from algos.policy import PolicyStack
-from bench import jobs, leaderboard, policies, reevaluate
+from bench.boards import checks, reevaluate, schema
+from bench.worker import evaluation, policies
 
 
-def _jobs(entry: leaderboard.Entry, domain: str, seeds: list[int], draws: int, width: int) -> tuple:
+def _jobs(entry: schema.Entry, domain: str, seeds: list[int], draws: int, width: int) -> tuple:
     plan = reevaluate.plan_of(entry)
     return tuple(
         dataclasses.replace(
@@ -55,9 +56,9 @@ class Timed:
 
 
 def lockstep_run(job_set: tuple, train_envs: list, stack: PolicyStack, timed: Timed | None) -> tuple[int, float]:
-    grid = jobs._draw_envs(job_set, train_envs, job_set[0].eval_batch)
-    original = jobs._draw_envs
-    jobs._draw_envs = lambda *_: grid  # the environments made above: creation is not timed
+    grid = evaluation.draw_envs(job_set, train_envs, job_set[0].eval_batch)
+    original = evaluation.draw_envs
+    evaluation.draw_envs = lambda *_: grid  # the environments made above: creation is not timed
     if timed is not None:
         for row in grid:
             for env in row:
@@ -78,10 +79,10 @@ def lockstep_run(job_set: tuple, train_envs: list, stack: PolicyStack, timed: Ti
 
     try:
         started = time.perf_counter()
-        episodes = jobs.evaluate_batched(job_set, train_envs, stack, [None] * len(job_set), None)
+        episodes = evaluation.evaluate_batched(job_set, train_envs, stack, [None] * len(job_set), None)
         elapsed = time.perf_counter() - started
     finally:
-        jobs._draw_envs = original
+        evaluation.draw_envs = original
     return sum(e["length"] for rows in episodes for e in rows), elapsed
 
 
@@ -103,10 +104,10 @@ def lockstep_run_forward(job_set: tuple, train_envs: list, stack: PolicyStack, t
 
 
 def one_at_a_time(job_set: tuple, train_envs: list, stack: PolicyStack) -> tuple[int, float]:
-    envs = jobs._eval_envs(job_set, train_envs)
+    envs = evaluation.eval_envs(job_set, train_envs)
     started = time.perf_counter()
-    episodes = jobs._evaluate(
-        job_set, envs, jobs.stack_actor(stack, envs), stack.seed_noise_all, [None] * len(envs), None
+    episodes = evaluation.evaluate_draws(
+        job_set, envs, evaluation.stack_actor(stack, envs), stack.seed_noise_all, [None] * len(envs), None
     )
     elapsed = time.perf_counter() - started
     return sum(e["length"] for rows in episodes for e in rows), elapsed
@@ -130,7 +131,7 @@ def replay(job_set: tuple, episodes: list[tuple[int, dict, list]]) -> tuple[int,
 def replay_interleaved(job_set: tuple, episodes: list[tuple[int, dict, list]], width: int) -> tuple[int, float]:
     """The recorded episodes replayed as the lockstep run steps them: ``width`` environments at once,
     one step of each in turn (no policy): the engine's rate when that many environments share the core."""
-    group = width * min(jobs.TOGETHER, len(job_set))
+    group = width * min(evaluation.TOGETHER, len(job_set))
     envs = [domains.make(job_set[0].domain, seed=job_set[0].seed) for _ in range(group)]
     steps = 0
     started = time.perf_counter()
@@ -155,13 +156,13 @@ def main() -> None:
     parser.add_argument("--draws", type=int, default=20)
     parser.add_argument("--width", type=int, default=5)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--together", type=int, default=jobs.TOGETHER, help="members stepped together")
+    parser.add_argument("--together", type=int, default=evaluation.TOGETHER, help="members stepped together")
     args = parser.parse_args()
-    jobs.worker_torch()
+    evaluation.worker_torch()
     th.set_num_threads(1)
-    jobs.TOGETHER = args.together
-    entry = leaderboard.Entry.model_validate_json(args.entry.read_text())
-    archive = leaderboard.read_policies(args.entry.parent, entry)
+    evaluation.TOGETHER = args.together
+    entry = schema.Entry.model_validate_json(args.entry.read_text())
+    archive = checks.read_policies(args.entry.parent, entry)
     domain = next(iter(archive))
     seeds = entry.policies.groups[domain][0]
     stack = PolicyStack([archive[domain][s] for s in seeds])

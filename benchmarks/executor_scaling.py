@@ -18,8 +18,8 @@ from pathlib import Path
 
 from rich.console import Console
 
-from bench import runner
-from bench.suite import SuiteModel, load_suite, resolve
+from bench.plan.suite import SuiteModel, load_suite, resolve
+from bench.run import runner
 
 
 def plan(steps: int, n_jobs: int):

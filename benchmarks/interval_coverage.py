@@ -6,15 +6,15 @@ and some draws' start states fail most seeds. This simulates that under two null
 interval over seeds only (what both statistics used first) with one over seeds and draws together
 (what they use now):
 
-- **Which parameter hurts** (``bench.effects``): 50 random and 50 extreme draws of the paper's bands
+- **Which parameter hurts** (``bench.results.effects``): 50 random and 50 extreme draws of the paper's bands
   over four parameters; nothing depends on the factors. A draw fails every seed with probability
   ``--hard``, an episode fails on its own with probability ``--fail``. The quantity: the first
-  parameter's effect per +10%; two-way: :func:`bench.effects.two_way_ci`.
-- **Claim 2** (``bench.claims``): SAC's extreme gap minus CLAC's on 50 train and 50 extreme draws, the
+  parameter's effect per +10%; two-way: :func:`bench.results.effects.two_way_ci`.
+- **Claim 2** (``bench.results.claims``): SAC's extreme gap minus CLAC's on 50 train and 50 extreme draws, the
   two agents alike in distribution (the true difference is 0). A draw fails both agents' seeds with
   probability ``--hard`` / 2, each agent's seeds alone on a further ``--hard`` / 2 of the draws (a
   policy's own blind spots), an episode on its own with ``--fail``, and a seed everywhere with 0.15 (a
-  seed that never learned, the same seed for both agents). Two-way: :func:`bench.claims.two_way_interval`.
+  seed that never learned, the same seed for both agents). Two-way: :func:`bench.results.claims.two_way_interval`.
 
 For each it prints the share of trials whose interval covers 0 (95% would be right), the median width,
 and the ratio of widths, side by side.
@@ -33,7 +33,7 @@ import statistics
 
 import numpy as np
 
-from bench import claims, effects
+from bench.results import claims, effects
 from domains.splits import band_splits
 
 PARAMETERS = ("pole1_mass", "pole2_mass", "force", "gravity")

@@ -1,6 +1,6 @@
 """Sweep throughput: episodes per second with (seed, point) pairs stepped together, against one at a time.
 
-Runs ``bench.sweep.run_task`` (one worker process's batch: one environment per pair, one stacked float32
+Runs ``bench.results.sweep.run_task`` (one worker process's batch: one environment per pair, one stacked float32
 forward per step) on a finished run's pendulum policies over a 1-D gravity grid, with ``B`` pairs per
 batch, and with one pair per batch as the unbatched baseline, in the same process, in turn. Reports
 episodes/s and environment steps/s (episodes end early when a policy drops the pendulum, so steps/s is
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import torch as th
 
-from bench import sweep
-from bench.report import open_store
+from bench.results import sweep
+from bench.run.store import open_store
 
 
 def rate(run_dir: Path, protocol: dict, domain: str, pairs: list, batch: int, episodes: int) -> tuple[float, float]:

@@ -20,7 +20,7 @@ import torch as th
 
 import algos
 import domains
-from bench import traces
+from bench.worker import traces
 
 
 def run(env, agent, steps: int, path: Path | None) -> float:

@@ -23,7 +23,7 @@ import algos
 import domains
 from algos.policy import Policy, PolicyError, PolicyStack, export, from_bytes, to_bytes
 from algos.population import Population
-from bench import policies
+from bench.worker import policies
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench import analysis, leaderboard
+from bench.boards import schema
+from bench.results import analysis
 
 BOARDS = Path(__file__).resolve().parents[2] / "leaderboards"
 
@@ -73,9 +74,7 @@ def cross_sim():
     chosen = {}
     for agent in ("clac", "sac", "mirl"):
         for engine in ("pybullet", "mujoco", "dmc"):
-            entry = leaderboard.Entry.model_validate_json(
-                (BOARDS / "cross-sim" / f"{agent}-{engine}-fp32.json").read_text()
-            )
+            entry = schema.Entry.model_validate_json((BOARDS / "cross-sim" / f"{agent}-{engine}-fp32.json").read_text())
             chosen.setdefault(next(iter(entry.protocol["domains"])), {})[agent] = entry
     return chosen
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from bench.suite import load_suite, resolve
+from bench.plan.suite import load_suite, resolve
 from tests.bench.inprocess import cli
 
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from bench import checkpoints, jobs
-from bench.suite import load_suite, resolve
+from bench.plan.suite import load_suite, resolve
+from bench.worker import checkpoints, jobs
 
 PLAN = resolve(load_suite("smoke"), seeds=1, agents=["mirl", "examples.td3_agent:make_agent"])
 JOB = next(j for j in PLAN.jobs if j.job_id == "nchain-mirl-s0")
@@ -184,7 +184,7 @@ def test_a_finished_job_keeps_only_its_final_weights(tmp_path, clean):
     checkpoints.drop_replay(root)
     assert sorted(p.name for p in (root / "chunk-1").iterdir()) == ["digests.json", "progress.json", "state.pt"]
     assert not (root / "chunk-0").exists()
-    from bench import trainers
+    from bench.worker import trainers
 
     trainer, loaded = checkpoints.load_latest(root, trainers.builder(JOB))
     assert loaded.chunk == 1 and not loaded.notes and trainer.num_timesteps == JOB.steps

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from bench import claims, scoring
+from bench.results import claims, scoring
 
 SEEDS = 8
 STEPS, BLOCKS = 1000, 2  # the N-chain's final block is steps 500-1000
@@ -397,8 +397,8 @@ def test_the_floor_is_what_doing_nothing_scores_on_the_train_split():
     """The trivial policies play the train split's first draws with the agents' own episode seeds: on the
     dm_control pendulum, zero force scores 278-364 per start (docs/domains.md) and beats random actions; on
     MuJoCo's the pendulum falls within a few dozen steps. From a resolved suite the claims compute it."""
-    from bench import reference
-    from bench.suite import load_suite, resolve
+    from bench.plan.suite import load_suite, resolve
+    from bench.results import reference
 
     protocol = resolve(load_suite("cross-sim")).resolved
     dmc = reference.trivial_returns(protocol, "dmc/double_pendulum")

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from bench import effects, scoring
+from bench.results import effects, scoring
 
 
 def draws(response, seeds=4, n=60, params=("mass", "force"), split="extreme"):

@@ -2,8 +2,8 @@
 
 import pytest
 
-from bench import checkpoints, jobs
-from bench.suite import load_suite, resolve
+from bench.plan.suite import load_suite, resolve
+from bench.worker import checkpoints, jobs
 
 PLAN = resolve(load_suite("smoke"), seeds=1)
 
@@ -78,7 +78,8 @@ def test_stochastic_evaluation_is_reproducible_and_paired_across_agents(tmp_path
     stream starts from the same seed on the same draw."""
     import torch as th
 
-    from bench.jobs import evaluate, noise_seed, train
+    from bench.worker.evaluation import noise_seed
+    from bench.worker.jobs import evaluate, train
 
     plan = resolve(load_suite("smoke"), domain_ids=["pybullet/double_pendulum"], seeds=1, trainer="sb3")
     job = next(j for j in plan.jobs if j.agent == "clac")
@@ -99,7 +100,7 @@ def test_stochastic_evaluation_is_reproducible_and_paired_across_agents(tmp_path
 def test_a_store_written_before_evaluation_modes_is_upgraded_without_losing_episodes(tmp_path):
     import sqlite3
 
-    from bench.store import Store
+    from bench.run.store import Store
 
     path = tmp_path / "results.sqlite"
     with sqlite3.connect(path) as db:  # the schema of the first landing: no mode column
@@ -122,7 +123,7 @@ def test_a_worker_trains_on_one_thread_with_denormals_flushed():
     """Denormal Adam moments (units whose gradient stays zero) cost a long run 1.5x (docs/agents.md)."""
     import torch as th
 
-    from bench.jobs import worker_torch
+    from bench.worker.evaluation import worker_torch
 
     threads = th.get_num_threads()
     try:

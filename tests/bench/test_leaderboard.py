@@ -13,8 +13,10 @@ from pathlib import Path
 import pytest
 
 from algos import policy as policy_data
-from bench import claims, leaderboard, policies
-from bench.suite import load_suite, resolve
+from bench.boards import checks, pages, schema, tables, verification
+from bench.plan.suite import load_suite, resolve
+from bench.results import claims
+from bench.worker import policies
 from tests.bench.inprocess import cli
 
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
@@ -178,7 +180,7 @@ def test_a_run_of_some_of_the_suites_domains_is_an_entry_for_those(tmp_path):
 def test_a_paper_suites_board_shows_the_claims_from_its_entries(boards, monkeypatch):
     """On the boards of the paper suites the three claims are computed from the CLAC / SAC / MIRL entries
     (smoke stands in for a paper suite here: a real one takes hours to run)."""
-    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    monkeypatch.setattr(tables, "PAPER_SUITES", ("smoke",))
     entry = json.loads((boards / "smoke" / "clac.json").read_text())
     assert set(entry["training"]) == {"nchain", "pybullet/double_pendulum"}
     assert set(entry["training"]["nchain"]) == {"steps_to_within_5pct", "final_block_reward_per_step"}
@@ -207,11 +209,11 @@ def test_show_ranks_and_writes_markdown_and_html(boards):
     assert "ranked by extreme.iqm" in result.stdout
     readme = (boards / "smoke" / "README.md").read_text()
     assert "## nchain" in readme and "td3-example" in readme
-    entries, _ = leaderboard.read_board(boards, "smoke")
-    ranked = [n for n, _ in leaderboard.ranking(entries, "pybullet/double_pendulum", "extreme.iqm")]
+    entries, _ = checks.read_board(boards, "smoke")
+    ranked = [n for n, _ in tables.ranking(entries, "pybullet/double_pendulum", "extreme.iqm")]
     iqms = [entries[n].cells("deterministic")["pybullet/double_pendulum"]["extreme"].iqm for n in ranked]
     assert iqms == sorted(iqms, reverse=True)
-    gaps = [n for n, _ in leaderboard.ranking(entries, "nchain", "random.gap")]
+    gaps = [n for n, _ in tables.ranking(entries, "nchain", "random.gap")]
     values = [entries[n].cells("deterministic")["nchain"]["random"].gap for n in gaps]
     assert values == sorted(values)
     html = (boards / "smoke" / "index.html").read_text()
@@ -276,9 +278,9 @@ def test_the_committed_boards_verify():
     assert result.returncode == 0, result.stderr
     for name in ("clac", "mirl", "sac"):  # the shipped quick entries carry policies and re-run to their numbers
         assert f"{name}: 72 episodes re-run from its policies gave the stored returns" in result.stderr
-    entries, _ = leaderboard.read_board(root, "quick")
+    entries, _ = checks.read_board(root, "quick")
     assert sorted(entries) == ["clac", "mirl", "sac"]
-    assert all(leaderboard.carries_policies(e) for e in entries.values())
+    assert all(schema.carries_policies(e) for e in entries.values())
     assert all(e.overrides["scale"] == 1.0 for e in entries.values())
     assert all((e.trainer, e.precision) == ("population", "fp32") for e in entries.values())  # the default trainer
     # the pendulum at the paper's budget (20 seeds x 50K steps): bf16 entries made before entries carried
@@ -286,16 +288,16 @@ def test_the_committed_boards_verify():
     # number recomputed from its episodes, the policies' digest); one entry's policies are re-run here, one
     # draw per split (a 1,000-step episode each: CI time), which catches a change in evaluation that would
     # break the committed numbers. `bench leaderboard verify paper` re-runs all three (docs/results.md).
-    read, unreadable = leaderboard.read_board(root, "paper")
-    paper, problems = leaderboard._checked("paper", leaderboard.official_resolved("paper"), read, unreadable)
+    read, unreadable = checks.read_board(root, "paper")
+    paper, problems = verification.checked_entries("paper", schema.official_resolved("paper"), read, unreadable)
     assert problems == {} and sorted(paper) == ["clac", "clac-fp32", "mirl", "mirl-fp32", "sac", "sac-fp32"]
-    again = leaderboard.rerun(root / "paper", paper["clac-fp32"], 1, random.Random(0))
+    again = verification.rerun(root / "paper", paper["clac-fp32"], 1, random.Random(0))
     assert again.problems == [] and again.episodes >= 20 * 3 * 2  # every seed, split and mode
     for name, entry in paper.items():
         assert entry.budget == {"pybullet/double_pendulum": 50_000} and entry.overrides["scale"] == 1.0
         fp32 = name.endswith("-fp32")
         assert (entry.trainer, entry.precision) == ("population", "fp32" if fp32 else "bf16")
-        assert leaderboard.carries_policies(entry) == fp32 and entry.schema_version == (3 if fp32 else 1)
+        assert schema.carries_policies(entry) == fp32 and entry.schema_version == (3 if fp32 else 1)
         assert sorted(entry.per_seed) == ["deterministic", "stochastic"]  # schema 1 read into the mode level
         for per_seed in (entry.seeds("deterministic"), entry.seeds("stochastic")):
             assert {split: len(seeds) for split, seeds in per_seed["pybullet/double_pendulum"].items()} == {
@@ -321,15 +323,15 @@ def test_the_committed_boards_verify():
     assert kept + "[+0.11, +0.81] |" in readme
     # the cross-sim board's PyBullet column is the same run: its entries pass the data checks, and their
     # policies and episodes are the paper board's byte for byte, so the re-run above covers them too
-    cross, unreadable = leaderboard.read_board(root, "cross-sim")
-    held, problems = leaderboard._checked("cross-sim", leaderboard.official_resolved("cross-sim"), cross, unreadable)
+    cross, unreadable = checks.read_board(root, "cross-sim")
+    held, problems = verification.checked_entries("cross-sim", schema.official_resolved("cross-sim"), cross, unreadable)
     pybullet = ["clac-pybullet-fp32", "mirl-pybullet-fp32", "sac-pybullet-fp32"]
     mujoco_names = ["clac-mujoco-fp32", "mirl-mujoco-fp32", "sac-mujoco-fp32"]
     dmc_names = ["clac-dmc-fp32", "mirl-dmc-fp32", "sac-dmc-fp32"]
     assert problems == {} and sorted(held) == sorted([*pybullet, *mujoco_names, *dmc_names])
     # the MuJoCo column's entries are their own run's (one run, so one entry's re-run checks that engine's
     # evaluation): one draw per mode and split of every seed of CLAC's re-run; SAC's and MIRL's pass the data checks
-    mujoco = leaderboard.rerun(root / "cross-sim", held["clac-mujoco-fp32"], 1, random.Random(0))
+    mujoco = verification.rerun(root / "cross-sim", held["clac-mujoco-fp32"], 1, random.Random(0))
     assert mujoco.problems == [] and mujoco.episodes >= 20 * 3 * 2
     for name in mujoco_names:  # 20 seeds, swept over the four factors, as the PyBullet column
         entry = held[name]
@@ -402,9 +404,7 @@ def rewrite(path, change):
     entry = json.loads(path.read_text())
     change(entry)
     entry["scores"] = {
-        mode: {
-            d: leaderboard.summarise(p, entry.get("episodes", {}).get(mode, {}).get(d)) for d, p in by_domain.items()
-        }
+        mode: {d: schema.summarise(p, entry.get("episodes", {}).get(mode, {}).get(d)) for d, p in by_domain.items()}
         for mode, by_domain in entry["per_seed"].items()
     }
     path.write_text(json.dumps(entry))
@@ -454,8 +454,8 @@ def test_a_nan_entry_fails_verify_and_never_reorders_the_board(boards):
     assert rows == [n for n in order_before if n != "clac"]
     assert "- clac: pybullet/double_pendulum: non-finite" in readme
 
-    entries, _ = leaderboard.read_board(boards, "smoke")
-    ranked = [n for n, _ in leaderboard.ranking(entries, "pybullet/double_pendulum", "extreme.mean")]
+    entries, _ = checks.read_board(boards, "smoke")
+    ranked = [n for n, _ in tables.ranking(entries, "pybullet/double_pendulum", "extreme.mean")]
     assert ranked[-1] == "clac"  # even ranked directly, a NaN sorts after every number
 
 
@@ -489,10 +489,10 @@ def test_one_bad_file_is_left_out_with_its_reason_and_the_rest_render(boards):
     (board / "x-seed.json").write_text(json.dumps(entry))  # once `invalid literal for int()` for every entry
     many = json.loads((board / "sac.json").read_text())
     many["name"] = "many-seeds"
-    many["per_seed"]["deterministic"]["nchain"]["train"] = {str(s): 1.0 for s in range(leaderboard.MAX_SEEDS + 1)}
+    many["per_seed"]["deterministic"]["nchain"]["train"] = {str(s): 1.0 for s in range(schema.MAX_SEEDS + 1)}
     (board / "many-seeds.json").write_text(json.dumps(many))
     with (board / "huge.json").open("w") as f:  # once read whole into memory
-        f.write('{"name": "huge", "description": "' + " " * leaderboard.MAX_ENTRY_BYTES + '"}')
+        f.write('{"name": "huge", "description": "' + " " * schema.MAX_ENTRY_BYTES + '"}')
     (board / "zero.json").symlink_to("/dev/zero")  # once a MemoryError
     (board / "folder.json").mkdir()
     verify = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
@@ -523,7 +523,7 @@ def test_an_unknown_ranking_split_is_refused_before_anything_is_written(boards):
 
 
 def test_a_second_entry_of_an_agent_is_shown_and_the_claims_say_which_they_used(boards, monkeypatch):
-    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    monkeypatch.setattr(tables, "PAPER_SUITES", ("smoke",))
     board = boards / "smoke"
     copy = json.loads((board / "sac.json").read_text())
     copy["name"], copy["submitted"] = "a-sac-copy", "2020-01-01T00:00:00+00:00"  # older, first in file order
@@ -555,7 +555,7 @@ def per_engine_entries(boards):
     """CLAC's and SAC's smoke entries, whole and cut into one entry per domain (``sac-nchain``, ...), as a
     board of one run per engine holds them."""
     board = boards / "smoke"
-    whole = {a: leaderboard.Entry.model_validate_json((board / f"{a}.json").read_text()) for a in ("clac", "sac")}
+    whole = {a: schema.Entry.model_validate_json((board / f"{a}.json").read_text()) for a in ("clac", "sac")}
     engines = ("nchain", "pybullet/double_pendulum")
     return whole, {f"{a}-{d.split('/')[0]}": only(e, d) for a, e in whole.items() for d in engines}
 
@@ -564,10 +564,10 @@ def test_the_claims_of_a_board_of_per_engine_entries_take_each_domain_from_the_e
     """The cross-sim board holds one run per engine, so each agent has one entry per domain: the claims must
     cover every domain (once only the domains of one entry per agent were judged) and equal those of the
     whole-run entries."""
-    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    monkeypatch.setattr(tables, "PAPER_SUITES", ("smoke",))
     whole, split = per_engine_entries(boards)
-    [(label, found)] = leaderboard.board_claims("smoke", split)
-    [(_, expected)] = leaderboard.board_claims("smoke", whole)
+    [(label, found)] = tables.board_claims("smoke", split)
+    [(_, expected)] = tables.board_claims("smoke", whole)
     assert {(c["claim"], c["domain"], c["mode"]) for c in found} == {
         (1, "nchain", "training"),
         (2, "pybullet/double_pendulum", "deterministic"),
@@ -597,7 +597,7 @@ def forge(path, change):
                 for seed, returns in by_seed.items():
                     by_seed[seed] = [change(split, r) for r in returns]
                     entry["per_seed"][mode][domain][split][seed] = float(np.mean(by_seed[seed]))
-            entry["scores"][mode][domain] = leaderboard.summarise(entry["per_seed"][mode][domain])
+            entry["scores"][mode][domain] = schema.summarise(entry["per_seed"][mode][domain])
     path.write_text(json.dumps(entry))
 
 
@@ -613,7 +613,7 @@ def test_a_fabricated_entry_agreeing_with_itself_fails_verify_by_re_evaluation(b
     pairs = re.findall(r"re-run (-?[0-9.e+-]+), stored (-?[0-9.e+-]+)", text)
     assert pairs and all(float(b) - float(a) == pytest.approx(3000.0) for a, b in pairs)
     assert "sac: 48 episodes re-run from its policies gave the stored returns" in text
-    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    monkeypatch.setattr(tables, "PAPER_SUITES", ("smoke",))
     assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
     readme = (boards / "smoke" / "README.md").read_text()
     assert "- clac: " in readme.split("## Entries left out")[1]  # left out, not ranked
@@ -740,24 +740,24 @@ def test_off_its_cpu_kind_an_entry_holds_when_its_differing_episodes_print_the_s
 
 def test_printed_numbers_move_with_one_episode_and_not_with_a_swap(submitted):
     """What verify compares off an entry's CPU kind: the page's every number and each ranking."""
-    entries, _ = leaderboard.read_board(submitted, "smoke")
-    before = leaderboard.printed("smoke", entries)
+    entries, _ = checks.read_board(submitted, "smoke")
+    before = verification.printed("smoke", entries)
     clac = entries["clac"]
     domain = "pybullet/double_pendulum"
     seed = next(iter(clac.episodes["deterministic"][domain]["extreme"]))
     stored = clac.episodes["deterministic"][domain]["extreme"][seed]
     swap = [
-        leaderboard.Changed("episodes", "deterministic", domain, "extreme", int(seed), 0, stored[1], stored[0]),
-        leaderboard.Changed("episodes", "deterministic", domain, "extreme", int(seed), 1, stored[0], stored[1]),
+        verification.Changed("episodes", "deterministic", domain, "extreme", int(seed), 0, stored[1], stored[0]),
+        verification.Changed("episodes", "deterministic", domain, "extreme", int(seed), 1, stored[0], stored[1]),
     ]
-    swapped = leaderboard.with_reruns(clac, swap)
-    assert leaderboard.printed("smoke", {**entries, "clac": swapped}) == before
-    moved = leaderboard.with_reruns(clac, swap[:1])
+    swapped = verification.with_reruns(clac, swap)
+    assert verification.printed("smoke", {**entries, "clac": swapped}) == before
+    moved = verification.with_reruns(clac, swap[:1])
     assert (
         moved.per_seed["deterministic"][domain]["extreme"][seed]
         != clac.per_seed["deterministic"][domain]["extreme"][seed]
     )
-    assert leaderboard.printed("smoke", {**entries, "clac": moved}) != before
+    assert verification.printed("smoke", {**entries, "clac": moved}) != before
 
 
 def test_a_sampled_verify_states_its_draws_and_full_reruns_every_episode(boards):
@@ -798,7 +798,7 @@ def _without_policies(boards, name, reason):
 
 
 def test_a_plug_in_entry_without_policies_is_unverified_and_takes_no_part_in_the_claims(boards, monkeypatch):
-    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    monkeypatch.setattr(tables, "PAPER_SUITES", ("smoke",))
     _without_policies(boards, "td3-example", "the agent overrides predict")
     result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
     assert result.returncode == 0, result.stderr
@@ -917,7 +917,7 @@ def test_compare_pairs_a_run_with_its_own_entries_and_finds_no_difference(run_di
 
 
 def test_compare_finds_a_paired_difference_and_failed_seeds():
-    from bench import compare
+    from bench.boards import compare
 
     def side(shift, failing=()):
         seeds = {s: (10.0 if s in failing else 100.0 + s) + (shift if s not in failing else 0.0) for s in range(8)}
@@ -942,7 +942,7 @@ def test_compare_finds_a_paired_difference_and_failed_seeds():
 def test_compare_judges_the_claims_of_both_sides_with_the_same_intervals():
     """A (entries without episodes: claim 2 over seeds only) against B (a run: over seeds and draws). The
     verdicts are compared like with like: B's claim 2 over seeds alone, beside A's."""
-    from bench import compare
+    from bench.boards import compare
 
     def claim(verdict, interval, low=0.5):
         row = {"quantity": "extreme gap (other - CLAC)", "versus": "sac", "estimate": 1.0, "ci_low": low}
@@ -975,7 +975,7 @@ def test_a_board_of_one_entry_per_agent_and_engine_puts_the_engines_claims_side_
     """The cross-sim board's shape: CLAC's and SAC's pendulum on two engines, each engine its own entries (here
     the PyBullet entries' numbers relabelled as a second engine). Its pages judge both engines and set them
     side by side, as report.md does for one run of both."""
-    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    monkeypatch.setattr(tables, "PAPER_SUITES", ("smoke",))
     # PyBullet's numbers under MuJoCo's name would meet MuJoCo's floor (what doing nothing scores there): the
     # learning check is test_claims's subject, and here it would judge one engine's returns by another's physics
     monkeypatch.setattr(claims, "floors", lambda protocol, domains: {})
@@ -984,28 +984,28 @@ def test_a_board_of_one_entry_per_agent_and_engine_puts_the_engines_claims_side_
     entries = {f"{a}-pybullet": split[f"{a}-pybullet"] for a in ("clac", "sac")}
     mujoco = "mujoco/double_pendulum"  # the PyBullet numbers relabelled as a second engine
     entries |= {f"{a}-mujoco": only(split[f"{a}-pybullet"], pendulum, mujoco) for a in ("clac", "sac")}
-    [(label, found)] = leaderboard.board_claims("smoke", entries)
+    [(label, found)] = tables.board_claims("smoke", entries)
     assert {c["domain"] for c in found} == {pendulum, mujoco}
     groups = claims.across_engines(found)
     assert {(g["claim"], g["mode"]) for g in groups} == {(2, "deterministic"), (2, "stochastic"), (3, "training")}
     assert all(g["engines"] == ["mujoco", "pybullet"] for g in groups)
     assert all(g["summary"].startswith("each engine's verdict") for g in groups)
-    view = leaderboard.board("smoke", entries, "extreme.iqm", {}, not_run=[], found_claims=[(label, found)])
-    text = leaderboard.markdown(view)
+    view = tables.board("smoke", entries, "extreme.iqm", {}, not_run=[], found_claims=[(label, found)])
+    text = tables.markdown(view)
     assert "### The claims across engines" in text and "| quantity | versus | mujoco | pybullet |" in text
-    assert "across engines</h3>" in leaderboard.page(view)
+    assert "across engines</h3>" in pages.page(view)
 
 
 def test_an_engine_with_only_some_agents_entries_says_why_it_has_no_claims(boards, monkeypatch):
     """A cross-sim board part way: SAC's second-engine entry is in, CLAC's not yet. The claims stay on the
     first engine, and the label says the new entry is unused because its engine has no CLAC entry (not that
     another SAC entry was preferred)."""
-    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    monkeypatch.setattr(tables, "PAPER_SUITES", ("smoke",))
     _, split = per_engine_entries(boards)
     pendulum, mujoco = "pybullet/double_pendulum", "mujoco/double_pendulum"
     entries = {f"{a}-pybullet": split[f"{a}-pybullet"] for a in ("clac", "sac")}
     entries["sac-mujoco"] = only(split["sac-pybullet"], pendulum, mujoco)
-    [(label, found)] = leaderboard.board_claims("smoke", entries)
+    [(label, found)] = tables.board_claims("smoke", entries)
     assert {c["domain"] for c in found} == {pendulum}
     assert label.endswith(
         "; sac-mujoco also sac, not used: no clac entry on mujoco/double_pendulum yet, so no claims there"
@@ -1015,10 +1015,10 @@ def test_an_engine_with_only_some_agents_entries_says_why_it_has_no_claims(board
 def test_compare_reads_a_board_of_per_engine_entries_domain_by_domain(boards, monkeypatch):
     """The cross-sim board has one entry per agent and engine: compare takes each domain from the entry that
     has it (once: "two entries of agent 'sac'"), and refuses two entries of an agent on one domain."""
-    from bench import compare
+    from bench.boards import compare
 
     whole, split = per_engine_entries(boards)
-    monkeypatch.setattr(leaderboard, "_checked", lambda *args: (dict(entries), []))
+    monkeypatch.setattr(verification, "checked_entries", lambda *args: (dict(entries), []))
     entries = whole
     expected = compare._board_side(boards / "smoke", "", "whole")
     entries = split
@@ -1046,8 +1046,8 @@ def test_worst_case_and_cvar_are_in_entries_verified_and_rankable(boards):
     assert cell["worst"] == pytest.approx(sum(worst) / len(worst))  # per seed, then across seeds
     assert cell["worst_ci_low"] <= cell["worst"] <= cell["worst_ci_high"] and cell["cvar10"] >= cell["worst"]
 
-    entries, _ = leaderboard.read_board(boards, "smoke")
-    ranked = [n for n, _ in leaderboard.ranking(entries, "nchain", "extreme.cvar10")]
+    entries, _ = checks.read_board(boards, "smoke")
+    ranked = [n for n, _ in tables.ranking(entries, "nchain", "extreme.cvar10")]
     values = [entries[n].cells("deterministic")["nchain"]["extreme"].cvar10 for n in ranked]
     assert values == sorted(values, reverse=True)
     shown = cli("leaderboard", "show", "smoke", "--by", "extreme.cvar10", "--boards", str(boards))
@@ -1064,7 +1064,7 @@ def test_worst_case_and_cvar_are_in_entries_verified_and_rankable(boards):
 
     edit(path, drop_tails)
     assert cli("leaderboard", "verify", "smoke", "--boards", str(boards)).returncode == 0
-    entries, _ = leaderboard.read_board(boards, "smoke")
+    entries, _ = checks.read_board(boards, "smoke")
     assert entries["sac"].cells("deterministic")["pybullet/double_pendulum"]["extreme"].worst == pytest.approx(
         cell["worst"]
     )
@@ -1081,22 +1081,20 @@ def test_worst_case_and_cvar_are_in_entries_verified_and_rankable(boards):
 def test_a_run_goes_on_another_shipped_suites_board_that_runs_its_domains_alike(run_dir, tmp_path, monkeypatch):
     import copy
 
-    smoke = leaderboard.official_resolved("smoke")
+    smoke = schema.official_resolved("smoke")
     twin = {**copy.deepcopy(smoke), "suite": "smoke-twin"}  # the cross-sim board to smoke's paper, in small
     other = copy.deepcopy(twin)
     other["domains"]["nchain"]["eval_episodes"] = 5
     officials = {"smoke": smoke, "smoke-twin": twin, "smoke-other": other}
-    monkeypatch.setattr(
-        leaderboard, "official_resolved", lambda suite, version=None: copy.deepcopy(officials.get(suite))
-    )
-    monkeypatch.setattr(leaderboard, "list_suites", lambda: sorted(officials))
+    monkeypatch.setattr(schema, "official_resolved", lambda suite, version=None: copy.deepcopy(officials.get(suite)))
+    monkeypatch.setattr(schema, "list_suites", lambda: sorted(officials))
     boards = tmp_path / "boards"
     result = cli(
         "submit", str(run_dir), "--name", "sac", "--agent", "sac", "--board", "smoke-twin", "--boards", str(boards)
     )
     assert result.returncode == 0, result.stderr
     entry = json.loads((boards / "smoke-twin" / "sac.json").read_text())
-    assert entry["suite"] == "smoke" and entry["suite_hash"] == leaderboard.suite_hash(smoke)  # it keeps its own
+    assert entry["suite"] == "smoke" and entry["suite_hash"] == schema.suite_hash(smoke)  # it keeps its own
     verified = cli("leaderboard", "verify", "smoke-twin", "--boards", str(boards))
     assert verified.returncode == 0 and "1 entries verified" in verified.stderr, verified.stderr
     refused = cli(
@@ -1117,7 +1115,7 @@ def test_a_real_entry_relabelled_as_another_agent_cannot_enter_the_claims(boards
     """SAC's entry and policies copied as CLAC's (agent clac, CLAC's config, a newer date): it verifies (its
     policies give its numbers; the label is the submitter's word), but the claims refuse entries of different
     agents that carry the same policies, instead of choosing the copy and turning claim 3 "supported"."""
-    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    monkeypatch.setattr(tables, "PAPER_SUITES", ("smoke",))
     folder = boards / "smoke"
     entry = json.loads((folder / "sac.json").read_text())
     clac = json.loads((folder / "clac.json").read_text())
@@ -1126,36 +1124,36 @@ def test_a_real_entry_relabelled_as_another_agent_cannot_enter_the_claims(boards
     entry["policies"]["file"] = "clac-b.policies.npz"
     (folder / "clac-b.json").write_text(json.dumps(entry))
     shutil.copy(folder / "sac.policies.npz", folder / "clac-b.policies.npz")
-    checked = leaderboard.verify(boards, "smoke", 1, 0)
+    checked = verification.verify(boards, "smoke", 1, 0)
     assert "clac-b" in checked.entries  # verify proves the numbers come from the policies, not whose they are
-    (group,) = leaderboard.paper_groups("smoke", checked.entries)
+    (group,) = tables.paper_groups("smoke", checked.entries)
     assert "clac-b (clac) and sac (sac) carry the same policies" in group.label
     assert "pybullet/double_pendulum" not in group.by_domain and "nchain" not in group.by_domain
-    claims_found = leaderboard.board_claims("smoke", checked.entries)
+    claims_found = tables.board_claims("smoke", checked.entries)
     assert all(not found for _, found in claims_found)
     (folder / "clac-b.json").unlink()
-    (group,) = leaderboard.paper_groups("smoke", leaderboard.verify(boards, "smoke", 1, 0).entries)
+    (group,) = tables.paper_groups("smoke", verification.verify(boards, "smoke", 1, 0).entries)
     assert group.by_domain["pybullet/double_pendulum"]["sac"].name == "sac"  # without the copy: compared again
 
 
 def test_the_claims_pair_agents_only_within_one_training_run(boards, monkeypatch):
     """Seed k of every agent shares its initial weights and random streams within one run: an entry of another
     run is not compared with CLAC's, and the board says so."""
-    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    monkeypatch.setattr(tables, "PAPER_SUITES", ("smoke",))
     path = boards / "smoke" / "sac.json"
     entry = json.loads(path.read_text())
     own = entry["run_hash"]
     entry["run_hash"] = "0123456789"
     path.write_text(json.dumps(entry))
-    entries = leaderboard.verify(boards, "smoke", 1, 0).entries
-    groups = leaderboard.paper_groups("smoke", entries)
+    entries = verification.verify(boards, "smoke", 1, 0).entries
+    groups = tables.paper_groups("smoke", entries)
     assert not groups or all("sac" not in g.by_domain.get("pybullet/double_pendulum", {}) for g in groups)
     path.write_text(json.dumps({**entry, "run_hash": own}))
-    (group,) = leaderboard.paper_groups("smoke", leaderboard.verify(boards, "smoke", 1, 0).entries)
+    (group,) = tables.paper_groups("smoke", verification.verify(boards, "smoke", 1, 0).entries)
     assert "sac" in group.by_domain["pybullet/double_pendulum"]
     entry["training_run"] = own  # a re-evaluation names the run that trained its policies
     path.write_text(json.dumps(entry))
-    (group,) = leaderboard.paper_groups("smoke", leaderboard.verify(boards, "smoke", 1, 0).entries)
+    (group,) = tables.paper_groups("smoke", verification.verify(boards, "smoke", 1, 0).entries)
     assert "sac" in group.by_domain["pybullet/double_pendulum"]
 
 

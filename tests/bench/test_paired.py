@@ -9,8 +9,8 @@ import pytest
 import algos
 import domains
 from algos.policy import PolicyStack, export
-from bench import jobs
-from bench.suite import load_suite, resolve
+from bench.plan.suite import load_suite, resolve
+from bench.worker import evaluation, jobs
 
 
 def _job(suite: str, domain_id: str) -> jobs.Job:
@@ -23,7 +23,7 @@ def _first_observations(job: jobs.Job, idx: int) -> dict[str, tuple[np.ndarray, 
         out = {}
         for split in ("train", "random", "extreme"):
             draw = domains.eval_manifest(job.domain, job.split_of(split), job.eval_episodes, seed=job.eval_seed)[idx]
-            reset_seed, _ = jobs.draw_seeds(job, split, idx)
+            reset_seed, _ = evaluation.draw_seeds(job, split, idx)
             obs, info = env.reset(seed=reset_seed, options={"params": draw})
             out[split] = (np.array(obs, copy=True), info["params"])
         return out
@@ -47,8 +47,8 @@ def test_paired_draws_start_every_split_from_train_draw_i(domain_id):
         unpaired = _first_observations(own, idx)
         assert not np.array_equal(unpaired["extreme"][0], unpaired["train"][0])
     for split in ("random", "extreme"):  # and the stochastic mode's noise stream is train draw i's too
-        assert jobs.draw_seeds(paired, split, 7)[1] == jobs.draw_seeds(paired, "train", 7)[1]
-        assert jobs.draw_seeds(own, split, 7)[1] != jobs.draw_seeds(own, "train", 7)[1]
+        assert evaluation.draw_seeds(paired, split, 7)[1] == evaluation.draw_seeds(paired, "train", 7)[1]
+        assert evaluation.draw_seeds(own, split, 7)[1] != evaluation.draw_seeds(own, "train", 7)[1]
 
 
 def test_the_paper_suites_current_version_is_paired_and_version_1_is_as_it_was():
@@ -81,10 +81,10 @@ def stack_and_jobs():
 
 def test_a_rerun_of_a_sample_of_draws_gives_the_episodes_of_the_whole_evaluation(stack_and_jobs):
     stack, jobs_, envs = stack_and_jobs
-    whole = jobs.evaluate_batched(jobs_, envs, stack, [None, None], None)
+    whole = evaluation.evaluate_batched(jobs_, envs, stack, [None, None], None)
     assert [len(e) for e in whole] == [2 * 2 * 7] * 2  # modes x splits x draws, for each member
     chosen = {("deterministic", "extreme", 4), ("stochastic", "train", 6), ("stochastic", "extreme", 0)}
-    again = jobs.evaluate_batched(jobs_, envs, stack, [None, None], None, chosen)
+    again = evaluation.evaluate_batched(jobs_, envs, stack, [None, None], None, chosen)
     for member, rows in enumerate(again):
         assert {(e["mode"], e["split"], e["idx"]) for e in rows} == chosen
         for e in rows:
@@ -112,7 +112,7 @@ def test_predict_draws_one_draw_wide_is_predict(stack_and_jobs):
 
 def test_a_traced_protocol_2_episode_is_the_stored_one(tmp_path):
     """`bench trace` re-runs an episode of protocol 2 in its chunk, so the recording shows the episode stored."""
-    from bench import policies
+    from bench.worker import policies
 
     plan = resolve(load_suite("cross-sim"), scale=0.001, seeds=1, agents=["sac"], domain_ids=["mujoco/double_pendulum"])
     protocol = plan.resolved
@@ -120,7 +120,7 @@ def test_a_traced_protocol_2_episode_is_the_stored_one(tmp_path):
     (job,) = policies.eval_jobs(protocol, "mujoco/double_pendulum", [0])
     env = domains.make(job.domain, split="train", seed=0)
     policy = export(algos.make("sac", env, seed=0))
-    whole = jobs.evaluate_batched((job,), [env], PolicyStack([policy]), [None], None)[0]
+    whole = evaluation.evaluate_batched((job,), [env], PolicyStack([policy]), [None], None)[0]
     env.close()
     policies.write(tmp_path, "p-s0", policy)
     # draws 0-2 are a chunk 3 wide, whose forward rounds otherwise than one draw alone: the old re-run missed them
@@ -129,7 +129,7 @@ def test_a_traced_protocol_2_episode_is_the_stored_one(tmp_path):
         ("deterministic", "random", 2),
         ("deterministic", "train", 6),
     ):
-        path, returned, length = jobs.trace_one(
+        path, returned, length = policies.trace_one(
             tmp_path, protocol, "p-s0", 0, job.domain, {"mode": mode, "split": split, "idx": idx}
         )
         (stored,) = [e for e in whole if (e["mode"], e["split"], e["idx"]) == (mode, split, idx)]

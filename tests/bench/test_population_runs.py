@@ -12,8 +12,8 @@ import time
 import pytest
 import torch as th
 
-from bench import estimate, runner
-from bench.suite import Job, PopulationJob, load_suite, resolve
+from bench.plan.suite import Job, PopulationJob, load_suite, resolve
+from bench.run import estimate, runner
 from tests.bench.inprocess import cli
 from tests.bench.test_bad_input import refused
 
@@ -211,16 +211,16 @@ def test_dry_run_prints_the_estimate_and_trains_nothing(tmp_path):
 
 
 def test_members_evaluated_together_score_as_each_exported_model_alone(tmp_path):
-    """The batched evaluation's episodes equal :func:`bench.jobs.evaluate_agent` of each exported member."""
-    from bench import jobs as jobs_module
+    """The batched evaluation's episodes equal :func:`bench.worker.jobs.evaluate_agent` of each exported member."""
+    from bench.worker import jobs
 
     plan = resolve(load_suite("smoke"), domain_ids=["nchain"], agents=["clac"], seeds=3)
     (unit,) = plan.units()
-    trainer, _, _ = jobs_module.train(unit, tmp_path)
+    trainer, _, _ = jobs.train(unit, tmp_path)
     models, envs = trainer.models, trainer.envs
-    together = jobs_module.evaluate(trainer)
+    together = jobs.evaluate(trainer)
     for k, job in enumerate(unit.jobs):
-        alone = jobs_module.evaluate_agent(models[k], job, envs[k])
+        alone = jobs.evaluate_agent(models[k], job, envs[k])
         assert [(e["split"], e["idx"], e["return"], e["length"]) for e in together[k]] == [
             (e["split"], e["idx"], e["return"], e["length"]) for e in alone
         ]
@@ -229,7 +229,7 @@ def test_members_evaluated_together_score_as_each_exported_model_alone(tmp_path)
 
 def test_dry_run_says_when_the_chosen_precision_is_the_slower_one_here():
     """Measured rates where bf16 trails fp32 (a CPU without bf16 units): the dry run says so, and why."""
-    from bench import estimate
+    from bench.run import estimate
 
     plan = resolve(load_suite("smoke"), domain_ids=["pybullet/double_pendulum"], precision="bf16")
     rates = {"pybullet/double_pendulum": {"sb3": 24.0, "population fp32": 47.0, "population bf16": 21.0}}
@@ -249,7 +249,7 @@ def test_dry_run_says_when_the_chosen_precision_is_the_slower_one_here():
 def test_dry_run_says_when_it_measured_on_a_busy_machine():
     """Speeds measured beside other work are lower: the dry run says so when the load before it measured was
     above half the cores, and says nothing on an about idle machine."""
-    from bench import estimate
+    from bench.run import estimate
 
     note = estimate.load_note(3.0, 2, 2)
     assert note is not None and "load average 3.0 on 2 cores" in note and "Rerun the dry run when it is idle" in note
@@ -262,7 +262,7 @@ def test_dry_run_deals_each_trainer_the_units_it_would_run():
 
     Smoke pendulum, 200 steps per job, 4 seeds, at 10 SB3 steps/s and 100 (fp32) or 50 (bf16) member-steps/s.
     """
-    from bench import estimate
+    from bench.run import estimate
 
     one = ["pybullet/double_pendulum"]
     sb3 = resolve(load_suite("smoke"), domain_ids=one, agents=["sac", "clac"], seeds=4, trainer="sb3")

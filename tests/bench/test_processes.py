@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from bench.runner import RunDirectoryLock
-from bench.suite import load_suite, resolve
+from bench.plan.suite import load_suite, resolve
+from bench.run.runner import RunDirectoryLock
 
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
 SMALL = ["--suite", "smoke", "--domains", "nchain", "--seeds", "1"]
@@ -149,7 +149,7 @@ def test_episodes_with_non_finite_actions_are_kept_as_failed_and_never_scored(tm
     (run_dir,) = tmp_path.iterdir()
     assert "evaluated through the agent's own predict()" in (run_dir / "report.md").read_text()
     # the failed episode's trace shows where it broke: the NaN action at step 1 and the reason
-    from bench import traces
+    from bench.worker import traces
 
     data = traces.read(run_dir / "traces" / "nchain-tests-bench-odd-agents-nan-actions-s0-extreme.rrd")
     (failure,) = data["/episode/0/failure"]["steps"].values()
@@ -169,7 +169,7 @@ def test_episodes_with_non_finite_actions_are_kept_as_failed_and_never_scored(tm
 
 
 def test_a_non_finite_return_reaching_the_store_is_a_failed_episode(tmp_path):
-    from bench.store import Store
+    from bench.run.store import Store
 
     store = Store(tmp_path / "results.sqlite")
     episode = {"split": "train", "idx": 0, "length": 3, "params": {}, "physics": {}, "trace": None}

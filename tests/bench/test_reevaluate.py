@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from bench import leaderboard, reevaluate
-from bench.store import Store
+from bench.boards import reevaluate, schema, submission, tables, verification
+from bench.run.store import Store
 
 BOARDS = Path(__file__).resolve().parents[2] / "leaderboards"
 DRAWS = 1  # per split, in this test: what is tested is the pairing, the resumption and the board, not the count
@@ -17,7 +17,7 @@ DRAWS = 1  # per split, in this test: what is tested is the pairing, the resumpt
 @pytest.fixture()
 def small_current(monkeypatch):
     """The cross-sim suite's current version (2) with DRAWS draws per split: everything else as shipped."""
-    real = leaderboard.official_resolved
+    real = schema.official_resolved
 
     def official(suite, version=None):
         found = real(suite, version)
@@ -27,7 +27,7 @@ def small_current(monkeypatch):
                 plan["eval_episodes"] = DRAWS
         return found
 
-    monkeypatch.setattr(leaderboard, "official_resolved", official)
+    monkeypatch.setattr(schema, "official_resolved", official)
 
 
 class Stop(Exception):
@@ -68,21 +68,21 @@ def test_reevaluation_resumes_submits_and_verifies(tmp_path, small_current, monk
     assert (resolved["eval_pairing"], resolved["eval_batch"]) == ("start", 5)
     assert len(episodes) == 20 * 3 * 2 * DRAWS
 
-    path = leaderboard.submit(summary.run_dir, "sac-mujoco-paired", root=tmp_path / "boards")
-    new = leaderboard.Entry.model_validate_json(path.read_text())
-    old = leaderboard.Entry.model_validate_json(entry_file.read_text())
+    path = submission.submit(summary.run_dir, "sac-mujoco-paired", root=tmp_path / "boards")
+    new = schema.Entry.model_validate_json(path.read_text())
+    old = schema.Entry.model_validate_json(entry_file.read_text())
     assert new.training == old.training  # claim 3's summary is the entry's: the policies' own training
-    assert leaderboard.entry_version(new) == 2 and leaderboard.entry_version(old) == 1
-    checked = leaderboard.verify(tmp_path / "boards", "cross-sim", sample=1, sample_seed=3)
+    assert schema.entry_version(new) == 2 and schema.entry_version(old) == 1
+    checked = verification.verify(tmp_path / "boards", "cross-sim", sample=1, sample_seed=3)
     assert checked.problems == {}, checked.problems
     assert set(checked.rerun) == {"sac-mujoco-fp32", "clac-mujoco-fp32", "sac-mujoco-paired"}
 
     # the board's claims never mix the versions: the protocol-1 pair is a group, the lone protocol-2 SAC is not
-    groups = leaderboard.paper_groups("cross-sim", checked.entries)
+    groups = tables.paper_groups("cross-sim", checked.entries)
     assert [g.version for g in groups] == [1]
     assert "sac-mujoco-paired" not in groups[0].label
     # and its tables rank each version's entries apart, the current version first
-    view = leaderboard.board("cross-sim", checked.entries, "extreme.iqm")
+    view = tables.board("cross-sim", checked.entries, "extreme.iqm")
     rows = [(r.rank, r.name, r.checked) for r in view.tables["mujoco/double_pendulum"]]
     assert rows[0][:2] == (1, "sac-mujoco-paired") and rows[0][2].endswith("protocol 2 (paired draws)")
     assert sorted(r[0] for r in rows[1:]) == [1, 2]

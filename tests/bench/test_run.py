@@ -13,8 +13,8 @@ import time
 import pytest
 
 import domains
-from bench import scoring
-from bench.suite import load_suite, resolve
+from bench.plan.suite import load_suite, resolve
+from bench.results import scoring
 
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
 SMOKE = resolve(load_suite("smoke"))
@@ -302,7 +302,7 @@ def test_the_dm_control_suite_runs_end_to_end_at_smoke_size(tmp_path):
         steps = dict(db.execute("SELECT domain, max(steps) FROM jobs GROUP BY domain"))
     assert lengths == {1000}  # the suite's time limit, never an early end
     assert steps == {"dmc/ant": 300, "dmc/double_pendulum": 15}
-    from bench import traces
+    from bench.worker import traces
 
     data = traces.read(run_dir / "traces" / "dmc-ant-clac-s0-extreme.rrd")
     assert any(k.startswith("/episode/0/scene/bodies/") for k in data)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from bench import scoring
+from bench.results import scoring
 
 
 def episodes(domain, agent, split, per_seed):
@@ -54,7 +54,7 @@ def test_scores_mean_std_gap():
 
 
 def test_a_task_on_several_engines_is_compared_side_by_side():
-    from bench.report import engines_side_by_side
+    from bench.results.report import engines_side_by_side
 
     def cell(mean, std=1.0):
         return {"mean": mean, "std": std, "iqm": mean, "ci_low": mean, "ci_high": mean, "gap": 0.0, "n_seeds": 2}

@@ -4,7 +4,7 @@ from importlib import resources
 
 import pytest
 
-from bench.suite import list_suites, load_suite, resolve
+from bench.plan.suite import list_suites, load_suite, resolve
 
 PART = (resources.files("bench.suites") / "_paper-agents.toml").read_text()
 EXTENDS = 'extends = "paper-agents"'

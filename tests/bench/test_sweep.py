@@ -8,7 +8,8 @@ import sqlite3
 import numpy as np
 import pytest
 
-from bench import leaderboard, scoring, sweep
+from bench.boards import pages, submission, tables
+from bench.results import breaking, scoring, sweep, sweep_report
 from tests.bench.inprocess import cli
 
 
@@ -173,19 +174,19 @@ def test_the_crossing_and_the_threshold_by_hand():
     factors = [0.5, 0.75, 1.0, 1.25, 1.5]
     means = [0.0, 60.0, 100.0, 80.0, 40.0]
     # below: from 1.0 (100) down to 0.75 (60), then 0.5 (0): 50 is crossed 10/60 of the way from 0.75 to 0.5
-    assert sweep.crossing(factors, means, 50.0, "below") == pytest.approx(0.75 - 0.25 * 10 / 60)
+    assert breaking.crossing(factors, means, 50.0, "below") == pytest.approx(0.75 - 0.25 * 10 / 60)
     # above: 100 -> 80 -> 40: crossed 30/40 of the way from 1.25 to 1.5
-    assert sweep.crossing(factors, means, 50.0, "above") == pytest.approx(1.25 + 0.25 * 30 / 40)
-    assert sweep.crossing(factors, means, -1.0, "below") == -math.inf  # never below the line in the grid
-    assert sweep.crossing([0.5, 1.5], [200.0, 10.0], 50.0, "above") == 1.5  # no point at 1.0: the first one below
-    assert sweep.threshold(400.0, 0.5) == 200.0 and sweep.threshold(-10.0, 0.5) == -15.0
+    assert breaking.crossing(factors, means, 50.0, "above") == pytest.approx(1.25 + 0.25 * 30 / 40)
+    assert breaking.crossing(factors, means, -1.0, "below") == -math.inf  # never below the line in the grid
+    assert breaking.crossing([0.5, 1.5], [200.0, 10.0], 50.0, "above") == 1.5  # no point at 1.0: the first one below
+    assert breaking.threshold(400.0, 0.5) == 200.0 and breaking.threshold(-10.0, 0.5) == -15.0
 
 
 def test_the_breaking_point_and_its_interval_over_seeds_by_hand():
     factors = [0.5, 1.0, 1.5]
     # two seeds, nominal 100 each: seed 0 falls to 0 at 1.5, seed 1 stays at 100
     per_seed = np.array([[100.0, 100.0, 0.0], [100.0, 100.0, 100.0]])
-    found = sweep.breaking_point(factors, per_seed, np.array([100.0, 100.0]))
+    found = breaking.breaking_point(factors, per_seed, np.array([100.0, 100.0]))
     # the mean curve is 100, 100, 50 and the line 50: it reaches 50 at 1.5 but is not below it
     assert found["above"]["factor"] == math.inf and found["below"]["factor"] == -math.inf
     rng = np.random.default_rng(0)  # resamples of both seeds' index: {0, 0} breaks at 1.25, the others never
@@ -193,7 +194,7 @@ def test_the_breaking_point_and_its_interval_over_seeds_by_hand():
     breaks = np.where((idx == 0).all(axis=1), 1.25, math.inf)
     assert found["above"]["ci_low"] == np.quantile(breaks, 0.025, method="inverted_cdf") == 1.25
     assert found["above"]["ci_high"] == math.inf
-    same = sweep.breaking_point(factors, np.array([[100.0, 100.0, 0.0]] * 3), np.array([100.0] * 3))
+    same = breaking.breaking_point(factors, np.array([[100.0, 100.0, 0.0]] * 3), np.array([100.0] * 3))
     assert same["above"] == {"factor": 1.25, "ci_low": 1.25, "ci_high": 1.25}
 
 
@@ -203,17 +204,17 @@ def test_the_breaking_point_resamples_the_shared_starts_by_hand():
     finds the curve of start 0 alone, breaking at 1.25, in a quarter of the resamples."""
     factors = [0.5, 1.0, 1.5]
     per_seed = np.array([[[100.0, 100.0], [100.0, 100.0], [0.0, 100.0]]])  # [seeds, points, episodes]
-    found = sweep.breaking_point(factors, per_seed, np.array([[100.0, 100.0, 100.0]]))  # [seeds, train draws]
+    found = breaking.breaking_point(factors, per_seed, np.array([[100.0, 100.0, 100.0]]))  # [seeds, train draws]
     assert found["above"]["factor"] == math.inf
     starts = np.random.default_rng(0).integers(0, 2, size=(scoring.BOOTSTRAP_REPS, 2))  # the seed index is fixed
     breaks = np.where((starts == 0).all(axis=1), 1.25, math.inf)
     assert found["above"]["ci_low"] == np.quantile(breaks, 0.025, method="inverted_cdf") == 1.25
-    seeds_only = sweep.breaking_point(factors, per_seed.mean(axis=2), np.array([100.0]))
+    seeds_only = breaking.breaking_point(factors, per_seed.mean(axis=2), np.array([100.0]))
     assert seeds_only["above"] == {"factor": math.inf, "ci_low": math.inf, "ci_high": math.inf}
     # returns that do not depend on the start: the two-way interval is the one over seeds, resample for resample
     alike = np.array([[[100.0] * 3, [100.0] * 3, [0.0] * 3], [[100.0] * 3] * 3])
-    two_way = sweep.breaking_point(factors, alike, np.full((2, 4), 100.0))
-    assert two_way == sweep.breaking_point(factors, alike.mean(axis=2), np.array([100.0, 100.0]))
+    two_way = breaking.breaking_point(factors, alike, np.full((2, 4), 100.0))
+    assert two_way == breaking.breaking_point(factors, alike.mean(axis=2), np.array([100.0, 100.0]))
 
 
 def test_the_breaking_point_against_the_curves_own_nominal_point_is_paired_by_hand():
@@ -222,17 +223,17 @@ def test_the_breaking_point_against_the_curves_own_nominal_point_is_paired_by_ha
     every resample breaks, between 1.0 and 1.5. Against a nominal from other draws (100) it does not."""
     factors = [0.5, 1.0, 1.5]
     per_seed = np.array([[[40.0, 160.0], [40.0, 160.0], [16.0, 64.0]]])  # [seeds, points, episodes]
-    paired = sweep.breaking_point(factors, per_seed, None, nominal_point=1)
+    paired = breaking.breaking_point(factors, per_seed, None, nominal_point=1)
     # mean curve 100, 100, 40 against a line of 50: (1.0, 100) to (1.5, 40) crosses 50 at 1.0 + 0.5 * 50 / 60
     assert paired["above"]["factor"] == pytest.approx(1.0 + 0.5 * 50 / 60)
     # each resample scales both the curve and its line by the same starts: every one crosses at the same factor
     assert paired["above"]["ci_low"] == pytest.approx(paired["above"]["ci_high"]) == paired["above"]["factor"]
     assert paired["below"] == {"factor": -math.inf, "ci_low": -math.inf, "ci_high": -math.inf}
-    unpaired = sweep.breaking_point(factors, per_seed, np.array([[100.0] * 4]))
+    unpaired = breaking.breaking_point(factors, per_seed, np.array([[100.0] * 4]))
     assert unpaired["above"]["factor"] == pytest.approx(paired["above"]["factor"])  # the same point estimate,
     assert unpaired["above"]["ci_high"] == math.inf  # but all-easy resamples (64 > 50) never break
     with pytest.raises(ValueError, match="nominal"):
-        sweep.breaking_point(factors, per_seed)
+        breaking.breaking_point(factors, per_seed)
 
 
 def test_a_curve_is_judged_against_its_own_nominal_point_else_the_train_split():
@@ -245,14 +246,14 @@ def test_a_curve_is_judged_against_its_own_nominal_point_else_the_train_split():
         ]  # fmt: skip
 
     train = {("deterministic", "d", "a"): {0: {0: 400.0}, 1: {0: 400.0}}}
-    own = sweep.curves(rows([0.5, 1.0, 1.5]), train)["deterministic"]["d"]["a"]["1d"]["force"]
-    assert (own["nominal"], own["nominal_from"]) == (100.0, sweep.NOMINAL_FROM_SWEEP)
+    own = breaking.curves(rows([0.5, 1.0, 1.5]), train)["deterministic"]["d"]["a"]["1d"]["force"]
+    assert (own["nominal"], own["nominal_from"]) == (100.0, breaking.NOMINAL_FROM_SWEEP)
     assert own["breaking"]["below"]["factor"] == pytest.approx(1.0 - 0.5 * 50 / 90)  # 100 to 10: 50 at 0.72
     assert own["breaking"]["above"]["factor"] == math.inf
-    other = sweep.curves(rows([0.5, 1.5]), train)["deterministic"]["d"]["a"]["1d"]["force"]
-    assert (other["nominal"], other["nominal_from"]) == (400.0, sweep.NOMINAL_FROM_TRAIN)
+    other = breaking.curves(rows([0.5, 1.5]), train)["deterministic"]["d"]["a"]["1d"]["force"]
+    assert (other["nominal"], other["nominal_from"]) == (400.0, breaking.NOMINAL_FROM_TRAIN)
     assert other["breaking"]["above"]["factor"] == 1.5  # 100 < 200: below the train split's line already
-    assert "breaking" not in sweep.curves(rows([0.5, 1.5]), {})["deterministic"]["d"]["a"]["1d"]["force"]
+    assert "breaking" not in breaking.curves(rows([0.5, 1.5]), {})["deterministic"]["d"]["a"]["1d"]["force"]
 
 
 def test_a_breaking_point_whose_line_is_under_the_floor_is_marked_and_footnoted(tmp_path):
@@ -267,16 +268,18 @@ def test_a_breaking_point_whose_line_is_under_the_floor_is_marked_and_footnoted(
         ]  # fmt: skip
 
     floor = {"zero": 310.0, "random": 247.0}
-    found = sweep.curves(rows("stuck", 360.0) + rows("able", 900.0), {}, floors={"d": floor})
+    found = breaking.curves(rows("stuck", 360.0) + rows("able", 900.0), {}, floors={"d": floor})
     stuck, able = (found["deterministic"]["d"][a]["1d"]["force"] for a in ("stuck", "able"))
     assert stuck["under_floor"] == floor and "under_floor" not in able
     assert stuck["breaking"]["below"]["factor"] == -math.inf  # 0.86 of 360 = 310: still above its own line
-    text = "\n".join(sweep.markdown(found))
+    text = "\n".join(sweep_report.markdown(found))
     assert "| stuck | force | 360.0 | < 0.5 [< 0.5, < 0.5] ‡ | > 1.5 [> 1.5, > 1.5] ‡ |" in text
     assert "| able | force | 900.0 | < 0.5 [< 0.5, < 0.5] | > 1.5 [> 1.5, > 1.5] |" in text
     assert "‡ the line (0.5 of the nominal return) is at or under the floor, the better of doing nothing (310)" in text
-    assert "‡" not in "\n".join(sweep.markdown(sweep.curves(rows("stuck", 360.0), {})))  # no floor known: no mark
-    assert sweep.under_floor(620.0, 0.5, floor) is True and sweep.under_floor(621.0, 0.5, floor) is False
+    assert "‡" not in "\n".join(
+        sweep_report.markdown(breaking.curves(rows("stuck", 360.0), {}))
+    )  # no floor known: no mark
+    assert breaking.under_floor(620.0, 0.5, floor) is True and breaking.under_floor(621.0, 0.5, floor) is False
     legends = []
 
     def save(fig, ax, path):
@@ -284,14 +287,14 @@ def test_a_breaking_point_whose_line_is_under_the_floor_is_marked_and_footnoted(
         fig.clf()
         return path
 
-    sweep.figures(found, tmp_path, save)  # the figure draws the floor it is read against
+    sweep_report.figures(found, tmp_path, save)  # the figure draws the floor it is read against
     assert legends == [["able", "stuck", "floor: a trivial policy (‡)"]]
-    page = leaderboard._sweep_svg("d", "force", {"stuck": stuck, "able": able})  # the board's web page draws it too
+    page = pages._sweep_svg("d", "force", {"stuck": stuck, "able": able})  # the board's web page draws it too
     assert page.count("floor: a trivial policy (310) ‡") == 1 and page.count("<polyline") == 2
-    assert "floor" not in leaderboard._sweep_svg("d", "force", {"able": able})  # no line under it: not drawn
+    assert "floor" not in pages._sweep_svg("d", "force", {"able": able})  # no line under it: not drawn
     # what each keeps, paired against the reference: the stuck agent's 0.86 is marked, the able one's is not
-    paired = sweep.curves(rows("stuck", 360.0) + rows("able", 900.0), {}, reference="able", floors={"d": floor})
-    kept = "\n".join(sweep.kept_table("d", paired["deterministic"]["d"], ["force"]))
+    paired = breaking.curves(rows("stuck", 360.0) + rows("able", 900.0), {}, reference="able", floors={"d": floor})
+    kept = "\n".join(sweep_report.kept_table("d", paired["deterministic"]["d"], ["force"]))
     assert "| force | 0.5 | 0.86 [0.86, 0.86] | 0.86 [0.86, 0.86] ‡ | +0.00 [+0.00, +0.00] |" in kept
     assert "‡ that agent's breaking line is under the floor" in kept
 
@@ -301,12 +304,12 @@ def test_what_a_policy_keeps_is_a_ratio_of_means_on_its_own_resamples_by_hand():
     mean of the seeds' ratios (0.25). A policy that loses exactly half from every seed and start keeps 0.5 in
     every resample: numerator and denominator are resampled together."""
     grid = np.array([[[50.0], [100.0], [100.0]], [[0.0], [300.0], [300.0]]])  # [seeds, points, episodes]
-    ((value, low, high),) = sweep.kept([grid], 1)
+    ((value, low, high),) = breaking.kept([grid], 1)
     assert value.tolist() == [0.125, 1.0, 1.0]
     assert low[0] < 0.125 < high[0] and low[1] == high[1] == 1.0
     levels = np.array([[[40.0, 160.0]], [[90.0, 10.0]], [[300.0, 70.0]]])  # three seeds, two starts, at 1.0
     half = np.concatenate([levels * 0.5, levels], axis=1)
-    ((value, low, high),) = sweep.kept([half], 1)
+    ((value, low, high),) = breaking.kept([half], 1)
     assert value[0] == low[0] == high[0] == 0.5
 
 
@@ -321,7 +324,7 @@ def test_the_difference_of_two_agents_retention_is_paired_by_seed_and_start_by_h
         for i in (0, 1)
         for f in (0.5, 1.0)
     ]  # fmt: skip
-    found = sweep.curves(rows, {}, reference="ref")["deterministic"]["d"]
+    found = breaking.curves(rows, {}, reference="ref")["deterministic"]["d"]
     other, ref = found["other"]["1d"]["force"]["points"][0], found["ref"]["1d"]["force"]["points"][0]
     assert other["kept"] == ref["kept"] == pytest.approx(0.6)  # (0.2 + 1) / 2 of equal nominals
     assert other["kept_ci_low"] < 0.6 < other["kept_ci_high"]  # seeds drawn both 0 or both 1 in some resamples
@@ -329,7 +332,7 @@ def test_the_difference_of_two_agents_retention_is_paired_by_seed_and_start_by_h
                                "episodes": 2}  # fmt: skip
     assert "versus" not in ref
     # without a reference no pairing is made; the retention is still there
-    assert "versus" not in sweep.curves(rows, {})["deterministic"]["d"]["other"]["1d"]["force"]["points"][0]
+    assert "versus" not in breaking.curves(rows, {})["deterministic"]["d"]["other"]["1d"]["force"]["points"][0]
 
 
 def test_a_killed_sweep_whose_points_share_no_seed_is_scored_point_by_point():
@@ -341,7 +344,7 @@ def test_a_killed_sweep_whose_points_share_no_seed_is_scored_point_by_point():
         for f, seeds in ((0.5, (0, 1)), (1.0, (2, 3)))
         for s in seeds
     ]  # fmt: skip
-    curve = sweep.curves(rows, {})["deterministic"]["d"]["a"]["1d"]["force"]
+    curve = breaking.curves(rows, {})["deterministic"]["d"]["a"]["1d"]["force"]
     assert [(p["factor"], p["mean"], p["n_seeds"]) for p in curve["points"]] == [(0.5, 5.0, 2), (1.0, 25.0, 2)]
     assert "breaking" not in curve
 
@@ -355,12 +358,13 @@ def test_a_curves_band_covers_the_starts_every_seed_shares():
         for s in (0, 1)
         for i in (0, 1)
     ]  # fmt: skip
-    (point,) = sweep.curves(rows, {})["deterministic"]["d"]["a"]["1d"]["gravity"]["points"]
+    (point,) = breaking.curves(rows, {})["deterministic"]["d"]["a"]["1d"]["gravity"]["points"]
     assert point["mean"] == 50.0 and point["ci_low"] == 0.0 and point["ci_high"] == 100.0
 
 
 def test_trace_worst_opens_the_lowest_episodes_traced_on_demand_from_the_stored_draw(fresh):
-    from bench import report, traces
+    from bench.results import report
+    from bench.worker import traces
 
     result = cli("trace", str(fresh), "--worst", "3", "--split", "extreme", "--mode", "stochastic")
     assert result.returncode == 0, result.stderr
@@ -396,7 +400,7 @@ def test_an_entry_carries_its_runs_sweeps_and_its_board_shows_the_curves(fresh, 
     entry = json.loads(path.read_text())
     returns = entry["sweeps"]["stochastic"]["pybullet/double_pendulum"]['{"gravity":0.5}']
     assert set(returns) == {"0", "1"} and all(len(v) == 2 for v in returns.values())
-    made = leaderboard.materialise(path, tmp_path / "made")  # an entry's own sweeps come with it
+    made = submission.materialise(path, tmp_path / "made")  # an entry's own sweeps come with it
     assert {r[:4] for r in stored(made)} == {r[:4] for r in stored(fresh) if "pybullet-double-pendulum-sac" in r[0]}
     again = cli("sweep", str(path), "--param", "gravity=0.5:1.5:3", "--episodes", "2", "--out", str(tmp_path / "made"))
     assert again.returncode == 0 and "every one of its episodes is already stored" in again.stderr
@@ -413,7 +417,7 @@ def test_an_entry_carries_its_runs_sweeps_and_its_board_shows_the_curves(fresh, 
 
     # smoke standing in for a paper suite: the board pairs the entries' retention against CLAC's, seed by seed and
     # start by start, and gets the run's own numbers (report.md's table, from the same episodes)
-    monkeypatch.setattr(leaderboard, "PAPER_SUITES", ("smoke",))
+    monkeypatch.setattr(tables, "PAPER_SUITES", ("smoke",))
     assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
     readme = (boards / "smoke" / "README.md").read_text()
     title = "### pybullet/double_pendulum: kept at the ends of each range, paired against clac"
@@ -469,8 +473,8 @@ def test_a_board_entry_is_swept_without_its_run_and_gives_the_runs_numbers(fresh
 
 
 def test_a_heatmap_cell_is_centred_on_its_grid_point():
-    assert sweep._edges([0.5, 0.75, 1.0]).tolist() == [0.375, 0.625, 0.875, 1.125]
-    assert sweep._edges([0.5, 1.0, 2.0]).tolist() == [0.25, 0.75, 1.5, 2.5]  # uneven: midway between neighbours
+    assert sweep_report._edges([0.5, 0.75, 1.0]).tolist() == [0.375, 0.625, 0.875, 1.125]
+    assert sweep_report._edges([0.5, 1.0, 2.0]).tolist() == [0.25, 0.75, 1.5, 2.5]  # uneven: midway between neighbours
 
 
 def test_json_output_writes_nan_and_infinities_as_null():

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import domains
-from bench import traces
+from bench.worker import traces
 
 pytest.importorskip("rerun")
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]

@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-from bench import jobs
-from bench.suite import load_suite, resolve
+from bench.plan.suite import load_suite, resolve
+from bench.worker import jobs
 from tests.bench.inprocess import cli
 
 SUITE = """
@@ -104,7 +104,7 @@ def test_a_run_trains_on_its_split_and_evaluates_on_the_suites_own(run_dir):
 
 DRAWS = """
 import json, sys
-from bench.suite import load_suite, resolve
+from bench.plan.suite import load_suite, resolve
 import domains
 job = resolve(load_suite(sys.argv[1])).jobs[0]
 env = domains.make(job.domain, split=job.split_of(job.train), seed=job.seed)
@@ -199,15 +199,15 @@ def test_the_shipped_suites_keep_their_protocol_hashes():
     # the keys added here enter a run's identity only when a suite sets them: the committed entries still match
     from pathlib import Path
 
-    from bench import leaderboard
+    from bench.boards import checks, schema
 
     root = Path(__file__).resolve().parents[2] / "leaderboards"
     for suite, version in (("quick", "quick"), ("paper", "paper@1")):  # the committed paper entries ran version 1
         plan = resolve(load_suite(version))
         assert "split_ranges" not in plan.resolved and all("train" not in d for d in plan.resolved["domains"].values())
-        entries, _ = leaderboard.read_board(root, suite)
+        entries, _ = checks.read_board(root, suite)
         for name, entry in entries.items():  # an entry of some of the suite's domains hashes those
-            expected = leaderboard.suite_hash(leaderboard.restricted(plan.resolved, leaderboard.ranked(entry)[0]))
+            expected = schema.suite_hash(schema.restricted(plan.resolved, schema.ranked(entry)[0]))
             assert entry.suite_hash == expected, (suite, name)
 
 

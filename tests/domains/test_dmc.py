@@ -62,8 +62,8 @@ def test_the_double_pendulum_balances_two_poles_from_upright_as_the_other_engine
 def test_the_double_pendulum_revision_keeps_runs_of_the_swing_up_apart(monkeypatch):
     import dataclasses
 
-    from bench import leaderboard
-    from bench.suite import load_suite, resolve
+    from bench.boards import schema
+    from bench.plan.suite import load_suite, resolve
     from domains import registry
 
     def plan(domain_id):
@@ -80,7 +80,7 @@ def test_the_double_pendulum_revision_keeps_runs_of_the_swing_up_apart(monkeypat
     assert before.hash != revised.hash  # a run directory of the swing-up never resumes into the balance task
 
     def protocol(p):
-        return leaderboard.suite_hash(leaderboard.restricted(p.resolved, ["dmc/double_pendulum"]))
+        return schema.suite_hash(schema.restricted(p.resolved, ["dmc/double_pendulum"]))
 
     assert protocol(before) != protocol(revised)  # nor does an entry of it match the board's protocol
 
@@ -151,7 +151,7 @@ def test_bench_domains_lists_the_dm_control_domains():
 def test_the_pendulum_coefficients_follow_each_engines_reward_scale():
     # a max-entropy agent's optimum is the same for (r, c) and (k r, k c): the suites scale the paper's 2.0
     # by each engine's per-step reward for balancing, so the regularisation means the same on every engine
-    from bench.suite import load_suite
+    from bench.plan.suite import load_suite
 
     for name in ("cross-sim", "dm-control"):
         suite = load_suite(name)

@@ -11,7 +11,7 @@ A job's checkpoint after chunk ``k`` is the directory ``checkpoints/<job>/chunk-
 - ``digests.json``: the SHA-256 of the three files, written last.
 
 Nothing in a checkpoint names code. The agent is rebuilt from the run's resolved suite (its
-agent name and constructor overrides, as :class:`bench.suite.Job` carries them), and the
+agent name and constructor overrides, as :class:`bench.plan.suite.Job` carries them), and the
 checkpoint only fills its tensors, counters and buffer. A checkpoint that fails its digests or
 does not load is set aside (renamed ``chunk-<k>.bad-<n>``) and the job resumes from the one
 before it, or starts over; the caller reports which.
@@ -148,7 +148,7 @@ def restore_buffer(buffer: Any, arrays: dict[str, np.ndarray], position: dict[st
 def save(root: Path, chunk: int, trainer: Any, progress: dict[str, Any]) -> Path:
     """Write chunk ``chunk``'s checkpoint atomically (a temporary folder renamed into place).
 
-    ``trainer`` is a :class:`bench.trainers.Trainer`: its ``state()`` gives the four parts (an SB3
+    ``trainer`` is a :class:`bench.worker.trainers.Trainer`: its ``state()`` gives the four parts (an SB3
     agent's state dicts and plain attributes, or a population's stacked tensors and its members'
     generator states; the replay rows and their position), written to the same four files.
     """
@@ -273,7 +273,7 @@ def set_aside(path: Path) -> Path:
 def load_latest(root: Path, make_agent: Any) -> tuple[Any, Loaded | None]:
     """The trainer resumed from the newest checkpoint that loads, or a new one (``None``) if none does.
 
-    ``make_agent()`` builds the trainer (:mod:`bench.trainers`) from the run's suite; each candidate
+    ``make_agent()`` builds the trainer (:mod:`bench.worker.trainers`) from the run's suite; each candidate
     checkpoint gets a fresh one, so a half-restored trainer never survives a failed load. Anything set aside
     is in the notes.
     """

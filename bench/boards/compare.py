@@ -4,7 +4,7 @@ A and B are each a run directory, or a board folder with the entries of one trai
 (``leaderboards/paper#population,bf16``). Seed k of A and seed k of B share their initial weights,
 warm-up actions, minibatch stream and draws (docs/fidelity.md, "Common random numbers"), so the
 comparison is **paired**: per domain, agent, evaluation mode and split, the mean over common seeds
-of ``B - A`` with a 95% percentile bootstrap interval over seed indices (:func:`bench.claims.paired_interval`).
+of ``B - A`` with a 95% percentile bootstrap interval over seed indices (:func:`bench.results.claims.paired_interval`).
 
 Also per domain and agent, the seeds that **failed to learn** on each side: a seed fails when its
 train-split mean return is below ``FAILED`` (half) of that agent's median train return over seeds
@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from bench import claims, scoring
+from bench.results import claims, scoring
 
 FAILED = 0.5
 
@@ -42,7 +42,7 @@ def load_side(spec: str) -> dict[str, Any]:
     if (path / "results.sqlite").is_file():
         if group:
             raise ValueError(f"{spec!r}: '#trainer,precision' selects entries of a board, not part of a run")
-        from bench.report import load
+        from bench.results.report import load
 
         data = load(path)
         scores = {"deterministic": scoring.seed_scores(data["episodes"])}
@@ -61,10 +61,10 @@ def load_side(spec: str) -> dict[str, Any]:
 
 
 def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
-    from bench import leaderboard
+    from bench.boards import checks, schema, tables, verification
 
-    entries, problems = leaderboard._checked(
-        folder.name, leaderboard.official_resolved(folder.name), *leaderboard.read_board(folder.parent, folder.name)
+    entries, problems = verification.checked_entries(
+        folder.name, schema.official_resolved(folder.name), *checks.read_board(folder.parent, folder.name)
     )
     if group:
         trainer, _, precision = group.partition(",")
@@ -72,7 +72,7 @@ def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
     # one entry per agent and domain: a board of per-engine entries (cross-sim) has several per agent
     by_domain: dict[str, dict[str, tuple[str, Any]]] = {}
     for name, e in sorted(entries.items()):
-        for domain in leaderboard.ranked(e)[0]:
+        for domain in schema.ranked(e)[0]:
             held = by_domain.setdefault(domain, {})
             if e.agent.name in held:
                 raise ValueError(
@@ -93,11 +93,11 @@ def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
     for domain, by_agent in sorted(by_domain.items()):
         if claims.REFERENCE not in by_agent:
             continue
-        if copies := leaderboard.identical_across_agents({a: [c] for a, c in by_agent.items()}, domain):
+        if copies := tables.identical_across_agents({a: [c] for a, c in by_agent.items()}, domain):
             raise ValueError(f"{spec!r}: {copies} on {domain}; an agent's label is its submitter's word")
         run = by_agent[claims.REFERENCE][1].trained_in  # the claims pair seed k within one training run
         judged[domain] = {a: e for a, (_, e) in by_agent.items() if e.trained_in == run}
-    found, over_seeds = leaderboard.domain_claims(judged), leaderboard.domain_claims(judged, draws=False)
+    found, over_seeds = tables.domain_claims(judged), tables.domain_claims(judged, draws=False)
     return {
         "label": spec,
         "scores": {m: s for m, s in scores.items() if s},

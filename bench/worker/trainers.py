@@ -1,7 +1,7 @@
-"""The two trainers behind one interface: what :mod:`bench.jobs` and :mod:`bench.checkpoints` drive.
+"""The two trainers behind one interface: what :mod:`bench.worker.jobs` and :mod:`bench.worker.checkpoints` drive.
 
-A *unit* of work is one job (:class:`~bench.suite.Job`: one seed of one agent, trained by SB3 in its
-own process; every plug-in agent) or a population job (:class:`~bench.suite.PopulationJob`: several
+A *unit* of work is one job (:class:`~bench.plan.suite.Job`: one seed of one agent, trained by SB3 in its
+own process; every plug-in agent) or a population job (:class:`~bench.plan.suite.PopulationJob`: several
 seeds of one built-in agent trained together by :class:`algos.population.Population`). Both give a
 :class:`Trainer`: its members' jobs, environments and SB3 models, its state as data for a checkpoint,
 ``start_chunk`` (the chunk's seeds, its N-chain block, a new episode), ``learn``, the members' logged
@@ -16,8 +16,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from bench import checkpoints
-from bench.plan import Job, PopulationJob
+from bench.plan.job import Job, PopulationJob
+from bench.worker import checkpoints
 from domains.splits import stream_seed
 
 EpisodeCallback = Callable[[int, int, float, int], None]  # (member, timestep, return, length)

@@ -1,7 +1,7 @@
 """Suites: TOML files naming domains, agents, seeds, budgets and evaluation; resolved into jobs.
 
 A suite is validated with pydantic (unknown keys are errors, reported with their line), then
-resolved with the command line's overrides into a :class:`~bench.plan.Plan` (:mod:`bench.plan`): the
+resolved with the command line's overrides into a :class:`~bench.plan.job.Plan` (:mod:`bench.plan.job`): the
 exact list of jobs and everything that decides their results. The plan's hash names the run directory, so the same
 resolved suite always lands in the same place and a second ``bench run`` resumes it.
 """
@@ -20,7 +20,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError, field_validator
 
 import domains
-from bench.plan import TRAINERS, Job, Plan, PopulationJob, versions
+from bench.plan.job import TRAINERS, Job, Plan, PopulationJob, versions
 
 __all__ = ["TRAINERS", "Job", "Plan", "PopulationJob", "check_plan", "list_suites", "load_suite", "resolve", "versions"]
 
@@ -346,7 +346,7 @@ def used_ranges(suite: SuiteModel, plan: DomainPlanModel) -> dict[str, dict[str,
 # --- resolving into jobs -------------------------------------------------------------------------
 
 
-def _job_id(domain_id: str, agent: str, seed: int) -> str:
+def job_id_of(domain_id: str, agent: str, seed: int) -> str:
     slug = re.sub(r"[^A-Za-z0-9]+", "-", f"{domain_id}-{agent}").strip("-").lower()
     return f"{slug}-s{seed}"
 
@@ -417,7 +417,7 @@ def resolve(
             for seed in range(n_seeds):
                 jobs.append(
                     Job(
-                        job_id=_job_id(domain_id, agent, seed),
+                        job_id=job_id_of(domain_id, agent, seed),
                         domain=domain_id,
                         agent=agent,
                         seed=seed,

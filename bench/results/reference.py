@@ -1,12 +1,13 @@
 """What a policy that learned nothing scores: the floor a trained agent must clear before its claims mean anything.
 
 Two trivial policies play the first :data:`DRAWS` draws of a robot domain's train split, on the frozen
-manifest and with the episode seeds every agent met (:func:`bench.jobs.episode_seed`):
+manifest and with the episode seeds every agent met (:func:`bench.worker.evaluation.episode_seed`):
 
 - ``zero``: the midpoint of the action box at every step (no torque: doing nothing);
-- ``random``: actions uniform over the box, from a generator seeded by the draw (:func:`bench.jobs.noise_seed`).
+- ``random``: actions uniform over the box, from a generator seeded by the draw
+(:func:`bench.worker.evaluation.noise_seed`).
 
-The claims (:mod:`bench.claims`) set each agent's train-split mean beside the better of the two: an agent whose
+The claims (:mod:`bench.results.claims`) set each agent's train-split mean beside the better of the two: an agent whose
 mean over seeds does not beat it with 95% confidence did not learn the task at that budget, and a comparison
 that leans on it is reported as *not judged* with that reason, rather than read as robustness (a policy
 that does nothing loses nothing when the physics changes). docs/fidelity.md, "Agents that did not learn".
@@ -42,7 +43,7 @@ _FLOORS: dict[str, dict[str, float]] = {}
 
 def _trivial(protocol: dict[str, Any], domain: str, draws: int) -> dict[str, float]:
     import domains
-    from bench import jobs, policies
+    from bench.worker import evaluation, policies
 
     (job,) = policies.eval_jobs(protocol, domain, [0])
     manifest = domains.eval_manifest(domain, job.split_of(job.train), job.eval_episodes, seed=job.eval_seed)
@@ -54,13 +55,15 @@ def _trivial(protocol: dict[str, Any], domain: str, draws: int) -> dict[str, flo
         for name in POLICIES:
             totals = []
             for idx, draw in enumerate(manifest[:draws]):
-                rng = np.random.default_rng(jobs.noise_seed(job.eval_seed, job.train, idx))
+                rng = np.random.default_rng(evaluation.noise_seed(job.eval_seed, job.train, idx))
 
                 def act(obs: list, deterministic: bool, rng: np.random.Generator = rng, name: str = name) -> list:
                     return [middle if name == "zero" else rng.uniform(low, high).astype(np.float32)]
 
-                obs, _ = env.reset(seed=jobs.episode_seed(job.eval_seed, job.train, idx), options={"params": draw})
-                total, _, errors = jobs.lockstep([env], [obs], act, True)
+                obs, _ = env.reset(
+                    seed=evaluation.episode_seed(job.eval_seed, job.train, idx), options={"params": draw}
+                )
+                total, _, errors = evaluation.lockstep([env], [obs], act, True)
                 if errors[0] is None:
                     totals.append(total[0])
             out[name] = float(np.mean(totals)) if totals else float("nan")

@@ -11,19 +11,13 @@ from typing import Any
 
 import numpy as np
 
-from bench import claims, effects, safefs, scoring
-from bench.store import Store
+from bench import safefs
+from bench.results import claims, effects, scoring
+from bench.run.store import open_store
 from domains.splits import union_text
 
 PAPER_SUITES = ("paper", "cross-sim", "dm-control")  # the suites whose reports judge the paper's claims
 BINS = 20
-
-
-def open_store(run_dir: Path) -> Store:
-    path = Path(run_dir) / "results.sqlite"
-    if not path.is_file():
-        raise ValueError(f"{str(run_dir)!r} is not a run directory (no results.sqlite); run `bench run` first")
-    return Store(path)
 
 
 def load(run_dir: Path) -> dict[str, Any]:
@@ -89,16 +83,16 @@ def _binned(curves: list[dict], steps: int, start: int = 0, per_step: bool = Fal
 
 
 def _effects_by_mode(data: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """ "Which parameter hurts" (:func:`bench.effects.effects`) for each evaluation mode the run has."""
+    """ "Which parameter hurts" (:func:`bench.results.effects.effects`) for each evaluation mode the run has."""
     modes = (("deterministic", data["episodes"]), ("stochastic", data["stochastic_episodes"]))
     return {mode: effects.effects(episodes) for mode, episodes in modes if episodes}
 
 
 def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
-    """The run's sweeps scored (:func:`bench.sweep.curves`): each curve's nominal its own 1.0 point, else the
+    """The run's sweeps scored (:func:`bench.results.breaking.curves`): each curve's nominal its own 1.0 point, else the
     agent's train-split episodes; each agent's retention paired against CLAC's where the run has CLAC; a curve
-    whose line is under its domain's floor (:func:`bench.sweep.under_floor`) is marked."""
-    from bench import sweep
+    whose line is under its domain's floor (:func:`bench.results.breaking.under_floor`) is marked."""
+    from bench.results import breaking
 
     if not data.get("sweep_episodes"):
         return {}
@@ -110,7 +104,7 @@ def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
                     "return"
                 ]
     floors = claims.floors(data["info"]["resolved"], sorted({e["domain"] for e in data["sweep_episodes"]}))
-    return sweep.curves(data["sweep_episodes"], nominal, reference=claims.REFERENCE, floors=floors)
+    return breaking.curves(data["sweep_episodes"], nominal, reference=claims.REFERENCE, floors=floors)
 
 
 def figures(data: dict[str, Any], run_dir: Path, swept: dict[str, Any] | None = None) -> list[Path]:
@@ -172,9 +166,9 @@ def figures(data: dict[str, Any], run_dir: Path, swept: dict[str, Any] | None = 
     if swept is None:
         swept = sweep_curves(data)
     if swept:
-        from bench import sweep
+        from bench.results import sweep_report
 
-        written += sweep.figures(swept, out_dir, _save)
+        written += sweep_report.figures(swept, out_dir, _save)
     return written
 
 
@@ -336,9 +330,9 @@ def markdown(
     if swept is None:
         swept = sweep_curves(data)
     if swept:
-        from bench import sweep
+        from bench.results import sweep_report
 
-        lines += sweep.markdown(swept)
+        lines += sweep_report.markdown(swept)
     if data.get("stochastic_episodes"):
         sampled = scoring.scores(data["stochastic_episodes"])
         sampled_paired = scoring.improvements(data["stochastic_episodes"], paired=True)
@@ -362,7 +356,7 @@ def markdown(
                 ]
         lines += effects.markdown(found_effects.get("stochastic", {}), "stochastic")
         if swept:
-            lines += sweep.markdown(swept, "stochastic")
+            lines += sweep_report.markdown(swept, "stochastic")
     if info["suite"] in PAPER_SUITES:
         lines += claims.markdown(claims.claims(data))
     if traces:
@@ -420,7 +414,7 @@ def write_report(run_dir: Path) -> dict[str, Any]:
     """Write ``report.md`` and ``figures/`` into the run directory; return the scores (what ``--json`` prints):
     ``{"schema": 2, "scores": {mode: {domain: {agent: {split: {...}}}}}}``, one mode per evaluation mode the
     run has. For the suites that reproduce the paper it also holds ``"claims"`` (each claim's comparisons
-    and verdict, :mod:`bench.claims`) and, with one task on several engines, ``"claims_across_engines"``.
+    and verdict, :mod:`bench.results.claims`) and, with one task on several engines, ``"claims_across_engines"``.
     """
     safefs.check_tree(Path(run_dir), "run directory")  # one someone sent you may hold links (report.md -> ~/.bashrc)
     data = load(run_dir)

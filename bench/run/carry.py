@@ -42,7 +42,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bench import checkpoints, policies, safefs
+from bench import safefs
+from bench.worker import checkpoints, policies
 
 MANIFEST, ADOPTED = "carry.json", "carried.json"
 JOB_FILE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*\.npz$")  # policies/<job>.npz: one plain component

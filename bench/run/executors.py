@@ -29,7 +29,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from bench.plan import Job, PopulationJob
+from bench.plan.job import Job, PopulationJob
 
 EXECUTORS = ("local", "ray")
 Outcome = dict[str, Any]
@@ -51,7 +51,7 @@ def run_job_safely(job_data: dict[str, Any], run_dir: str, job_timeout: float | 
     """Run one job; any exception comes back as its traceback instead of killing the pool."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:  # the worker's imports (torch, SB3, the engines) are not the job's time
-        from bench.jobs import run_job, run_population
+        from bench.worker.jobs import run_job, run_population
     except Exception:
         return {"ok": False, "error": traceback.format_exc()}
 

@@ -2,7 +2,7 @@
 
 A :class:`Job` is one (domain, agent, seed) with everything that decides its result; a
 :class:`PopulationJob` the seeds of one (domain, agent) trained together; a :class:`Plan` a suite
-resolved with the command line's overrides (:func:`bench.suite.resolve`): its jobs, how they train,
+resolved with the command line's overrides (:func:`bench.plan.suite.resolve`): its jobs, how they train,
 and the hash of all that (with the :func:`versions` of the libraries that decide results), which
 names the run directory.
 """

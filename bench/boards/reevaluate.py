@@ -8,8 +8,8 @@ like any other). Its identity is the current protocol cut to the entry's domains
 and training settings, so its suite hash is the official one of the current version.
 
 The work is cut into tasks, one per (policy group, mode, split, stretch of :data:`TASK_DRAWS` draws); the
-groups are those the entry's run evaluated together (:func:`bench.leaderboard.policy_groups`), and a
-stretch is whole lockstep chunks (:func:`bench.jobs.chunks`), so each episode meets the forward it would
+groups are those the entry's run evaluated together (:func:`bench.boards.checks.policy_groups`), and a
+stretch is whole lockstep chunks (:func:`bench.worker.evaluation.chunks`), so each episode meets the forward it would
 meet in a run. Each finished task is written to ``reeval/`` at once: a run stopped at any moment and
 started again redoes only the unfinished tasks and gives the same numbers. When every task is done, the
 jobs are stored as finished with their episodes. The run has no training curves; the entry's training
@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from bench import safefs
-from bench.plan import Plan, versions
+from bench.plan.job import Plan, versions
 
 TASK_DRAWS = 100  # draws of one split per task: about 4 minutes of a 20-seed pendulum group on one core
 
@@ -49,15 +49,15 @@ class Task:
 def plan_of(entry: Any) -> Plan:
     """The run a re-evaluation of ``entry`` is: its suite's current protocol on the entry's domains, with the
     entry's agent, trainer and precision (what names the run directory; only the protocol decides episodes)."""
-    from bench import leaderboard
+    from bench.boards import schema
 
-    official = leaderboard.official_resolved(entry.suite)
+    official = schema.official_resolved(entry.suite)
     if official is None:
         raise ValueError(f"{entry.name}: suite {entry.suite!r} is not shipped, so it has no current protocol to re-run")
     mine = [d for d in entry.protocol.get("domains", {}) if d in official["domains"]]
     if not mine:
         raise ValueError(f"{entry.name}: none of its domains is in the current {entry.suite!r} suite")
-    protocol = leaderboard.protocol_of(leaderboard.restricted(official, mine))
+    protocol = schema.protocol_of(schema.restricted(official, mine))
     agent = entry.agent.name
     training = {"trainer": {agent: entry.trainer}, "precision": entry.precision, "device": "cpu"}
     if entry.trainer == "population":  # evaluated in the groups the entry's run evaluated together
@@ -69,14 +69,14 @@ def plan_of(entry: Any) -> Plan:
 
 
 def tasks_of(plan: Plan, groups: dict[str, list[list[int]]]) -> list[Task]:
-    from bench import jobs as job_code
+    from bench.worker import evaluation
 
     resolved = plan.resolved
     width = int(resolved.get("eval_batch", 1))
     out = []
     for domain, domain_groups in groups.items():
         spec = resolved["domains"][domain]
-        layout = job_code.chunks(int(spec["eval_episodes"]), width)
+        layout = evaluation.chunks(int(spec["eval_episodes"]), width)
         per_task = max(1, TASK_DRAWS // width)
         stretches = [tuple(i for c in layout[n : n + per_task] for i in c) for n in range(0, len(layout), per_task)]
         for seeds in domain_groups:
@@ -88,7 +88,7 @@ def tasks_of(plan: Plan, groups: dict[str, list[list[int]]]) -> list[Task]:
 
 def run_task(task: dict[str, Any], protocol: dict[str, Any], archive: dict[str, dict[int, Any]]) -> list[list[dict]]:
     """One task in a worker: the group's episodes of the task's draws, ``[member][episode]``."""
-    from bench import policies
+    from bench.worker import policies
 
     domain, seeds = task["domain"], [int(s) for s in task["seeds"]]
     chosen = {(task["mode"], task["split"], int(i)) for i in task["draws"]}
@@ -108,20 +108,20 @@ class Summary:
 def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = None) -> Summary:
     """Re-evaluate one entry's policies under its suite's current protocol into ``out`` (resumable); ``progress(done,
     total, episodes, seconds, ran)`` is called as each task is written (``ran``: tasks finished by this call)."""
-    from bench import leaderboard
+    from bench.boards import checks, schema
 
     if workers < 1:
         raise ValueError(f"--workers must be at least 1; got {workers}")
     entry_file = Path(entry_file)
     if entry_file.is_symlink() or not entry_file.is_file():
         raise ValueError(f"{str(entry_file)!r} is not a leaderboard entry file (leaderboards/<suite>/<name>.json)")
-    entry = leaderboard.Entry.model_validate_json(entry_file.read_text())
-    if not leaderboard.carries_policies(entry):
-        raise ValueError(f"{entry_file}: {leaderboard.trust_note(entry)}; only an entry with its policies is re-run")
-    problems = leaderboard.entry_problems(entry, entry.suite, leaderboard.official_resolved(entry.suite))
+    entry = schema.Entry.model_validate_json(entry_file.read_text())
+    if not schema.carries_policies(entry):
+        raise ValueError(f"{entry_file}: {schema.trust_note(entry)}; only an entry with its policies is re-run")
+    problems = checks.entry_problems(entry, entry.suite, schema.official_resolved(entry.suite))
     if problems:
         raise ValueError(f"{entry_file} does not hold: " + "; ".join(problems))
-    archive = leaderboard.read_policies(entry_file.parent, entry)
+    archive = checks.read_policies(entry_file.parent, entry)
     plan = plan_of(entry)
     resolved = plan.resolved
     if resolved["domains"].keys() != archive.keys():
@@ -130,7 +130,7 @@ def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = No
         )
     agent = entry.agent.name
     seeds = {d: sorted(by_seed) for d, by_seed in archive.items()}
-    groups = {d: leaderboard.policy_groups(resolved, agent, s) for d, s in seeds.items()}
+    groups = {d: checks.policy_groups(resolved, agent, s) for d, s in seeds.items()}
     if groups != {d: entry.policies.groups.get(d) for d in groups}:
         raise ValueError(f"{entry_file}: its policy groups {entry.policies.groups} cannot be laid out as a run's")
     run_dir = Path(out) / f"{plan.suite}-{plan.hash}-reeval-{entry.name}"
@@ -139,7 +139,7 @@ def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = No
     source = {"entry": entry.name, "suite_hash": entry.suite_hash, "run_hash": entry.run_hash}
     source["training_run"] = entry.trained_in
     source |= {"training": entry.training, "versions": entry.versions, "cpu": entry.cpu}
-    safefs.write_text(run_dir / leaderboard.SOURCE_ENTRY, json.dumps(source, indent=2, sort_keys=True) + "\n")
+    safefs.write_text(run_dir / schema.SOURCE_ENTRY, json.dumps(source, indent=2, sort_keys=True) + "\n")
     tasks = tasks_of(plan, groups)
     done = {t.name for t in tasks if (run_dir / "reeval" / f"{t.name}.json").is_file()}
     todo = [t for t in tasks if t.name not in done]
@@ -176,10 +176,10 @@ def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = No
 
 def _store(run_dir: Path, plan: Plan, entry: Any, archive: dict, tasks: list[Task]) -> None:
     """Every task done: the jobs as finished, with their episodes in manifest order, and their policies."""
-    from bench import policies as policy_files
-    from bench.policies import eval_jobs
-    from bench.store import Store
-    from bench.suite import _job_id
+    from bench.plan.suite import job_id_of
+    from bench.run.store import Store
+    from bench.worker import policies as policy_files
+    from bench.worker.policies import eval_jobs
 
     store = Store(run_dir / "results.sqlite")
     try:
@@ -195,7 +195,7 @@ def _store(run_dir: Path, plan: Plan, entry: Any, archive: dict, tasks: list[Tas
         agent = entry.agent.name
         for domain, by_seed in archive.items():
             for job in eval_jobs(plan.resolved, domain, sorted(by_seed)):
-                named = job.__class__(**{**job.to_dict(), "job_id": _job_id(domain, agent, job.seed), "agent": agent})
+                named = job.__class__(**{**job.to_dict(), "job_id": job_id_of(domain, agent, job.seed), "agent": agent})
                 jobs.append(named)
                 policy_files.write(run_dir, named.job_id, by_seed[job.seed], cpu=policy_files.cpu_kind())
                 split_order = {s: n for n, s in enumerate(job.splits)}

@@ -33,8 +33,9 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from bench import checkpoints, runner
-from bench.plan import Job, Plan, PopulationJob
+from bench.plan.job import Job, Plan, PopulationJob
+from bench.run import runner
+from bench.worker import checkpoints
 
 CALIBRATION_STEPS = 60  # measured steps after the warm-up
 CALIBRATION_MEMBERS = 8
@@ -113,7 +114,7 @@ def _calibrate_shared(plan: Plan) -> dict[str, dict[str, float]]:
 def _calibrate(plan: Plan, barrier: Any = None) -> dict[str, dict[str, float]]:
     from algos.population import UnsupportedModel
     from algos.registry import BUILTIN
-    from bench.jobs import worker_torch
+    from bench.worker.evaluation import worker_torch
 
     worker_torch()  # as the run's workers: one thread, denormals flushed
     rates: dict[str, dict[str, float]] = {}
@@ -152,7 +153,7 @@ def progress(plan: Plan, out: Path) -> Progress | None:
     ``ValueError`` if that directory holds another run (as ``bench run`` would refuse it). Read-only: the
     store is opened read-only and the lock is only tested, so a dry run beside a running ``bench run`` is safe.
     """
-    run_dir = runner._run_dir(plan, out)
+    run_dir = runner.run_dir_of(plan, out)
     store = run_dir / "results.sqlite"
     if not store.is_file():
         return None
@@ -169,7 +170,7 @@ def progress(plan: Plan, out: Path) -> Progress | None:
         raise ValueError(runner.other_run(run_dir, row[0], row[1], plan))
     found = Progress(run_dir, jobs_done=sum(status.get(j.job_id) == "done" for j in plan.jobs))
     for unit in plan.units():
-        members = runner._members(unit)
+        members = runner.members_of(unit)
         if all(status.get(j.job_id) == "done" for j in members):
             found.trained[unit.job_id] = sum(j.steps for j in members)
         else:
@@ -238,7 +239,7 @@ def _durations(
     trained = trained or {}
     shares: list[float] = []
     for unit in units:
-        jobs = runner._members(unit)
+        jobs = runner.members_of(unit)
         domain_rates = rates[jobs[0].domain]
         left = unit.steps - trained.get(unit.job_id, 0)
         if left <= 0:
@@ -267,7 +268,7 @@ def estimate(
         row["jobs"] += 1
         row["steps"] += job.steps
     for domain, row in by_domain.items():
-        row["memory"] = sum(runner.unit_memory(u) for u in units if runner._members(u)[0].domain == domain)
+        row["memory"] = sum(runner.unit_memory(u) for u in units if runner.members_of(u)[0].domain == domain)
     chosen = _chosen(plan)
     trainers = {t: makespan(_durations(_units_for(plan, t), t, rates), workers) for t in TRAINER_ROWS}
     figures = {"workers": workers, "domains": by_domain, "wall_s": trainers, "chosen": chosen, "units": len(units)}
@@ -316,7 +317,7 @@ def engine_rate(domain: str, seconds: float = EVAL_CALIBRATION_S) -> float:
 def evaluation(plan: Plan, workers: int) -> dict[str, Any]:
     """The evaluation's size and an upper bound on its wall time: every episode of every job at the step limit
     (1,000), at the raw engine's measured rate times evaluation's share of it (:data:`EVAL_SHARE`)."""
-    from bench.jobs import MAX_EVAL_STEPS
+    from bench.worker.evaluation import MAX_EVAL_STEPS
 
     by_domain: dict[str, Any] = {}
     for job in plan.jobs:

@@ -32,7 +32,7 @@ inside the band at the spread observed (:func:`seeds_for_band`).
 
 Before judging a robot domain, the claims ask whether the agents learned it: each compared agent's train
 mean over seeds must beat, with 95% confidence, the better of doing nothing and uniform random actions on
-the train split (:mod:`bench.reference`). A comparison that leans on an agent that did not is
+the train split (:mod:`bench.results.reference`). A comparison that leans on an agent that did not is
 :data:`NOT_JUDGED`, with the reason (:func:`judge_learning`): a policy that learned nothing loses nothing
 when the physics changes, and would otherwise read as robust.
 
@@ -41,7 +41,7 @@ Where a run or board has a task on several engines (``pybullet/double_pendulum``
 comparisons per engine side by side, with each engine's verdict (labels side by side: no difference between
 engines is claimed from them, docs/analysis-plan.md).
 
-A domain the analysis plan does not judge (:data:`bench.analysis.NOT_JUDGED_DOMAINS`: dm_control's pendulum,
+A domain the analysis plan does not judge (:data:`bench.results.analysis.NOT_JUDGED_DOMAINS`: dm_control's pendulum,
 where no agent balances) reads "not judged" in every claim under these rules too.
 """
 
@@ -55,8 +55,8 @@ from typing import Any
 
 import numpy as np
 
-from bench import scoring
-from bench.analysis import NOT_JUDGED_DOMAINS
+from bench.results import scoring
+from bench.results.analysis import NOT_JUDGED_DOMAINS
 from domains.nchain import N_STATES
 
 REFERENCE, OTHERS, BASELINE = "clac", ("sac", "mirl"), "sac"
@@ -65,7 +65,7 @@ WITHIN = 0.05
 SIMILAR = (0.9, 1.1)
 RETAINED = 0.9  # claim 2: CLAC "keeps its training performance" when split / train stays above this
 BINS = 20
-NOT_JUDGED = "not judged"  # a comparison that leans on an agent that did not learn the task (bench.reference)
+NOT_JUDGED = "not judged"  # a comparison that leans on an agent that did not learn the task (bench.results.reference)
 SEEDS_ONLY, SEEDS_AND_DRAWS = "seeds", "seeds and draws"
 #: what a comparison's interval resampled: seeds (training quantities; evaluations whose episodes are not at
 #: hand), or seeds and the evaluation draws every seed shares (claim 2 from the episodes)
@@ -142,8 +142,8 @@ def claim_verdict(comparisons: list[dict[str, Any]]) -> str:
 def learning(seed_scores: dict[str, dict[str, dict[int, float]]], floor: dict[str, float]) -> dict[str, dict[str, Any]]:
     """Whether each compared agent learned the task: its train-split mean over seeds, with a 95% bootstrap
     interval, against the better of the trivial policies' returns on that split (``floor``,
-    :func:`bench.reference.trivial_returns`). An agent learned when the interval lies wholly above it."""
-    from bench.reference import floor_level
+    :func:`bench.results.reference.trivial_returns`). An agent learned when the interval lies wholly above it."""
+    from bench.results.reference import floor_level
 
     best = floor_level(floor)
     out = {}
@@ -159,7 +159,7 @@ def judge_learning(claim: dict[str, Any], learned: dict[str, dict[str, Any]], fl
     """Mark ``claim``'s comparisons that lean on an agent that did not learn (a gap: either agent; CLAC's own
     retention: CLAC; claim 3's similarity: both, since one agent learning and the other not is a real
     difference) as :data:`NOT_JUDGED`, with the reason, and note every agent's train mean against the floor."""
-    from bench.reference import DRAWS, floor_text
+    from bench.results.reference import DRAWS, floor_text
 
     untrained = {a for a, v in learned.items() if not v["learned"]}
     marked = 0
@@ -291,7 +291,7 @@ def robot_claim(
 ) -> dict[str, Any]:
     """Claim 2 on one domain from each agent's per-seed scores; with ``draws`` (the episodes behind them) each
     interval resamples the draws as well as the seeds (:func:`two_way_interval`); with ``floor`` (what trivial
-    policies score on the train split, :mod:`bench.reference`) the comparisons leaning on an agent that did
+    policies score on the train split, :mod:`bench.results.reference`) the comparisons leaning on an agent that did
     not beat it are not judged (:func:`judge_learning`)."""
     comparisons = []
     for split in ("random", "extreme"):
@@ -616,7 +616,7 @@ def from_entries(
 
 
 def _unjudged_domain(claim: dict[str, Any]) -> None:
-    """Every comparison of a claim on a domain that is not judged (:data:`bench.analysis.NOT_JUDGED_DOMAINS`)
+    """Every comparison of a claim on a domain that is not judged (:data:`bench.results.analysis.NOT_JUDGED_DOMAINS`)
     reads :data:`NOT_JUDGED`, with the reason."""
     why = NOT_JUDGED_DOMAINS.get(claim["domain"])
     if why is None:
@@ -628,11 +628,11 @@ def _unjudged_domain(claim: dict[str, Any]) -> None:
 
 def floors(protocol: dict[str, Any] | None, domains: list[str]) -> dict[str, dict[str, float]]:
     """``{domain: floor}`` of the robot domains among ``domains``: what trivial policies score on each one's
-    train split under ``protocol`` (:func:`bench.reference.trivial_returns`); none without a protocol that
+    train split under ``protocol`` (:func:`bench.results.reference.trivial_returns`); none without a protocol that
     says how the episodes are drawn (a run's or an entry's resolved suite)."""
     if not protocol or "eval_seed" not in protocol:
         return {}
-    from bench.reference import trivial_returns
+    from bench.results.reference import trivial_returns
 
     plans = protocol.get("domains", {})
     found = {d: trivial_returns(protocol, d) for d in domains if is_robot(d) and "splits" in plans.get(d, {})}

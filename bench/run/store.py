@@ -347,3 +347,11 @@ class Store:
     def notes(self) -> list[dict[str, Any]]:
         rows = self.db.execute("SELECT job_id, note FROM notes ORDER BY created")
         return [{"job_id": j, "note": n} for j, n in rows]
+
+
+def open_store(run_dir: Path) -> Store:
+    """The store of a run directory, which must have one."""
+    path = Path(run_dir) / "results.sqlite"
+    if not path.is_file():
+        raise ValueError(f"{str(run_dir)!r} is not a run directory (no results.sqlite); run `bench run` first")
+    return Store(path)

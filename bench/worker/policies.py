@@ -20,9 +20,22 @@ from typing import Any
 
 import numpy as np
 
+import domains
 from algos.policy import Policy, PolicyError, PolicyStack, from_bytes, to_bytes
 from bench import safefs
-from bench.plan import Job
+from bench.plan.job import Job
+from bench.worker import traces
+from bench.worker.evaluation import (
+    TraceHooks,
+    draw_seeds,
+    eval_envs,
+    evaluate_batched,
+    evaluate_stack,
+    lockstep,
+    stack_actor,
+    worker_torch,
+)
+from bench.worker.trainers import set_block
 
 FOLDER = "policies"
 MAX_ARCHIVE_BYTES = 256 * 1024 * 1024  # an entry's archive: 20 seeds of the paper's 256x256 actor are ~5.5 MB
@@ -183,12 +196,9 @@ def group_episodes(
     chosen: set[tuple[str, str, int]] | None = None,
 ) -> list[list[dict[str, Any]]]:
     """The episodes (``[member][episode]``, members in seed order) of ``group`` evaluated together on ``domain``
-    under ``protocol``, as a run evaluates them (:func:`bench.jobs.evaluate_stack`); ``chosen`` as in
+    under ``protocol``, as a run evaluates them (:func:`bench.worker.evaluation.evaluate_stack`); ``chosen`` as in
     :func:`reevaluate`."""
-    import domains
-    from bench import jobs as job_code
-
-    job_code.worker_torch()
+    worker_torch()
     seeds = sorted(group)
     jobs = eval_jobs(protocol, domain, seeds)
     train_envs = []
@@ -197,10 +207,10 @@ def group_episodes(
             env = domains.make(domain, split="train", seed=job.seed)
             train_envs.append(env)
             if job.blocks > 1:
-                job_code.set_block(env, job, job.chunks - 1)
+                set_block(env, job, job.chunks - 1)
         _check_spaces(domain, train_envs, group[seeds[0]])
         stack = PolicyStack([group[s] for s in seeds])
-        return job_code.evaluate_stack(jobs, train_envs, stack, [None] * len(jobs), None, chosen)
+        return evaluate_stack(jobs, train_envs, stack, [None] * len(jobs), None, chosen)
     finally:
         for env in train_envs:
             env.close()
@@ -223,3 +233,68 @@ def _by_mode(seeds: list[int], episodes: list[list[dict[str, Any]]]) -> dict[str
         for e in rows:
             out.setdefault(e["mode"], {}).setdefault(e["split"], {}).setdefault(seed, {})[e["idx"]] = e["return"]
     return out
+
+
+def trace_one(
+    run_dir: Path, protocol: dict[str, Any], job_id: str, seed: int, domain: str, episode: dict[str, Any]
+) -> Any:
+    """Re-run one stored evaluation episode (``{"mode", "split", "idx"}``) of a job from its kept policy and its
+    draw, traced to ``traces/<job>-<split>-<mode>-<idx>.rrd``; returns ``(path, return or None, length)``."""
+    worker_torch()
+    policy = read(run_dir, job_id)
+    if policy is None:
+        raise ValueError(f"{job_id} keeps no policy (policies/{job_id}.npz), so its episodes cannot be traced again")
+    (job,) = eval_jobs(protocol, domain, [seed])
+    mode, split, idx = episode["mode"], episode["split"], int(episode["idx"])
+    train_env = domains.make(domain, split=job.split_of(job.train), seed=seed)
+    if job.blocks > 1:
+        set_block(train_env, job, job.chunks - 1)
+    path = Path(run_dir) / "traces" / f"{job_id}-{split}-{mode}-{idx}.rrd"
+    if job.eval_batch > 1:  # protocol 2: the episode's chunk again, the recording on it alone (the stored episode)
+        tracer = traces.EpisodeTrace(path, job_id, f"{split}-{mode}-{idx}")
+        try:
+            (rows,) = evaluate_batched(
+                (job,),
+                [train_env],
+                PolicyStack([policy]),
+                [None],
+                None,
+                tracers_at={(mode, split, idx): [_First(tracer)]},
+            )
+        finally:
+            tracer.close()
+            train_env.close()
+        (found,) = rows
+        return path, found["return"], found["length"]
+    (env,) = eval_envs((job,), [train_env])
+    train_env.close()
+    try:
+        draw = domains.eval_manifest(domain, job.split_of(split), job.eval_episodes, seed=job.eval_seed)[idx]
+        reset_seed, noise = draw_seeds(job, split, idx)
+        obs, info = env.reset(seed=reset_seed, options={"params": draw})
+        stack = PolicyStack([policy])
+        deterministic = mode == "deterministic"
+        if not deterministic:
+            stack.seed_noise_all(noise)
+        tracer = traces.EpisodeTrace(path, job_id, f"{split}-{mode}-{idx}")
+        tracer.start(0, env, info)  # one episode per recording: the viewer's layout shows episode 0
+        hooks = TraceHooks([tracer], [True], [None], [env])
+        totals, lengths, errors = lockstep([env], [obs], stack_actor(stack, [env]), deterministic, hooks)
+        tracer.end()
+        tracer.close()
+    finally:
+        env.close()
+    return path, (None if errors[0] else totals[0]), lengths[0]
+
+
+class _First:
+    """A recording whose one episode is episode 0 (the viewer's layout shows episode 0), whatever draw it is."""
+
+    def __init__(self, tracer: Any) -> None:
+        self.tracer = tracer
+
+    def start(self, _k: int, env: Any, info: dict[str, Any]) -> None:
+        self.tracer.start(0, env, info)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.tracer, name)

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from bench import scoring
+from bench.results import scoring
 
 #: the splits whose draws are regressed (train is the single nominal point)
 SPLITS = ("random", "extreme")

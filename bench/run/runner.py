@@ -22,10 +22,12 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from bench import carry, checkpoints, executors, safefs
-from bench.plan import Job, Plan, PopulationJob, versions
-from bench.store import Store, StoreError
-from bench.suite import check_plan
+from bench import safefs
+from bench.plan.job import Job, Plan, PopulationJob, versions
+from bench.plan.suite import check_plan
+from bench.run import carry, executors
+from bench.run.store import Store, StoreError
+from bench.worker import checkpoints
 
 LOCK = ".lock"
 
@@ -95,7 +97,7 @@ class RunDirectoryLock:
 
 def prepare(plan: Plan, out: Path) -> tuple[Path, Store, RunDirectoryLock]:
     """The run directory of ``plan`` under ``out`` (or ``out`` itself if it is that run), locked, with its store."""
-    run_dir = _run_dir(plan, out)
+    run_dir = run_dir_of(plan, out)
     safefs.check_tree(run_dir, "run directory")  # one someone sent you may hold links (report.md -> ~/.bashrc)
     try:
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -139,7 +141,7 @@ def other_run(run_dir: Path, suite: str, run_hash: str, plan: Plan) -> str:
     )
 
 
-def _run_dir(plan: Plan, out: Path) -> Path:
+def run_dir_of(plan: Plan, out: Path) -> Path:
     out = Path(out)
     return out if (out / "results.sqlite").exists() else out / plan.dirname
 
@@ -180,19 +182,19 @@ def run(
         executors.check_ray_address(address)  # before the run directory exists; Ray itself retries for minutes
     check_plan(plan)  # a configuration error is one message now, not a failure of every job later
     units = plan.units()
-    resuming = (_run_dir(plan, out) / "results.sqlite").exists()
+    resuming = (run_dir_of(plan, out) / "results.sqlite").exists()
     if not resuming:  # every unit is to do: refuse before the run directory exists
         check_memory(units, min(workers, len(units)))
     run_dir, store, lock = prepare(plan, out)
     summary = RunSummary(run_dir)
     try:
         status = store.status()
-        todo = [u for u in units if any(status.get(j.job_id) != "done" for j in _members(u))]
+        todo = [u for u in units if any(status.get(j.job_id) != "done" for j in members_of(u))]
         summary.skipped = [j.job_id for j in plan.jobs if status.get(j.job_id) == "done"]
         n_workers = min(workers, max(1, len(todo)))
         if resuming:  # what is left of an earlier run
             check_memory(todo, n_workers)
-        total_steps = sum(j.steps for u in todo for j in _members(u) if status.get(j.job_id) != "done")
+        total_steps = sum(j.steps for u in todo for j in members_of(u) if status.get(j.job_id) != "done")
         console = console or Console(stderr=True)
         show = console.is_terminal
         progress = Progress(
@@ -232,7 +234,7 @@ def run(
                     else:
                         store.record_failure(job_id, outcome["error"])
                         summary.failed[job_id] = outcome["error"]
-                if all(j.job_id in summary.done or status.get(j.job_id) == "done" for j in _members(unit)):
+                if all(j.job_id in summary.done or status.get(j.job_id) == "done" for j in members_of(unit)):
                     checkpoints.drop_replay(run_dir / "checkpoints" / unit_id)
                 elapsed = time.perf_counter() - start
                 rate = steps_done / elapsed if elapsed > 0 else 0.0
@@ -242,7 +244,7 @@ def run(
                 if not show:
                     mark = (
                         "done"
-                        if unit_outcome["ok"] and not any(j.job_id in summary.failed for j in _members(unit))
+                        if unit_outcome["ok"] and not any(j.job_id in summary.failed for j in members_of(unit))
                         else "FAILED"
                     )
                     finished = sum(1 for u in todo if _settled(u, summary))
@@ -261,16 +263,16 @@ def _to_run(todo: list, units: list, plan: Plan, status: dict[str, str]) -> str:
     """``"3 of 6 jobs to run"``, or with populations ``"2 of 6 units to run (20 of 60 jobs)"``."""
     if all(isinstance(u, Job) for u in units):
         return f"{len(todo)} of {len(units)} jobs to run"
-    left = sum(status.get(j.job_id) != "done" for u in todo for j in _members(u))
+    left = sum(status.get(j.job_id) != "done" for u in todo for j in members_of(u))
     return f"{len(todo)} of {len(units)} units to run ({left} of {len(plan.jobs)} jobs)"
 
 
-def _members(unit: Job | PopulationJob) -> tuple[Job, ...]:
+def members_of(unit: Job | PopulationJob) -> tuple[Job, ...]:
     return unit.jobs if isinstance(unit, PopulationJob) else (unit,)
 
 
 def _settled(unit: Job | PopulationJob, summary: RunSummary) -> bool:
-    return all(j.job_id in summary.done or j.job_id in summary.failed for j in _members(unit))
+    return all(j.job_id in summary.done or j.job_id in summary.failed for j in members_of(unit))
 
 
 def _member_outcomes(unit: Job | PopulationJob, outcome: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
@@ -309,7 +311,7 @@ def unit_memory(unit: Job | PopulationJob) -> int:
     """Bytes of a unit's replay buffers (float32), from its domain's spaces and its agent's buffer size."""
     from algos.population import buffer_bytes
 
-    jobs = _members(unit)
+    jobs = members_of(unit)
     obs_dim, act_dim = _space_dims(jobs[0].domain)
     size = int(jobs[0].agent_kwargs.get("buffer_size", 1_000_000))
     return buffer_bytes(len(jobs), size, obs_dim, act_dim, steps=jobs[0].steps)
