@@ -7,7 +7,7 @@ import math
 import sqlite3
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
@@ -16,6 +16,10 @@ from rich.text import Text
 
 import domains
 from domains.splits import union_text
+
+if TYPE_CHECKING:  # the stages load when a command needs them (a start-up cost: see docs/architecture.md)
+    from bench.plan.job import Plan
+    from bench.run.runner import RunSummary
 
 app = typer.Typer(
     name="bench",
@@ -263,24 +267,11 @@ def run_command(
         members_per_job=members_per_job,
     )
     if dry_run:
-        from bench.plan.suite import check_plan
-        from bench.run import estimate
-
-        check_plan(plan)  # the estimate is of a run that would start: the same checks first
-        estimate.print_estimate(plan, workers, _console(), out)
+        _dry_run(plan, workers, out)
         return
     console = _console(stderr=True)
     if plan.training["precision"] == "bf16" and plan.device == "cpu":
-        from algos.population import native_bf16
-
-        if native_bf16() is False:
-            console.print(
-                Text("note:", style="yellow"),
-                "this CPU has no native bf16 units (neither AMX-BF16 nor AVX512-BF16 among its flags): bf16 matrix "
-                "products are emulated and usually train slower than --precision fp32 (`bench run --dry-run` "
-                "measures both here).",
-                soft_wrap=True,
-            )
+        _emulated_bf16_note(console)
     try:
         summary = runner.run(
             plan, out, executor=executor, workers=workers, address=address, console=console, job_timeout=job_timeout
@@ -291,8 +282,38 @@ def run_command(
             f"could not write the run's files under {str(out)!r}: {err}. Every job already stored is kept; "
             "free space (or fix the folder) and rerun the same command to continue."
         ) from None
+    _print_summary(plan.suite, summary, console)
+    if summary.failed:
+        raise typer.Exit(1)
+
+
+def _dry_run(plan: Plan, workers: int | None, out: Path) -> None:
+    """``--dry-run``: the plan checked as a run would check it, then its jobs, memory and estimated time."""
+    from bench.plan.suite import check_plan
+    from bench.run import estimate
+
+    check_plan(plan)  # the estimate is of a run that would start: the same checks first
+    estimate.print_estimate(plan, workers, _console(), out)
+
+
+def _emulated_bf16_note(console: Console) -> None:
+    """A note before a bf16 run on a CPU that emulates bf16 (it trains slower than fp32 there)."""
+    from algos.population import native_bf16
+
+    if native_bf16() is False:
+        console.print(
+            Text("note:", style="yellow"),
+            "this CPU has no native bf16 units (neither AMX-BF16 nor AVX512-BF16 among its flags): bf16 matrix "
+            "products are emulated and usually train slower than --precision fp32 (`bench run --dry-run` "
+            "measures both here).",
+            soft_wrap=True,
+        )
+
+
+def _print_summary(suite: str, summary: RunSummary, console: Console) -> None:
+    """What a run did (jobs run, already done, failed, the report) and the last line of each failure."""
     console.print(
-        f"{plan.suite}: {len(summary.done)} jobs run, {len(summary.skipped)} already done, "
+        f"{suite}: {len(summary.done)} jobs run, {len(summary.skipped)} already done, "
         f"{len(summary.failed)} failed. Report: {summary.run_dir / 'report.md'}",
         soft_wrap=True,
     )
@@ -304,7 +325,6 @@ def run_command(
             "The tracebacks are in the store (jobs.error). Rerun the same command to retry the failed jobs.",
             soft_wrap=True,
         )
-        raise typer.Exit(1)
 
 
 @app.command("report")

@@ -11,18 +11,16 @@ Every domain is also a gymnasium id: ``gymnasium.make("capbench/pybullet-ant-v0"
 """
 
 from domains.domain import Domain
-from domains.env import ParametrisedEnv
+from domains.env import ParametrisedEnv, describe, make
 from domains.parameters import FACTOR_RANGE, Parameter
 from domains.registry import (
     DomainUnavailable,
     Requirement,
     available_domains,
-    describe,
     eval_manifest,
     get,
     gym_id,
     list_domains,
-    make,
     register,
     split_of,
     splits,

@@ -1,4 +1,5 @@
-"""The wrapper that puts a domain's parameters into force, episode by episode."""
+"""The wrapper that puts a domain's parameters into force, episode by episode, and ``make``, which builds a domain's
+environment in it (and ``describe``, which reads the nominal physics from one)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import numpy as np
 
 from domains.domain import Domain, Draw
 from domains.parameters import as_json_value, validate_params
+from domains.registry import DomainUnavailable, get, unavailable
 from domains.splits import Split, stream_seed
 
 # Draws come from their own stream of the reset seed, so they never shift the task's own noise.
@@ -34,8 +36,6 @@ class ParametrisedEnv(gym.Wrapper, gym.utils.RecordConstructorArgs):
         params: Mapping[str, Any] | None = None,
         seed: int | None = None,
     ) -> None:
-        from domains.registry import get  # the registry builds these wrappers
-
         domain = get(domain) if isinstance(domain, str) else domain
         split = domain.split(split) if isinstance(split, str) else split
         # Recorded so that gymnasium can rebuild the env from its spec (check_env does).
@@ -115,3 +115,70 @@ class ParametrisedEnv(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 )
             physics[p.name] = as_json_value(got)
         self.params, self.physics = params, physics
+
+
+def make(
+    domain_id: str,
+    split: str | Split | None = None,
+    params: Mapping[str, Any] | None = None,
+    seed: int | None = None,
+    **env_kwargs: Any,
+) -> gym.Env:
+    """Build a domain's environment.
+
+    With ``split`` (a name, or a :class:`Split` a suite defines), every reset draws new factors from it with
+    the env's seeded
+    generator; with ``params``, those factors are fixed (unnamed ones nominal, and they
+    win over a split's draw). ``seed`` seeds the first reset and the spaces.
+    """
+    domain = get(domain_id)
+    if (why := unavailable(domain_id)) is not None:
+        raise DomainUnavailable(why)
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0):
+        raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
+    seed = None if seed is None else int(seed)
+    chosen = domain.split(split) if isinstance(split, str) else split
+    validate_params(domain.id, domain.parameters, params)  # names and factors, before an engine starts
+    raw = domain.build(seed=seed, **env_kwargs)
+    try:
+        env = ParametrisedEnv(raw, domain, split=chosen, params=params, seed=seed)
+    except ValueError:
+        raw.close()
+        raise
+    if seed is not None:
+        env.action_space.seed(seed)
+        env.observation_space.seed(seed)
+    return env
+
+
+def describe(domain_id: str) -> dict[str, Any]:
+    """The domain's parameters (nominal read from the engine, field) and splits, as JSON-ready data.
+
+    A domain whose engine is not installed here is described from its declaration: nominals are
+    None and ``unavailable`` says why (otherwise it is None).
+    """
+    domain = get(domain_id)
+    why = unavailable(domain_id)
+    physics: dict[str, Any] = {}
+    if why is None:
+        env = make(domain_id, seed=0)
+        try:
+            _, info = env.reset(seed=0)
+        finally:
+            env.close()
+        physics = info["physics"]
+    return {
+        "engine": domain.engine,
+        "wraps": domain.raw_id,
+        "revision": domain.revision,
+        "unavailable": why,
+        "params": {
+            p.name: {"nominal": physics.get(p.name), "field": p.field, "scales": p.scales, "kind": p.kind}
+            for p in domain.parameters
+        },
+        "splits": {name: s.to_json() for name, s in domain.splits.items()},
+    }
+
+
+def _make_for_gymnasium(domain_id: str, **kwargs: Any) -> gym.Env:
+    return make(domain_id, **kwargs)

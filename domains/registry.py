@@ -1,4 +1,7 @@
-"""The domain registry: ``register`` once per task, then ``make``, ``splits``, ``eval_manifest``."""
+"""The domain registry: ``register`` once per task; then ``get`` a declaration, its ``splits``, its ``eval_manifest``.
+
+The environments themselves are built in :mod:`domains.env` (``make``), which imports this module; this module
+imports no environment."""
 
 from __future__ import annotations
 
@@ -11,8 +14,6 @@ import gymnasium as gym
 import numpy as np
 
 from domains.domain import Domain, Draw
-from domains.env import ParametrisedEnv
-from domains.parameters import validate_params
 from domains.splits import Split, stream_seed
 
 _DOMAINS: dict[str, Domain] = {}
@@ -49,7 +50,7 @@ def register(
             _REQUIRES[domain_id] = requires
         gym.register(
             id=gym_id(domain_id),
-            entry_point="domains.registry:_make_for_gymnasium",
+            entry_point="domains.env:_make_for_gymnasium",
             kwargs={"domain_id": domain_id},
             disable_env_checker=True,
         )
@@ -105,40 +106,6 @@ def split_of(domain_id: str, name: str, ranges: Mapping[str, Any] | None = None)
     return get(domain_id).split(name)
 
 
-def make(
-    domain_id: str,
-    split: str | Split | None = None,
-    params: Mapping[str, Any] | None = None,
-    seed: int | None = None,
-    **env_kwargs: Any,
-) -> gym.Env:
-    """Build a domain's environment.
-
-    With ``split`` (a name, or a :class:`Split` a suite defines), every reset draws new factors from it with
-    the env's seeded
-    generator; with ``params``, those factors are fixed (unnamed ones nominal, and they
-    win over a split's draw). ``seed`` seeds the first reset and the spaces.
-    """
-    domain = get(domain_id)
-    if (why := unavailable(domain_id)) is not None:
-        raise DomainUnavailable(why)
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0):
-        raise ValueError(f"seed must be a non-negative integer or None; got {seed!r}")
-    seed = None if seed is None else int(seed)
-    chosen = domain.split(split) if isinstance(split, str) else split
-    validate_params(domain.id, domain.parameters, params)  # names and factors, before an engine starts
-    raw = domain.build(seed=seed, **env_kwargs)
-    try:
-        env = ParametrisedEnv(raw, domain, split=chosen, params=params, seed=seed)
-    except ValueError:
-        raw.close()
-        raise
-    if seed is not None:
-        env.action_space.seed(seed)
-        env.observation_space.seed(seed)
-    return env
-
-
 def eval_manifest(domain_id: str, split: str | Split, n: int, seed: int = 0) -> list[Draw]:
     """The frozen list of ``n`` parameter draws evaluated on ``split`` (a name, or a :class:`Split` a suite
     defines): the same for every agent.
@@ -152,36 +119,3 @@ def eval_manifest(domain_id: str, split: str | Split, n: int, seed: int = 0) -> 
         raise ValueError(f"eval_manifest needs a positive number of draws; got {n!r}")
     rng = np.random.default_rng(stream_seed(seed, domain_id, chosen.name, "capbench/manifest"))
     return [domain.draw(chosen, rng) for _ in range(n)]
-
-
-def describe(domain_id: str) -> dict[str, Any]:
-    """The domain's parameters (nominal read from the engine, field) and splits, as JSON-ready data.
-
-    A domain whose engine is not installed here is described from its declaration: nominals are
-    None and ``unavailable`` says why (otherwise it is None).
-    """
-    domain = get(domain_id)
-    why = unavailable(domain_id)
-    physics: dict[str, Any] = {}
-    if why is None:
-        env = make(domain_id, seed=0)
-        try:
-            _, info = env.reset(seed=0)
-        finally:
-            env.close()
-        physics = info["physics"]
-    return {
-        "engine": domain.engine,
-        "wraps": domain.raw_id,
-        "revision": domain.revision,
-        "unavailable": why,
-        "params": {
-            p.name: {"nominal": physics.get(p.name), "field": p.field, "scales": p.scales, "kind": p.kind}
-            for p in domain.parameters
-        },
-        "splits": {name: s.to_json() for name, s in domain.splits.items()},
-    }
-
-
-def _make_for_gymnasium(domain_id: str, **kwargs: Any) -> gym.Env:
-    return make(domain_id, **kwargs)

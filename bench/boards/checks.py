@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
+import domains
 from bench.boards import schema
 from bench.boards.schema import (
     CPU_KIND,
@@ -34,7 +35,7 @@ from bench.boards.schema import (
     suite_hash,
     summarise,
 )
-from bench.results import claims, scoring
+from bench.results import breaking, claims, scoring
 from bench.worker import policies
 
 
@@ -67,7 +68,6 @@ def sweep_curves(name: str, entry: Entry) -> dict[str, Any]:
     nominal is its own 1.0 point where it has one, else the entry's train-split episodes (each seed's mean where it
     carries none); a curve whose line is under its domain's floor (:func:`bench.results.breaking.under_floor`) is
     marked, the floor from the entry's protocol (else its suite's official one)."""
-    from bench.results import breaking
 
     floors = floors_of(entry, sorted({d for by_domain in entry.sweeps.values() for d in by_domain}))
     return breaking.curves(*sweep_inputs(name, entry), floors=floors)
@@ -109,7 +109,6 @@ def sweep_inputs(
 
 def _sweep_problems(entry: Entry) -> list[str]:
     """An entry's sweeps: known modes and domains, points of the domain's factors, its seeds, numbers or null."""
-    import domains
 
     found = []
     for mode, by_domain in entry.sweeps.items():
@@ -264,53 +263,8 @@ def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) ->
             found.append(f"it is an entry of suite {entry.suite!r}, not {suite!r} ({why})")
             own = None
     if official is not None and own is not None:
-        mine = [d for d in own["domains"] if d in results]
-        expected = suite_hash(restricted(own, mine))
-        if entry.suite_hash != expected:
-            which = "" if len(mine) == len(own["domains"]) else f" for its domains ({', '.join(mine) or 'none'})"
-            found.append(
-                f"suite hash {entry.suite_hash} is not the official {entry.suite!r} suite's{which}: {expected}"
-            )
-        if not mine:
-            found.append(f"it has results for none of the official {suite!r} suite's domains")
-        if entry.overrides.get("scale") != 1.0:
-            found.append(f"it was run at --scale {entry.overrides.get('scale')}; the board takes full budgets only")
-        for domain, plan in official["domains"].items():
-            if domain not in results:  # a per-domain entry: that domain shows as "not run"
-                continue
-            if entry.budget.get(domain) != plan["steps"]:
-                found.append(f"{domain}: budget {entry.budget.get(domain)} steps, the suite's is {plan['steps']}")
-            splits = results[domain]
-            if set(splits) != set(plan["splits"]):
-                found.append(f"{domain}: splits {sorted(splits)}, the suite's are {sorted(plan['splits'])}")
-            seeds = {str(s) for s in range(plan["seeds"])}
-            for split, per_seed in splits.items():
-                if set(per_seed) != seeds:
-                    found.append(
-                        f"{domain}/{split}: {len(per_seed)} seeds ({', '.join(sorted(per_seed)) or 'none'}); "
-                        f"the suite requires seeds 0-{plan['seeds'] - 1}"
-                    )
-        for domain in set(results) - set(official["domains"]):
-            found.append(f"{domain}: not a domain of the official {suite!r} suite")
-        if entry.agent.source == "builtin" and entry.agent.name in official["agents"]:
-            expected_config = official["agents"][entry.agent.name]
-            if entry.agent.config != expected_config:
-                found.append(
-                    f"the built-in agent {entry.agent.name!r} ran with {json.dumps(entry.agent.config, sort_keys=True)}"
-                    f"; the official {suite!r} suite's is {json.dumps(expected_config, sort_keys=True)} (a changed "
-                    "built-in belongs on a board of its own suite, or under a plug-in name)"
-                )
-    deterministic, stochastic = entry.seeds("deterministic"), entry.seeds("stochastic")
-    if deterministic or entry.cells("deterministic"):
-        found += _data_problems(deterministic, entry.cells("deterministic"), "")
-    if stochastic or entry.cells("stochastic"):
-        if deterministic and set(stochastic) != set(deterministic):
-            found.append("its stochastic evaluation covers other domains than its deterministic one")
-        for domain, splits in stochastic.items():
-            for split, seeds in splits.items():
-                if deterministic and set(seeds) != set(deterministic.get(domain, {}).get(split, {})):
-                    found.append(f"stochastic {domain}/{split}: other seeds than its deterministic evaluation")
-        found += _data_problems(stochastic, entry.cells("stochastic"), "stochastic ")
+        found += _official_problems(entry, suite, official, own, results)
+    found += _mode_problems(entry)
     bad_training = [
         f"{domain}/{quantity}/seed {seed} = {value}"
         for domain, by_quantity in entry.training.items()
@@ -329,6 +283,66 @@ def entry_problems(entry: Entry, suite: str, official: dict[str, Any] | None) ->
     elif entry.protocol or entry.episodes or entry.policies is not None or entry.unverified_reason:
         found.append("a schema-1 entry cannot carry a protocol, episodes or policies (those are schema 2)")
     return found + _sweep_problems(entry)
+
+
+def _official_problems(
+    entry: Entry, suite: str, official: dict[str, Any], own: dict[str, Any], results: dict[str, Any]
+) -> list[str]:
+    """Why an entry is not a run of the official suite (``own``: its own suite's protocol) for the domains it has
+    on ``suite``'s board (``official``): suite hash, scale, budgets, splits, seeds, domains, a built-in's config."""
+    found: list[str] = []
+    mine = [d for d in own["domains"] if d in results]
+    expected = suite_hash(restricted(own, mine))
+    if entry.suite_hash != expected:
+        which = "" if len(mine) == len(own["domains"]) else f" for its domains ({', '.join(mine) or 'none'})"
+        found.append(f"suite hash {entry.suite_hash} is not the official {entry.suite!r} suite's{which}: {expected}")
+    if not mine:
+        found.append(f"it has results for none of the official {suite!r} suite's domains")
+    if entry.overrides.get("scale") != 1.0:
+        found.append(f"it was run at --scale {entry.overrides.get('scale')}; the board takes full budgets only")
+    for domain, plan in official["domains"].items():
+        if domain not in results:  # a per-domain entry: that domain shows as "not run"
+            continue
+        if entry.budget.get(domain) != plan["steps"]:
+            found.append(f"{domain}: budget {entry.budget.get(domain)} steps, the suite's is {plan['steps']}")
+        splits = results[domain]
+        if set(splits) != set(plan["splits"]):
+            found.append(f"{domain}: splits {sorted(splits)}, the suite's are {sorted(plan['splits'])}")
+        seeds = {str(s) for s in range(plan["seeds"])}
+        for split, per_seed in splits.items():
+            if set(per_seed) != seeds:
+                found.append(
+                    f"{domain}/{split}: {len(per_seed)} seeds ({', '.join(sorted(per_seed)) or 'none'}); "
+                    f"the suite requires seeds 0-{plan['seeds'] - 1}"
+                )
+    for domain in set(results) - set(official["domains"]):
+        found.append(f"{domain}: not a domain of the official {suite!r} suite")
+    if entry.agent.source == "builtin" and entry.agent.name in official["agents"]:
+        expected_config = official["agents"][entry.agent.name]
+        if entry.agent.config != expected_config:
+            found.append(
+                f"the built-in agent {entry.agent.name!r} ran with {json.dumps(entry.agent.config, sort_keys=True)}"
+                f"; the official {suite!r} suite's is {json.dumps(expected_config, sort_keys=True)} (a changed "
+                "built-in belongs on a board of its own suite, or under a plug-in name)"
+            )
+    return found
+
+
+def _mode_problems(entry: Entry) -> list[str]:
+    """Each mode's numbers recomputed from its per-seed data; the stochastic mode on the deterministic's seeds."""
+    found: list[str] = []
+    deterministic, stochastic = entry.seeds("deterministic"), entry.seeds("stochastic")
+    if deterministic or entry.cells("deterministic"):
+        found += _data_problems(deterministic, entry.cells("deterministic"), "")
+    if stochastic or entry.cells("stochastic"):
+        if deterministic and set(stochastic) != set(deterministic):
+            found.append("its stochastic evaluation covers other domains than its deterministic one")
+        for domain, splits in stochastic.items():
+            for split, seeds in splits.items():
+                if deterministic and set(seeds) != set(deterministic.get(domain, {}).get(split, {})):
+                    found.append(f"stochastic {domain}/{split}: other seeds than its deterministic evaluation")
+        found += _data_problems(stochastic, entry.cells("stochastic"), "stochastic ")
+    return found
 
 
 def _schema2_problems(entry: Entry) -> list[str]:

@@ -22,7 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from bench.boards import checks, schema, tables, verification
 from bench.results import claims, scoring
+from bench.results.report import load
 
 FAILED = 0.5
 
@@ -42,8 +44,6 @@ def load_side(spec: str) -> dict[str, Any]:
     if (path / "results.sqlite").is_file():
         if group:
             raise ValueError(f"{spec!r}: '#trainer,precision' selects entries of a board, not part of a run")
-        from bench.results.report import load
-
         data = load(path)
         scores = {"deterministic": scoring.seed_scores(data["episodes"])}
         if data.get("stochastic_episodes"):
@@ -61,7 +61,6 @@ def load_side(spec: str) -> dict[str, Any]:
 
 
 def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
-    from bench.boards import checks, schema, tables, verification
 
     entries, problems = verification.checked_entries(
         folder.name, schema.official_resolved(folder.name), *checks.read_board(folder.parent, folder.name)

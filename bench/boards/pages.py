@@ -13,6 +13,7 @@ from bench.boards.schema import DEFAULT_BY, SHOW_SAMPLE, Entry, board_dir, ranke
 from bench.boards.tables import (
     SWEEP_NOTE,
     Board,
+    BoardRow,
     board,
     board_extra,
     check_metric,
@@ -25,7 +26,7 @@ from bench.boards.tables import (
     sweep_rows,
 )
 from bench.boards.verification import verify
-from bench.results import analysis, claims
+from bench.results import analysis, breaking, claims, sweep_report
 from bench.results.reference import floor_level
 
 _PALETTE = ("#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860")  # the board's SVG colours
@@ -44,7 +45,6 @@ def _svg_open(width: int, height: int, label: str, y: Callable[[float], float], 
 def _sweep_svg(domain: str, param: str, by_entry: dict[str, Any]) -> str:
     """One 1-D sweep: mean return against the factor per entry, with its 95% CI band, inline SVG; the domain's
     floor too where an entry's breaking line is under it (:func:`bench.results.breaking.under_floor`)."""
-    from bench.results import breaking
 
     points = [p for curve in by_entry.values() for p in curve["points"]]
     if not points:
@@ -213,7 +213,6 @@ CLAIM_RULES = (
 
 def page(view: Board) -> str:
     """The board as a self-contained HTML page: sortable tables (click a header) and bar charts, no network."""
-    from bench.results import sweep_report
 
     suite, by = view.suite, view.by
     out = [
@@ -231,93 +230,14 @@ def page(view: Board) -> str:
     if not view.entries:
         out.append("<p>No entries yet.</p>")
     for domain, rows in view.tables.items():
-        out.append(
-            f"<h2>{html.escape(domain)}</h2><table class='board' id='board-{html.escape(domain)}'><thead><tr>"
-            "<th>rank</th><th>entry</th><th>agent</th><th>seeds</th>"
-            + "".join(f"<th>{s} {m}</th>" for s, m in view.columns[domain])
-            + "<th>budget</th><th>trainer</th><th>checked</th></tr></thead><tbody>"
-        )
-        for row in rows:
-            cells = [
-                f"<td>{row.rank}</td>",
-                f"<td title='{html.escape(row.machine)}'>{html.escape(row.name)}</td>",
-                f"<td>{html.escape(row.agent)}</td>",
-                f"<td>{row.seeds}</td>",
-            ]
-            for v, ci in zip(row.values, row.intervals, strict=True):
-                shown = "n/a" if v is None else f"{v:.2f}<small>{html.escape(ci)}</small>"
-                cells.append(f"<td data-value='{'' if v is None else repr(v)}'>{shown}</td>")
-            cells += [
-                f"<td data-value='{row.budget}'>{steps_text(row.budget)}</td>",
-                f"<td>{row.trainer}, {row.precision}</td>",
-                f"<td>{html.escape(row.checked)}</td>",
-            ]
-            out.append("<tr>" + "".join(cells) + "</tr>")
-        out.append("</tbody></table><p><small>Hover an entry's name for where it ran.</small></p>")
-        splits = [split for split, stat in view.columns[domain] if stat == "iqm"]
-        out.append(_points_svg([(row.name, view.entries[row.name]) for row in rows], domain, splits))
-        for param, by_entry in sorted(view.sweeps.get(domain, {}).items()):
-            out.append(f"<h3>{html.escape(domain)}: sweep over {html.escape(param)}</h3>")
-            out.append(_sweep_svg(domain, param, by_entry))
-        if rows_swept := sweep_rows(swept := view.sweeps.get(domain, {})):
-            out.append(
-                f"<p>{html.escape(SWEEP_NOTE)}.</p><table><tr><th>entry</th><th>parameter</th><th>swept</th>"
-                "<th>breaks below 1</th><th>breaks above 1</th></tr>"
-                + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows_swept)
-                + "</table>"
-                + "".join(f"<p>{html.escape(t)}</p>" for t in sweep_report.under_floor_lines(curves_of(swept)) if t)
-            )
-        for label, _, header, kept in (r for r in view.retention if r[1] == domain):
-            title = sweep_report.kept_title(
-                html.escape(domain), html.escape(header[2]), f" (entries {html.escape(label)})"
-            )
-            out.append(
-                f"<h3>{title}</h3><p>{html.escape(sweep_report.kept_note(header[2]))}</p><table><tr>"
-                + "".join(f"<th>{html.escape(h)}</th>" for h in header)
-                + "</tr>"
-                + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in kept)
-                + "</table>"
-                + "".join(f"<p>{html.escape(t)}</p>" for t in sweep_report.kept_under_floor_lines(kept) if t)
-            )
+        out += _domain_html(view, domain, rows)
     for domain in view.not_run:
         out.append(
             f"<h2>{html.escape(domain)}</h2><p>Not run: no entry has results for this domain of the suite yet.</p>"
         )
     plans = dict(view.plan)
     for group, found in view.found_claims:
-        out.append(f"<h2>The paper's claims, computed as the paper states them (entries {html.escape(group)})</h2>")
-        out.append(f"<p>{html.escape(claims.INTERVAL_NOTE)} (docs/fidelity.md).</p>")
-        for claim in found:
-            out.append(
-                f"<h3>Claim {claim['claim']}, {html.escape(claim['domain'])} ({claim['mode']}): {claim['verdict']}</h3>"
-                f"<p>{html.escape(claim['statement'])}</p><table><tr><th>quantity</th><th>versus</th>"
-                "<th>estimate [95% CI]</th><th>seeds</th><th>verdict</th></tr>"
-            )
-            for c in claim["comparisons"]:
-                value = "n/a" if c["estimate"] is None else html.escape(claims.estimate_text(claim, c))
-                out.append(
-                    f"<tr><td>{html.escape(c['quantity'])}</td><td>{html.escape(c['versus'])}</td><td>{value}</td>"
-                    f"<td>{c['n_seeds']}</td><td>{html.escape(claims.verdict_text(c))}</td></tr>"
-                )
-            out.append("</table>")
-            out += [f"<p>{html.escape(note)}</p>" for note in claim.get("notes", [])]
-        for side_by_side in claims.across_engines(found):
-            engines = side_by_side["engines"]
-            out.append(
-                f"<h3>Claim {side_by_side['claim']}, {html.escape(side_by_side['task'])} ({side_by_side['mode']}) "
-                f"across engines</h3><p>{html.escape(side_by_side['summary'])}.</p><table class='engines'><tr>"
-                "<th>quantity</th><th>versus</th>" + "".join(f"<th>{html.escape(e)}</th>" for e in engines) + "</tr>"
-            )
-            for row in side_by_side["rows"]:
-                texts = [claims.cell_text(row["by_engine"].get(e), side_by_side["claim"]) for e in engines]
-                cells = "".join(f"<td>{html.escape(text)}</td>" for text in texts)
-                out.append(
-                    f"<tr><td>{html.escape(row['quantity'])}</td><td>{html.escape(row['versus'])}</td>{cells}</tr>"
-                )
-            out.append("</table>")
-        out.append(f"<p>{html.escape(CLAIM_RULES)}</p>")
-        if group in plans:
-            out.append(markdown_html(analysis.markdown(plans[group], old_verdicts(found))))
+        out += _claims_html(group, found, plans.get(group))
     if view.unverified:
         out.append(
             "<h2>Unverified entries</h2><p>No policies to re-run: their per-seed numbers are taken on trust; "
@@ -331,6 +251,96 @@ def page(view: Board) -> str:
         out.append("</ul>")
     out.append(f"<script>{SORT_SCRIPT}</script></body></html>")
     return "\n".join(out)
+
+
+def _domain_html(view: Board, domain: str, rows: list[BoardRow]) -> list[str]:
+    """One domain's part of the page: its ranked table, the seeds' scores as dots, its sweeps and retention."""
+    out: list[str] = []
+    out.append(
+        f"<h2>{html.escape(domain)}</h2><table class='board' id='board-{html.escape(domain)}'><thead><tr>"
+        "<th>rank</th><th>entry</th><th>agent</th><th>seeds</th>"
+        + "".join(f"<th>{s} {m}</th>" for s, m in view.columns[domain])
+        + "<th>budget</th><th>trainer</th><th>checked</th></tr></thead><tbody>"
+    )
+    for row in rows:
+        cells = [
+            f"<td>{row.rank}</td>",
+            f"<td title='{html.escape(row.machine)}'>{html.escape(row.name)}</td>",
+            f"<td>{html.escape(row.agent)}</td>",
+            f"<td>{row.seeds}</td>",
+        ]
+        for v, ci in zip(row.values, row.intervals, strict=True):
+            shown = "n/a" if v is None else f"{v:.2f}<small>{html.escape(ci)}</small>"
+            cells.append(f"<td data-value='{'' if v is None else repr(v)}'>{shown}</td>")
+        cells += [
+            f"<td data-value='{row.budget}'>{steps_text(row.budget)}</td>",
+            f"<td>{row.trainer}, {row.precision}</td>",
+            f"<td>{html.escape(row.checked)}</td>",
+        ]
+        out.append("<tr>" + "".join(cells) + "</tr>")
+    out.append("</tbody></table><p><small>Hover an entry's name for where it ran.</small></p>")
+    splits = [split for split, stat in view.columns[domain] if stat == "iqm"]
+    out.append(_points_svg([(row.name, view.entries[row.name]) for row in rows], domain, splits))
+    for param, by_entry in sorted(view.sweeps.get(domain, {}).items()):
+        out.append(f"<h3>{html.escape(domain)}: sweep over {html.escape(param)}</h3>")
+        out.append(_sweep_svg(domain, param, by_entry))
+    if rows_swept := sweep_rows(swept := view.sweeps.get(domain, {})):
+        out.append(
+            f"<p>{html.escape(SWEEP_NOTE)}.</p><table><tr><th>entry</th><th>parameter</th><th>swept</th>"
+            "<th>breaks below 1</th><th>breaks above 1</th></tr>"
+            + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in rows_swept)
+            + "</table>"
+            + "".join(f"<p>{html.escape(t)}</p>" for t in sweep_report.under_floor_lines(curves_of(swept)) if t)
+        )
+    for label, _, header, kept in (r for r in view.retention if r[1] == domain):
+        title = sweep_report.kept_title(html.escape(domain), html.escape(header[2]), f" (entries {html.escape(label)})")
+        out.append(
+            f"<h3>{title}</h3><p>{html.escape(sweep_report.kept_note(header[2]))}</p><table><tr>"
+            + "".join(f"<th>{html.escape(h)}</th>" for h in header)
+            + "</tr>"
+            + "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>" for row in kept)
+            + "</table>"
+            + "".join(f"<p>{html.escape(t)}</p>" for t in sweep_report.kept_under_floor_lines(kept) if t)
+        )
+    return out
+
+
+def _claims_html(group: str, found: list[dict[str, Any]], plan: Any) -> list[str]:
+    """The paper's claims of one group of entries: each claim's comparisons, the engines side by side, the rules,
+    and the analysis plan's verdicts (``plan``, where the group has them)."""
+    out: list[str] = []
+    out.append(f"<h2>The paper's claims, computed as the paper states them (entries {html.escape(group)})</h2>")
+    out.append(f"<p>{html.escape(claims.INTERVAL_NOTE)} (docs/fidelity.md).</p>")
+    for claim in found:
+        out.append(
+            f"<h3>Claim {claim['claim']}, {html.escape(claim['domain'])} ({claim['mode']}): {claim['verdict']}</h3>"
+            f"<p>{html.escape(claim['statement'])}</p><table><tr><th>quantity</th><th>versus</th>"
+            "<th>estimate [95% CI]</th><th>seeds</th><th>verdict</th></tr>"
+        )
+        for c in claim["comparisons"]:
+            value = "n/a" if c["estimate"] is None else html.escape(claims.estimate_text(claim, c))
+            out.append(
+                f"<tr><td>{html.escape(c['quantity'])}</td><td>{html.escape(c['versus'])}</td><td>{value}</td>"
+                f"<td>{c['n_seeds']}</td><td>{html.escape(claims.verdict_text(c))}</td></tr>"
+            )
+        out.append("</table>")
+        out += [f"<p>{html.escape(note)}</p>" for note in claim.get("notes", [])]
+    for side_by_side in claims.across_engines(found):
+        engines = side_by_side["engines"]
+        out.append(
+            f"<h3>Claim {side_by_side['claim']}, {html.escape(side_by_side['task'])} ({side_by_side['mode']}) "
+            f"across engines</h3><p>{html.escape(side_by_side['summary'])}.</p><table class='engines'><tr>"
+            "<th>quantity</th><th>versus</th>" + "".join(f"<th>{html.escape(e)}</th>" for e in engines) + "</tr>"
+        )
+        for row in side_by_side["rows"]:
+            texts = [claims.cell_text(row["by_engine"].get(e), side_by_side["claim"]) for e in engines]
+            cells = "".join(f"<td>{html.escape(text)}</td>" for text in texts)
+            out.append(f"<tr><td>{html.escape(row['quantity'])}</td><td>{html.escape(row['versus'])}</td>{cells}</tr>")
+        out.append("</table>")
+    out.append(f"<p>{html.escape(CLAIM_RULES)}</p>")
+    if plan is not None:
+        out.append(markdown_html(analysis.markdown(plan, old_verdicts(found))))
+    return out
 
 
 def render(

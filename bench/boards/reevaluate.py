@@ -27,7 +27,13 @@ from pathlib import Path
 from typing import Any
 
 from bench import safefs
+from bench.boards import checks, schema
 from bench.plan.job import Plan, versions
+from bench.plan.suite import job_id_of
+from bench.run.store import Store
+from bench.worker import evaluation, policies
+from bench.worker import policies as policy_files
+from bench.worker.policies import eval_jobs
 
 TASK_DRAWS = 100  # draws of one split per task: about 4 minutes of a 20-seed pendulum group on one core
 
@@ -49,7 +55,6 @@ class Task:
 def plan_of(entry: Any) -> Plan:
     """The run a re-evaluation of ``entry`` is: its suite's current protocol on the entry's domains, with the
     entry's agent, trainer and precision (what names the run directory; only the protocol decides episodes)."""
-    from bench.boards import schema
 
     official = schema.official_resolved(entry.suite)
     if official is None:
@@ -69,7 +74,6 @@ def plan_of(entry: Any) -> Plan:
 
 
 def tasks_of(plan: Plan, groups: dict[str, list[list[int]]]) -> list[Task]:
-    from bench.worker import evaluation
 
     resolved = plan.resolved
     width = int(resolved.get("eval_batch", 1))
@@ -88,7 +92,6 @@ def tasks_of(plan: Plan, groups: dict[str, list[list[int]]]) -> list[Task]:
 
 def run_task(task: dict[str, Any], protocol: dict[str, Any], archive: dict[str, dict[int, Any]]) -> list[list[dict]]:
     """One task in a worker: the group's episodes of the task's draws, ``[member][episode]``."""
-    from bench.worker import policies
 
     domain, seeds = task["domain"], [int(s) for s in task["seeds"]]
     chosen = {(task["mode"], task["split"], int(i)) for i in task["draws"]}
@@ -108,7 +111,6 @@ class Summary:
 def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = None) -> Summary:
     """Re-evaluate one entry's policies under its suite's current protocol into ``out`` (resumable); ``progress(done,
     total, episodes, seconds, ran)`` is called as each task is written (``ran``: tasks finished by this call)."""
-    from bench.boards import checks, schema
 
     if workers < 1:
         raise ValueError(f"--workers must be at least 1; got {workers}")
@@ -176,10 +178,6 @@ def reevaluate(entry_file: Path, out: Path, workers: int = 1, progress: Any = No
 
 def _store(run_dir: Path, plan: Plan, entry: Any, archive: dict, tasks: list[Task]) -> None:
     """Every task done: the jobs as finished, with their episodes in manifest order, and their policies."""
-    from bench.plan.suite import job_id_of
-    from bench.run.store import Store
-    from bench.worker import policies as policy_files
-    from bench.worker.policies import eval_jobs
 
     store = Store(run_dir / "results.sqlite")
     try:

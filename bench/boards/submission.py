@@ -13,6 +13,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
+import domains
 from bench import safefs
 from bench.boards import schema
 from bench.boards.checks import entry_problems, episode_returns, policies_of, read_policies, sweep_returns, traces_of
@@ -32,8 +33,12 @@ from bench.boards.schema import (
     summarise,
     trust_note,
 )
+from bench.plan.job import Job
+from bench.plan.suite import job_id_of
 from bench.results import claims, scoring
 from bench.results.report import load
+from bench.run.store import Store
+from bench.worker import policies as policy_files
 
 
 def submit(
@@ -58,76 +63,19 @@ def submit(
     info, jobs = data["info"], data["jobs"]
     resolved = info["resolved"]
     agents = list(resolved["agents"])
-    if agent is None:
-        if len(agents) != 1:
-            raise ValueError(f"the run has agents {', '.join(agents)}: choose one with --agent")
-        agent = agents[0]
-    if agent not in agents:
-        raise ValueError(f"agent {agent!r} is not in this run; it has: {', '.join(agents)}")
+    agent = _chosen_agent(agents, agent)
     mine = [j for j in jobs if j["agent"] == agent]
-    unfinished = [j["job_id"] for j in mine if j["status"] != "done"]
-    if unfinished:
-        raise ValueError(
-            f"the run is unfinished: {len(unfinished)} of {len(mine)} jobs of {agent!r} are not done "
-            f"({', '.join(unfinished[:5])}{'...' if len(unfinished) > 5 else ''}); rerun `bench run` to finish it"
-        )
-    broken = [e for e in data["failed_episodes"] if e["agent"] == agent]
-    if broken:
-        first = broken[0]
-        raise ValueError(
-            f"{len(broken)} evaluation episodes of {agent!r} failed (e.g. {first['job_id']} / {first['split']} "
-            f"#{first['idx']}: {first['reason']}); a run with failed episodes cannot be ranked fairly"
-        )
+    _check_finished(data, mine, agent)
     suite = info["suite"]
     official = schema.official_resolved(suite)
     if official is not None:
-        if resolved["scale"] != 1.0:
-            raise ValueError(
-                f"the run is scaled (--scale {resolved['scale']:g}); the official {suite!r} board takes "
-                "full-budget runs only"
-            )
-        foreign = [d for d in resolved["domains"] if d not in official["domains"]]
-        if foreign:
-            raise ValueError(f"{', '.join(foreign)}: not a domain of the official {suite!r} suite")
-        for domain in resolved["domains"]:  # a run of some of the suite's domains is an entry for those
-            have, need = resolved["domains"][domain].get("seeds", 0), official["domains"][domain]["seeds"]
-            if have < need:
-                raise ValueError(f"{domain}: the run has {have} seeds; the {suite!r} suite requires {need}")
-        expected = suite_hash(restricted(official, resolved["domains"]))
-        if suite_hash(resolved) != expected:
-            raise ValueError(
-                f"the run is not the official {suite!r} suite (its domains, budgets or evaluation differ: suite hash "
-                f"{suite_hash(resolved)} vs {expected}); submit to a board of its own name"
-            )
+        _check_official(suite, official, resolved)
     shown_on = suite if board is None else board
-    if shown_on != suite:
-        if official is None:
-            raise ValueError(f"--board: a run of {suite!r}, not a shipped suite, goes on its own board only")
-        why = same_domains(official, schema.official_resolved(shown_on), list(resolved["domains"]), shown_on)
-        if why:
-            raise ValueError(f"--board {shown_on}: {why}")
-    target = board_dir(root, shown_on) / f"{name}.json"
-    if target.exists() and not replace:
-        raise ValueError(f"an entry named {name!r} is already on the {shown_on!r} board ({target}); pass --replace")
+    target = _target(root, name, replace, suite, shown_on, official, resolved)
 
     trainer = resolved.get("training", {}).get("trainer", {}).get(agent, "sb3")
 
-    def agents_seeds(episodes: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, float]]]:
-        out: dict[str, dict[str, dict[str, float]]] = {}
-        for domain, by_agent in scoring.seed_scores(episodes).items():
-            if agent in by_agent:
-                out[domain] = {split: {str(s): v for s, v in seeds.items()} for split, seeds in by_agent[agent].items()}
-        return out
-
-    per_seed = agents_seeds(data["episodes"])
-    per_seed_stochastic = agents_seeds(data.get("stochastic_episodes", []))
-    if not per_seed and not per_seed_stochastic:
-        raise ValueError(f"the run has no scored evaluation episode of {agent!r}")
-    episodes = {
-        mode: episode_returns(data[key], agent)
-        for mode, key in (("deterministic", "episodes"), ("stochastic", "stochastic_episodes"))
-        if data.get(key)
-    }
+    per_seed, per_seed_stochastic, episodes = _scored(data, agent)
     archive, archive_info, why_not, cpu = policies_of(run_dir, mine, resolved, agent)
     target_archive = board_dir(root, shown_on) / f"{name}.policies.npz"
     entry = Entry(
@@ -172,6 +120,102 @@ def submit(
     return target
 
 
+def _chosen_agent(agents: list[str], agent: str | None) -> str:
+    """The run's agent an entry is of: the one named, or the run's only one."""
+    if agent is None:
+        if len(agents) != 1:
+            raise ValueError(f"the run has agents {', '.join(agents)}: choose one with --agent")
+        agent = agents[0]
+    if agent not in agents:
+        raise ValueError(f"agent {agent!r} is not in this run; it has: {', '.join(agents)}")
+    return agent
+
+
+def _check_finished(data: dict[str, Any], mine: list[dict[str, Any]], agent: str) -> None:
+    """Every job of the agent done, and none of its evaluation episodes failed."""
+    unfinished = [j["job_id"] for j in mine if j["status"] != "done"]
+    if unfinished:
+        raise ValueError(
+            f"the run is unfinished: {len(unfinished)} of {len(mine)} jobs of {agent!r} are not done "
+            f"({', '.join(unfinished[:5])}{'...' if len(unfinished) > 5 else ''}); rerun `bench run` to finish it"
+        )
+    broken = [e for e in data["failed_episodes"] if e["agent"] == agent]
+    if broken:
+        first = broken[0]
+        raise ValueError(
+            f"{len(broken)} evaluation episodes of {agent!r} failed (e.g. {first['job_id']} / {first['split']} "
+            f"#{first['idx']}: {first['reason']}); a run with failed episodes cannot be ranked fairly"
+        )
+
+
+def _check_official(suite: str, official: dict[str, Any], resolved: dict[str, Any]) -> None:
+    """A run on a shipped suite's board: full budget, the suite's domains and seeds, its protocol (suite hash)."""
+    if resolved["scale"] != 1.0:
+        raise ValueError(
+            f"the run is scaled (--scale {resolved['scale']:g}); the official {suite!r} board takes "
+            "full-budget runs only"
+        )
+    foreign = [d for d in resolved["domains"] if d not in official["domains"]]
+    if foreign:
+        raise ValueError(f"{', '.join(foreign)}: not a domain of the official {suite!r} suite")
+    for domain in resolved["domains"]:  # a run of some of the suite's domains is an entry for those
+        have, need = resolved["domains"][domain].get("seeds", 0), official["domains"][domain]["seeds"]
+        if have < need:
+            raise ValueError(f"{domain}: the run has {have} seeds; the {suite!r} suite requires {need}")
+    expected = suite_hash(restricted(official, resolved["domains"]))
+    if suite_hash(resolved) != expected:
+        raise ValueError(
+            f"the run is not the official {suite!r} suite (its domains, budgets or evaluation differ: suite hash "
+            f"{suite_hash(resolved)} vs {expected}); submit to a board of its own name"
+        )
+
+
+def _target(
+    root: Path,
+    name: str,
+    replace: bool,
+    suite: str,
+    shown_on: str,
+    official: dict[str, Any] | None,
+    resolved: dict[str, Any],
+) -> Path:
+    """The entry's file on the board it goes on: its own suite's, or another shipped suite's that runs its
+    domains alike; an entry of that name there only with ``replace``."""
+    if shown_on != suite:
+        if official is None:
+            raise ValueError(f"--board: a run of {suite!r}, not a shipped suite, goes on its own board only")
+        why = same_domains(official, schema.official_resolved(shown_on), list(resolved["domains"]), shown_on)
+        if why:
+            raise ValueError(f"--board {shown_on}: {why}")
+    target = board_dir(root, shown_on) / f"{name}.json"
+    if target.exists() and not replace:
+        raise ValueError(f"an entry named {name!r} is already on the {shown_on!r} board ({target}); pass --replace")
+    return target
+
+
+def _scored(data: dict[str, Any], agent: str) -> tuple[dict, dict, dict[str, Any]]:
+    """The agent's per-seed means in each mode (deterministic, stochastic) and its episodes' returns by mode."""
+    per_seed = _agents_seeds(data["episodes"], agent)
+    per_seed_stochastic = _agents_seeds(data.get("stochastic_episodes", []), agent)
+    if not per_seed and not per_seed_stochastic:
+        raise ValueError(f"the run has no scored evaluation episode of {agent!r}")
+    episodes = {
+        mode: episode_returns(data[key], agent)
+        for mode, key in (("deterministic", "episodes"), ("stochastic", "stochastic_episodes"))
+        if data.get(key)
+    }
+    return per_seed, per_seed_stochastic, episodes
+
+
+def _agents_seeds(episodes: list[dict[str, Any]], agent: str) -> dict[str, dict[str, dict[str, float]]]:
+    """``{domain: {split: {seed: mean return}}}`` of the agent's episodes (seeds as strings, as entries keep them)."""
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for domain, by_agent in scoring.seed_scores(episodes).items():
+        if agent in by_agent:
+            out[domain] = {split: {str(s): v for s, v in seeds.items()} for split, seeds in by_agent[agent].items()}
+    return out
+
+
 def _training_of(run_dir: Path, curves: list[dict[str, Any]], resolved: dict[str, Any], agent: str) -> dict:
     """What the claims need of the agent's training: from the run's curves, or for a re-evaluation (no training,
     :mod:`bench.boards.reevaluate`) the training summary of the entry whose policies it evaluated."""
@@ -204,26 +248,8 @@ def materialise(entry_file: Path, out: Path) -> Path:
     same entry is reused, so a sweep of it resumes. Training curves, episode lengths and the physics read
     back are not in entries: curves are empty, lengths 0, physics ``{}`` (a note in the store says so). The
     entry's own sweep episodes, if it has any, are in the store too."""
-    import domains
-    from bench.plan.job import Job
-    from bench.plan.suite import job_id_of
-    from bench.run.store import Store
-    from bench.worker import policies as policy_files
-
     entry_file = Path(entry_file)
-    if entry_file.is_symlink() or not entry_file.is_file():
-        raise ValueError(f"{str(entry_file)!r} is not a leaderboard entry file (leaderboards/<suite>/<name>.json)")
-    try:
-        entry = Entry.model_validate_json(entry_file.read_text())
-    except ValidationError as err:
-        first = err.errors()[0]
-        raise ValueError(f"{entry_file}: not an entry ({'.'.join(map(str, first['loc']))}: {first['msg']})") from None
-    if not carries_policies(entry):
-        raise ValueError(f"{entry_file}: {trust_note(entry)}; only an entry with its policies can be swept")
-    problems = entry_problems(entry, entry.suite, schema.official_resolved(entry.suite))
-    if problems:
-        raise ValueError(f"{entry_file} does not hold: " + "; ".join(problems))
-    archive = read_policies(entry_file.parent, entry)
+    entry, archive = _checked_entry(entry_file)
     agent = entry.agent.name
     resolved = {
         **entry.protocol,
@@ -239,46 +265,15 @@ def materialise(entry_file: Path, out: Path) -> Path:
             return run_dir  # made before: its sweeps resume
         jobs, results = [], []
         for domain, by_seed in archive.items():
-            protocol = entry.protocol["domains"][domain]
             for seed, policy in sorted(by_seed.items()):
-                job = Job(
-                    job_id=job_id_of(domain, agent, seed),
-                    domain=domain,
-                    agent=agent,
-                    seed=seed,
-                    steps=int(protocol["steps"]),
-                    chunks=1,
-                    blocks=int(protocol.get("blocks", 1)),
-                    agent_kwargs={},
-                    splits=tuple(protocol["splits"]),
-                    eval_episodes=int(protocol["eval_episodes"]),
-                    eval_seed=int(entry.protocol["eval_seed"]),
-                    trace=0,
-                    eval_modes=tuple(entry.episodes),
-                    train=str(protocol.get("train", "train")),
-                    split_ranges={
-                        n: r for n, r in (entry.protocol.get("split_ranges") or {}).items() if n in protocol["splits"]
-                    },
-                    eval_pairing=str(entry.protocol.get("eval_pairing", "split")),
-                    eval_batch=int(entry.protocol.get("eval_batch", 1)),
-                )
+                job = _entry_job(entry, domain, seed)
                 jobs.append(job)
                 policy_files.write(run_dir, job.job_id, policy, cpu=entry.cpu)  # evaluated where the entry was
-                episodes = []
-                for mode, by_domain in entry.episodes.items():
-                    for split, by_seed_returns in by_domain.get(domain, {}).items():
-                        draws = domains.eval_manifest(domain, job.split_of(split), job.eval_episodes, job.eval_seed)
-                        for idx, value in enumerate(by_seed_returns.get(str(seed), [])):
-                            factors = {k: v for k, v in draws[idx].items() if isinstance(v, int | float)}
-                            episodes.append(
-                                {"mode": mode, "split": split, "idx": idx, "return": value, "length": 0}
-                                | {"params": factors, "physics": {}}
-                            )
                 results.append(
                     {
                         "job_id": job.job_id,
                         "curve": [],
-                        "episodes": episodes,
+                        "episodes": _entry_episodes(entry, job),
                         "steps": job.steps,
                         "wall_s": 0.0,
                         "notes": [
@@ -290,31 +285,91 @@ def materialise(entry_file: Path, out: Path) -> Path:
         store.add_jobs(jobs)
         for result in results:
             store.record_result(result)
-        ids = {(j.domain, j.seed): j.job_id for j in jobs}
-        store.record_sweep(
-            [
-                {
-                    "job_id": ids[(domain, int(seed))],
-                    "mode": mode,
-                    "point": point,
-                    "idx": idx,
-                    "return": value,
-                    "length": 0,
-                    "error": None if value is not None else "failed (as the entry records it)",
-                    "params": json.loads(point),
-                    "physics": {},
-                }
-                for mode, by_domain in entry.sweeps.items()
-                for domain, by_point in by_domain.items()
-                for point, by_seed in by_point.items()
-                for seed, values in by_seed.items()
-                if (domain, int(seed)) in ids
-                for idx, value in enumerate(values)
-            ]
-        )  # the entry's own sweeps: a sweep of the entry adds to them, never reruns them
+        # the entry's own sweeps: a sweep of the entry adds to them, never reruns them
+        store.record_sweep(_entry_sweeps(entry, {(j.domain, j.seed): j.job_id for j in jobs}))
         store.init_run(
             entry.run_hash, entry.suite, entry.description, entry.overrides.get("scale", 1.0), resolved, entry.versions
         )
     finally:
         store.close()
     return run_dir
+
+
+def _checked_entry(entry_file: Path) -> tuple[Entry, dict[str, dict[int, Any]]]:
+    """An entry file read and checked (its data, its policies' digest), with its policies by domain and seed."""
+    if entry_file.is_symlink() or not entry_file.is_file():
+        raise ValueError(f"{str(entry_file)!r} is not a leaderboard entry file (leaderboards/<suite>/<name>.json)")
+    try:
+        entry = Entry.model_validate_json(entry_file.read_text())
+    except ValidationError as err:
+        first = err.errors()[0]
+        raise ValueError(f"{entry_file}: not an entry ({'.'.join(map(str, first['loc']))}: {first['msg']})") from None
+    if not carries_policies(entry):
+        raise ValueError(f"{entry_file}: {trust_note(entry)}; only an entry with its policies can be swept")
+    problems = entry_problems(entry, entry.suite, schema.official_resolved(entry.suite))
+    if problems:
+        raise ValueError(f"{entry_file} does not hold: " + "; ".join(problems))
+    return entry, read_policies(entry_file.parent, entry)
+
+
+def _entry_job(entry: Entry, domain: str, seed: int) -> Job:
+    """The finished job of a materialised entry's seed on ``domain``: its protocol, no training left."""
+    protocol = entry.protocol["domains"][domain]
+    agent = entry.agent.name
+    return Job(
+        job_id=job_id_of(domain, agent, seed),
+        domain=domain,
+        agent=agent,
+        seed=seed,
+        steps=int(protocol["steps"]),
+        chunks=1,
+        blocks=int(protocol.get("blocks", 1)),
+        agent_kwargs={},
+        splits=tuple(protocol["splits"]),
+        eval_episodes=int(protocol["eval_episodes"]),
+        eval_seed=int(entry.protocol["eval_seed"]),
+        trace=0,
+        eval_modes=tuple(entry.episodes),
+        train=str(protocol.get("train", "train")),
+        split_ranges={n: r for n, r in (entry.protocol.get("split_ranges") or {}).items() if n in protocol["splits"]},
+        eval_pairing=str(entry.protocol.get("eval_pairing", "split")),
+        eval_batch=int(entry.protocol.get("eval_batch", 1)),
+    )
+
+
+def _entry_episodes(entry: Entry, job: Job) -> list[dict[str, Any]]:
+    """The entry's stored episodes of a job's seed, each with its draw's factors (lengths and physics not kept)."""
+    episodes = []
+    for mode, by_domain in entry.episodes.items():
+        for split, by_seed_returns in by_domain.get(job.domain, {}).items():
+            draws = domains.eval_manifest(job.domain, job.split_of(split), job.eval_episodes, job.eval_seed)
+            for idx, value in enumerate(by_seed_returns.get(str(job.seed), [])):
+                factors = {k: v for k, v in draws[idx].items() if isinstance(v, int | float)}
+                episodes.append(
+                    {"mode": mode, "split": split, "idx": idx, "return": value, "length": 0}
+                    | {"params": factors, "physics": {}}
+                )
+    return episodes
+
+
+def _entry_sweeps(entry: Entry, ids: dict[tuple[str, int], str]) -> list[dict[str, Any]]:
+    """The entry's own sweep episodes as store rows, for the jobs ``ids`` (``{(domain, seed): job_id}``)."""
+    return [
+        {
+            "job_id": ids[(domain, int(seed))],
+            "mode": mode,
+            "point": point,
+            "idx": idx,
+            "return": value,
+            "length": 0,
+            "error": None if value is not None else "failed (as the entry records it)",
+            "params": json.loads(point),
+            "physics": {},
+        }
+        for mode, by_domain in entry.sweeps.items()
+        for domain, by_point in by_domain.items()
+        for point, by_seed in by_point.items()
+        for seed, values in by_seed.items()
+        if (domain, int(seed)) in ids
+        for idx, value in enumerate(values)
+    ]

@@ -22,7 +22,7 @@ from bench.boards.schema import (
     ranked,
     trust_note,
 )
-from bench.results import analysis, claims
+from bench.results import analysis, breaking, claims, sweep_report
 from bench.results.report import PAPER_SUITES
 from domains import SPLIT_NAMES
 
@@ -231,7 +231,6 @@ def md(text: object) -> str:
 
 def markdown(view: Board) -> str:
     """The board as the README.md of its folder."""
-    from bench.results import sweep_report
 
     lines = [
         f"# Leaderboard: {md(view.suite)}",
@@ -308,7 +307,6 @@ def markdown(view: Board) -> str:
 
 def sweep_rows(by_param: dict[str, dict[str, Any]]) -> list[tuple[str, str, str, str, str]]:
     """``(entry, parameter, swept range, breaks below 1, breaks above 1)`` of the entries' 1-D sweeps on one domain."""
-    from bench.results import breaking
 
     rows = []
     for param, by_entry in sorted(by_param.items()):
@@ -329,7 +327,6 @@ SWEEP_NOTE = (
 
 
 def _sweep_table(by_param: dict[str, dict[str, Any]]) -> list[str]:
-    from bench.results import sweep_report
 
     rows = sweep_rows(by_param)
     if not rows:
@@ -568,7 +565,6 @@ def board_retention(suite: str, entries: dict[str, Entry]) -> list[tuple[str, st
     every agent's retention (:func:`bench.results.breaking.kept`) and its difference with CLAC's, paired by seed and
     start (the entries of one protocol share their seeds' starts), in the mode CLAC's entry is ranked by:
     ``[(entries used there, domain, header, rows)]``, the table of :func:`bench.results.sweep_report.kept_rows`."""
-    from bench.results import breaking, sweep_report
 
     out = []
     for group in paper_groups(suite, entries):

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+import domains
 from bench.boards import schema
 from bench.boards.checks import all_finite, entry_problems, read_board, read_policies
 from bench.boards.schema import (
@@ -31,6 +32,7 @@ from bench.boards.schema import (
     trust_note,
 )
 from bench.boards.tables import RANKABLE, board, board_extra, domains_of, markdown, ranking
+from bench.results import sweep
 from bench.worker import policies
 
 # {(archive digest, protocol digest, domain, seeds): {(mode, split, draw): {seed: return}}}: episodes re-run
@@ -133,7 +135,6 @@ def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random, st
         return out
     protocol = entry.protocol
     assert entry.policies is not None
-    import domains
 
     for domain, groups in sorted(entry.policies.groups.items()):
         try:
@@ -195,7 +196,6 @@ def _rerun_sweeps(
     """Re-run ``sample`` of the entry's sweep episodes per mode on ``domain`` (``None``: all) for the seeds of
     ``group`` from its policies, and compare with the stored returns (a failed one must fail again)."""
     from algos.policy import PolicyError
-    from bench.results import sweep
 
     for mode, by_domain in sorted(entry.sweeps.items()):
         stored = by_domain.get(domain, {})

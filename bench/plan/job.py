@@ -16,6 +16,8 @@ from dataclasses import asdict, dataclass, field
 from importlib import metadata
 from typing import Any
 
+import domains
+
 VERSIONED = ("capbench", "stable-baselines3", "torch", "gymnasium", "pybullet", "mujoco", "dm-control", "numpy")
 
 
@@ -50,7 +52,6 @@ class Job:
 
     def split_of(self, name: str) -> Any:
         """The :class:`domains.Split` named ``name`` for this job: one its suite defines, or the domain's."""
-        import domains
 
         return domains.split_of(self.domain, name, self.split_ranges)
 

@@ -20,6 +20,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError, field_validator
 
 import domains
+import domains as domains_layer
 from bench.plan.job import TRAINERS, Job, Plan, PopulationJob, versions
 
 __all__ = ["TRAINERS", "Job", "Plan", "PopulationJob", "check_plan", "list_suites", "load_suite", "resolve", "versions"]
@@ -372,27 +373,9 @@ def resolve(
     a population, the trainer, precision, device type and ``members_per_job`` enter the run's identity
     (its results differ from the per-job path's at the level of floating point).
     """
-    import algos  # the harness layer may import agents; agent plug-ins load here
-
-    if not (math.isfinite(scale) and scale > 0):
-        raise ValueError(f"--scale must be a finite positive number; got {scale}")
-    if trace is not None and trace < 0:
-        raise ValueError(f"--trace must be 0 or more episodes per job and split; got {trace}")
+    _check_overrides(scale, trace, seeds)
     traced = suite.trace if trace is None else trace
-    if seeds is not None and not 1 <= seeds <= MAX_SEEDS:
-        raise ValueError(f"--seeds must be between 1 and {MAX_SEEDS}; got {seeds}")
-    chosen_domains = dict(suite.domains)
-    if domain_ids:
-        unknown = [d for d in domain_ids if d not in chosen_domains]
-        if unknown:
-            names = ", ".join(map(repr, unknown))
-            raise ValueError(f"--domains: {names} not in suite {suite.name!r}; it has: {', '.join(chosen_domains)}")
-        chosen_domains = {d: chosen_domains[d] for d in domain_ids}
-    chosen_agents = dict(suite.agents)
-    if agents:
-        chosen_agents = {a: suite.agents.get(a, {}) for a in agents}
-    for name in chosen_agents:
-        algos.resolve(name)  # unknown names and broken import paths fail here, before any work
+    chosen_domains, chosen_agents = _chosen(suite, domain_ids, agents)
 
     resolved_domains: dict[str, Any] = {}
     all_ranges: dict[str, dict[str, list[list[float]]]] = {}
@@ -414,37 +397,10 @@ def resolve(
         all_ranges.update(ranges)
         for agent, table in chosen_agents.items():
             kwargs = agent_kwargs(suite, agent, table, plan.coef)
-            for seed in range(n_seeds):
-                jobs.append(
-                    Job(
-                        job_id=job_id_of(domain_id, agent, seed),
-                        domain=domain_id,
-                        agent=agent,
-                        seed=seed,
-                        steps=steps,
-                        chunks=blocks if blocks > 1 else min(suite.checkpoints, steps),
-                        blocks=blocks,
-                        agent_kwargs=copy.deepcopy(kwargs),  # nothing shared with the plan's identity
-                        splits=tuple(plan.splits),
-                        eval_episodes=plan.eval_episodes,
-                        eval_seed=suite.eval_seed,
-                        trace=traced,
-                        block_warmup=plan.block_warmup,
-                        eval_modes=tuple(suite.eval_modes),
-                        train=plan.train,
-                        split_ranges=copy.deepcopy(ranges),
-                        eval_pairing=suite.eval_pairing,
-                        eval_batch=suite.eval_batch,
-                    )
-                )
-    owners: dict[str, str] = {}
-    for job in jobs:
-        other = owners.setdefault(job.job_id, job.agent)
-        if other != job.agent:
-            raise ValueError(
-                f"agents {other!r} and {job.agent!r} would share the job id {job.job_id!r} (their names differ only "
-                "in punctuation); give one of them another name (e.g. another module alias)"
-            )
+            jobs += [
+                _job(suite, domain_id, plan, agent, kwargs, seed, steps, traced, ranges) for seed in range(n_seeds)
+            ]
+    _check_job_ids(jobs)
     training = _training(list(chosen_agents), trainer, precision, device, members_per_job)
     resolved = {
         "suite": suite.name,
@@ -466,6 +422,85 @@ def resolve(
     if training is not None:  # absent on the per-job path, so its runs keep the hashes they always had
         resolved["training"] = training
     return Plan(suite.name, suite.description, scale, resolved, tuple(jobs), device=device)
+
+
+def _check_overrides(scale: float, trace: int | None, seeds: int | None) -> None:
+    """The command line's ``--scale``, ``--trace`` and ``--seeds`` within their ranges."""
+    if not (math.isfinite(scale) and scale > 0):
+        raise ValueError(f"--scale must be a finite positive number; got {scale}")
+    if trace is not None and trace < 0:
+        raise ValueError(f"--trace must be 0 or more episodes per job and split; got {trace}")
+    if seeds is not None and not 1 <= seeds <= MAX_SEEDS:
+        raise ValueError(f"--seeds must be between 1 and {MAX_SEEDS}; got {seeds}")
+
+
+def _chosen(
+    suite: SuiteModel, domain_ids: list[str] | None, agents: list[str] | None
+) -> tuple[dict[str, DomainPlanModel], dict[str, dict[str, Any]]]:
+    """The suite's domains and agents that ``--domains`` and ``--agents`` keep (all where they are not given);
+    an unknown domain, agent name or import path fails here, before any work."""
+    import algos  # the harness layer may import agents; agent plug-ins load here
+
+    chosen_domains = dict(suite.domains)
+    if domain_ids:
+        unknown = [d for d in domain_ids if d not in chosen_domains]
+        if unknown:
+            names = ", ".join(map(repr, unknown))
+            raise ValueError(f"--domains: {names} not in suite {suite.name!r}; it has: {', '.join(chosen_domains)}")
+        chosen_domains = {d: chosen_domains[d] for d in domain_ids}
+    chosen_agents = dict(suite.agents)
+    if agents:
+        chosen_agents = {a: suite.agents.get(a, {}) for a in agents}
+    for name in chosen_agents:
+        algos.resolve(name)
+    return chosen_domains, chosen_agents
+
+
+def _job(
+    suite: SuiteModel,
+    domain_id: str,
+    plan: DomainPlanModel,
+    agent: str,
+    kwargs: dict[str, Any],
+    seed: int,
+    steps: int,
+    traced: int,
+    ranges: dict[str, dict[str, list[list[float]]]],
+) -> Job:
+    """One (domain, agent, seed) job of the suite."""
+    blocks = plan.blocks
+    return Job(
+        job_id=job_id_of(domain_id, agent, seed),
+        domain=domain_id,
+        agent=agent,
+        seed=seed,
+        steps=steps,
+        chunks=blocks if blocks > 1 else min(suite.checkpoints, steps),
+        blocks=blocks,
+        agent_kwargs=copy.deepcopy(kwargs),  # nothing shared with the plan's identity
+        splits=tuple(plan.splits),
+        eval_episodes=plan.eval_episodes,
+        eval_seed=suite.eval_seed,
+        trace=traced,
+        block_warmup=plan.block_warmup,
+        eval_modes=tuple(suite.eval_modes),
+        train=plan.train,
+        split_ranges=copy.deepcopy(ranges),
+        eval_pairing=suite.eval_pairing,
+        eval_batch=suite.eval_batch,
+    )
+
+
+def _check_job_ids(jobs: list[Job]) -> None:
+    """No two agents whose names differ only in punctuation, which would share job ids."""
+    owners: dict[str, str] = {}
+    for job in jobs:
+        other = owners.setdefault(job.job_id, job.agent)
+        if other != job.agent:
+            raise ValueError(
+                f"agents {other!r} and {job.agent!r} would share the job id {job.job_id!r} (their names differ only "
+                "in punctuation); give one of them another name (e.g. another module alias)"
+            )
 
 
 def _training(
@@ -541,7 +576,6 @@ def check_plan(plan: Plan) -> None:
     domain and the key.
     """
     import algos
-    import domains as domains_layer
 
     for domain_id in dict.fromkeys(job.domain for job in plan.jobs):
         if (why := domains_layer.unavailable(domain_id)) is not None:

@@ -399,64 +399,7 @@ def markdown(found: dict[str, list[dict[str, Any]]], old: dict[tuple[int, str, s
         "interval over seeds and draws as a sensitivity. Numbers are rounded to their bounds' Monte-Carlo error.",
     ]
     for c in found["claim2"]:
-        lines += ["", f"**Claim 2, {c['domain']}: {c['verdict']}** ({c['why']}).", ""]
-        lines += [
-            "| comparison | mode | estimate | BCa 95% | MC s.e. | t 95% (p) | Holm p | seeds x draws: two-way 95% "
-            "| competent seeds: estimate [BCa] |",
-            "|---|---|---|---|---|---|---|---|---|",
-        ]
-        for r in c["comparisons"]:
-            error = max(r["mc_se"]) if all(np.isfinite(r["mc_se"])) else None
-            name = f"{'**primary** ' if r['primary'] else ''}{r['versus']} - clac, {r['split']} gap"
-            holm_p = "primary" if r["primary"] else number(r.get("p_holm"))
-            comp = r["competent"]
-            competent = (
-                f"{number(comp['estimate'], error)} {_interval(comp['bca'])} ({comp['n_seeds']} seeds)"
-                if "estimate" in comp
-                else f"too few ({comp['n_seeds']} seeds)"
-            )
-            lines.append(
-                f"| {name} | {r['mode']} | {number(r['estimate'], error)} | {_interval(r['bca'], r['mc_se'])} | "
-                f"{number(error)} | {_interval(r['t'], [error, error])} ({number(r['p'])}) | {holm_p} | "
-                f"{r['n_seeds']} x {r['n_draws']}: {_interval(r['two_way'], [error, error])} | {competent} |"
-            )
-        primary = next((r for r in c["comparisons"] if r["primary"]), None)
-        undecided = (
-            c["verdict"] == INCONCLUSIVE and primary is not None and primary.get("verdict") in (INCONCLUSIVE, AT_MARGIN)
-        )
-        if undecided and primary["seeds_to_decide"]:
-            lines += [
-                "",
-                f"Seeds for a decision: the primary's t interval would clear 0 at about {primary['seeds_to_decide']} "
-                f"seeds at this spread and effect (now {primary['n_seeds']}).",
-            ]
-        able = c["competence"]
-        lines += [
-            "",
-            "Competent seeds (deterministic train mean at least "
-            f"{_threshold(next(iter(able.values()))['threshold'])}): "
-            + "; ".join(
-                f"{a} {len(v['competent'])} of {v['seeds']} (failure rate {v['failure_rate']:.0%}, Wilson 95% "
-                f"[{v['failure_ci'][0]:.0%}, {v['failure_ci'][1]:.0%}])"
-                for a, v in able.items()
-            )
-            + ".",
-        ]
-        if c["retention"]:
-            kept = "; ".join(
-                f"{sp} / train {number(v['estimate'])} {_interval(v['bca'])}" for sp, v in c["retention"].items()
-            )
-            lines += ["", f"CLAC's own retention (deterministic, BCa 95%; reported, not judged): {kept}."]
-        falls = []
-        for agent, by in c["fallen"].items():
-            for where, f in by.items():
-                if f["episodes"] and where.endswith("extreme"):
-                    falls.append(
-                        f"{agent} {where}: {f['episodes']} of {f['of']} episodes, on {len(f['draws'])} distinct draws "
-                        f"({_draw_list(f['draws'])}) and {len(f['seeds'])} seeds"
-                    )
-        if falls:
-            lines += ["", "Extreme episodes under half the achievable return: " + "; ".join(falls) + "."]
+        lines += _claim2_lines(c)
     for c in found["claim3"]:
         lines += [
             "",
@@ -484,4 +427,69 @@ def markdown(found: dict[str, list[dict[str, Any]]], old: dict[tuple[int, str, s
             f"Across engines, the primary effect: {effects}. A difference between engines is not tested here, so "
             "none is claimed; dm_control is not judged.",
         ]
+    return lines
+
+
+def _claim2_lines(c: dict[str, Any]) -> list[str]:
+    """One domain's claim 2 under the plan: its comparisons' table, the seeds a decision needs, competence,
+    CLAC's retention and the extreme episodes that fell (with their draws and seeds)."""
+    lines: list[str] = []
+    lines += ["", f"**Claim 2, {c['domain']}: {c['verdict']}** ({c['why']}).", ""]
+    lines += [
+        "| comparison | mode | estimate | BCa 95% | MC s.e. | t 95% (p) | Holm p | seeds x draws: two-way 95% "
+        "| competent seeds: estimate [BCa] |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in c["comparisons"]:
+        error = max(r["mc_se"]) if all(np.isfinite(r["mc_se"])) else None
+        name = f"{'**primary** ' if r['primary'] else ''}{r['versus']} - clac, {r['split']} gap"
+        holm_p = "primary" if r["primary"] else number(r.get("p_holm"))
+        comp = r["competent"]
+        competent = (
+            f"{number(comp['estimate'], error)} {_interval(comp['bca'])} ({comp['n_seeds']} seeds)"
+            if "estimate" in comp
+            else f"too few ({comp['n_seeds']} seeds)"
+        )
+        lines.append(
+            f"| {name} | {r['mode']} | {number(r['estimate'], error)} | {_interval(r['bca'], r['mc_se'])} | "
+            f"{number(error)} | {_interval(r['t'], [error, error])} ({number(r['p'])}) | {holm_p} | "
+            f"{r['n_seeds']} x {r['n_draws']}: {_interval(r['two_way'], [error, error])} | {competent} |"
+        )
+    primary = next((r for r in c["comparisons"] if r["primary"]), None)
+    undecided = (
+        c["verdict"] == INCONCLUSIVE and primary is not None and primary.get("verdict") in (INCONCLUSIVE, AT_MARGIN)
+    )
+    if undecided and primary["seeds_to_decide"]:
+        lines += [
+            "",
+            f"Seeds for a decision: the primary's t interval would clear 0 at about {primary['seeds_to_decide']} "
+            f"seeds at this spread and effect (now {primary['n_seeds']}).",
+        ]
+    able = c["competence"]
+    lines += [
+        "",
+        "Competent seeds (deterministic train mean at least "
+        f"{_threshold(next(iter(able.values()))['threshold'])}): "
+        + "; ".join(
+            f"{a} {len(v['competent'])} of {v['seeds']} (failure rate {v['failure_rate']:.0%}, Wilson 95% "
+            f"[{v['failure_ci'][0]:.0%}, {v['failure_ci'][1]:.0%}])"
+            for a, v in able.items()
+        )
+        + ".",
+    ]
+    if c["retention"]:
+        kept = "; ".join(
+            f"{sp} / train {number(v['estimate'])} {_interval(v['bca'])}" for sp, v in c["retention"].items()
+        )
+        lines += ["", f"CLAC's own retention (deterministic, BCa 95%; reported, not judged): {kept}."]
+    falls = []
+    for agent, by in c["fallen"].items():
+        for where, f in by.items():
+            if f["episodes"] and where.endswith("extreme"):
+                falls.append(
+                    f"{agent} {where}: {f['episodes']} of {f['of']} episodes, on {len(f['draws'])} distinct draws "
+                    f"({_draw_list(f['draws'])}) and {len(f['seeds'])} seeds"
+                )
+    if falls:
+        lines += ["", "Extreme episodes under half the achievable return: " + "; ".join(falls) + "."]
     return lines

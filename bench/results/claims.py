@@ -57,6 +57,7 @@ import numpy as np
 
 from bench.results import scoring
 from bench.results.analysis import NOT_JUDGED_DOMAINS
+from bench.results.reference import DRAWS, floor_level, floor_text, trivial_returns
 from domains.nchain import N_STATES
 
 REFERENCE, OTHERS, BASELINE = "clac", ("sac", "mirl"), "sac"
@@ -143,7 +144,6 @@ def learning(seed_scores: dict[str, dict[str, dict[int, float]]], floor: dict[st
     """Whether each compared agent learned the task: its train-split mean over seeds, with a 95% bootstrap
     interval, against the better of the trivial policies' returns on that split (``floor``,
     :func:`bench.results.reference.trivial_returns`). An agent learned when the interval lies wholly above it."""
-    from bench.results.reference import floor_level
 
     best = floor_level(floor)
     out = {}
@@ -159,7 +159,6 @@ def judge_learning(claim: dict[str, Any], learned: dict[str, dict[str, Any]], fl
     """Mark ``claim``'s comparisons that lean on an agent that did not learn (a gap: either agent; CLAC's own
     retention: CLAC; claim 3's similarity: both, since one agent learning and the other not is a real
     difference) as :data:`NOT_JUDGED`, with the reason, and note every agent's train mean against the floor."""
-    from bench.results.reference import DRAWS, floor_text
 
     untrained = {a for a, v in learned.items() if not v["learned"]}
     marked = 0
@@ -632,7 +631,6 @@ def floors(protocol: dict[str, Any] | None, domains: list[str]) -> dict[str, dic
     says how the episodes are drawn (a run's or an entry's resolved suite)."""
     if not protocol or "eval_seed" not in protocol:
         return {}
-    from bench.results.reference import trivial_returns
 
     plans = protocol.get("domains", {})
     found = {d: trivial_returns(protocol, d) for d in domains if is_robot(d) and "splits" in plans.get(d, {})}

@@ -20,6 +20,9 @@ from typing import Any
 
 import numpy as np
 
+import domains
+from bench.worker import evaluation, policies
+
 DRAWS = 10  # the first draws of the train split: the nominal physics, different starts
 POLICIES = ("zero", "random")
 LABELS = {"zero": "doing nothing", "random": "uniform random actions"}
@@ -42,8 +45,6 @@ _FLOORS: dict[str, dict[str, float]] = {}
 
 
 def _trivial(protocol: dict[str, Any], domain: str, draws: int) -> dict[str, float]:
-    import domains
-    from bench.worker import evaluation, policies
 
     (job,) = policies.eval_jobs(protocol, domain, [0])
     manifest = domains.eval_manifest(domain, job.split_of(job.train), job.eval_episodes, seed=job.eval_seed)

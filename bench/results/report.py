@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import io
 import math
 import re
@@ -12,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from bench import safefs
-from bench.results import claims, effects, scoring
+from bench.results import breaking, claims, effects, scoring, sweep_report
 from bench.run.store import open_store
 from domains.splits import union_text
 
@@ -92,7 +93,6 @@ def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
     """The run's sweeps scored (:func:`bench.results.breaking.curves`): each curve's nominal its own 1.0 point, else the
     agent's train-split episodes; each agent's retention paired against CLAC's where the run has CLAC; a curve
     whose line is under its domain's floor (:func:`bench.results.breaking.under_floor`) is marked."""
-    from bench.results import breaking
 
     if not data.get("sweep_episodes"):
         return {}
@@ -166,8 +166,6 @@ def figures(data: dict[str, Any], run_dir: Path, swept: dict[str, Any] | None = 
     if swept is None:
         swept = sweep_curves(data)
     if swept:
-        from bench.results import sweep_report
-
         written += sweep_report.figures(swept, out_dir, _save)
     return written
 
@@ -242,17 +240,46 @@ def markdown(
     swept: dict[str, Any] | None = None,
     found_effects: dict[str, dict[str, Any]] | None = None,
 ) -> str:
+    """``report.md``: the run's budget and jobs, its scores in each mode (with effects and sweeps), the paper's
+    claims where the suite has them, its traces and figures."""
     info = data["info"]
-    resolved = info["resolved"]
-    table = scoring.scores(data["episodes"])
-    better = scoring.improvements(data["episodes"])
-    paired = scoring.improvements(data["episodes"], paired=True)
-    jobs = data["jobs"]
-    failed = [j["job_id"] for j in jobs if j["status"] == "failed"]
-    pending = [j["job_id"] for j in jobs if j["status"] not in ("done", "failed")]
     lines = [f"# capbench report: {info['suite']} ({info['run_hash']})", ""]
     lines.append(info.get("description") or "")
     lines.append("")
+    lines += _run_lines(data)
+    if found_effects is None:
+        found_effects = _effects_by_mode(data)
+    if swept is None:
+        swept = sweep_curves(data)
+    lines += _score_lines(data, found_effects, swept)
+    if data.get("stochastic_episodes"):
+        lines += _stochastic_lines(data, found_effects, swept)
+    if info["suite"] in PAPER_SUITES:
+        lines += claims.markdown(claims.claims(data))
+    if traces:
+        lines += [
+            "",
+            "## Traces",
+            "",
+            "rerun recordings (`bench trace RUN --job J --split S --open`, or `rerun FILE`):",
+            "",
+        ]
+        lines += [f"- [{t['job_id']} / {t['split']}]({t['file']})" for t in traces]
+    if figures_written:
+        lines += ["", "## Figures", ""]
+        lines += [f"![{p.stem}](figures/{p.name})" for p in figures_written]
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _run_lines(data: dict[str, Any]) -> list[str]:
+    """The report's "Budget actually used": the budget per domain, the suite's splits, the jobs and what failed."""
+    info = data["info"]
+    resolved = info["resolved"]
+    jobs = data["jobs"]
+    failed = [j["job_id"] for j in jobs if j["status"] == "failed"]
+    pending = [j["job_id"] for j in jobs if j["status"] not in ("done", "failed")]
+    lines: list[str] = []
     if (warning := unfinished(jobs)) is not None:
         lines += [f"**Note: {warning}.**", ""]
     scale = info["scale"]
@@ -302,8 +329,16 @@ def markdown(
     if data.get("notes"):
         lines += ["", "Notes from the workers:", ""] + [f"- {n['note']}" for n in data["notes"]]
     lines.append("")
-    lines.append("## Scores")
-    lines.append("")
+    return lines
+
+
+def _score_lines(data: dict[str, Any], found_effects: dict[str, dict[str, Any]], swept: dict[str, Any]) -> list[str]:
+    """The report's "Scores" (deterministic mode): per domain, the table and CLAC's probability of improvement;
+    the engines side by side, the effects and the sweeps."""
+    table = scoring.scores(data["episodes"])
+    better = scoring.improvements(data["episodes"])
+    paired = scoring.improvements(data["episodes"], paired=True)
+    lines = ["## Scores", ""]
     lines.append(
         "A seed's score is its mean evaluation return over the split's frozen draws; mean and std (ddof 1) are "
         "across seeds, IQM with a 95% bootstrap interval over seeds, gap = train mean minus split mean. Worst and "
@@ -324,55 +359,40 @@ def markdown(
                 ),
             ]
     lines += engines_side_by_side(table)
-    if found_effects is None:
-        found_effects = _effects_by_mode(data)
     lines += effects.markdown(found_effects.get("deterministic", {}))
-    if swept is None:
-        swept = sweep_curves(data)
     if swept:
-        from bench.results import sweep_report
-
         lines += sweep_report.markdown(swept)
-    if data.get("stochastic_episodes"):
-        sampled = scoring.scores(data["stochastic_episodes"])
-        sampled_paired = scoring.improvements(data["stochastic_episodes"], paired=True)
-        lines += [
-            "",
-            "## Scores, stochastic evaluation",
-            "",
-            "The same draws with actions sampled from each policy, the noise seeded from the draw (the same for "
-            "every agent): the authors' CLAC always sampled at test time, their SAC took its mean action.",
-        ]
-        for domain, agents in sampled.items():
-            lines += _score_table(f"{domain} (stochastic)", agents)
-            if domain in sampled_paired:
-                lines += [
-                    "",
-                    "Probability that CLAC beats each agent, seed against the same seed: "
-                    + "; ".join(
-                        f"{split}: " + ", ".join(f"vs {o} {p:.2f}" for o, p in others.items())
-                        for split, others in sampled_paired[domain].items()
-                    ),
-                ]
-        lines += effects.markdown(found_effects.get("stochastic", {}), "stochastic")
-        if swept:
-            lines += sweep_report.markdown(swept, "stochastic")
-    if info["suite"] in PAPER_SUITES:
-        lines += claims.markdown(claims.claims(data))
-    if traces:
-        lines += [
-            "",
-            "## Traces",
-            "",
-            "rerun recordings (`bench trace RUN --job J --split S --open`, or `rerun FILE`):",
-            "",
-        ]
-        lines += [f"- [{t['job_id']} / {t['split']}]({t['file']})" for t in traces]
-    if figures_written:
-        lines += ["", "## Figures", ""]
-        lines += [f"![{p.stem}](figures/{p.name})" for p in figures_written]
-    lines.append("")
-    return "\n".join(lines)
+    return lines
+
+
+def _stochastic_lines(
+    data: dict[str, Any], found_effects: dict[str, dict[str, Any]], swept: dict[str, Any]
+) -> list[str]:
+    """The report's "Scores, stochastic evaluation": the same tables, effects and sweeps in the stochastic mode."""
+    sampled = scoring.scores(data["stochastic_episodes"])
+    sampled_paired = scoring.improvements(data["stochastic_episodes"], paired=True)
+    lines = [
+        "",
+        "## Scores, stochastic evaluation",
+        "",
+        "The same draws with actions sampled from each policy, the noise seeded from the draw (the same for "
+        "every agent): the authors' CLAC always sampled at test time, their SAC took its mean action.",
+    ]
+    for domain, agents in sampled.items():
+        lines += _score_table(f"{domain} (stochastic)", agents)
+        if domain in sampled_paired:
+            lines += [
+                "",
+                "Probability that CLAC beats each agent, seed against the same seed: "
+                + "; ".join(
+                    f"{split}: " + ", ".join(f"vs {o} {p:.2f}" for o, p in others.items())
+                    for split, others in sampled_paired[domain].items()
+                ),
+            ]
+    lines += effects.markdown(found_effects.get("stochastic", {}), "stochastic")
+    if swept:
+        lines += sweep_report.markdown(swept, "stochastic")
+    return lines
 
 
 def _score_table(title: str, agents: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
@@ -450,7 +470,6 @@ def export_csv(run_dir: Path, path: Path) -> None:
 def _write_wide_csv(path: Path, columns: tuple[str, ...], rows: list[dict[str, Any]], factors: str) -> None:
     """``rows`` as CSV: ``columns``, then one column per name found in any row's ``factors`` dict (empty where a
     row lacks it)."""
-    import csv
 
     names = sorted({k for r in rows for k in r[factors]})
     with open(path, "w", newline="") as f:
@@ -465,7 +484,6 @@ SCORE_COLUMNS = ("mean", "std", "iqm", "ci_low", "ci_high", "gap", *scoring.TAIL
 
 def export_scores_csv(run_dir: Path, path: Path) -> None:
     """Every cell's scores, one row per (mode, domain, agent, split): what report.md's tables show."""
-    import csv
 
     data = load(run_dir)
     with open(path, "w", newline="") as f:

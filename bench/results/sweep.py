@@ -31,18 +31,24 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
 import os
 import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+import domains
 from bench import safefs
+from bench.run import carry
+from bench.run.store import open_store
+from bench.worker import evaluation, jobs, policies
 from domains.parameters import check_factor
 from domains.splits import stream_seed
 
@@ -133,7 +139,6 @@ class Task:
 
 def applicable(domain: str, axes: Sequence[Axis]) -> tuple[list[Axis], str | None]:
     """The axes ``domain`` can take (the parameters it has), and a note naming those it cannot, or ``None``."""
-    import domains
 
     factors = [p.name for p in domains.get(domain).parameters if p.kind == "factor"]
     missing = [a.param for a in axes if a.param not in factors]
@@ -146,7 +151,6 @@ def applicable(domain: str, axes: Sequence[Axis]) -> tuple[list[Axis], str | Non
 def check_engine(domain: str, axes: Sequence[Axis]) -> None:
     """Each axis's extreme factors are applied once on the domain's engine: one it cannot apply is an error now,
     not in a worker later."""
-    import domains
 
     if domains.unavailable(domain) is not None:
         return
@@ -166,7 +170,6 @@ def physics_key(domain: str, point: dict[str, float]) -> str | None:
     """The key of the physics a point sets: points that differ only in which parameters they name at 1.0 (each
     1-D curve's own nominal point) set the same physics, and with the same episode seeds return the same
     episodes. ``None`` for a domain that redraws per point (the N-chain's values), whose points never share."""
-    import domains
 
     if domains.get(domain).complete is not None:
         return None
@@ -221,9 +224,7 @@ def run_task(
 ) -> list[dict[str, Any]]:
     """A worker's batch: one environment per (job, point), one stacked forward per step; plain data out. The
     policies are the run directory's (``policies/<job>.npz``), or ``given`` (``{job_id: Policy}``: an entry's)."""
-    import domains
     from algos.policy import PolicyStack
-    from bench.worker import evaluation, jobs, policies
 
     evaluation.worker_torch()
     pairs = [tuple(p) for p in task["pairs"]]
@@ -321,19 +322,8 @@ def sweep(
     log: Callable[[str], None] = lambda line: print(line, file=sys.stderr, flush=True),
 ) -> SweepSummary:
     """Run (or finish) a sweep of a run directory's final policies; ``ValueError`` for a bad request."""
-    from bench.run.store import open_store
 
-    if not axes:
-        raise ValueError("give at least one --param PARAM=LO:HI:N")
-    if len({a.param for a in axes}) != len(axes):
-        raise ValueError("each --param names its parameter once")
-    if not 1 <= episodes <= 1000:
-        raise ValueError(f"--episodes must be between 1 and 1000; got {episodes}")
-    if batch < 1:
-        raise ValueError(f"--batch must be at least 1; got {batch}")
-    if grid:
-        points(axes, grid)  # two axes, or the error now
-    from bench.run import carry
+    _check_request(axes, grid, episodes, batch)
 
     safefs.check_tree(Path(run_dir), "run directory")  # a linked results.sqlite: a store outside the run
     carry.adopt(run_dir)  # a sweep adds to the store: a carried copy is checked first, then becomes a run directory
@@ -349,21 +339,11 @@ def sweep(
         store.close()
     if not jobs:
         raise ValueError(f"{str(run_dir)!r} has no finished job to sweep; finish the run with `bench run` first")
-    skipped, chosen, wanted = [], [], {}
-    for domain in resolved["domains"]:
-        here, note = applicable(domain, axes)
-        if note is not None:
-            skipped.append(note)
-        if not here or (grid and len(here) < 2):
-            continue
-        check_engine(domain, here)
-        chosen += [j for j in jobs if j["domain"] == domain]
-        wanted[domain] = points(here, grid)
+    skipped, chosen, wanted = _chosen(resolved, jobs, axes, grid)
     for note in skipped:
         log(f"note: {note}")
     if not chosen:
         raise ValueError(f"no domain of the run has {', '.join(a.param for a in axes)}: " + "; ".join(skipped))
-    from bench.worker import policies
 
     missing = [j["job_id"] for j in chosen if not policies.path_of(run_dir, j["job_id"]).is_file()]
     if missing:
@@ -405,6 +385,40 @@ def sweep(
     return SweepSummary(ran, stored, skipped, time.perf_counter() - start, failed)
 
 
+def _check_request(axes: Sequence[Axis], grid: bool, episodes: int, batch: int) -> None:
+    """The sweep's ``--param``, ``--grid``, ``--episodes`` and ``--batch`` as they can be."""
+    if not axes:
+        raise ValueError("give at least one --param PARAM=LO:HI:N")
+    if len({a.param for a in axes}) != len(axes):
+        raise ValueError("each --param names its parameter once")
+    if not 1 <= episodes <= 1000:
+        raise ValueError(f"--episodes must be between 1 and 1000; got {episodes}")
+    if batch < 1:
+        raise ValueError(f"--batch must be at least 1; got {batch}")
+    if grid:
+        points(axes, grid)  # two axes, or the error now
+
+
+def _chosen(
+    resolved: dict[str, Any], jobs: list[dict[str, Any]], axes: Sequence[Axis], grid: bool
+) -> tuple[list[str], list[dict[str, Any]], dict[str, list[dict[str, float]]]]:
+    """What the sweep covers: notes on the domains it skips, the finished jobs it sweeps, and each swept domain's
+    points."""
+    skipped: list[str] = []
+    chosen: list[dict[str, Any]] = []
+    wanted: dict[str, list[dict[str, float]]] = {}
+    for domain in resolved["domains"]:
+        here, note = applicable(domain, axes)
+        if note is not None:
+            skipped.append(note)
+        if not here or (grid and len(here) < 2):
+            continue
+        check_engine(domain, here)
+        chosen += [j for j in jobs if j["domain"] == domain]
+        wanted[domain] = points(here, grid)
+    return skipped, chosen, wanted
+
+
 def _duration(seconds: float) -> str:
     if not math.isfinite(seconds):
         return "?"
@@ -418,8 +432,6 @@ def _execute(tasks: list[Task], run_dir: str, protocol: dict[str, Any], workers:
         for task in tasks:
             yield run_task(_task_data(task), run_dir, protocol)
         return
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         pending = {pool.submit(run_task, _task_data(t), run_dir, protocol) for t in tasks[: 2 * workers]}

@@ -123,20 +123,7 @@ def carry(run_dir: Path, dest: Path) -> tuple[Path, dict[str, Any]]:
         if info is None:
             raise ValueError(f"{str(store_path)!r} holds no run yet; nothing to carry")
         done = sorted(job for job, state in status.items() if state == "done")
-        (work / policies.FOLDER).mkdir()
-        missing = []
-        for job in done:
-            source = policies.path_of(run_dir, job)
-            if source.is_file():
-                shutil.copyfile(source, policies.path_of(work, job))
-            else:
-                missing.append(job)
-        if missing:
-            raise ValueError(
-                f"{len(missing)} finished job(s) of {str(run_dir)!r} keep no policies (policies/{missing[0]}.npz): "
-                "a run from before policies were kept, or of an agent capbench cannot export, cannot be carried "
-                "whole; report or submit it where it is"
-            )
+        _copy_policies(run_dir, work, done)
         if (run_dir / SUITE).is_file():
             shutil.copyfile(run_dir / SUITE, work / SUITE)
         files = sorted(p.relative_to(work).as_posix() for p in work.rglob("*") if p.is_file())
@@ -162,6 +149,24 @@ def carry(run_dir: Path, dest: Path) -> tuple[Path, dict[str, Any]]:
         shutil.rmtree(work, ignore_errors=True)
         raise
     return target, manifest
+
+
+def _copy_policies(run_dir: Path, work: Path, done: list[str]) -> None:
+    """The finished jobs' policies copied into the carried copy; a finished job without one refuses the carry."""
+    (work / policies.FOLDER).mkdir()
+    missing = []
+    for job in done:
+        source = policies.path_of(run_dir, job)
+        if source.is_file():
+            shutil.copyfile(source, policies.path_of(work, job))
+        else:
+            missing.append(job)
+    if missing:
+        raise ValueError(
+            f"{len(missing)} finished job(s) of {str(run_dir)!r} keep no policies (policies/{missing[0]}.npz): "
+            "a run from before policies were kept, or of an agent capbench cannot export, cannot be carried "
+            "whole; report or submit it where it is"
+        )
 
 
 def _run_hash(store: Path) -> str | None:

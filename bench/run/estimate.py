@@ -23,19 +23,24 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import multiprocessing
 import os
 import sqlite3
+import statistics
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+import domains
 from bench.plan.job import Job, Plan, PopulationJob
 from bench.run import runner
 from bench.worker import checkpoints
+from bench.worker.evaluation import MAX_EVAL_STEPS, worker_torch
 
 CALIBRATION_STEPS = 60  # measured steps after the warm-up
 CALIBRATION_MEMBERS = 8
@@ -50,7 +55,6 @@ def _small_buffer(job: Job) -> dict[str, Any]:
 
 def _measure_sb3(job: Job, barrier: Any = None) -> float:
     import algos
-    import domains
 
     env = domains.make(job.domain, split="train", seed=0)
     agent = algos.make(job.agent, env, seed=0, **_small_buffer(job))
@@ -63,7 +67,6 @@ def _measure_sb3(job: Job, barrier: Any = None) -> float:
 
 def _measure_population(job: Job, members: int, precision: str, device: str, barrier: Any = None) -> float:
     import algos
-    import domains
     from algos.population import Population
 
     envs = [domains.make(job.domain, split="train", seed=k) for k in range(members)]
@@ -87,8 +90,6 @@ def calibrate(plan: Plan, workers: int = 1) -> dict[str, dict[str, float]]:
     per process, with ``workers`` processes measuring at once (the median of theirs)."""
     if workers <= 1:
         return _calibrate(plan)
-    import multiprocessing
-    import statistics
 
     ctx = multiprocessing.get_context("spawn")  # as the local executor starts its workers
     # a barrier reaches a process only as it starts (initargs), never through the task queue
@@ -114,7 +115,6 @@ def _calibrate_shared(plan: Plan) -> dict[str, dict[str, float]]:
 def _calibrate(plan: Plan, barrier: Any = None) -> dict[str, dict[str, float]]:
     from algos.population import UnsupportedModel
     from algos.registry import BUILTIN
-    from bench.worker.evaluation import worker_torch
 
     worker_torch()  # as the run's workers: one thread, denormals flushed
     rates: dict[str, dict[str, float]] = {}
@@ -295,9 +295,6 @@ EVAL_CALIBRATION_S = 1.0
 def engine_rate(domain: str, seconds: float = EVAL_CALIBRATION_S) -> float:
     """The raw engine's steps per second here: one environment stepped with the action box's midpoint for about
     ``seconds``, its resets included (episodes that end early make it an underestimate of a balancing policy's)."""
-    import numpy as np
-
-    import domains
 
     env = domains.make(domain, split="train", seed=0)
     try:
@@ -317,7 +314,6 @@ def engine_rate(domain: str, seconds: float = EVAL_CALIBRATION_S) -> float:
 def evaluation(plan: Plan, workers: int) -> dict[str, Any]:
     """The evaluation's size and an upper bound on its wall time: every episode of every job at the step limit
     (1,000), at the raw engine's measured rate times evaluation's share of it (:data:`EVAL_SHARE`)."""
-    from bench.worker.evaluation import MAX_EVAL_STEPS
 
     by_domain: dict[str, Any] = {}
     for job in plan.jobs:

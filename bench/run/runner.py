@@ -17,11 +17,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import tomli_w
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+import domains
 from bench import safefs
 from bench.plan.job import Job, Plan, PopulationJob, versions
 from bench.plan.suite import check_plan
@@ -171,12 +173,7 @@ def run(
     ``job_timeout`` (seconds, default none) ends a job that runs longer as a failure saying so;
     its checkpoints are kept, so the next run continues it.
     """
-    if executor not in executors.EXECUTORS:
-        raise ValueError(f"unknown executor {executor!r}; known: {', '.join(executors.EXECUTORS)}")
-    if workers is not None and workers < 1:
-        raise ValueError(f"--workers must be at least 1; got {workers}")
-    if job_timeout is not None and not (math.isfinite(job_timeout) and job_timeout > 0):
-        raise ValueError(f"--job-timeout must be a positive number of seconds; got {job_timeout}")
+    _check_options(executor, workers, job_timeout)
     workers = workers or os.cpu_count() or 1
     if executor == "ray":
         executors.check_ray_address(address)  # before the run directory exists; Ray itself retries for minutes
@@ -197,16 +194,7 @@ def run(
         total_steps = sum(j.steps for u in todo for j in members_of(u) if status.get(j.job_id) != "done")
         console = console or Console(stderr=True)
         show = console.is_terminal
-        progress = Progress(
-            TextColumn("[bold]{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("{task.fields[rate]}"),
-            TimeElapsedColumn(),
-            TextColumn("ETA {task.fields[eta]}"),
-            console=console,
-            disable=not show,
-        )
+        progress = _progress(console, show)
         start, steps_done = time.perf_counter(), 0
         if not show:  # a log file: say what this run will do (its workers add a line per checkpoint)
             console.print(
@@ -221,19 +209,7 @@ def run(
             by_id = {u.job_id: u for u in todo}
             for unit_id, unit_outcome in _outcomes(todo, run_dir, executor, n_workers, address, job_timeout):
                 unit = by_id[unit_id]
-                for job_id, outcome in _member_outcomes(unit, unit_outcome):
-                    if status.get(job_id) == "done":
-                        continue  # stored by an earlier run (a population rerun for its other members)
-                    if outcome["ok"]:
-                        outcome = _store_result(store, outcome)
-                    if outcome["ok"]:
-                        summary.done.append(job_id)
-                        steps_done += outcome["result"]["steps"]
-                        for note in outcome["result"].get("notes", []):
-                            console.print(f"note: {note}", markup=False, highlight=False, soft_wrap=True)
-                    else:
-                        store.record_failure(job_id, outcome["error"])
-                        summary.failed[job_id] = outcome["error"]
+                steps_done += _record(store, summary, status, unit, unit_outcome, console)
                 if all(j.job_id in summary.done or status.get(j.job_id) == "done" for j in members_of(unit)):
                     checkpoints.drop_replay(run_dir / "checkpoints" / unit_id)
                 elapsed = time.perf_counter() - start
@@ -257,6 +233,57 @@ def run(
         store.close()
         lock.release()
     return summary
+
+
+def _check_options(executor: str, workers: int | None, job_timeout: float | None) -> None:
+    """``--executor``, ``--workers`` and ``--job-timeout`` within what they can be."""
+    if executor not in executors.EXECUTORS:
+        raise ValueError(f"unknown executor {executor!r}; known: {', '.join(executors.EXECUTORS)}")
+    if workers is not None and workers < 1:
+        raise ValueError(f"--workers must be at least 1; got {workers}")
+    if job_timeout is not None and not (math.isfinite(job_timeout) and job_timeout > 0):
+        raise ValueError(f"--job-timeout must be a positive number of seconds; got {job_timeout}")
+
+
+def _progress(console: Console, show: bool) -> Progress:
+    """The run's live progress bar (jobs, steps per second, ETA), shown on a terminal only."""
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]}"),
+        TimeElapsedColumn(),
+        TextColumn("ETA {task.fields[eta]}"),
+        console=console,
+        disable=not show,
+    )
+
+
+def _record(
+    store: Store,
+    summary: RunSummary,
+    status: dict[str, str],
+    unit: Job | PopulationJob,
+    unit_outcome: dict[str, Any],
+    console: Console,
+) -> int:
+    """Store what a unit's members gave (a result, or the failure), as the run summary counts them; the
+    environment steps the newly stored results trained."""
+    steps = 0
+    for job_id, outcome in _member_outcomes(unit, unit_outcome):
+        if status.get(job_id) == "done":
+            continue  # stored by an earlier run (a population rerun for its other members)
+        if outcome["ok"]:
+            outcome = _store_result(store, outcome)
+        if outcome["ok"]:
+            summary.done.append(job_id)
+            steps += outcome["result"]["steps"]
+            for note in outcome["result"].get("notes", []):
+                console.print(f"note: {note}", markup=False, highlight=False, soft_wrap=True)
+        else:
+            store.record_failure(job_id, outcome["error"])
+            summary.failed[job_id] = outcome["error"]
+    return steps
 
 
 def _to_run(todo: list, units: list, plan: Plan, status: dict[str, str]) -> str:
@@ -322,10 +349,6 @@ _DIMS: dict[str, tuple[int, int]] = {}
 
 def _space_dims(domain: str) -> tuple[int, int]:
     if domain not in _DIMS:
-        import numpy as np
-
-        import domains
-
         env = domains.make(domain, split="train", seed=0)
         _DIMS[domain] = (int(np.prod(env.observation_space.shape)), int(np.prod(env.action_space.shape)))
         env.close()

@@ -30,6 +30,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch as th
+from stable_baselines3.common.save_util import recursive_getattr, recursive_setattr
 
 STATE, REPLAY, PROGRESS, DIGESTS = "state.pt", "replay.npz", "progress.json", "digests.json"
 FILES = (STATE, REPLAY, PROGRESS)
@@ -66,7 +68,6 @@ def _plain(value: Any) -> bool:
 
 def agent_state(agent: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     """``(tensors, attributes)``: what a resumed agent needs, as tensors and JSON-able values."""
-    from stable_baselines3.common.save_util import recursive_getattr
 
     _, variables = agent._get_torch_save_params()
     tensors = {
@@ -89,7 +90,6 @@ def agent_state(agent: Any) -> tuple[dict[str, Any], dict[str, Any]]:
 
 def restore_agent(agent: Any, tensors: dict[str, Any], attributes: dict[str, Any]) -> None:
     """Fill a freshly built agent from :func:`agent_state`'s output; only names it already has."""
-    from stable_baselines3.common.save_util import recursive_getattr, recursive_setattr
 
     agent.set_parameters(tensors["params"], exact_match=True, device=agent.device)
     _, variables = agent._get_torch_save_params()
@@ -152,7 +152,6 @@ def save(root: Path, chunk: int, trainer: Any, progress: dict[str, Any]) -> Path
     agent's state dicts and plain attributes, or a population's stacked tensors and its members'
     generator states; the replay rows and their position), written to the same four files.
     """
-    import torch as th
 
     tmp = root / f"chunk-{chunk}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -179,7 +178,6 @@ def _chunks(root: Path) -> list[tuple[int, Path]]:
 
 def _read(path: Path, agent: Any) -> dict[str, Any]:
     """Check the digests and the values, then fill ``agent``; return the progress record."""
-    import torch as th
 
     try:
         digests = json.loads((path / DIGESTS).read_text())

@@ -13,7 +13,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch as th
 
+import domains
 from bench.plan.job import Job
 from bench.worker import traces
 from domains.splits import stream_seed
@@ -27,7 +29,6 @@ def worker_torch() -> None:
     step into the denormal range, where x86 arithmetic is many times slower: 30K steps into the paper
     pendulum's population a third of those moments were denormal, and flushing them made its steps
     1.5x faster with the network weights bit-identical (docs/agents.md)."""
-    import torch as th
 
     th.set_num_threads(1)
     th.set_flush_denormal(True)
@@ -96,7 +97,6 @@ def stack_actor(stack: Any, envs: list) -> Callable[[list, bool], list[np.ndarra
 
 def eval_envs(jobs: tuple[Job, ...], train_envs: list) -> list:
     """One evaluation environment per job; on the N-chain, with the chain it was trained on in the final block."""
-    import domains
 
     envs = [domains.make(j.domain, seed=j.seed) for j in jobs]
     if jobs[0].domain == "nchain":
@@ -120,7 +120,6 @@ def evaluate_draws(
     seeds, step limit, failure rules and traces for every job; the environments are closed at the end.
     ``chosen`` (``bench leaderboard verify``'s sample) limits it to those ``(mode, split, draw)``.
     """
-    import domains
 
     first = jobs[0]
     episodes: list[list[dict[str, Any]]] = [[] for _ in jobs]
@@ -198,9 +197,6 @@ def evaluate_batched(
     ``tracers_at`` (``{(mode, split, draw): [a recording per member]}``) re-runs only the chunks of those draws
     with those recordings on, and keeps their episodes (:func:`trace_one`).
     """
-    import torch as th
-
-    import domains
 
     first, members = jobs[0], len(jobs)
     width = first.eval_batch

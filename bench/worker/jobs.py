@@ -29,10 +29,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch as th
 
+from algos import policy
+from algos import policy as policies_data
 from algos.base import NonFiniteError
 from bench.plan.job import Job, PopulationJob
-from bench.worker import checkpoints, traces, trainers
+from bench.worker import checkpoints, policies, traces, trainers
 from bench.worker.evaluation import eval_envs, evaluate_draws, evaluate_stack, worker_torch
 from bench.worker.trainers import Trainer, chunk_seed, set_block
 
@@ -192,10 +195,6 @@ def evaluate(trainer: Any, run_dir: Path | None = None, notes: list[str] | None 
     seeded the same way), and a note says its run keeps no policies. The first ``job.trace`` episodes of
     each split are traced (deterministic mode), their policy statistics from the member's SB3 model.
     """
-    import torch as th
-
-    from algos import policy as policies_data
-    from bench.worker import policies
 
     jobs, models = trainer.jobs, trainer.models
     try:
@@ -229,7 +228,6 @@ class _Trained:
         self.jobs, self.models, self.envs = (job,), [agent], [train_env]
 
     def policies(self) -> list[Any]:
-        from algos import policy
 
         return [policy.export(self.models[0])]
 

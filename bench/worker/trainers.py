@@ -15,7 +15,15 @@ from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv
 
+import algos
+import domains
+from algos import policy
+from algos.base import silent_logger
+from algos.population import Population
 from bench.plan.job import Job, PopulationJob
 from bench.worker import checkpoints
 from domains.splits import stream_seed
@@ -96,12 +104,10 @@ class SB3Trainer:
     """One job's agent, trained by its own ``learn()`` (the ``sb3`` trainer, and every plug-in agent)."""
 
     def __init__(self, job: Job, env: Any, venv: Any) -> None:
-        import algos
 
         self.jobs = (job,)
         self.envs = [env]
         self.venv = venv
-        from algos.base import silent_logger
 
         self.model = algos.make(job.agent, venv, seed=job.seed, **copy.deepcopy(job.agent_kwargs))
         if (logger := silent_logger(self.model)) is not None:  # a plug-in's SB3 logger would litter /tmp
@@ -156,7 +162,6 @@ class SB3Trainer:
         self._reset = chunk == 0
 
     def learn(self, steps: int, on_episode: EpisodeCallback, on_step: Callable[[int], None]) -> None:
-        from stable_baselines3.common.callbacks import BaseCallback
 
         class Callback(BaseCallback):
             def _on_step(self) -> bool:
@@ -177,7 +182,6 @@ class SB3Trainer:
             set_block(self.envs[0], job, job.chunks - 1)
 
     def policies(self) -> list[Any]:
-        from algos import policy
 
         return [policy.export(self.model)]
 
@@ -190,8 +194,6 @@ class PopulationTrainer:
     """
 
     def __init__(self, unit: PopulationJob, envs: list[Any]) -> None:
-        import algos
-        from algos.population import Population
 
         self.unit = unit
         self.jobs = unit.jobs
@@ -258,14 +260,10 @@ class PopulationTrainer:
 def builder(unit: Job | PopulationJob) -> Callable[[], Trainer]:
     """A function that builds the unit's trainer afresh (from the run's suite, never from a checkpoint);
     the environments are made once and shared by every build."""
-    import domains
 
     if isinstance(unit, PopulationJob):
         envs = [domains.make(j.domain, split=j.split_of(j.train), seed=j.seed) for j in unit.jobs]
         return lambda: PopulationTrainer(unit, envs)
-
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv
 
     env = domains.make(unit.domain, split=unit.split_of(unit.train), seed=unit.seed)
     venv = DummyVecEnv([lambda: Monitor(env)])

@@ -162,7 +162,7 @@ def test_a_zip_bomb_is_refused_from_its_headers_with_bounded_memory(tmp_path):
     assert bomb.stat().st_size < 16 * 1024 * 1024
     script = (
         "import resource, sys\n"
-        "from bench import policies\n"
+        "from bench.worker import policies\n"
         "from algos.policy import PolicyError\n"
         "data = open(sys.argv[1], 'rb').read()\n"
         "before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
