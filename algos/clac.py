@@ -1,12 +1,12 @@
-"""CLAC: the Capacity-Limited Actor-Critic (Malloy et al.; PAPER.md sections 1-2).
+"""CLAC: the Capacity-Limited Actor-Critic (Malloy et al.; docs/paper.md sections 1-2).
 
 CLAC maximises ``E[sum_t r(s_t, a_t) - beta * I(pi)]`` with the per-sample information
 
-    I(s, a) = log pi(u|s) - log pi_mu(u)          (PAPER.md 1; KL(pi || pi_mu) in expectation)
+    I(s, a) = log pi(u|s) - log pi_mu(u)          (docs/paper.md 1; KL(pi || pi_mu) in expectation)
 
 at the pre-tanh sample ``u`` of ``a = tanh(u)``, where ``pi_mu`` is the marginal action
 distribution (:class:`~algos.information.Marginal`), moved towards the policy's pre-tanh
-``N(mu_s, sigma_s^2)`` in every state the agent acts in (PAPER.md 2).
+``N(mu_s, sigma_s^2)`` in every state the agent acts in (docs/paper.md 2).
 
 ``I`` is this agent's :class:`~algos.definition.Information` (its cost and the marginal's update,
 written once for both trainers); it enters the shared update (:func:`algos.update.gradient_step`) in

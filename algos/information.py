@@ -1,4 +1,4 @@
-"""The policy's information term and its marginal action distribution (PAPER.md sections 1-2).
+"""The policy's information term and its marginal action distribution (docs/paper.md sections 1-2).
 
 Pure functions over torch tensors, each checked against a closed form in the tests:
 
@@ -43,7 +43,7 @@ def update_marginal(
     """One step of the marginal: the mean and variance of ``rate * N(mean, var) + (1 - rate) * marginal``.
 
     ``sigma_hat_n^2 = a sigma_n^2 + (1 - a) sigma_hat^2 + (a mu_n^2 + (1 - a) mu_hat^2) - mu_hat_n^2``,
-    elementwise per action dimension (PAPER.md section 2).
+    elementwise per action dimension (docs/paper.md section 2).
     """
     new_mean = rate * mean + (1.0 - rate) * marginal_mean
     # The same expression rearranged: the paper's form subtracts two large second moments and

@@ -1,4 +1,4 @@
-"""The losses of the regularised actor-critic, once, as pure functions (PAPER.md section 1).
+"""The losses of the regularised actor-critic, once, as pure functions (docs/paper.md section 1).
 
 Brax's pattern: every function takes tensors shaped ``[..., batch, 1]`` (a critic's output,
 a reward, a cost) and reduces over the batch only, so the same code serves one agent

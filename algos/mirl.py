@@ -1,4 +1,4 @@
-"""MIRL: the paper's mutual-information-regularised variant of CLAC (PAPER.md section 3).
+"""MIRL: the paper's mutual-information-regularised variant of CLAC (docs/paper.md section 3).
 
 As CLAC, with two differences from the authors' scripts: beta decays every environment
 step after ``learning_starts`` (``beta <- beta * (1 - decay)``), and exploration is

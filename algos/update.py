@@ -1,4 +1,4 @@
-"""One gradient step of the regularised actor-critic, written once for both trainers (PAPER.md section 1).
+"""One gradient step of the regularised actor-critic, written once for both trainers (docs/paper.md section 1).
 
 :func:`gradient_step` updates the coefficient, the critics, the value network (the paper's v1 form)
 and the actor, in that order, through a :class:`Networks` view: the SB3 classes give one of a single
@@ -6,7 +6,7 @@ agent (:class:`algos.base.RegularisedSAC`, tensors ``[batch, ...]``), the popula
 members stacked on a leading axis (:class:`algos.population.Population`, ``[K, batch, ...]``). The
 losses are :mod:`algos.losses`' (each a per-member mean, so summing them gives every member exactly
 its own gradient), the agent's cost is its :class:`~algos.definition.Definition`'s. The cost enters in
-three places, marked below with the equation of PAPER.md section 1 they implement.
+three places, marked below with the equation of docs/paper.md section 1 they implement.
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ def gradient_step(nets: Networks, batch: Any, gradient_step: int, target_update_
     out["coef"] = coef.reshape(-1)
     out["cost"] = cost_pi.detach().mean(dim=(-2, -1))
 
-    coef_loss = nets.coefficient.loss(cost_pi)  # PAPER 1, automatic coefficient: -log(coef) (cost - budget)
+    coef_loss = nets.coefficient.loss(cost_pi)  # docs/paper.md 1, automatic coefficient: -log(coef) (cost - budget)
     if coef_loss is not None:
         out["coef_loss"] = coef_loss.detach()
         nets.coefficient.step(coef_loss)
@@ -87,9 +87,9 @@ def gradient_step(nets: Networks, batch: Any, gradient_step: int, target_update_
         if next_value is None:
             next_actions, next_cost = regulariser(nets, batch.next_observations)
             next_qs = nets.critics(batch.next_observations, next_actions, target=True)
-            next_q = losses.soft_value(next_qs, coef, next_cost)  # PAPER 1, soft target: min Q'(s', a') - coef cost
+            next_q = losses.soft_value(next_qs, coef, next_cost)  # docs/paper.md 1, soft target: min Q' - coef cost
         else:
-            next_q = next_value  # PAPER 1, v1 form: V'(s')
+            next_q = next_value  # docs/paper.md 1, v1 form: V'(s')
         target_q = losses.td_target(batch.rewards, batch.dones, discounts, next_q)
     out["target_q"] = target_q.mean(dim=(-2, -1))
 
@@ -103,7 +103,7 @@ def gradient_step(nets: Networks, batch: Any, gradient_step: int, target_update_
     q_pi = nets.critics(batch.observations, actions_pi)
     if nets.value_optimizer is not None:
         with th.no_grad():
-            value_target = losses.soft_value(q_pi, coef, cost_pi)  # PAPER 1, v1 form: V(s) <- min Q(s, a) - coef cost
+            value_target = losses.soft_value(q_pi, coef, cost_pi)  # docs/paper.md 1, v1: V <- min Q - coef cost
         value = nets.value(batch.observations)
         assert value is not None
         value_loss = losses.value_loss(value, value_target)
@@ -112,7 +112,7 @@ def gradient_step(nets: Networks, batch: Any, gradient_step: int, target_update_
         value_loss.sum().backward()
         nets.value_optimizer.step()
 
-    actor_loss = losses.policy_loss(coef, cost_pi, losses.min_q(q_pi))  # PAPER 1, policy loss: E[coef cost - min Q]
+    actor_loss = losses.policy_loss(coef, cost_pi, losses.min_q(q_pi))  # docs/paper.md 1: E[coef cost - min Q]
     out["actor_loss"] = actor_loss.detach()
     params = [p for group in nets.actor_optimizer.param_groups for p in group["params"]]
     grads = th.autograd.grad(actor_loss.sum(), params)  # the actor's gradient only, not the critics'

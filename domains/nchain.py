@@ -1,4 +1,4 @@
-"""The paper's continuous N-chain (PAPER.md section 4, settled from the authors' gym fork).
+"""The paper's continuous N-chain (docs/paper.md section 4, settled from the authors' gym fork).
 
 N states in a row, start in state 0. Each state hides a value ``h_s ~ Beta(a, b)``;
 the action ``a in [-1, 1]`` maps to ``x = (a + 1) / 2`` and moves forward with

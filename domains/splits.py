@@ -1,7 +1,7 @@
 """Splits: per parameter, a union of closed intervals of factors of the engine's nominal.
 
 ``train`` is the single point 1.0; the paper's ``random`` and ``extreme`` splits are
-bands around it (PAPER.md section 4). A draw picks, for every parameter independently,
+bands around it (docs/paper.md section 4). A draw picks, for every parameter independently,
 one interval with probability proportional to its width, then a factor uniformly inside.
 """
 
@@ -93,7 +93,7 @@ def band_splits(
 def ant_splits() -> dict[str, Split]:
     """The paper's Ant table as factors, for every engine's Ant: friction, torso mass and gravity in the
     standard bands; force [0.84, 1.16] / [0.76, 0.84] U [1.16, 1.24], the table's power ranges
-    [.42, .58] / [.38, .42] U [.58, .62] over its nominal 0.5 (PAPER.md 4)."""
+    [.42, .58] / [.38, .42] U [.58, .62] over its nominal 0.5 (docs/paper.md 4)."""
     return band_splits(
         ("friction", "torso_mass", "force", "gravity"),
         random={"force": (0.84, 1.16)},

@@ -1,4 +1,4 @@
-"""The paper's three claims, computed as the paper states them, each with a verdict (PAPER.md section 5).
+"""The paper's three claims, computed as the paper states them, each with a verdict (docs/paper.md section 5).
 
 1. **N-chain**: after the final resample CLAC *recovers* near-optimal reward faster than SAC and
    MIRL. Per seed, over the final block's training episodes: the steps until the reward per

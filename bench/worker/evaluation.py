@@ -20,7 +20,7 @@ from bench.plan.job import Job
 from bench.worker import traces
 from domains.splits import stream_seed
 
-MAX_EVAL_STEPS = 1000  # PAPER.md 4: one episode of at most 1000 steps per draw
+MAX_EVAL_STEPS = 1000  # docs/paper.md 4: one episode of at most 1000 steps per draw
 
 
 def worker_torch() -> None:

@@ -5,7 +5,7 @@ Seeded, with 64x64 networks and batch 64 to fit CI (35-42 s a run on one core, m
 evaluated every 250 steps, CLAC first reaches -10 or better at 1,250 steps, SAC at 2,000-2,250 and MIRL
 at 2,000-2,250, ending at -7 / -8: the 3,000 steps have little to spare). The coefficient is 0.1
 for all three: at the paper's 0.5, SAC's entropy bonus keeps it near-uniform for longer than
-this budget (it learns by about 5,000 steps with the paper's network, DESIGN.md).
+this budget (it learns by about 5,000 steps with the paper's network).
 """
 
 import numpy as np

@@ -29,7 +29,7 @@ def batch():
 def test_closed_forms(batch):
     qs, cost, coef = batch["qs"][0], batch["cost"][0], batch["coef"][0]
     low = th.minimum(qs[:, :1], qs[:, 1:])
-    th.testing.assert_close(losses.soft_value(qs, coef, cost), low - coef * cost)  # PAPER 1: min Q - beta I
+    th.testing.assert_close(losses.soft_value(qs, coef, cost), low - coef * cost)  # docs/paper.md 1: min Q - beta I
     target = losses.td_target(batch["rewards"][0], batch["dones"][0], 0.99, low)
     th.testing.assert_close(target, batch["rewards"][0] + 0.99 * (1 - batch["dones"][0]) * low)
     pred, y = batch["pred"][0], batch["target"][0]

@@ -1,4 +1,4 @@
-"""The continuous N-chain of PAPER.md section 4."""
+"""The continuous N-chain of docs/paper.md section 4."""
 
 import numpy as np
 import pytest
