@@ -12,7 +12,15 @@ from algos.clac import CLAC
 from algos.coefficient import Coefficient
 from algos.information import Marginal
 from algos.mirl import MIRL
-from algos.registry import ENTRY_POINT_GROUP, list_agents, make, parameters, resolve
+from algos.registry import (
+    ENTRY_POINT_GROUP,
+    agent_class,
+    list_agents,
+    make,
+    parameters,
+    resolve,
+    trains_as_population,
+)
 from algos.sac import SAC
 
 __all__ = [
@@ -24,8 +32,10 @@ __all__ = [
     "Marginal",
     "NonFiniteError",
     "RegularisedSAC",
+    "agent_class",
     "list_agents",
     "make",
     "parameters",
     "resolve",
+    "trains_as_population",
 ]

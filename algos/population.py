@@ -179,7 +179,7 @@ class Population:
         first = models[0]
         for m in models:
             if not isinstance(m, RegularisedSAC):
-                raise UnsupportedModel(f"{type(m).__name__} is not one of capbench's built-in agents (CLAC, SAC, MIRL)")
+                raise UnsupportedModel(f"{type(m).__name__} is not a RegularisedSAC (CLAC, SAC, MIRL or a subclass)")
             if type(m) is not type(first):
                 raise UnsupportedModel("a population's members must be one agent")
             check_supported(m)

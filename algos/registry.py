@@ -6,12 +6,14 @@ import importlib
 import inspect
 import os
 import sys
+import typing
 from collections.abc import Callable
 from importlib.metadata import entry_points
 from typing import Any
 
 from stable_baselines3.common.base_class import BaseAlgorithm
 
+from algos.base import RegularisedSAC
 from algos.clac import CLAC
 from algos.mirl import MIRL
 from algos.sac import SAC
@@ -64,11 +66,10 @@ def _load_path(path: str) -> AgentFactory:
     return factory
 
 
-def resolve(name: str) -> AgentFactory:
-    """The factory behind an agent name: ``factory(env, seed=..., **overrides)`` returns an SB3 algorithm."""
+def _loaded(name: str) -> Any:
+    """What an agent name names: a built-in's class, or a plug-in's callable (a factory, or an SB3 class)."""
     if name in BUILTIN:
-        cls = BUILTIN[name]
-        return lambda env, seed=0, **overrides: cls("MlpPolicy", env, seed=seed, **overrides)
+        return BUILTIN[name]
     if ":" in name:
         return _load_path(name)
     plugins = _plugins()
@@ -80,6 +81,43 @@ def resolve(name: str) -> AgentFactory:
     )
 
 
+def _is_algorithm_class(value: Any) -> bool:
+    return isinstance(value, type) and issubclass(value, BaseAlgorithm)
+
+
+def resolve(name: str) -> AgentFactory:
+    """The factory behind an agent name: ``factory(env, seed=..., **overrides)`` returns an SB3 algorithm.
+
+    A name may point at an SB3 algorithm class instead of a factory (``my_pkg.agents:MySAC``): it is then built
+    as the built-ins are, ``cls("MlpPolicy", env, seed=seed, **overrides)``."""
+    loaded = _loaded(name)
+    if _is_algorithm_class(loaded):
+        return lambda env, seed=0, **overrides: loaded("MlpPolicy", env, seed=seed, **overrides)
+    return loaded
+
+
+def agent_class(name: str) -> type[BaseAlgorithm] | None:
+    """The SB3 class agent ``name`` builds, where that is known without building one: a built-in's class, a
+    plug-in that names its class, or the return annotation of a plug-in's factory; ``None`` otherwise."""
+    loaded = _loaded(name)
+    if _is_algorithm_class(loaded):
+        return loaded
+    try:
+        returned = typing.get_type_hints(loaded).get("return")
+    except Exception:  # an annotation that does not evaluate: the class is not known
+        return None
+    return returned if _is_algorithm_class(returned) else None
+
+
+def trains_as_population(name: str) -> bool:
+    """Whether the population trainer can train agent ``name``: what it builds is a :class:`RegularisedSAC`
+    (the built-ins, or a plug-in subclass with its own :class:`~algos.definition.Definition`), whatever its name.
+    Whether its settings are ones the population implements is checked on a built model
+    (:func:`algos.bridge.check_supported`)."""
+    cls = agent_class(name)
+    return cls is not None and issubclass(cls, RegularisedSAC)
+
+
 #: passed by the harness itself, never by a suite
 HARNESS_ARGUMENTS = frozenset({"self", "policy", "env", "seed"})
 
@@ -87,11 +125,13 @@ HARNESS_ARGUMENTS = frozenset({"self", "policy", "env", "seed"})
 def parameters(name: str) -> set[str] | None:
     """The keyword overrides agent ``name`` accepts, or ``None`` when it takes any (``**kwargs`` to the end).
 
-    A built-in's constructors are followed down its classes while each passes ``**kwargs`` on
-    (CLAC -> RegularisedSAC -> SB3's SAC), so a misspelt keyword is caught before any training.
+    A class's constructors (a built-in's, or a plug-in named by its class) are followed down its classes while
+    each passes ``**kwargs`` on (CLAC -> RegularisedSAC -> SB3's SAC), so a misspelt keyword is caught before
+    any training.
     """
-    calls = [vars(c)["__init__"] for c in BUILTIN[name].__mro__ if "__init__" in vars(c)] if name in BUILTIN else []
-    calls = calls or [resolve(name)]
+    loaded = _loaded(name)
+    classes = loaded.__mro__ if _is_algorithm_class(loaded) else ()
+    calls = [vars(c)["__init__"] for c in classes if "__init__" in vars(c)] or [loaded]
     accepted: set[str] = set()
     for call in calls:
         try:

@@ -508,7 +508,7 @@ def _training(
 ) -> dict[str, Any] | None:
     """The resolved training settings, or ``None`` when every agent takes the per-job SB3 path."""
     from algos.population import PRECISIONS
-    from algos.registry import BUILTIN
+    from algos.registry import trains_as_population
 
     if trainer is not None and trainer not in TRAINERS:
         raise ValueError(f"unknown --trainer {trainer!r}; known: {', '.join(TRAINERS)}")
@@ -516,13 +516,15 @@ def _training(
         raise ValueError(f"unknown --precision {precision!r}; known: {', '.join(PRECISIONS)}")
     if members_per_job is not None and members_per_job < 1:
         raise ValueError(f"--members-per-job must be at least 1; got {members_per_job}")
-    plugins = [a for a in agents if a not in BUILTIN]
-    if trainer == "population" and plugins:
+    capable = {a: trains_as_population(a) for a in agents}  # by what each builds, not by its name
+    others = [a for a in agents if not capable[a]]
+    if trainer == "population" and others:
         raise ValueError(
-            f"--trainer population trains the built-in agents ({', '.join(BUILTIN)}); {', '.join(map(repr, plugins))} "
-            "is a plug-in agent: leave --trainer out (plug-ins then take the per-job path) or pass --trainer sb3"
+            f"--trainer population trains RegularisedSAC agents (the built-ins, or a plug-in subclass); "
+            f"{', '.join(map(repr, others))} builds another kind of agent: leave --trainer out (such agents then "
+            "take the per-job path) or pass --trainer sb3"
         )
-    chosen = {a: ("sb3" if trainer == "sb3" or a not in BUILTIN else "population") for a in agents}
+    chosen = {a: ("population" if capable[a] and trainer != "sb3" else "sb3") for a in agents}
     device_type = _device_type(device)
     if "population" not in chosen.values():
         if precision != "fp32" or device_type != "cpu" or members_per_job is not None:
@@ -597,7 +599,7 @@ def check_plan(plan: Plan) -> None:
         for key, value in job.agent_kwargs.items():
             if found := _non_finite(value, key):
                 raise ValueError(f"agent {job.agent!r} on {job.domain}: {found} is not a finite number")
-        if job.agent in algos.registry.BUILTIN:
+        if job.agent in algos.registry.BUILTIN or plan.trainer(job.agent) == "population":
             env = domains_layer.make(job.domain, split="train", seed=0)
             try:
                 model = algos.make(job.agent, env, seed=0, **copy.deepcopy(job.agent_kwargs))  # SB3 edits policy_kwargs

@@ -114,7 +114,7 @@ def _calibrate_shared(plan: Plan) -> dict[str, dict[str, float]]:
 
 def _calibrate(plan: Plan, barrier: Any = None) -> dict[str, dict[str, float]]:
     from algos.population import UnsupportedModel
-    from algos.registry import BUILTIN
+    from algos.registry import trains_as_population
 
     worker_torch()  # as the run's workers: one thread, denormals flushed
     rates: dict[str, dict[str, float]] = {}
@@ -122,7 +122,7 @@ def _calibrate(plan: Plan, barrier: Any = None) -> dict[str, dict[str, float]]:
         if job.domain in rates:
             continue
         same = [j for j in plan.jobs if j.domain == job.domain]
-        builtin = next((j for j in same if j.agent in BUILTIN), None)
+        builtin = next((j for j in same if trains_as_population(j.agent)), None)
         reference = builtin or job
         rates[job.domain] = {"sb3": _measure_sb3(reference, barrier)}
         if builtin is not None:
@@ -210,9 +210,9 @@ def _chosen(plan: Plan) -> str:
 
 def _units_for(plan: Plan, trainer: str) -> list[Job | PopulationJob]:
     """The units ``trainer`` would train: the plan's own for its own trainer; for another, the plan as
-    ``--trainer`` would split it (the built-in agents' seeds in populations of the run's ``members_per_job``,
-    or all of them; plug-in agents always per job)."""
-    from algos.registry import BUILTIN
+    ``--trainer`` would split it (the RegularisedSAC agents' seeds in populations of the run's ``members_per_job``,
+    or all of them; other agents always per job)."""
+    from algos.registry import trains_as_population
 
     if trainer == _chosen(plan):
         return plan.units()
@@ -221,7 +221,7 @@ def _units_for(plan: Plan, trainer: str) -> list[Job | PopulationJob]:
     agents = plan.resolved["agents"]
     training = {
         **plan.training,
-        "trainer": {a: "population" if a in BUILTIN else "sb3" for a in agents},
+        "trainer": {a: "population" if trains_as_population(a) else "sb3" for a in agents},
         "precision": trainer.split()[1],
     }
     return dataclasses.replace(plan, resolved={**plan.resolved, "training": training}).units()

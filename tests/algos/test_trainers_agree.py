@@ -432,32 +432,16 @@ def test_the_update_checks_fail_when_a_members_loss_is_scaled(dtype, tolerance, 
 
 def test_a_new_agent_defined_once_trains_alike_in_both_trainers(keep_float64, monkeypatch):
     """A regulariser capbench does not ship (cost: half of SAC's log pi plus a quadratic action cost), written
-    as one Definition and a few-line SB3 class: the population runs it without a change and agrees with it."""
-    from dataclasses import dataclass
-
-    import algos.registry
-    from algos.definition import Entropy
-
-    @dataclass(frozen=True)
-    class Quadratic(Entropy):
-        coef_name = "quad_coef"
-
-        def cost(self, u, mean, std, actions, marginal):
-            return 0.5 * super().cost(u, mean, std, actions, marginal) + (actions**2).sum(dim=-1, keepdim=True)
-
-    class QuadraticSAC(algos.SAC):
-        @property
-        def definition(self):
-            return Quadratic()
-
-    monkeypatch.setitem(algos.registry.BUILTIN, "quadratic", QuadraticSAC)
-    monkeypatch.setitem(COEF, "quadratic", "ent_coef")
+    outside the package as one Definition and a few-line SB3 class (tests/bench/regularised_agent.py) and named
+    by its class as a plug-in is: the population runs it without a change and agrees with it."""
+    quadratic = "tests.bench.regularised_agent:QuadraticSAC"
+    monkeypatch.setitem(COEF, quadratic, "ent_coef")
     keep_float64(th.float64)
     for value_network in (False, True):  # each form's update, exactly
-        grads, params, moved = updates_differences("quadratic", value_network, "fixed", th.float64)
+        grads, params, moved = updates_differences(quadratic, value_network, "fixed", th.float64)
         bound = dict(DTYPES)[th.float64]
         assert grads < bound and params < bound and moved > 1e-4, (value_network, grads, params, moved)
-    diff = trajectory_differences("quadratic", False, "fixed", "nchain")  # the learn() loop: one form suffices
+    diff = trajectory_differences(quadratic, False, "fixed", "nchain")  # the learn() loop: one form suffices
     assert diff["dones_agree"]
     for name, bound in TRAJECTORY_TOLERANCE.items():
         assert diff[name] < bound, f"{name} differ by {diff[name]:.3g}: {diff}"

@@ -77,6 +77,42 @@ def test_a_plug_in_agent_takes_the_per_job_path_beside_populations():
     assert plan.trainer("examples.td3_agent:make_agent") == "sb3"
 
 
+PLUG_IN = "tests.bench.regularised_agent"
+
+
+def test_the_trainer_is_chosen_by_what_an_agent_builds_not_by_its_name():
+    """A RegularisedSAC subclass from outside the package trains as a population, named by its class or by a
+    factory annotated with it; the same agent behind a factory that does not say what it builds, and an agent
+    of another kind (TD3), take the per-job path."""
+    agents = [
+        f"{PLUG_IN}:QuadraticSAC",
+        f"{PLUG_IN}:make_agent",
+        f"{PLUG_IN}:make_unannotated",
+        "examples.td3_agent:make_agent",
+    ]
+    plan = resolve(load_suite("smoke"), agents=agents, domain_ids=["nchain"])
+    assert [plan.trainer(a) for a in agents] == ["population", "population", "sb3", "sb3"]
+    with pytest.raises(ValueError, match="builds another kind of agent"):
+        resolve(load_suite("smoke"), agents=agents[2:3], domain_ids=["nchain"], trainer="population")
+
+
+def test_a_plug_in_regularised_sac_runs_as_a_population_from_bench_run(tmp_path):
+    """``bench run`` with a plug-in RegularisedSAC subclass: one population per domain, trained and evaluated on
+    every split, its policies kept as data (so its entries can be verified)."""
+    args = ["--suite", "smoke", "--domains", "nchain", "--agents", f"{PLUG_IN}:QuadraticSAC", "--workers", "1"]
+    population = cli("run", *args, "--out", str(tmp_path / "population"))
+    assert population.returncode == 0, population.stderr
+    (run_dir,) = (tmp_path / "population").iterdir()
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        (resolved,) = db.execute("SELECT resolved FROM runs").fetchone()
+        jobs = db.execute("SELECT job_id, status FROM jobs").fetchall()
+    assert json.loads(resolved)["training"]["trainer"] == {f"{PLUG_IN}:QuadraticSAC": "population"}
+    assert jobs and all(status == "done" for _, status in jobs)
+    assert sorted(p.name for p in (run_dir / "policies").iterdir()) == sorted(f"{j}.npz" for j, _ in jobs)
+    scores = report_json(run_dir)["scores"]["deterministic"]["nchain"][f"{PLUG_IN}:QuadraticSAC"]
+    assert set(scores) == {"train", "random", "extreme"} and all(c["n_seeds"] == 2 for c in scores.values())
+
+
 def test_a_population_killed_mid_training_resumes_to_an_uninterrupted_runs_report(tmp_path, monkeypatch):
     clean = bench("run", *ARGS, "--out", str(tmp_path / "clean"))
     assert clean.returncode == 0, clean.stderr
@@ -161,7 +197,7 @@ def check_dry_run_of_what_is_left(plan, unit, run_dir, out, monkeypatch):
         (["--trainer", "sb3", "--precision", "bf16"], ["apply to the population trainer"]),
         (
             ["--trainer", "population", "--agents", "examples.td3_agent:make_agent"],
-            ["is a plug-in agent", "--trainer sb3"],
+            ["builds another kind of agent", "--trainer sb3"],
         ),
     ],
 )
