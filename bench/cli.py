@@ -231,8 +231,8 @@ def run_command(
         str | None,
         typer.Option(
             "--trainer",
-            help="population (the built-in agents' seeds trained together) or sb3 (one process per job). "
-            "Default: population for built-in agents, sb3 for plug-ins.",
+            help="population (a RegularisedSAC agent's seeds trained together) or sb3 (one process per job). "
+            "Default: population for the built-ins and RegularisedSAC plug-ins, sb3 for other agents.",
         ),
     ] = None,
     precision: Annotated[

@@ -367,11 +367,12 @@ def resolve(
 ) -> Plan:
     """Apply the command line's overrides and expand the suite into its jobs.
 
-    ``trainer``: ``"population"`` (the built-in agents' seeds trained together, :mod:`algos.population`),
-    ``"sb3"`` (one SB3 process per job), or ``None``: population for the built-in agents, sb3 for
-    plug-ins. ``precision`` and ``device`` apply to the population trainer. Where any agent trains as
-    a population, the trainer, precision, device type and ``members_per_job`` enter the run's identity
-    (its results differ from the per-job path's at the level of floating point).
+    ``trainer``: ``"population"`` (a RegularisedSAC agent's seeds trained together, :mod:`algos.population`),
+    ``"sb3"`` (one SB3 process per job), or ``None``: population for the agents that build a RegularisedSAC
+    (:func:`algos.trains_as_population`), sb3 for the others. ``precision`` and ``device`` apply to the
+    population trainer. Where any agent trains as a population, the trainer, precision, device type and
+    ``members_per_job`` enter the run's identity (its results differ from the per-job path's at the level of
+    floating point).
     """
     _check_overrides(scale, trace, seeds)
     traced = suite.trace if trace is None else trace
