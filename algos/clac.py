@@ -17,11 +17,50 @@ form), the policy loss ``E[beta I(s, a) - min Q(s, a)]``, and the automatic beta
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import torch as th
 
 from algos.base import RegularisedSAC
 from algos.coefficient import Coefficient
-from algos.definition import Definition, Information
+from algos.definition import Definition
+from algos.information import Marginal, information
+
+
+@dataclass(frozen=True)
+class Information(Definition):
+    """CLAC: cost ``I(s, a)`` against the marginal ``pi_mu``, which follows the policy at rate ``rate``."""
+
+    rate: float = 2e-3
+    coef_name: ClassVar[str] = "beta"
+    cost_name: ClassVar[str | None] = "mutual_information"
+
+    @property
+    def marginal_rate(self) -> float | None:
+        return self.rate
+
+    def cost(
+        self, u: th.Tensor, mean: th.Tensor, std: th.Tensor, actions: th.Tensor, marginal: Marginal | None
+    ) -> th.Tensor:
+        if marginal is None or not marginal.started:
+            raise RuntimeError("trained before the marginal saw a state; learning_starts must be reached first")
+        lead = marginal.mean.dim() - 1  # a member axis: the marginal broadcasts over the batch
+        m_mean = marginal.mean.unsqueeze(-2) if lead else marginal.mean
+        m_var = marginal.var.unsqueeze(-2) if lead else marginal.var
+        return information(u, mean, std.pow(2), m_mean, m_var).unsqueeze(-1)
+
+    def observe(self, marginal: Marginal | None, mean: th.Tensor, var: th.Tensor) -> None:
+        assert marginal is not None
+        if marginal.mean.dim() == mean.dim():  # K members, one state each
+            marginal.update(mean, var)
+            return
+        for m, v in zip(mean, var, strict=True):  # one agent in n environments: one update per step
+            marginal.update(m, v)
+
+    def extra_logs(self, marginal: Marginal | None) -> dict[str, th.Tensor]:
+        assert marginal is not None
+        return {"marginal_mean": marginal.mean.mean(dim=-1), "marginal_std": marginal.var.sqrt().mean(dim=-1)}
 
 
 class CLAC(RegularisedSAC):

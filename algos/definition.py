@@ -9,13 +9,13 @@ SB3 classes call them with one member and the population trainer with K; neither
 on an agent's name. A fourth agent is one more :class:`Definition` (and an SB3 class that returns it
 from ``definition``); both trainers then run it.
 
-The three of the paper:
+The three of the paper, each beside its SB3 class:
 
-- :class:`Entropy` (SAC): cost ``log pi(a|s)`` of the squashed sample, coefficient alpha.
-- :class:`Information` (CLAC): cost ``I(s, a) = log pi(u|s) - log pi_mu(u)`` against the marginal
+- :class:`algos.sac.Entropy` (SAC): cost ``log pi(a|s)`` of the squashed sample, coefficient alpha.
+- :class:`algos.clac.Information` (CLAC): cost ``I(s, a) = log pi(u|s) - log pi_mu(u)`` against the marginal
   ``pi_mu``, which folds in the policy at every state acted in after the warm-up; coefficient beta.
-- :class:`DecayingInformation` (MIRL): CLAC's cost, beta decaying every step after the warm-up, and
-  epsilon-greedy exploration from the marginal.
+- :class:`algos.mirl.DecayingInformation` (MIRL): CLAC's cost, beta decaying every step after the warm-up,
+  and epsilon-greedy exploration from the marginal.
 """
 
 from __future__ import annotations
@@ -29,12 +29,11 @@ import numpy as np
 import torch as th
 
 from algos.coefficient import Coefficient
-from algos.information import Marginal, information
+from algos.information import Marginal
 
 Noise = Callable[[], th.Tensor]  # standard normal noise from the agent's own generator, on demand
 MarginalArrays = tuple[np.ndarray, np.ndarray] | None  # the marginal's mean and std, or none
 Rng = np.random.Generator | None  # the agent's exploration generator (MIRL), or none
-
 SQUASH_EPSILON = 1e-6  # SB3's SquashedDiagGaussianDistribution epsilon
 LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 
@@ -91,66 +90,3 @@ class Definition:
     def extra_logs(self, marginal: Marginal | None) -> dict[str, th.Tensor]:
         """What it tracks beyond the losses, one value per member (``[K]``, or a scalar for one agent)."""
         return {}
-
-
-@dataclass(frozen=True)
-class Entropy(Definition):
-    """SAC: cost ``log pi(a|s)`` (the information against a uniform marginal, up to a constant)."""
-
-
-@dataclass(frozen=True)
-class Information(Definition):
-    """CLAC: cost ``I(s, a)`` against the marginal ``pi_mu``, which follows the policy at rate ``rate``."""
-
-    rate: float = 2e-3
-    coef_name: ClassVar[str] = "beta"
-    cost_name: ClassVar[str | None] = "mutual_information"
-
-    @property
-    def marginal_rate(self) -> float | None:
-        return self.rate
-
-    def cost(
-        self, u: th.Tensor, mean: th.Tensor, std: th.Tensor, actions: th.Tensor, marginal: Marginal | None
-    ) -> th.Tensor:
-        if marginal is None or not marginal.started:
-            raise RuntimeError("trained before the marginal saw a state; learning_starts must be reached first")
-        lead = marginal.mean.dim() - 1  # a member axis: the marginal broadcasts over the batch
-        m_mean = marginal.mean.unsqueeze(-2) if lead else marginal.mean
-        m_var = marginal.var.unsqueeze(-2) if lead else marginal.var
-        return information(u, mean, std.pow(2), m_mean, m_var).unsqueeze(-1)
-
-    def observe(self, marginal: Marginal | None, mean: th.Tensor, var: th.Tensor) -> None:
-        assert marginal is not None
-        if marginal.mean.dim() == mean.dim():  # K members, one state each
-            marginal.update(mean, var)
-            return
-        for m, v in zip(mean, var, strict=True):  # one agent in n environments: one update per step
-            marginal.update(m, v)
-
-    def extra_logs(self, marginal: Marginal | None) -> dict[str, th.Tensor]:
-        assert marginal is not None
-        return {"marginal_mean": marginal.mean.mean(dim=-1), "marginal_std": marginal.var.sqrt().mean(dim=-1)}
-
-
-@dataclass(frozen=True)
-class DecayingInformation(Information):
-    """MIRL: CLAC's cost, ``beta <- beta (1 - decay)`` every step after the warm-up, and epsilon-greedy
-    exploration: with probability ``epsilon`` ``tanh(u)``, ``u ~ pi_mu``, otherwise ``tanh(mu_s)``."""
-
-    decay: float = 3.3e-4
-    epsilon: float = 0.1
-    explores_with_rng: ClassVar[bool] = True
-
-    def explore(
-        self, mean: th.Tensor, log_std: th.Tensor, noise: Noise, marginal: MarginalArrays, rng: Rng
-    ) -> np.ndarray:
-        assert marginal is not None and rng is not None
-        greedy = th.tanh(mean).cpu().numpy()
-        u = rng.normal(marginal[0], marginal[1], greedy.shape)
-        explore = rng.random(len(greedy)) < self.epsilon
-        return np.where(explore[:, None], np.tanh(u), greedy).astype(np.float32)
-
-    def after_step(self, coefficient: Coefficient, num_timesteps: int, learning_starts: int, steps: int = 1) -> None:
-        if num_timesteps > learning_starts:
-            coefficient.scale((1.0 - self.decay) ** steps)

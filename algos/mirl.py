@@ -10,10 +10,38 @@ default 0.1 is the usual epsilon-greedy choice (docs/fidelity.md).
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
-from algos.clac import CLAC
-from algos.definition import DecayingInformation, Definition
+import numpy as np
+import torch as th
+
+from algos.clac import CLAC, Information
+from algos.coefficient import Coefficient
+from algos.definition import Definition, MarginalArrays, Noise, Rng
+
+
+@dataclass(frozen=True)
+class DecayingInformation(Information):
+    """MIRL: CLAC's cost, ``beta <- beta (1 - decay)`` every step after the warm-up, and epsilon-greedy
+    exploration: with probability ``epsilon`` ``tanh(u)``, ``u ~ pi_mu``, otherwise ``tanh(mu_s)``."""
+
+    decay: float = 3.3e-4
+    epsilon: float = 0.1
+    explores_with_rng: ClassVar[bool] = True
+
+    def explore(
+        self, mean: th.Tensor, log_std: th.Tensor, noise: Noise, marginal: MarginalArrays, rng: Rng
+    ) -> np.ndarray:
+        assert marginal is not None and rng is not None
+        greedy = th.tanh(mean).cpu().numpy()
+        u = rng.normal(marginal[0], marginal[1], greedy.shape)
+        explore = rng.random(len(greedy)) < self.epsilon
+        return np.where(explore[:, None], np.tanh(u), greedy).astype(np.float32)
+
+    def after_step(self, coefficient: Coefficient, num_timesteps: int, learning_starts: int, steps: int = 1) -> None:
+        if num_timesteps > learning_starts:
+            coefficient.scale((1.0 - self.decay) ** steps)
 
 
 class MIRL(CLAC):

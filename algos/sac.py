@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from algos.base import RegularisedSAC
 from algos.coefficient import Coefficient
-from algos.definition import Definition, Entropy
+from algos.definition import Definition
+
+
+@dataclass(frozen=True)
+class Entropy(Definition):
+    """SAC: cost ``log pi(a|s)`` (the information against a uniform marginal, up to a constant)."""
 
 
 class SAC(RegularisedSAC):

@@ -41,7 +41,8 @@ import algos
 import algos.base
 import algos.update
 import domains
-from algos.definition import DecayingInformation, Information
+from algos.clac import Information
+from algos.mirl import DecayingInformation
 from algos.population import Batch, Population
 from algos.stacked import linears
 

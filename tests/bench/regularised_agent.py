@@ -6,7 +6,7 @@ it as a population, as it trains the built-ins."""
 from dataclasses import dataclass
 
 from algos import SAC
-from algos.definition import Entropy
+from algos.sac import Entropy
 
 
 @dataclass(frozen=True)
