@@ -15,6 +15,7 @@ from rich.table import Table
 from rich.text import Text
 
 import domains
+from bench.plan.job import DEFAULT_PRECISION
 from domains.splits import union_text
 
 if TYPE_CHECKING:  # the stages load when a command needs them (a start-up cost: see docs/architecture.md)
@@ -237,7 +238,7 @@ def run_command(
     ] = None,
     precision: Annotated[
         str, typer.Option("--precision", help="Population trainer: fp32 (exact) or bf16 (autocast matmuls).")
-    ] = "fp32",
+    ] = DEFAULT_PRECISION,
     device: Annotated[str, typer.Option("--device", help="Population trainer: cpu, cuda or cuda:N.")] = "cpu",
     members_per_job: Annotated[
         int | None,

@@ -27,6 +27,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from bench import safefs
+from bench.plan.job import DEFAULT_PRECISION, MODES, Precision
 from bench.plan.suite import list_suites, load_suite, resolve
 from bench.results import scoring
 from bench.worker import policies
@@ -34,7 +35,6 @@ from bench.worker import policies
 #: 3: the evaluation mode a key level of ``per_seed`` and ``scores``; 2: episodes, protocol and policies;
 #: 1: per-seed means only (shown as unverified). Entries of 1 and 2 are read (and verified) as ever.
 SCHEMA_VERSION = 3
-MODES = ("deterministic", "stochastic")
 #: relative: a re-run episode's return against the stored one. The same versions on the same CPU give the same
 #: bits; on another instruction set (AVX-512 against AVX2) fp32 matrix products round differently, and the
 #: returns of the fp32 PyBullet entries moved by up to 1.6e-5 relative re-run on an AMD EPYC (docs/submitting.md)
@@ -115,7 +115,7 @@ class Entry(BaseModel):
     versions: dict[str, str]
     machine: str
     trainer: Literal["sb3", "population"] = "sb3"  # how the agent trained (entries before population training: sb3)
-    precision: Literal["fp32", "bf16"] = "fp32"
+    precision: Precision = DEFAULT_PRECISION
     budget: dict[str, int]
     submitted: str
     # {mode: {domain: {split: {seed: mean return}}}} and {mode: {domain: {split: summary}}}, one mode per

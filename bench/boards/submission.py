@@ -33,7 +33,8 @@ from bench.boards.schema import (
     summarise,
     trust_note,
 )
-from bench.plan.job import Job
+from bench.plan.job import DEFAULT_PRECISION, Job
+from bench.plan.protocol import Protocol
 from bench.plan.suite import job_id_of
 from bench.results import claims, scoring
 from bench.results.report import load
@@ -89,7 +90,7 @@ def submit(
         versions=info["versions"],
         machine=machine or f"{socket.gethostname()}: {os.cpu_count() or 1} cores",
         trainer=trainer,
-        precision=resolved["training"]["precision"] if trainer == "population" else "fp32",
+        precision=resolved["training"]["precision"] if trainer == "population" else DEFAULT_PRECISION,
         budget={d: p["steps"] for d, p in resolved["domains"].items()},
         submitted=datetime.now(UTC).isoformat(timespec="seconds"),
         per_seed={m: p for m, p in (("deterministic", per_seed), ("stochastic", per_seed_stochastic)) if p},
@@ -313,27 +314,11 @@ def _checked_entry(entry_file: Path) -> tuple[Entry, dict[str, dict[int, Any]]]:
 
 
 def _entry_job(entry: Entry, domain: str, seed: int) -> Job:
-    """The finished job of a materialised entry's seed on ``domain``: its protocol, no training left."""
-    protocol = entry.protocol["domains"][domain]
+    """The finished job of a materialised entry's seed on ``domain``: its protocol, no training left, evaluated
+    in the modes the entry kept."""
     agent = entry.agent.name
-    return Job(
-        job_id=job_id_of(domain, agent, seed),
-        domain=domain,
-        agent=agent,
-        seed=seed,
-        steps=int(protocol["steps"]),
-        chunks=1,
-        blocks=int(protocol.get("blocks", 1)),
-        agent_kwargs={},
-        splits=tuple(protocol["splits"]),
-        eval_episodes=int(protocol["eval_episodes"]),
-        eval_seed=int(entry.protocol["eval_seed"]),
-        trace=0,
-        eval_modes=tuple(entry.episodes),
-        train=str(protocol.get("train", "train")),
-        split_ranges={n: r for n, r in (entry.protocol.get("split_ranges") or {}).items() if n in protocol["splits"]},
-        eval_pairing=str(entry.protocol.get("eval_pairing", "split")),
-        eval_batch=int(entry.protocol.get("eval_batch", 1)),
+    return Protocol(entry.protocol).job(
+        domain, seed, agent=agent, job_id=job_id_of(domain, agent, seed), chunks=1, eval_modes=tuple(entry.episodes)
     )
 
 

@@ -14,9 +14,18 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass, field
 from importlib import metadata
-from typing import Any
+from typing import Any, Literal
 
 import domains
+
+Mode = Literal["deterministic", "stochastic"]
+#: the evaluation modes, in the order every table and store lists them
+MODES: tuple[Mode, ...] = ("deterministic", "stochastic")
+Precision = Literal["fp32", "bf16"]
+PRECISIONS: tuple[Precision, ...] = ("fp32", "bf16")
+#: the population trainer's precision unless ``--precision`` says otherwise, and every per-job run's
+DEFAULT_PRECISION: Precision = "fp32"
+Pairing = Literal["split", "start"]
 
 VERSIONED = ("capbench", "stable-baselines3", "torch", "gymnasium", "pybullet", "mujoco", "dm-control", "numpy")
 
@@ -71,7 +80,7 @@ class PopulationJob:
 
     job_id: str
     jobs: tuple[Job, ...]
-    precision: str = "fp32"
+    precision: Precision = DEFAULT_PRECISION
     device: str = "cpu"
 
     @property
@@ -109,7 +118,11 @@ class Plan:
     @property
     def training(self) -> dict[str, Any]:
         """How the agents train: ``{"trainer": {agent: "population"|"sb3"}, "precision", "device", ...}``."""
-        default = {"trainer": {a: "sb3" for a in self.resolved["agents"]}, "precision": "fp32", "device": "cpu"}
+        default = {
+            "trainer": {a: "sb3" for a in self.resolved["agents"]},
+            "precision": DEFAULT_PRECISION,
+            "device": "cpu",
+        }
         return self.resolved.get("training", default)
 
     def trainer(self, agent: str) -> str:

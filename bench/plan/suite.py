@@ -21,7 +21,8 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveInt, ValidationError,
 
 import domains
 import domains as domains_layer
-from bench.plan.job import TRAINERS, Job, Plan, PopulationJob, versions
+from bench.plan.job import DEFAULT_PRECISION, TRAINERS, Job, Plan, PopulationJob, versions
+from bench.plan.protocol import Protocol
 
 __all__ = ["TRAINERS", "Job", "Plan", "PopulationJob", "check_plan", "list_suites", "load_suite", "resolve", "versions"]
 
@@ -361,7 +362,7 @@ def resolve(
     domain_ids: list[str] | None = None,
     trace: int | None = None,
     trainer: str | None = None,
-    precision: str = "fp32",
+    precision: str = DEFAULT_PRECISION,
     device: str = "cpu",
     members_per_job: int | None = None,
 ) -> Plan:
@@ -380,7 +381,6 @@ def resolve(
 
     resolved_domains: dict[str, Any] = {}
     all_ranges: dict[str, dict[str, list[list[float]]]] = {}
-    jobs: list[Job] = []
     for domain_id, plan in chosen_domains.items():
         blocks = plan.blocks
         steps = max(blocks, round(plan.steps * scale / blocks) * blocks)
@@ -394,15 +394,7 @@ def resolve(
         if revision != 1:  # likewise: a revised task (domains.Domain.revision) makes new runs and entries
             dumped["revision"] = revision
         resolved_domains[domain_id] = {**dumped, "steps": steps, "seeds": n_seeds}
-        ranges = used_ranges(suite, plan)
-        all_ranges.update(ranges)
-        for agent, table in chosen_agents.items():
-            kwargs = agent_kwargs(suite, agent, table, plan.coef)
-            jobs += [
-                _job(suite, domain_id, plan, agent, kwargs, seed, steps, traced, ranges) for seed in range(n_seeds)
-            ]
-    _check_job_ids(jobs)
-    training = _training(list(chosen_agents), trainer, precision, device, members_per_job)
+        all_ranges.update(used_ranges(suite, plan))
     resolved = {
         "suite": suite.name,
         "scale": scale,
@@ -420,6 +412,22 @@ def resolve(
         resolved["eval_batch"] = suite.eval_batch
     if all_ranges:  # likewise: the suite's own splits, only those its chosen domains use
         resolved["split_ranges"] = all_ranges
+    protocol = Protocol(resolved)
+    jobs = [
+        protocol.job(
+            domain_id,
+            seed,
+            agent=agent,
+            job_id=job_id_of(domain_id, agent, seed),
+            agent_kwargs=agent_kwargs(suite, agent, table, plan.coef),
+            trace=traced,
+        )
+        for domain_id, plan in chosen_domains.items()
+        for agent, table in chosen_agents.items()
+        for seed in range(resolved_domains[domain_id]["seeds"])
+    ]
+    _check_job_ids(jobs)
+    training = _training(list(chosen_agents), trainer, precision, device, members_per_job)
     if training is not None:  # absent on the per-job path, so its runs keep the hashes they always had
         resolved["training"] = training
     return Plan(suite.name, suite.description, scale, resolved, tuple(jobs), device=device)
@@ -455,41 +463,6 @@ def _chosen(
     for name in chosen_agents:
         algos.resolve(name)
     return chosen_domains, chosen_agents
-
-
-def _job(
-    suite: SuiteModel,
-    domain_id: str,
-    plan: DomainPlanModel,
-    agent: str,
-    kwargs: dict[str, Any],
-    seed: int,
-    steps: int,
-    traced: int,
-    ranges: dict[str, dict[str, list[list[float]]]],
-) -> Job:
-    """One (domain, agent, seed) job of the suite."""
-    blocks = plan.blocks
-    return Job(
-        job_id=job_id_of(domain_id, agent, seed),
-        domain=domain_id,
-        agent=agent,
-        seed=seed,
-        steps=steps,
-        chunks=blocks if blocks > 1 else min(suite.checkpoints, steps),
-        blocks=blocks,
-        agent_kwargs=copy.deepcopy(kwargs),  # nothing shared with the plan's identity
-        splits=tuple(plan.splits),
-        eval_episodes=plan.eval_episodes,
-        eval_seed=suite.eval_seed,
-        trace=traced,
-        block_warmup=plan.block_warmup,
-        eval_modes=tuple(suite.eval_modes),
-        train=plan.train,
-        split_ranges=copy.deepcopy(ranges),
-        eval_pairing=suite.eval_pairing,
-        eval_batch=suite.eval_batch,
-    )
 
 
 def _check_job_ids(jobs: list[Job]) -> None:
@@ -528,7 +501,7 @@ def _training(
     chosen = {a: ("population" if capable[a] and trainer != "sb3" else "sb3") for a in agents}
     device_type = _device_type(device)
     if "population" not in chosen.values():
-        if precision != "fp32" or device_type != "cpu" or members_per_job is not None:
+        if precision != DEFAULT_PRECISION or device_type != "cpu" or members_per_job is not None:
             raise ValueError(
                 "--precision, --device and --members-per-job apply to the population trainer; "
                 "this run trains every agent per job with SB3 (--trainer sb3 or plug-in agents only)"

@@ -37,7 +37,7 @@ from rich.console import Console
 from rich.table import Table
 
 import domains
-from bench.plan.job import Job, Plan, PopulationJob
+from bench.plan.job import PRECISIONS, Job, Plan, PopulationJob
 from bench.run import runner
 from bench.worker import checkpoints
 from bench.worker.evaluation import MAX_EVAL_STEPS, worker_torch
@@ -127,7 +127,7 @@ def _calibrate(plan: Plan, barrier: Any = None) -> dict[str, dict[str, float]]:
         rates[job.domain] = {"sb3": _measure_sb3(reference, barrier)}
         if builtin is not None:
             members = min(CALIBRATION_MEMBERS, max(sum(1 for j in same if j.agent == builtin.agent), 1))
-            for precision in ("fp32", "bf16"):
+            for precision in PRECISIONS:
                 try:
                     rates[job.domain][f"population {precision}"] = _measure_population(
                         builtin, members, precision, plan.device, barrier

@@ -24,6 +24,7 @@ import domains
 from algos.policy import Policy, PolicyError, PolicyStack, from_bytes, to_bytes
 from bench import safefs
 from bench.plan.job import Job
+from bench.plan.protocol import Protocol
 from bench.worker import traces
 from bench.worker.evaluation import (
     TraceHooks,
@@ -145,36 +146,8 @@ def unarchive(data: bytes) -> dict[str, dict[int, Policy]]:
 def eval_jobs(protocol: dict[str, Any], domain: str, seeds: Sequence[int]) -> tuple[Job, ...]:
     """The evaluation side of the jobs of ``seeds`` on ``domain`` under a resolved suite's protocol
     (no agent: only what decides the episodes: draws, episode seeds, modes, and the N-chain's final block)."""
-    plan = protocol["domains"][domain]
-    blocks = int(plan.get("blocks", 1))
-    steps = int(plan["steps"])
-    return tuple(
-        Job(
-            job_id=f"verify-s{seed}",
-            domain=domain,
-            agent="-",
-            seed=int(seed),
-            steps=steps,
-            chunks=blocks if blocks > 1 else min(int(protocol["checkpoints"]), steps),
-            blocks=blocks,
-            agent_kwargs={},
-            splits=tuple(plan["splits"]),
-            eval_episodes=int(plan["eval_episodes"]),
-            eval_seed=int(protocol["eval_seed"]),
-            trace=0,
-            block_warmup=bool(plan.get("block_warmup", False)),
-            eval_modes=tuple(protocol.get("eval_modes", ["deterministic"])),
-            train=str(plan.get("train", "train")),
-            split_ranges={
-                name: ranges
-                for name, ranges in (protocol.get("split_ranges") or {}).items()
-                if name in (*plan["splits"], plan.get("train", "train"))
-            },
-            eval_pairing=str(protocol.get("eval_pairing", "split")),
-            eval_batch=int(protocol.get("eval_batch", 1)),
-        )
-        for seed in seeds
-    )
+    typed = Protocol(protocol)
+    return tuple(typed.job(domain, seed) for seed in seeds)
 
 
 def reevaluate(
