@@ -693,7 +693,7 @@ def _trace_worst(
 
     safefs.check_tree(Path(run_dir), "run directory")  # the recordings go under its traces/: never through a link
     data = report.load(run_dir)
-    rows = data["episodes" if mode == "deterministic" else "stochastic_episodes"]
+    rows = data["episodes"][mode]
     chosen = [
         e
         for e in rows

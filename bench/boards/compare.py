@@ -45,9 +45,7 @@ def load_side(spec: str) -> dict[str, Any]:
         if group:
             raise ValueError(f"{spec!r}: '#trainer,precision' selects entries of a board, not part of a run")
         data = load(path)
-        scores = {"deterministic": scoring.seed_scores(data["episodes"])}
-        if data.get("stochastic_episodes"):
-            scores["stochastic"] = scoring.seed_scores(data["stochastic_episodes"])
+        scores = {m: scoring.seed_scores(e) for m, e in data["episodes"].items() if e or m == "deterministic"}
         agents = {a for by_agent in scores["deterministic"].values() for a in by_agent}
         found = claims.claims(data) if claims.REFERENCE in agents else []
         over_seeds = claims.claims(data, draws=False) if claims.REFERENCE in agents else []

@@ -99,7 +99,7 @@ def submit(
             for m, seeds in (("deterministic", per_seed), ("stochastic", per_seed_stochastic))
             if seeds
         },
-        traces=traces_of(data["episodes"], agent),
+        traces=traces_of(data["episodes"]["deterministic"], agent),
         training=_training_of(run_dir, data["curves"], resolved, agent),
         protocol=protocol_of(resolved),
         episodes=episodes,
@@ -196,15 +196,11 @@ def _target(
 
 def _scored(data: dict[str, Any], agent: str) -> tuple[dict, dict, dict[str, Any]]:
     """The agent's per-seed means in each mode (deterministic, stochastic) and its episodes' returns by mode."""
-    per_seed = _agents_seeds(data["episodes"], agent)
-    per_seed_stochastic = _agents_seeds(data.get("stochastic_episodes", []), agent)
+    per_seed = _agents_seeds(data["episodes"]["deterministic"], agent)
+    per_seed_stochastic = _agents_seeds(data["episodes"]["stochastic"], agent)
     if not per_seed and not per_seed_stochastic:
         raise ValueError(f"the run has no scored evaluation episode of {agent!r}")
-    episodes = {
-        mode: episode_returns(data[key], agent)
-        for mode, key in (("deterministic", "episodes"), ("stochastic", "stochastic_episodes"))
-        if data.get(key)
-    }
+    episodes = {mode: episode_returns(rows, agent) for mode, rows in data["episodes"].items() if rows}
     return per_seed, per_seed_stochastic, episodes
 
 

@@ -655,9 +655,7 @@ def claims(data: dict[str, Any], draws: bool = True) -> list[dict[str, Any]]:
     """Every claim this run can speak to, each ``{"claim", "domain", "statement", "comparisons", "verdict"}``;
     ``draws=False``: claim 2's intervals over seeds only (to set beside results that have no episodes)."""
     resolved = data["info"]["resolved"]
-    episodes_of = {"deterministic": data["episodes"]}
-    if data.get("stochastic_episodes"):
-        episodes_of["stochastic"] = data["stochastic_episodes"]
+    episodes_of = {m: e for m, e in data["episodes"].items() if e or m == "deterministic"}
     by_mode = {mode: scoring.seed_scores(episodes) for mode, episodes in episodes_of.items()}
     floor_of = floors(resolved, list(resolved["domains"]))
     out = []

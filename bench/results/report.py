@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from bench import safefs
+from bench.plan.job import MODES
 from bench.results import breaking, claims, effects, scoring, sweep_report
 from bench.run.store import open_store
 from domains.splits import union_text
@@ -30,8 +31,7 @@ def load(run_dir: Path) -> dict[str, Any]:
         return {
             "info": info,
             "jobs": store.jobs(),
-            "episodes": store.episodes("deterministic"),
-            "stochastic_episodes": store.episodes("stochastic"),
+            "episodes": {mode: store.episodes(mode) for mode in MODES},  # every mode, [] where the run has none
             "curves": store.curves(),
             "failed_episodes": store.failed_episodes(),
             "notes": store.notes(),
@@ -85,8 +85,7 @@ def _binned(curves: list[dict], steps: int, start: int = 0, per_step: bool = Fal
 
 def _effects_by_mode(data: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """ "Which parameter hurts" (:func:`bench.results.effects.effects`) for each evaluation mode the run has."""
-    modes = (("deterministic", data["episodes"]), ("stochastic", data["stochastic_episodes"]))
-    return {mode: effects.effects(episodes) for mode, episodes in modes if episodes}
+    return {mode: effects.effects(episodes) for mode, episodes in data["episodes"].items() if episodes}
 
 
 def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
@@ -97,8 +96,8 @@ def sweep_curves(data: dict[str, Any]) -> dict[str, Any]:
     if not data.get("sweep_episodes"):
         return {}
     nominal: dict[tuple[str, str, str], dict[int, dict[int, float]]] = {}
-    for mode, key in (("deterministic", "episodes"), ("stochastic", "stochastic_episodes")):
-        for e in data[key]:
+    for mode, episodes in data["episodes"].items():
+        for e in episodes:
             if e["split"] == "train" and e["return"] is not None:
                 nominal.setdefault((mode, e["domain"], e["agent"]), {}).setdefault(e["seed"], {})[e["idx"]] = e[
                     "return"
@@ -119,7 +118,7 @@ def figures(data: dict[str, Any], run_dir: Path, swept: dict[str, Any] | None = 
     out_dir = Path(run_dir) / "figures"
     out_dir.mkdir(exist_ok=True)  # write_report checked that no link is in the way
     written = []
-    table = scoring.scores(data["episodes"])
+    table = scoring.scores(data["episodes"]["deterministic"])
     curves_by: dict[tuple, list] = defaultdict(list)
     for c in data["curves"]:
         curves_by[(c["domain"], c["agent"])].append(c)
@@ -252,7 +251,7 @@ def markdown(
     if swept is None:
         swept = sweep_curves(data)
     lines += _score_lines(data, found_effects, swept)
-    if data.get("stochastic_episodes"):
+    if data["episodes"]["stochastic"]:
         lines += _stochastic_lines(data, found_effects, swept)
     if info["suite"] in PAPER_SUITES:
         lines += claims.markdown(claims.claims(data))
@@ -335,9 +334,10 @@ def _run_lines(data: dict[str, Any]) -> list[str]:
 def _score_lines(data: dict[str, Any], found_effects: dict[str, dict[str, Any]], swept: dict[str, Any]) -> list[str]:
     """The report's "Scores" (deterministic mode): per domain, the table and CLAC's probability of improvement;
     the engines side by side, the effects and the sweeps."""
-    table = scoring.scores(data["episodes"])
-    better = scoring.improvements(data["episodes"])
-    paired = scoring.improvements(data["episodes"], paired=True)
+    episodes = data["episodes"]["deterministic"]
+    table = scoring.scores(episodes)
+    better = scoring.improvements(episodes)
+    paired = scoring.improvements(episodes, paired=True)
     lines = ["## Scores", ""]
     lines.append(
         "A seed's score is its mean evaluation return over the split's frozen draws; mean and std (ddof 1) are "
@@ -369,8 +369,8 @@ def _stochastic_lines(
     data: dict[str, Any], found_effects: dict[str, dict[str, Any]], swept: dict[str, Any]
 ) -> list[str]:
     """The report's "Scores, stochastic evaluation": the same tables, effects and sweeps in the stochastic mode."""
-    sampled = scoring.scores(data["stochastic_episodes"])
-    sampled_paired = scoring.improvements(data["stochastic_episodes"], paired=True)
+    sampled = scoring.scores(data["episodes"]["stochastic"])
+    sampled_paired = scoring.improvements(data["episodes"]["stochastic"], paired=True)
     lines = [
         "",
         "## Scores, stochastic evaluation",
@@ -443,10 +443,9 @@ def write_report(run_dir: Path) -> dict[str, Any]:
     safefs.write_text(
         Path(run_dir) / "report.md", markdown(data, written, trace_listing(run_dir), swept, found_effects)
     )
-    modes = (("deterministic", data["episodes"]), ("stochastic", data["stochastic_episodes"]))
     out: dict[str, Any] = {
         "schema": REPORT_SCHEMA,
-        "scores": {mode: scoring.scores(episodes) for mode, episodes in modes if episodes},
+        "scores": {mode: scoring.scores(episodes) for mode, episodes in data["episodes"].items() if episodes},
         "effects": found_effects,
     }
     if swept:
@@ -461,8 +460,7 @@ def write_report(run_dir: Path) -> dict[str, Any]:
 def export_csv(run_dir: Path, path: Path) -> None:
     """Every evaluation episode, one row each, with its mode and its factors as columns."""
     data = load(run_dir)
-    rows = [{**e, "mode": "deterministic"} for e in data["episodes"]]
-    rows += [{**e, "mode": "stochastic"} for e in data["stochastic_episodes"]]
+    rows = [{**e, "mode": mode} for mode, episodes in data["episodes"].items() for e in episodes]
     columns = ("job_id", "domain", "agent", "seed", "split", "idx", "return", "length", "mode")
     _write_wide_csv(path, columns, rows, "params")
 
@@ -489,8 +487,8 @@ def export_scores_csv(run_dir: Path, path: Path) -> None:
     with open(path, "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["mode", "domain", "agent", "split", *SCORE_COLUMNS])
-        for mode, key in (("deterministic", "episodes"), ("stochastic", "stochastic_episodes")):
-            for domain, agents in scoring.scores(data[key]).items():
+        for mode, episodes in data["episodes"].items():
+            for domain, agents in scoring.scores(episodes).items():
                 for agent, splits in agents.items():
                     for split, cell in splits.items():
                         writer.writerow([mode, domain, agent, split, *(cell[c] for c in SCORE_COLUMNS)])
@@ -519,7 +517,7 @@ def trace_listing(run_dir: Path) -> list[dict[str, Any]]:
     run_dir = Path(run_dir)
     traced: dict[str, list[float]] = defaultdict(list)
     data = load(run_dir)
-    for e in data["episodes"]:
+    for e in data["episodes"]["deterministic"]:
         if e["trace"]:
             traced[e["trace"]].append(e["return"])
     out = []

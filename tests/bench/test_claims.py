@@ -9,6 +9,11 @@ SEEDS = 8
 STEPS, BLOCKS = 1000, 2  # the N-chain's final block is steps 500-1000
 
 
+def keyed_by_mode(deterministic, stochastic=()):
+    """Episodes as a run's store gives them (``report.load``): keyed by evaluation mode."""
+    return {"deterministic": list(deterministic), "stochastic": list(stochastic)}
+
+
 def chain_episodes(agent, seed, good):
     """Training episodes of the final block: perfect play (5 steps, -4) or none (100 steps at -1)."""
     length, ret = (5, -4.0) if good else (100, -100.0)
@@ -48,7 +53,9 @@ def run(nchain_good, robot_numbers):
             episodes += e
             curves += c
     plans = {"nchain": {"steps": STEPS, "blocks": BLOCKS}, "pybullet/double_pendulum": {"steps": STEPS, "blocks": 1}}
-    found = claims.claims({"info": {"resolved": {"domains": plans}}, "episodes": episodes, "curves": curves})
+    found = claims.claims(
+        {"info": {"resolved": {"domains": plans}}, "episodes": keyed_by_mode(episodes), "curves": curves}
+    )
     return {c["claim"]: c for c in found}
 
 
@@ -130,7 +137,7 @@ def test_claim_2_is_judged_in_each_evaluation_mode_and_says_which():
             stochastic += sampled
             curves += c
     plans = {"pybullet/double_pendulum": {"steps": STEPS, "blocks": 1}}
-    data = {"info": {"resolved": {"domains": plans}}, "episodes": episodes, "stochastic_episodes": stochastic}
+    data = {"info": {"resolved": {"domains": plans}}, "episodes": keyed_by_mode(episodes, stochastic)}
     found = claims.claims({**data, "curves": curves})
     by_mode = {c["mode"]: c["verdict"] for c in found if c["claim"] == 2}
     assert by_mode == {"deterministic": "contradicted", "stochastic": "supported"}  # greedy CLAC keeps half: not kept
@@ -247,7 +254,7 @@ def pendulum_draws(returns):
 
 def claim_2(episodes):
     plans = {"pybullet/double_pendulum": {"steps": STEPS, "blocks": 1}}
-    found = claims.claims({"info": {"resolved": {"domains": plans}}, "episodes": episodes, "curves": []})
+    found = claims.claims({"info": {"resolved": {"domains": plans}}, "episodes": keyed_by_mode(episodes), "curves": []})
     return next(c for c in found if c["claim"] == 2)
 
 
@@ -328,7 +335,13 @@ def test_claims_from_entries_resample_the_draws_the_entries_carry():
     with_draws, without = sac_gap(found), sac_gap(bare)
     assert "] † |" in "\n".join(claims.markdown(bare)) and "] † |" not in "\n".join(claims.markdown(found))
     from_run = sac_gap(
-        claims.claims({"info": {"resolved": {"domains": {DOMAIN: {"steps": STEPS}}}}, "episodes": rows, "curves": []})
+        claims.claims(
+            {
+                "info": {"resolved": {"domains": {DOMAIN: {"steps": STEPS}}}},
+                "episodes": keyed_by_mode(rows),
+                "curves": [],
+            }
+        )
     )
     assert with_draws == from_run and with_draws["interval"] == "seeds and draws"
     assert without["interval"] == "seeds" and without["estimate"] == pytest.approx(with_draws["estimate"])

@@ -370,7 +370,7 @@ def test_trace_worst_opens_the_lowest_episodes_traced_on_demand_from_the_stored_
     assert result.returncode == 0, result.stderr
     assert "traced now" in result.stdout and "not the stored" not in result.stdout  # the re-run gave each return
     episodes = sorted(
-        (e for e in report.load(fresh)["stochastic_episodes"] if e["split"] == "extreme"), key=lambda e: e["return"]
+        (e for e in report.load(fresh)["episodes"]["stochastic"] if e["split"] == "extreme"), key=lambda e: e["return"]
     )[:3]
     for e in episodes:
         path = fresh / "traces" / f"{e['job_id']}-extreme-stochastic-{e['idx']}.rrd"
