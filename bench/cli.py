@@ -15,7 +15,7 @@ from rich.table import Table
 from rich.text import Text
 
 import domains
-from bench.plan.job import DEFAULT_PRECISION
+from bench.plan.job import DEFAULT_PRECISION, MODES
 from domains.splits import union_text
 
 if TYPE_CHECKING:  # the stages load when a command needs them (a start-up cost: see docs/architecture.md)
@@ -687,7 +687,7 @@ def _trace_worst(
     from bench.results import report
     from bench.worker import policies
 
-    if mode not in ("deterministic", "stochastic"):
+    if mode not in MODES:
         raise ValueError(f"--mode must be deterministic or stochastic; got {mode!r}")
     from bench import safefs
 

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from bench.boards import checks, schema, tables, verification
+from bench.plan.job import MODES
 from bench.results import claims, scoring
 from bench.results.report import load
 
@@ -80,7 +81,7 @@ def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
     if not by_domain:
         raise ValueError(f"{spec!r}: no entry that verifies" + (f" ({', '.join(problems)} do not)" if problems else ""))
     scores: dict[str, dict[str, dict[str, Any]]] = {}
-    for mode in ("deterministic", "stochastic"):
+    for mode in MODES:
         for domain, by_agent in by_domain.items():
             for agent, (_, e) in by_agent.items():
                 if domain in e.seeds(mode):

@@ -76,7 +76,7 @@ def submit(
 
     trainer = resolved.get("training", {}).get("trainer", {}).get(agent, "sb3")
 
-    per_seed, per_seed_stochastic, episodes = _scored(data, agent)
+    per_seed, episodes = _scored(data, agent)
     archive, archive_info, why_not, cpu = policies_of(run_dir, mine, resolved, agent)
     target_archive = board_dir(root, shown_on) / f"{name}.policies.npz"
     entry = Entry(
@@ -93,12 +93,8 @@ def submit(
         precision=resolved["training"]["precision"] if trainer == "population" else DEFAULT_PRECISION,
         budget={d: p["steps"] for d, p in resolved["domains"].items()},
         submitted=datetime.now(UTC).isoformat(timespec="seconds"),
-        per_seed={m: p for m, p in (("deterministic", per_seed), ("stochastic", per_seed_stochastic)) if p},
-        scores={
-            m: {d: summarise(p, episodes[m].get(d)) for d, p in seeds.items()}
-            for m, seeds in (("deterministic", per_seed), ("stochastic", per_seed_stochastic))
-            if seeds
-        },
+        per_seed=per_seed,
+        scores={m: {d: summarise(p, episodes[m].get(d)) for d, p in seeds.items()} for m, seeds in per_seed.items()},
         traces=traces_of(data["episodes"]["deterministic"], agent),
         training=_training_of(run_dir, data["curves"], resolved, agent),
         protocol=protocol_of(resolved),
@@ -195,13 +191,12 @@ def _target(
 
 
 def _scored(data: dict[str, Any], agent: str) -> tuple[dict, dict, dict[str, Any]]:
-    """The agent's per-seed means in each mode (deterministic, stochastic) and its episodes' returns by mode."""
-    per_seed = _agents_seeds(data["episodes"]["deterministic"], agent)
-    per_seed_stochastic = _agents_seeds(data["episodes"]["stochastic"], agent)
-    if not per_seed and not per_seed_stochastic:
+    """The agent's per-seed means by mode (the modes it has) and its episodes' returns by mode."""
+    per_seed = {m: p for m, rows in data["episodes"].items() if (p := _agents_seeds(rows, agent))}
+    if not per_seed:
         raise ValueError(f"the run has no scored evaluation episode of {agent!r}")
     episodes = {mode: episode_returns(rows, agent) for mode, rows in data["episodes"].items() if rows}
-    return per_seed, per_seed_stochastic, episodes
+    return per_seed, episodes
 
 
 def _agents_seeds(episodes: list[dict[str, Any]], agent: str) -> dict[str, dict[str, dict[str, float]]]:

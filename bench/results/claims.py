@@ -55,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from bench.plan.job import MODES
 from bench.results import scoring
 from bench.results.analysis import NOT_JUDGED_DOMAINS
 from bench.results.reference import DRAWS, floor_level, floor_text, trivial_returns
@@ -591,7 +592,7 @@ def from_entries(
             if any(per[q] for q in quantities):
                 out.append(nchain_verdicts(per))
         elif is_robot(domain):
-            modes = {"deterministic": per_seed.get("deterministic", {}), "stochastic": per_seed.get("stochastic", {})}
+            modes = {mode: per_seed.get(mode, {}) for mode in MODES}
             for mode, by_agent in modes.items():
                 scores = {
                     a: {split: ints(seeds) for split, seeds in p[domain].items()}
