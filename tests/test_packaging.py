@@ -134,3 +134,21 @@ def test_a_smoke_run_with_the_shipped_example_agent_from_an_empty_directory(inst
     report = _run(bin_dir / "bench", "report", str(run_dir), "--json", cwd=empty, env=env)
     scores = json.loads(report.stdout)["scores"]["deterministic"]
     assert set(scores["nchain"]) == {"clac", agents.split(",")[1]}
+
+
+def test_a_checkout_reads_its_own_committed_boards_from_any_directory(tmp_path):
+    """In a checkout (an editable install) the shipped boards are the repository's leaderboards/, found from
+    the package's own place, not the working directory's: `bench leaderboard show` outside the checkout
+    shows them (it once looked one folder too low when the board code moved into bench/boards/)."""
+    from bench.boards import schema
+
+    assert schema.shipped_boards() == REPO / "leaderboards"
+    shown = subprocess.run(
+        [sys.executable, "-c", "from bench.cli import main; main()", "leaderboard", "show", "quick"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert shown.returncode == 0, shown.stderr
+    assert "quick / nchain" in shown.stdout and list(tmp_path.iterdir()) == []  # shown, nothing written here

@@ -378,7 +378,7 @@ def shipped_boards() -> Path | None:
     An installed wheel has them at ``bench/leaderboards/`` (copied there by setup.py); a checkout
     (an editable install) at ``leaderboards/`` beside the packages. None if neither is there.
     """
-    package = Path(__file__).resolve().parent
+    package = Path(__file__).resolve().parents[1]  # the bench package (this module is bench/boards/schema.py)
     for candidate in (package / "leaderboards", package.parent / "leaderboards"):
         if candidate.is_dir() and (candidate.parent == package or (package.parent / "pyproject.toml").is_file()):
             return candidate
