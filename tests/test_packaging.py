@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 REPO = Path(__file__).resolve().parent.parent
 SOURCES = (
     "pyproject.toml",

@@ -14,6 +14,8 @@ import pytest
 import algos
 import domains
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 STEPS = 3000
 OPTIMUM, RANDOM_POLICY = -4.0, -30.0
 

@@ -16,6 +16,8 @@ import domains
 from algos.population import Batch, Population, UnsupportedModel
 from tests.algos.test_learning import evaluate
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 K, B = 3, 64
 COEF = {"sac": "ent_coef", "clac": "mut_inf_coef", "mirl": "mut_inf_coef"}
 

@@ -46,6 +46,8 @@ from algos.mirl import DecayingInformation
 from algos.population import Batch, Population
 from algos.stacked import linears
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 K, B, UPDATES = 3, 64, 4
 COEF = {"sac": "ent_coef", "clac": "mut_inf_coef", "mirl": "mut_inf_coef"}
 CASES = [(a, vn, c) for a in ("sac", "clac", "mirl") for vn in (False, True) for c in ("fixed", "auto")]

@@ -12,6 +12,8 @@ import pytest
 from bench.plan.suite import load_suite, resolve
 from tests.bench.inprocess import cli
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
 
 

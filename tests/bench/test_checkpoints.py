@@ -13,6 +13,8 @@ import torch
 from bench.plan.suite import load_suite, resolve
 from bench.worker import checkpoints, jobs
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 PLAN = resolve(load_suite("smoke"), seeds=1, agents=["mirl", "examples.td3_agent:make_agent"])
 JOB = next(j for j in PLAN.jobs if j.job_id == "nchain-mirl-s0")
 

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
 SMALL = ["--suite", "smoke", "--agents", "sac", "--seeds", "2", "--workers", "1"]
 

@@ -5,6 +5,8 @@ import pytest
 from bench.plan.suite import load_suite, resolve
 from bench.worker import checkpoints, jobs
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 PLAN = resolve(load_suite("smoke"), seeds=1)
 
 

@@ -19,6 +19,8 @@ from bench.results import claims
 from bench.worker import policies
 from tests.bench.inprocess import cli
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
 SMOKE = resolve(load_suite("smoke"))
 

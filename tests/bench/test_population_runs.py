@@ -17,6 +17,8 @@ from bench.run import estimate, runner
 from tests.bench.inprocess import cli
 from tests.bench.test_bad_input import refused
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
 #: one population of 3 members, 2 chunks of 1,000 steps: long enough to be killed in the middle
 ARGS = [

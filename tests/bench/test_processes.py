@@ -15,6 +15,8 @@ import pytest
 from bench.plan.suite import load_suite, resolve
 from bench.run.runner import RunDirectoryLock
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
 SMALL = ["--suite", "smoke", "--domains", "nchain", "--seeds", "1"]
 

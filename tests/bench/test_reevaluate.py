@@ -10,6 +10,8 @@ import pytest
 from bench.boards import reevaluate, schema, submission, tables, verification
 from bench.run.store import Store
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 BOARDS = Path(__file__).resolve().parents[2] / "leaderboards"
 DRAWS = 1  # per split, in this test: what is tested is the pairing, the resumption and the board, not the count
 

@@ -16,6 +16,8 @@ import domains
 from bench.plan.suite import load_suite, resolve
 from bench.results import scoring
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
 SMOKE = resolve(load_suite("smoke"))
 

@@ -12,6 +12,8 @@ from bench.boards import pages, submission, tables
 from bench.results import breaking, scoring, sweep, sweep_report
 from tests.bench.inprocess import cli
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):

@@ -15,6 +15,8 @@ import pytest
 import domains
 from bench.worker import traces
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 pytest.importorskip("rerun")
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
 RERUN = str(Path(sys.executable).with_name("rerun")) if Path(sys.executable).with_name("rerun").exists() else "rerun"

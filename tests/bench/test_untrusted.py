@@ -8,6 +8,8 @@ import pytest
 from bench import safefs
 from tests.bench.inprocess import cli
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 RUN = ["--suite", "smoke", "--domains", "nchain", "--agents", "sac", "--seeds", "1"]
 
 

@@ -11,6 +11,8 @@ from bench.plan.suite import load_suite, resolve
 from bench.worker import jobs
 from tests.bench.inprocess import cli
 
+pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
+
 SUITE = """
 name = "user-splits"
 seeds = 2
@@ -106,6 +108,7 @@ DRAWS = """
 import json, sys
 from bench.plan.suite import load_suite, resolve
 import domains
+
 job = resolve(load_suite(sys.argv[1])).jobs[0]
 env = domains.make(job.domain, split=job.split_of(job.train), seed=job.seed)
 train = []
