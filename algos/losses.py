@@ -39,7 +39,8 @@ def td_target(rewards: th.Tensor, dones: th.Tensor, discounts: th.Tensor | float
 
 
 def critic_loss(qs: Sequence[th.Tensor], target: th.Tensor) -> th.Tensor:
-    """``0.5 * sum_i E[(Q_i(s, a) - target)^2]`` over the critics, per member."""
+    """``0.5 * sum_i E[(Q_i(s, a) - target)^2]`` over the critics, per member: SB3 SAC's critic loss (its ``train``
+    in stable_baselines3/sac/sac.py), so that SAC's update here is SB3's on the same batch (tested)."""
     return 0.5 * sum(regression(q, target) for q in qs)  # type: ignore[return-value]
 
 
@@ -59,5 +60,11 @@ def policy_loss(coef: th.Tensor, cost: th.Tensor, q: th.Tensor) -> th.Tensor:
 
 def coefficient_loss(log_coef: th.Tensor, cost: th.Tensor, budget: th.Tensor | float) -> th.Tensor:
     """``-log(coef) * (cost - budget)``, the cost detached, per member: the coefficient grows while the measured
-    cost exceeds its budget (CLAC: information above the capacity C; SAC: log pi above -H_target)."""
+    cost exceeds its budget (CLAC: information above the capacity C; SAC: log pi above -H_target).
+
+    The log of the coefficient multiplies the loss, not the coefficient as in the SAC paper's equation 18: SB3's
+    choice, kept so that this loss is SB3's to the bit for SAC (the two have the same fixed point; the
+    maintainers' answer in DLR-RM/stable-baselines3#36, and the softlearning authors' in
+    rail-berkeley/softlearning#37). The cost is detached so that this loss moves the coefficient only
+    (rail-berkeley/softlearning#60, cited in SB3's code)."""
     return -batch_mean(log_coef * (cost - budget).detach())

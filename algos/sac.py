@@ -48,6 +48,8 @@ class SAC(RegularisedSAC):
         )
 
     def _make_coefficient(self) -> Coefficient:
+        # "auto": -dim(A), the heuristic of Haarnoja et al. (2018, arXiv:1812.05905) and SB3's default; its sign is
+        # questioned in DLR-RM/stable-baselines3#2013 (open; SB3 keeps -dim(A), as capbench does)
         if self.target_entropy == "auto":
             self.target_entropy = float(-np.prod(self.action_space.shape).astype(np.float32))
         self.target_entropy = float(self.target_entropy)
