@@ -50,8 +50,12 @@ def check_metric(by: str, entries: dict[str, Entry]) -> None:
         raise ValueError(f"--by {by!r}: unknown split {split!r}; this board's entries have {known}")
 
 
-def ranking(entries: dict[str, Entry], domain: str, by: str = DEFAULT_BY) -> list[tuple[str, Entry]]:
-    """Entries with scores on ``domain``, best first (highest return; smallest gap or std)."""
+def ranking(entries: dict[str, Entry], domain: str, by: str = DEFAULT_BY, ties: float = 0.0) -> list[tuple[str, Entry]]:
+    """Entries with scores on ``domain``, best first (highest return; smallest gap or std).
+
+    ``ties`` (``verify``'s comparison of two renders): entries whose values lie within ``ties`` of the first of
+    their run are a tie, listed by name, so that a re-run that moves a number by less than the board's print
+    tolerance cannot reorder two entries it cannot tell apart. The board itself ranks with ``ties = 0``."""
     split, stat = parse_metric(by)
     scored = [(n, e) for n, e in entries.items() if split in ranked(e)[1].get(domain, {})]
     lower_is_better = stat in ("gap", "std")
@@ -62,7 +66,20 @@ def ranking(entries: dict[str, Entry], domain: str, by: str = DEFAULT_BY) -> lis
             return True, 0.0, item[0]
         return False, value if lower_is_better else -value, item[0]
 
-    return sorted(scored, key=key)
+    order = sorted(scored, key=key)
+    if ties <= 0:
+        return order
+    out: list[tuple[str, Entry]] = []
+    group: list[tuple[str, Entry]] = []
+    first: tuple[bool, float, str] | None = None
+    for item in order:
+        k = key(item)
+        if group and first is not None and not k[0] and not first[0] and abs(k[1] - first[1]) <= ties:
+            group.append(item)
+            continue
+        out += sorted(group, key=lambda it: it[0])
+        group, first = [item], k
+    return out + sorted(group, key=lambda it: it[0])
 
 
 def domains_of(entries: dict[str, Entry]) -> list[str]:
@@ -169,6 +186,7 @@ def board(
     found_claims: Sequence[tuple[str, list[dict[str, Any]]]] = (),
     retention: Sequence[tuple[str, str, list[str], list[list[str]]]] = (),
     plan: Sequence[tuple[str, dict[str, list[dict[str, Any]]]]] = (),
+    ties: float = 0.0,
 ) -> Board:
     tables, table_columns = {}, {}
     version = {n: entry_version(e) or 0 for n, e in entries.items()}
@@ -176,7 +194,8 @@ def board(
     for domain in domains_of(entries):
         rows = []
         shown = columns(entries, domain)
-        order = sorted(ranking(entries, domain, by), key=lambda item: -version[item[0]])  # stable: by metric within
+        # stable: by metric within each protocol version, the newest version first
+        order = sorted(ranking(entries, domain, by, ties), key=lambda item: -version[item[0]])
         ranks: dict[int, int] = {}
         for name, e in order:
             rank = ranks[version[name]] = ranks.get(version[name], 0) + 1

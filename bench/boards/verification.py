@@ -27,6 +27,7 @@ from bench.boards.schema import (
     Entry,
     board_dir,
     carries_policies,
+    entry_version,
     ranked,
     summarise,
     trust_note,
@@ -242,21 +243,25 @@ def with_reruns(entry: Entry, changes: Sequence[Changed]) -> Entry | str:
     return entry.model_copy(update={"episodes": episodes, "sweeps": sweeps, "per_seed": per_seed, "scores": scores})
 
 
-def printed(suite: str, entries: dict[str, Entry]) -> list[str]:
+def printed(suite: str, entries: dict[str, Entry], ties: float = 0.0) -> list[str]:
     """Everything a board of ``entries`` prints that comes from their numbers, as it prints it: its page (every
     table, interval, sweep, claim and verdict, at the board's own rounding), and each domain's order under
-    every ranking metric ``--by`` can ask for."""
-    view = board(suite, entries, DEFAULT_BY, None, not_run=(), **board_extra(suite, entries))
+    every ranking metric ``--by`` can ask for, within each protocol version as the board ranks them. ``ties``:
+    entries whose ranking values lie within it are one tie, in name order (:func:`tables.ranking`)."""
+    view = board(suite, entries, DEFAULT_BY, None, not_run=(), ties=ties, **board_extra(suite, entries))
     lines = markdown(view).splitlines()
+    version = {n: entry_version(e) or 0 for n, e in entries.items()}
     for domain in domains_of(entries):
         splits = sorted({s for e in entries.values() for s in ranked(e)[1].get(domain, {})})
-        for split in splits:
-            for stat in RANKABLE:
-                try:
-                    order = [n for n, _ in ranking(entries, domain, f"{split}.{stat}")]
-                except (KeyError, ValueError):
-                    continue
-                lines.append(f"ranked by {split}.{stat} on {domain}: {', '.join(order)}")
+        for v in sorted(set(version.values()), reverse=True):
+            same = {n: e for n, e in entries.items() if version[n] == v}
+            for split in splits:
+                for stat in RANKABLE:
+                    try:
+                        order = [n for n, _ in ranking(same, domain, f"{split}.{stat}", ties)]
+                    except (KeyError, ValueError):
+                        continue
+                    lines.append(f"ranked by {split}.{stat} on {domain} (protocol {v}): {', '.join(order)}")
     return lines
 
 
@@ -300,7 +305,8 @@ def _printed_change(suite: str, held: dict[str, Entry], name: str, changes: Sequ
     if isinstance(again, str):
         return again
     tolerance = print_tolerance(held)
-    before, after = printed(suite, held), printed(suite, {**held, name: again})
+    # near-ties ranked as ties: a number that moves by less than the tolerance cannot reorder entries
+    before, after = printed(suite, held, tolerance), printed(suite, {**held, name: again}, tolerance)
     moved = [(a, b) for a, b in zip(before, after, strict=False) if not _same_line(a, b, tolerance)]
     if len(before) != len(after) and not moved:
         moved = [(f"a page of {len(before)} lines", f"{len(after)} lines")]

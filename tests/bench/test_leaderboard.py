@@ -272,6 +272,26 @@ def test_the_page_sorts_in_headless_chromium(boards):
         driver.quit()
 
 
+def test_a_rerun_that_reorders_a_near_tie_does_not_leave_an_entry_out():
+    """Seen on an AVX2 machine: one episode of mirl-pybullet-fp32 (made on AVX512) re-ran 1.33 higher (9,356.67
+    against 9,355.35: rounding, within the board's print tolerance of 0.94 on the per-seed means it moves), and
+    its train gap then sorted past that of sac-pybullet-fp32-paired, a protocol-2 entry the board never ranks
+    it against, so ``show`` left it out. The orders ``verify`` compares are within each protocol version, and
+    entries whose values lie within the print tolerance are a tie; the same change, larger, still counts."""
+    root = Path(__file__).resolve().parents[2] / "leaderboards"
+    read, unreadable = checks.read_board(root, "cross-sim")
+    held, problems = verification.checked_entries("cross-sim", schema.official_resolved("cross-sim"), read, unreadable)
+    assert problems == {}
+
+    def change(value):
+        return verification.Changed(
+            "episodes", "deterministic", "pybullet/double_pendulum", "train", 3, 1, value, 9355.345627608662
+        )
+
+    assert verification._printed_change("cross-sim", held, "mirl-pybullet-fp32", [change(9356.671731822342)]) == ""
+    assert "would read" in verification._printed_change("cross-sim", held, "mirl-pybullet-fp32", [change(12000.0)])
+
+
 def test_the_committed_boards_verify():
     from pathlib import Path
 
@@ -292,12 +312,16 @@ def test_the_committed_boards_verify():
     # break the committed numbers. `bench leaderboard verify paper` re-runs all three (docs/results.md).
     read, unreadable = checks.read_board(root, "paper")
     paper, problems = verification.checked_entries("paper", schema.official_resolved("paper"), read, unreadable)
-    assert problems == {} and sorted(paper) == ["clac", "clac-fp32", "mirl", "mirl-fp32", "sac", "sac-fp32"]
+    # and, since 2026-12-23, the fp32 entries' policies re-evaluated under protocol 2 (paired draws, 500 per split)
+    paired = ["clac-fp32-paired", "mirl-fp32-paired", "sac-fp32-paired"]
+    assert problems == {} and sorted(paper) == sorted(
+        ["clac", "clac-fp32", "mirl", "mirl-fp32", "sac", "sac-fp32", *paired]
+    )
     again = verification.rerun(root / "paper", paper["clac-fp32"], 1, random.Random(0))
     assert again.problems == [] and again.episodes >= 20 * 3 * 2  # every seed, split and mode
     for name, entry in paper.items():
         assert entry.budget == {"pybullet/double_pendulum": 50_000} and entry.overrides["scale"] == 1.0
-        fp32 = name.endswith("-fp32")
+        fp32 = "-fp32" in name
         assert (entry.trainer, entry.precision) == ("population", "fp32" if fp32 else "bf16")
         assert schema.carries_policies(entry) == fp32 and entry.schema_version == (3 if fp32 else 1)
         assert sorted(entry.per_seed) == ["deterministic", "stochastic"]  # schema 1 read into the mode level
@@ -312,12 +336,22 @@ def test_the_committed_boards_verify():
     }
     readme = (root / "paper" / "README.md").read_text()
     assert readme.count("Not run: no entry has results") == 2  # the N-chain and Ant
-    assert "## Unverified entries" in readme and readme.count("| on trust |") == 3
-    # the claims come from the verified fp32 entries only (docs/results.md keeps the bf16 record)
+    assert "## Unverified entries" in readme and readme.count("| on trust; protocol 1 (each split's own draws) |") == 3
+    # the claims come from the verified fp32 entries only (docs/results.md keeps the bf16 record), one protocol at a
+    # time: the paired re-evaluation (protocol 2) first, the protocol-1 record beside it; the same training run
+    for name in paired:
+        assert paper[name].protocol["eval_pairing"] == "start" and paper[name].trained_in == "0f1ed1d88c"
+        assert paper[name].protocol["domains"]["pybullet/double_pendulum"]["eval_episodes"] == 500
     assert (
-        "(entries clac-fp32 (clac), mirl-fp32 (mirl), sac-fp32 (sac); population, fp32; paired by seed within run "
-        "0f1ed1d88c)" in readme
+        "(entries clac-fp32-paired (clac), mirl-fp32-paired (mirl), sac-fp32-paired (sac); population, fp32, "
+        "protocol 2 (paired draws); paired by seed within run 0f1ed1d88c)" in readme
     )
+    assert (
+        "(entries clac-fp32 (clac), mirl-fp32 (mirl), sac-fp32 (sac); population, fp32, protocol 1 (each split's own "
+        "draws); paired by seed within run 0f1ed1d88c)" in readme
+    )
+    # under the plan, protocol 2's primary comparison on PyBullet: inconclusive, centred on zero (docs/results.md)
+    assert "| **primary** sac - clac, extreme gap | deterministic | -0.6 | [-21.4, 21.3] |" in readme
     assert "| clac-fp32 | force | 0.5 to 1.5 | 0.56 [0.524, 0.617] |" in readme  # CLAC's breaking point
     # at half the force CLAC keeps 0.22 of its return, SAC 0.71 and MIRL 0.82: their differences with CLAC's, paired
     # by seed and start, exclude 0 (docs/results.md)
@@ -328,6 +362,7 @@ def test_the_committed_boards_verify():
     cross, unreadable = checks.read_board(root, "cross-sim")
     held, problems = verification.checked_entries("cross-sim", schema.official_resolved("cross-sim"), cross, unreadable)
     pybullet = ["clac-pybullet-fp32", "mirl-pybullet-fp32", "sac-pybullet-fp32"]
+    pybullet += [f"{a}-pybullet-fp32-paired" for a in ("clac", "mirl", "sac")]
     mujoco_names = ["clac-mujoco-fp32", "mirl-mujoco-fp32", "sac-mujoco-fp32"]
     dmc_names = ["clac-dmc-fp32", "mirl-dmc-fp32", "sac-dmc-fp32"]
     assert problems == {} and sorted(held) == sorted([*pybullet, *mujoco_names, *dmc_names])
@@ -356,7 +391,7 @@ def test_the_committed_boards_verify():
     assert "**Claim 3, dmc/double_pendulum (training curves): not judged.**" in cross_readme
     assert "agree" not in cross_readme
     # the analysis plan's claims beside the protocol-1 rule's (docs/analysis-plan.md)
-    plan = cross_readme.split("#### Under the analysis plan (docs/analysis-plan.md)")[1]
+    plan = cross_readme.split("#### Under the analysis plan (docs/analysis-plan.md)")[-1]  # protocol 1's, three engines
     assert "**Claim 2, dmc/double_pendulum: not judged**" in plan
     assert "| **primary** sac - clac, extreme gap | deterministic |" in plan
     assert "| claim | domain | mode | the protocol-1 rule | the analysis plan |" in plan
@@ -392,8 +427,8 @@ def test_the_committed_boards_verify():
         cross_readme
     )
     assert "| clac-mujoco-fp32 | gravity | 0.5 to 1.5 | < 0.5 [< 0.5, < 0.5] |" in cross_readme  # clears it: unmarked
-    for agent in ("clac", "mirl", "sac"):
-        mine, theirs = held[f"{agent}-pybullet-fp32"], paper[f"{agent}-fp32"]
+    for agent, suffix in [(a, s) for a in ("clac", "mirl", "sac") for s in ("", "-paired")]:
+        mine, theirs = held[f"{agent}-pybullet-fp32{suffix}"], paper[f"{agent}-fp32{suffix}"]
         assert (mine.episodes, mine.per_seed, mine.sweeps) == (theirs.episodes, theirs.per_seed, theirs.sweeps)
         assert (root / "cross-sim" / mine.policies.file).read_bytes() == (
             root / "paper" / theirs.policies.file
