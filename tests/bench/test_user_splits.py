@@ -205,13 +205,19 @@ def test_the_shipped_suites_keep_their_protocol_hashes():
     from bench.boards import checks, schema
 
     root = Path(__file__).resolve().parents[2] / "leaderboards"
-    for suite, version in (("quick", "quick"), ("paper", "paper@1")):  # the committed paper entries ran version 1
-        plan = resolve(load_suite(version))
-        assert "split_ranges" not in plan.resolved and all("train" not in d for d in plan.resolved["domains"].values())
+    versions = set()
+    for suite in ("quick", "paper"):
         entries, _ = checks.read_board(root, suite)
-        for name, entry in entries.items():  # an entry of some of the suite's domains hashes those
+        for name, entry in entries.items():  # each against the protocol version it ran (paper: 1, and 2 since 12-23)
+            version = schema.entry_version(entry)
+            versions.add((suite, version))
+            plan = resolve(load_suite(suite if version is None else f"{suite}@{version}"))
+            assert "split_ranges" not in plan.resolved
+            assert all("train" not in d for d in plan.resolved["domains"].values())
+            # an entry of some of the suite's domains hashes those
             expected = schema.suite_hash(schema.restricted(plan.resolved, schema.ranked(entry)[0]))
             assert entry.suite_hash == expected, (suite, name)
+    assert {("paper", 1), ("paper", 2)} <= versions
 
 
 def test_a_run_with_its_own_splits_is_submitted_re_run_and_ranked_by_them(run_dir, tmp_path):
