@@ -66,14 +66,13 @@ def ranking(entries: dict[str, Entry], domain: str, by: str = DEFAULT_BY, ties: 
             return True, 0.0, item[0]
         return False, value if lower_is_better else -value, item[0]
 
-    order = sorted(scored, key=key)
+    keyed = sorted(((key(item), item) for item in scored), key=lambda pair: pair[0])
     if ties <= 0:
-        return order
+        return [item for _, item in keyed]
     out: list[tuple[str, Entry]] = []
     group: list[tuple[str, Entry]] = []
     first: tuple[bool, float, str] | None = None
-    for item in order:
-        k = key(item)
+    for k, item in keyed:
         if group and first is not None and not k[0] and not first[0] and abs(k[1] - first[1]) <= ties:
             group.append(item)
             continue

@@ -251,10 +251,12 @@ def printed(suite: str, entries: dict[str, Entry], ties: float = 0.0) -> list[st
     view = board(suite, entries, DEFAULT_BY, None, not_run=(), ties=ties, **board_extra(suite, entries))
     lines = markdown(view).splitlines()
     version = {n: entry_version(e) or 0 for n, e in entries.items()}
+    by_version = {
+        v: {n: e for n, e in entries.items() if version[n] == v} for v in sorted(set(version.values()), reverse=True)
+    }
     for domain in domains_of(entries):
         splits = sorted({s for e in entries.values() for s in ranked(e)[1].get(domain, {})})
-        for v in sorted(set(version.values()), reverse=True):
-            same = {n: e for n, e in entries.items() if version[n] == v}
+        for v, same in by_version.items():
             for split in splits:
                 for stat in RANKABLE:
                     try:

@@ -37,10 +37,6 @@ class DomainProtocol:
         return int(self.data["steps"])
 
     @property
-    def seeds(self) -> int:
-        return int(self.data.get("seeds", 0))
-
-    @property
     def splits(self) -> tuple[str, ...]:
         return tuple(self.data["splits"])
 
@@ -69,10 +65,6 @@ class Protocol:
     data: Mapping[str, Any]
 
     @property
-    def suite(self) -> str:
-        return str(self.data["suite"])
-
-    @property
     def checkpoints(self) -> int:
         return int(self.data["checkpoints"])
 
@@ -99,10 +91,6 @@ class Protocol:
         """The splits the suite defines itself (``{}`` when it uses the domains' own)."""
         return self.data.get("split_ranges") or {}
 
-    @property
-    def domains(self) -> dict[str, DomainProtocol]:
-        return {d: DomainProtocol(d, plan) for d, plan in self.data["domains"].items()}
-
     def domain(self, domain: str) -> DomainProtocol:
         return DomainProtocol(domain, self.data["domains"][domain])
 
@@ -116,8 +104,8 @@ class Protocol:
         domain: str,
         seed: int,
         *,
+        job_id: str,
         agent: str = "-",
-        job_id: str | None = None,
         agent_kwargs: Mapping[str, Any] | None = None,
         trace: int = 0,
         chunks: int | None = None,
@@ -130,7 +118,7 @@ class Protocol:
         if chunks is None:
             chunks = plan.blocks if plan.blocks > 1 else min(self.checkpoints, plan.steps)
         return Job(
-            job_id=job_id if job_id is not None else f"verify-s{seed}",
+            job_id=job_id,
             domain=domain,
             agent=agent,
             seed=int(seed),

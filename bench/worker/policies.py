@@ -147,7 +147,7 @@ def eval_jobs(protocol: dict[str, Any], domain: str, seeds: Sequence[int]) -> tu
     """The evaluation side of the jobs of ``seeds`` on ``domain`` under a resolved suite's protocol
     (no agent: only what decides the episodes: draws, episode seeds, modes, and the N-chain's final block)."""
     typed = Protocol(protocol)
-    return tuple(typed.job(domain, seed) for seed in seeds)
+    return tuple(typed.job(domain, seed, job_id=f"verify-s{seed}") for seed in seeds)
 
 
 def reevaluate(
