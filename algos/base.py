@@ -4,30 +4,37 @@ The objective is ``E[sum_t r - coef * cost(s_t, a_t)]``. What differs between th
 cost, the exploration, the marginal, MIRL's decay, the logged names) is each one's
 :class:`~algos.definition.Definition`; the coefficient is one :class:`Coefficient` object, fixed or
 automatic; the update is :func:`algos.update.gradient_step`, the same function the population
-trainer runs over K members (this class gives it a one-member view, :class:`_SingleAgent`).
+trainer runs over K members: one agent is a population of one (:class:`_SingleAgent` gives the
+update its tensors with a member axis of 1, ``[1, batch, ...]``, and its marginal and coefficient
+hold one member), so no code asks which of the two it was given.
 
-Following sb3_contrib's CrossQ, only ``_setup_model``, ``train``, ``_sample_action`` /
-``_on_step``, the save hooks and ``_setup_learn`` (for the logger alone, see
-:func:`silent_logger`) are overridden; collection, replay, callbacks, VecEnvs, ``predict``,
-``save`` and ``load`` are SB3's own.
+Like sb3_contrib's CrossQ (sb3_contrib/crossq/crossq.py), the class is an ``OffPolicyAlgorithm`` of
+its own with SB3 SAC's policies, defaults and save layout, and goes through SB3's set-up: its
+``_setup_model`` calls ``OffPolicyAlgorithm._setup_model`` by ``super()``, then builds what replaces
+SAC's entropy coefficient. Only ``_setup_model``, ``train``, ``_sample_action`` / ``_on_step``, the
+save hooks and ``_setup_learn`` (for the logger alone, see :func:`silent_logger`) are its own;
+collection, replay, callbacks, VecEnvs, ``predict``, ``save`` and ``load`` are SB3's.
 """
 
 from __future__ import annotations
 
 import math
 from collections import defaultdict
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3 import SAC as SB3SAC
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy, ContinuousCritic
 from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.torch_layers import create_mlp
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.utils import get_parameters_by_name, polyak_update
+from stable_baselines3.sac.policies import Actor, SACPolicy
 
 from algos import policy, update
 from algos.coefficient import Coefficient
@@ -52,16 +59,19 @@ def silent_logger(model: Any) -> Logger | None:
     return Logger(folder=None, output_formats=[])
 
 
-class RegularisedSAC(SB3SAC):
-    """SB3 SAC whose entropy term is replaced by ``coef * cost``, the cost its :attr:`definition`'s.
+class RegularisedSAC(OffPolicyAlgorithm):
+    """SB3's SAC with its entropy term replaced by ``coef * cost``, the cost its :attr:`definition`'s.
 
     :param value_network: ``False`` (default): SB3's modern form, twin critics with target
         critics and a soft target over ``Q'``. ``True``: the paper's Algorithm 1 (SAC "v1"):
         a state-value network ``V`` with a Polyak target ``V'``; ``Q`` regresses to
         ``r + gamma (1 - d) V'(s')`` and ``V`` to ``min_i Q_i(s, a) - coef * cost(s, a)``.
         Same hidden layers as the critics; observations must be flat boxes.
-    Every other parameter is SB3 SAC's (its defaults are already the paper's network settings:
-    Adam 3e-4, gamma 0.99, buffer 1e6, 256x256 ReLU, batch 256, tau 0.005, learning_starts 100).
+    :param target_update_interval: the target networks move every this many gradient steps (SAC's)
+    Every other parameter is SB3 ``OffPolicyAlgorithm``'s with SB3 SAC's defaults, which are already
+    the paper's network settings (Adam 3e-4, gamma 0.99, buffer 1e6, 256x256 ReLU, batch 256, tau
+    0.005, learning_starts 100); the policies are SAC's (``"MlpPolicy"``, ``"CnnPolicy"``,
+    ``"MultiInputPolicy"``). SAC's ``ent_coef`` and ``target_entropy`` belong to :class:`algos.SAC`.
 
     Its random numbers are drawn as the population trainer draws a member's (docs/agents.md): the
     warm-up actions and the minibatch indices from ``self.rng`` (``numpy.random.default_rng(seed)``),
@@ -70,6 +80,11 @@ class RegularisedSAC(SB3SAC):
     of a population and this agent built with seed k follow the same trajectory (tested).
     """
 
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = dict(SB3SAC.policy_aliases)
+    policy: SACPolicy
+    actor: Actor
+    critic: ContinuousCritic
+    critic_target: ContinuousCritic
     coefficient: Coefficient
     marginal: Marginal | None
     value_net: th.nn.Module | None
@@ -77,16 +92,26 @@ class RegularisedSAC(SB3SAC):
     rng: np.random.Generator
     generator: th.Generator
 
-    def __init__(self, policy: Any, env: Any, *, value_network: bool = False, **kwargs: Any) -> None:
-        init_model = kwargs.pop("_init_setup_model", True)
+    def __init__(
+        self,
+        policy: Any,
+        env: Any,
+        *,
+        value_network: bool = False,
+        target_update_interval: int = 1,
+        _init_setup_model: bool = True,
+        **kwargs: Any,
+    ) -> None:
         if kwargs.get("use_sde"):
             raise ValueError(
                 f"{type(self).__name__} does not support use_sde: its cost needs the pre-tanh Gaussian sample "
                 "of the policy, which gSDE does not draw"
             )
-        super().__init__(policy, env, _init_setup_model=False, **kwargs)
+        kwargs = {"learning_rate": 3e-4, "train_freq": 1, **kwargs}  # SB3 SAC's defaults, as its __init__ passes them
+        super().__init__(policy, env, **kwargs, supported_action_spaces=(spaces.Box,), support_multi_env=True)
         self.value_network = bool(value_network)
-        if init_model:
+        self.target_update_interval = target_update_interval
+        if _init_setup_model:
             self._setup_model()
 
     # --- the agent ---------------------------------------------------------------------------
@@ -102,7 +127,7 @@ class RegularisedSAC(SB3SAC):
     # --- set-up -----------------------------------------------------------------------------
 
     def _setup_model(self) -> None:
-        OffPolicyAlgorithm._setup_model(self)  # SB3 SAC's own would build its alpha; ours is below
+        super()._setup_model()  # SB3's: the policy, the replay buffer, the schedules
         self._create_aliases()
         self.batch_norm_stats = get_parameters_by_name(self.critic, ["running_"])
         self.batch_norm_stats_target = get_parameters_by_name(self.critic_target, ["running_"])
@@ -132,6 +157,30 @@ class RegularisedSAC(SB3SAC):
             self.value_optimizer = self.policy.optimizer_class(
                 self.value_net.parameters(), lr=self.lr_schedule(1), **self.policy.optimizer_kwargs
             )
+
+    def _create_aliases(self) -> None:
+        self.actor = self.policy.actor
+        self.critic = self.policy.critic
+        self.critic_target = self.policy.critic_target
+
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: Any = None,
+        log_interval: int = 4,
+        tb_log_name: str | None = None,
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> Any:
+        """SB3's ``learn``; TensorBoard runs are named after the agent's class, as SB3 SAC names its own "SAC"."""
+        return super().learn(
+            total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name or type(self).__name__,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
 
     def set_random_seed(self, seed: int | None = None) -> None:
         """SB3's seeding, plus the agent's own generators (the warm-up, minibatches and the policy's noise)."""
@@ -187,12 +236,13 @@ class RegularisedSAC(SB3SAC):
         """One update of the coefficient, critics, value network (v1 form) and actor
         (:func:`algos.update.gradient_step`); returns what it logs, under the definition's names (a
         non-finite value stops training here)."""
-        out = update.gradient_step(_SingleAgent(self), replay_data, gradient_step, self.target_update_interval)
+        nets = _SingleAgent(self)
+        out = update.gradient_step(nets, nets.batch(replay_data), gradient_step, self.target_update_interval)
         names = self.definition.log_names()
         values = {}
         for key, value in out.items():
             name = names.get(key, key)
-            values[name] = self._finite(float(value.reshape(-1)[0].item()), name)
+            values[name] = self._finite(float(value[0].item()), name)  # the one member's
         if "cost" not in names:  # SAC's log pi: checked, not logged
             values.pop("cost", None)
         return values
@@ -237,7 +287,7 @@ class RegularisedSAC(SB3SAC):
             with th.no_grad():
                 obs_tensor, _ = self.policy.obs_to_tensor(self._last_obs)  # type: ignore[arg-type]
                 mean, log_std, _ = self.actor.get_action_dist_params(obs_tensor)
-                definition.observe(self.marginal, mean, th.exp(2.0 * log_std))
+                definition.observe(self.marginal, mean.unsqueeze(1), th.exp(2.0 * log_std).unsqueeze(1))  # [n, 1, act]
                 marginal = None if self.marginal is None else self.marginal.arrays()
                 scaled = definition.explore(
                     mean, log_std, lambda: self._noise(n_envs), marginal, getattr(self, "exploration_rng", None)
@@ -263,6 +313,9 @@ class RegularisedSAC(SB3SAC):
     def _excluded_save_params(self) -> list[str]:
         return [
             *super()._excluded_save_params(),
+            "actor",  # aliases of the policy's networks, saved with it (as SB3 SAC excludes them)
+            "critic",
+            "critic_target",
             "coefficient",
             "marginal",
             "generator",
@@ -284,7 +337,9 @@ class RegularisedSAC(SB3SAC):
 
 
 class _SingleAgent:
-    """One agent's networks as :func:`algos.update.gradient_step` sees them (tensors ``[batch, ...]``)."""
+    """One agent as :func:`algos.update.gradient_step` sees a population of one: every tensor with a member
+    axis of 1 (``[1, batch, ...]``), its marginal and coefficient the one member's. SB3's networks see
+    ``[batch, ...]``, as they always do."""
 
     def __init__(self, model: RegularisedSAC) -> None:
         self.model = model
@@ -296,20 +351,25 @@ class _SingleAgent:
         self.critic_optimizer = model.critic.optimizer
         self.value_optimizer = model.value_optimizer
 
+    @staticmethod
+    def batch(samples: ReplayBufferSamples) -> ReplayBufferSamples:
+        """SB3's minibatch ``[batch, ...]`` as a population of one's, ``[1, batch, ...]`` (views, no copies)."""
+        return ReplayBufferSamples(*(None if x is None else x.unsqueeze(0) for x in samples))
+
     def policy(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        mean, log_std, _ = self.model.actor.get_action_dist_params(obs)
-        return mean, log_std
+        mean, log_std, _ = self.model.actor.get_action_dist_params(obs[0])
+        return mean.unsqueeze(0), log_std.unsqueeze(0)
 
     def noise(self, batch: int) -> th.Tensor:
-        return self.model._noise(batch)
+        return self.model._noise(batch).unsqueeze(0)
 
     def critics(self, obs: th.Tensor, actions: th.Tensor, target: bool = False) -> th.Tensor:
         critic = self.model.critic_target if target else self.model.critic
-        return th.cat(critic(obs, actions), dim=1)
+        return th.cat(critic(obs[0], actions[0]), dim=1).unsqueeze(0)
 
     def value(self, obs: th.Tensor, target: bool = False) -> th.Tensor | None:
         net = self.model.value_net_target if target else self.model.value_net
-        return None if net is None else self.model._value(net, obs)
+        return None if net is None else self.model._value(net, obs[0]).unsqueeze(0)
 
     def polyak(self) -> None:
         model = self.model

@@ -45,17 +45,13 @@ class Information(Definition):
     ) -> th.Tensor:
         if marginal is None or not marginal.started:
             raise RuntimeError("trained before the marginal saw a state; learning_starts must be reached first")
-        lead = marginal.mean.dim() - 1  # a member axis: the marginal broadcasts over the batch
-        m_mean = marginal.mean.unsqueeze(-2) if lead else marginal.mean
-        m_var = marginal.var.unsqueeze(-2) if lead else marginal.var
+        # each member's marginal [K, 1, act] broadcasts over its batch [K, batch, act]
+        m_mean, m_var = marginal.mean.unsqueeze(-2), marginal.var.unsqueeze(-2)
         return information(u, mean, std.pow(2), m_mean, m_var).unsqueeze(-1)
 
     def observe(self, marginal: Marginal | None, mean: th.Tensor, var: th.Tensor) -> None:
         assert marginal is not None
-        if marginal.mean.dim() == mean.dim():  # K members, one state each
-            marginal.update(mean, var)
-            return
-        for m, v in zip(mean, var, strict=True):  # one agent in n environments: one update per step
+        for m, v in zip(mean, var, strict=True):  # [n, K, act]: n states per member, one update each
             marginal.update(m, v)
 
     def extra_logs(self, marginal: Marginal | None) -> dict[str, th.Tensor]:

@@ -18,9 +18,10 @@ from algos import losses
 class Coefficient:
     """A fixed coefficient (``spec`` a float) or an automatic one (``"auto"`` / ``"auto_<init>"``).
 
-    ``log_value`` has shape ``(1,)`` for one agent; :meth:`stack` makes one of K members, ``[K, 1, 1]``,
-    which broadcasts against per-member costs ``[K, batch, 1]``. Either way :meth:`loss` returns one loss
-    per member and :meth:`step` moves each member's coefficient by its own gradient (Adam is elementwise).
+    ``log_value`` is ``[members, 1, 1]``, which broadcasts against per-member costs ``[members, batch, 1]``:
+    one agent's is a member of one, ``[1, 1, 1]``, and :meth:`stack` makes one of K members. :meth:`loss`
+    returns one loss per member and :meth:`step` moves each member's coefficient by its own gradient
+    (Adam is elementwise).
     """
 
     def __init__(self, spec: float | str, budget: float | None, lr: float, device: th.device | str = "cpu") -> None:
@@ -34,22 +35,22 @@ class Coefficient:
                 raise ValueError(f"the initial value of an automatic coefficient must be positive; got {spec!r}")
             if budget is None:
                 raise ValueError(f"coefficient {spec!r} is automatic and needs a target (capacity or entropy)")
-            self.log_value = th.full((1,), math.log(init), device=device, requires_grad=True)
+            self.log_value = th.full((1, 1, 1), math.log(init), device=device, requires_grad=True)
             self.optimizer: th.optim.Adam | None = th.optim.Adam([self.log_value], lr=lr)
         else:
             value = float(spec)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"a fixed coefficient must be a finite number >= 0; got {spec!r}")
-            self.log_value = th.full((1,), math.log(value) if value > 0 else -math.inf, device=device)
+            self.log_value = th.full((1, 1, 1), math.log(value) if value > 0 else -math.inf, device=device)
             self.optimizer = None
 
     @classmethod
     def stack(cls, coefficients: list[Coefficient], device: th.device | str = "cpu") -> Coefficient:
-        """K agents' coefficients as one of K members (``log_value`` ``[K, 1, 1]``, each its agent's value)."""
+        """The members of several coefficients (K agents' one each) as one (``log_value`` ``[K, 1, 1]``)."""
         first = coefficients[0]
         out = cls.__new__(cls)
         out.spec, out.budget = first.spec, first.budget
-        out.log_value = th.stack([c.log_value.detach().reshape(1, 1) for c in coefficients]).to(device)
+        out.log_value = th.cat([c.log_value.detach() for c in coefficients]).to(device)
         out.optimizer = None
         if first.automatic:
             assert first.optimizer is not None
@@ -67,12 +68,10 @@ class Coefficient:
         return th.exp(self.log_value.detach())
 
     def loss(self, cost: th.Tensor) -> th.Tensor | None:
-        """``-log(coef) * (cost - budget)`` per member, the cost ``[..., batch, 1]``; ``None`` when fixed."""
+        """``-log(coef) * (cost - budget)`` per member, the cost ``[members, batch, 1]``; ``None`` when fixed."""
         if self.optimizer is None:
             return None
         assert self.budget is not None
-        if self.log_value.dim() == 1:  # one agent: its costs as a batch [batch, 1]
-            cost = cost.reshape(-1, 1)
         return losses.coefficient_loss(self.log_value, cost, self.budget)
 
     def step(self, loss: th.Tensor) -> None:

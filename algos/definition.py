@@ -68,7 +68,9 @@ class Definition:
         return squashed_log_prob(u, mean, std, actions).unsqueeze(-1)
 
     def observe(self, marginal: Marginal | None, mean: th.Tensor, var: th.Tensor) -> None:
-        """Before acting, after the warm-up: the policy's pre-tanh moments in the states about to be acted in."""
+        """Before acting, after the warm-up: the policy's pre-tanh moments in the states about to be acted in,
+        ``[n, K, act]``: ``n`` states for each of the ``K`` members (one agent in ``n`` environments is
+        ``[n, 1, act]``, a population of K in one environment each ``[1, K, act]``)."""
 
     def explore(
         self, mean: th.Tensor, log_std: th.Tensor, noise: Noise, marginal: MarginalArrays, rng: Rng
@@ -88,5 +90,5 @@ class Definition:
         return names
 
     def extra_logs(self, marginal: Marginal | None) -> dict[str, th.Tensor]:
-        """What it tracks beyond the losses, one value per member (``[K]``, or a scalar for one agent)."""
+        """What it tracks beyond the losses, one value per member (``[K]``; ``[1]`` for one agent)."""
         return {}

@@ -55,9 +55,9 @@ def update_marginal(
 class Marginal:
     """The marginal action distribution: a diagonal Gaussian over pre-tanh actions, per member.
 
-    ``members=None`` is one agent's marginal (``mean`` and ``var`` shaped ``[action_dim]``, ``count`` a
-    scalar); ``members=K`` holds K members' side by side (``[K, action_dim]``, ``[K]``), as the
-    population trainer keeps them. Each starts at the first ``(mu, sigma^2)`` it is given (an all-zero
+    It holds ``members`` marginals side by side (``mean`` and ``var`` shaped ``[members, action_dim]``,
+    ``count`` ``[members]``): one agent is a population of one (``members=1``, the default), the
+    population trainer keeps K. Each starts at the first ``(mu, sigma^2)`` it is given (an all-zero
     start would give log density ``-inf``), then follows :func:`update_marginal`. Its tensors
     (``mean``, ``var``, ``count``) are saved and loaded with the model.
     """
@@ -67,25 +67,24 @@ class Marginal:
         action_dim: int,
         rate: float,
         device: th.device | str = "cpu",
-        members: int | None = None,
+        members: int = 1,
         dtype: th.dtype | None = None,
     ) -> None:
         if not 0.0 < rate <= 1.0:
             raise ValueError(f"marginal_lr must be in (0, 1]; got {rate}")
         self.rate = rate
-        lead = () if members is None else (members,)
-        self.mean = th.zeros((*lead, action_dim), device=device, dtype=dtype)
-        self.var = th.ones((*lead, action_dim), device=device, dtype=dtype)
-        self.count = th.zeros(lead, dtype=th.long, device=device)
+        self.mean = th.zeros((members, action_dim), device=device, dtype=dtype)
+        self.var = th.ones((members, action_dim), device=device, dtype=dtype)
+        self.count = th.zeros(members, dtype=th.long, device=device)
 
     @classmethod
     def stack(cls, marginals: list[Marginal], device: th.device | str = "cpu") -> Marginal:
-        """K agents' marginals as one of K members (each member's values exactly its agent's)."""
+        """The members of several marginals (K agents' one each) as one (each member's values exactly its own)."""
         first = marginals[0]
-        out = cls(first.mean.shape[-1], first.rate, device, members=len(marginals), dtype=first.mean.dtype)
-        out.mean = th.stack([m.mean for m in marginals]).to(device)
-        out.var = th.stack([m.var for m in marginals]).to(device)
-        out.count = th.stack([m.count for m in marginals]).to(device)
+        out = cls(first.mean.shape[-1], first.rate, device, members=sum(len(m.count) for m in marginals))
+        out.mean = th.cat([m.mean for m in marginals]).to(device)
+        out.var = th.cat([m.var for m in marginals]).to(device)
+        out.count = th.cat([m.count for m in marginals]).to(device)
         return out
 
     @property
@@ -111,5 +110,6 @@ class Marginal:
         return self.mean.cpu().numpy(), self.std.cpu().numpy()
 
     def member(self, k: int) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        """Member ``k``'s ``(mean, var, count)``, copies (what one agent's marginal holds)."""
-        return self.mean[k].detach().clone(), self.var[k].detach().clone(), self.count[k].detach().clone()
+        """Member ``k``'s ``(mean, var, count)`` as a marginal of one member holds them (copies)."""
+        one = slice(k, k + 1)
+        return self.mean[one].detach().clone(), self.var[one].detach().clone(), self.count[one].detach().clone()

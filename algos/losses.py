@@ -1,12 +1,10 @@
 """The losses of the regularised actor-critic, once, as pure functions (docs/paper.md section 1).
 
-Brax's pattern: every function takes tensors shaped ``[..., batch, 1]`` (a critic's output,
-a reward, a cost) and reduces over the batch only, so the same code serves one agent
-(``[batch, 1]`` in, a scalar out) and a population of K members with a leading member axis
-(``[K, batch, 1]`` in, one loss per member, ``[K]``, out: summing those gives each member
-exactly its own gradient). The coefficient broadcasts: a ``[1]`` tensor for one agent,
-``[K, 1, 1]`` for a population. SAC's cost is ``log pi(a|s)``, CLAC's and MIRL's the
-information ``I(s, a)``; the functions do not care which.
+Brax's pattern: every function takes tensors shaped ``[K, batch, 1]`` (a critic's output, a
+reward, a cost) for K members on a leading axis (one agent is a population of one, ``K = 1``) and
+reduces over the batch only: ``[K]`` out, one loss per member, and summing those gives each member
+exactly its own gradient. The coefficient, ``[K, 1, 1]``, broadcasts. SAC's cost is ``log pi(a|s)``,
+CLAC's and MIRL's the information ``I(s, a)``; the functions do not care which.
 """
 
 from __future__ import annotations
@@ -18,7 +16,7 @@ from torch.nn import functional as F
 
 
 def batch_mean(x: th.Tensor) -> th.Tensor:
-    """The mean over the batch (the last two dimensions, ``[batch, 1]``), per member."""
+    """The mean over the batch (the last two dimensions of ``[K, batch, 1]``), per member: ``[K]``."""
     return x.mean(dim=(-2, -1))
 
 

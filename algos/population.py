@@ -315,7 +315,7 @@ class Population:
         with th.no_grad():
             mean, log_std = self.policy(self._obs_tensor(obs))
             mean, log_std = mean[:, 0], log_std[:, 0]
-            definition.observe(self.marginal, mean, th.exp(2.0 * log_std))
+            definition.observe(self.marginal, mean.unsqueeze(0), th.exp(2.0 * log_std).unsqueeze(0))  # [1, K, act]
             marginal = None if self.marginal is None else self.marginal.arrays()
             explore_rngs = self.explore_rngs or [None] * self.K
             scaled = np.empty((self.K, self.action_dim), np.float32)
@@ -490,7 +490,7 @@ class Population:
             self.value_net.write(k, linears(model.value_net))
             self.value_net_target.write(k, linears(model.value_net_target))
         with th.no_grad():
-            model.coefficient.log_value.copy_(self.coefficient.log_value[k].reshape(1).to(model.device))
+            model.coefficient.log_value.copy_(self.coefficient.log_value[k : k + 1].to(model.device))
         if self.marginal is not None and model.marginal is not None:
             mean, var, count = self.marginal.member(k)
             model.marginal.mean, model.marginal.var = mean.to(model.device), var.to(model.device)

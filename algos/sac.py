@@ -31,7 +31,7 @@ class SAC(RegularisedSAC):
         ``target_entropy``). Default 0.2.
     :param target_entropy: the entropy target of the automatic alpha; ``"auto"`` is ``-dim(A)``
     :param value_network: the paper's state-value form, or SB3's (see :class:`~algos.base.RegularisedSAC`)
-    :param kwargs: any other argument of stable-baselines3's ``SAC``
+    :param kwargs: any other argument of stable-baselines3's ``SAC`` (see :class:`~algos.base.RegularisedSAC`)
     """
 
     def __init__(
@@ -43,9 +43,9 @@ class SAC(RegularisedSAC):
         value_network: bool = False,
         **kwargs: Any,
     ) -> None:
-        super().__init__(
-            policy, env, ent_coef=ent_coef, target_entropy=target_entropy, value_network=value_network, **kwargs
-        )
+        self.ent_coef = ent_coef
+        self.target_entropy = target_entropy
+        super().__init__(policy, env, value_network=value_network, **kwargs)
 
     def _make_coefficient(self) -> Coefficient:
         # "auto": -dim(A), the heuristic of Haarnoja et al. (2018, arXiv:1812.05905) and SB3's default; its sign is

@@ -1,9 +1,9 @@
 """One gradient step of the regularised actor-critic, written once for both trainers (docs/paper.md section 1).
 
 :func:`gradient_step` updates the coefficient, the critics, the value network (the paper's v1 form)
-and the actor, in that order, through a :class:`Networks` view: the SB3 classes give one of a single
-agent (:class:`algos.base.RegularisedSAC`, tensors ``[batch, ...]``), the population trainer one of K
-members stacked on a leading axis (:class:`algos.population.Population`, ``[K, batch, ...]``). The
+and the actor, in that order, through a :class:`Networks` view of K members stacked on a leading axis,
+``[K, batch, ...]``: the population trainer's (:class:`algos.population.Population`) or one agent's as
+a population of one, ``K = 1`` (:class:`algos.base.RegularisedSAC`). The
 losses are :mod:`algos.losses`' (each a per-member mean, so summing them gives every member exactly
 its own gradient), the agent's cost is its :class:`~algos.definition.Definition`'s. The cost enters in
 three places, marked below with the equation of docs/paper.md section 1 they implement.
@@ -37,15 +37,15 @@ class Networks(Protocol):
         ...
 
     def noise(self, batch: int) -> th.Tensor:
-        """Standard normal noise for ``batch`` reparameterised samples, from the trainer's own generator(s)."""
+        """Standard normal noise ``[K, batch, act]`` for the reparameterised samples, from each member's generator."""
         ...
 
     def critics(self, obs: th.Tensor, actions: th.Tensor, target: bool = False) -> th.Tensor:
-        """The critics (or the target critics) side by side in the last dimension, ``[..., batch, n]``."""
+        """The critics (or the target critics) side by side in the last dimension, ``[K, batch, n]``."""
         ...
 
     def value(self, obs: th.Tensor, target: bool = False) -> th.Tensor | None:
-        """``V(s)`` (or ``V'(s)``), ``[..., batch, 1]``, in the v1 form; ``None`` in the modern form."""
+        """``V(s)`` (or ``V'(s)``), ``[K, batch, 1]``, in the v1 form; ``None`` in the modern form."""
         ...
 
     def polyak(self) -> None:
@@ -54,10 +54,10 @@ class Networks(Protocol):
 
 
 def regulariser(nets: Networks, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-    """Reparameterised squashed actions ``a = tanh(mean + eps * std)`` and their cost ``[..., batch, 1]``."""
+    """Reparameterised squashed actions ``a = tanh(mean + eps * std)`` and their cost ``[K, batch, 1]``."""
     mean, log_std = nets.policy(obs)
     std = th.ones_like(mean) * log_std.exp()  # as SB3's DiagGaussianDistribution builds its scale
-    u = mean + nets.noise(obs.shape[-2]) * std
+    u = mean + nets.noise(obs.shape[1]) * std  # obs [K, batch, ...]
     actions = th.tanh(u)
     return actions, nets.definition.cost(u, mean, std, actions, nets.marginal)
 

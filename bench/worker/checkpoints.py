@@ -97,6 +97,8 @@ def restore_agent(agent: Any, tensors: dict[str, Any], attributes: dict[str, Any
         raise CheckpointError(f"torch variables {sorted(tensors['variables'])} are not the agent's {sorted(variables)}")
     for name, value in tensors["variables"].items():
         current = recursive_getattr(agent, name)
+        if current.shape != value.shape and value.squeeze().shape == current.squeeze().shape:
+            value = value.reshape(current.shape)  # written before one agent held a member axis of 1 (2026-12-23)
         if current.shape != value.shape:
             raise CheckpointError(f"{name} has shape {tuple(value.shape)}, the agent's {tuple(current.shape)}")
         recursive_setattr(agent, f"{name}.data", value.to(current.device, current.dtype))

@@ -306,8 +306,8 @@ def policy_stats(agent: Any, obs: Any) -> dict[str, Any]:
         from algos.information import information
 
         var = th.exp(2 * log_std)
-        stats["marginal/mean"] = marginal.mean.numpy()
-        stats["marginal/std"] = marginal.std.numpy()
+        stats["marginal/mean"] = marginal.mean[0].numpy()  # the agent's one member
+        stats["marginal/std"] = marginal.std[0].numpy()
         stats["information"] = float(information(mean, mean, var, marginal.mean, marginal.var)[0])
         stats["beta"] = float(agent.coefficient.value.item())
     return stats

@@ -49,7 +49,8 @@ def test_sac_updates_equal_sb3_sac(chain, monkeypatch):
         for a, b in zip(params(ours), params(theirs), strict=True):
             th.testing.assert_close(a, b)
         if ent_coef == "auto":
-            th.testing.assert_close(ours.coefficient.log_value.detach(), theirs.log_ent_coef.detach())
+            # ours is one member's [1, 1, 1], SB3's alpha a (1,) tensor
+            th.testing.assert_close(ours.coefficient.log_value.detach().reshape(1), theirs.log_ent_coef.detach())
 
 
 def test_clac_at_beta_zero_equals_sac_at_alpha_zero(chain):

@@ -52,9 +52,9 @@ def test_marginal_equals_the_exact_mixture_moments():
     for m, v in [first, *updates]:
         marginal.update(th.tensor(m, dtype=th.float32), th.tensor(v, dtype=th.float32))
     mean, var = mixture_moments(first, updates, rate)
-    np.testing.assert_allclose(marginal.mean.numpy(), mean, rtol=1e-4, atol=1e-5)
-    np.testing.assert_allclose(marginal.var.numpy(), var, rtol=1e-4, atol=1e-5)
-    assert int(marginal.count) == 61
+    np.testing.assert_allclose(marginal.mean.numpy(), [mean], rtol=1e-4, atol=1e-5)  # one member's
+    np.testing.assert_allclose(marginal.var.numpy(), [var], rtol=1e-4, atol=1e-5)
+    assert marginal.count.tolist() == [61]
 
 
 def test_update_is_the_papers_formula():
@@ -70,8 +70,8 @@ def test_marginal_starts_at_the_first_observation():
     assert not marginal.started
     marginal.update(th.tensor([0.5, -0.5]), th.tensor([0.1, 0.2]))
     assert marginal.started
-    th.testing.assert_close(marginal.mean, th.tensor([0.5, -0.5]))
-    th.testing.assert_close(marginal.var, th.tensor([0.1, 0.2]))
+    th.testing.assert_close(marginal.mean, th.tensor([[0.5, -0.5]]))  # [members, act]
+    th.testing.assert_close(marginal.var, th.tensor([[0.1, 0.2]]))
 
 
 def test_small_variances_survive_large_means():
