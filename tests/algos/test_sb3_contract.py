@@ -175,3 +175,22 @@ def test_a_silent_learn_leaves_no_log_folder_and_still_records(name, chain, tmp_
     agent.verbose = 1  # a learn() that does write still gets SB3's own logger, printing to stdout
     agent.learn(100, reset_num_timesteps=False, log_interval=1)
     assert "ep_len_mean" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["clac", "mirl"])
+def test_sacs_entropy_arguments_are_refused_by_the_information_agents(name, chain):
+    """``ent_coef`` is SAC's alpha: CLAC and MIRL say so rather than train with it silently ignored."""
+    with pytest.raises(TypeError, match="ent_coef"):
+        algos.make(name, chain, seed=0, ent_coef=0.1, **SMALL)
+
+
+def test_one_agent_is_a_population_of_one(chain):
+    """Its marginal and coefficient hold one member, and it is an SB3 algorithm with SAC's policies."""
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+    from stable_baselines3.sac.policies import SACPolicy
+
+    agent = algos.make("clac", chain, seed=0, mut_inf_coef="auto", target_capacity=1.0, **SMALL)
+    agent.learn(80)
+    assert agent.marginal.mean.shape == (1, 1) and agent.marginal.count.tolist() == [80 - 50]
+    assert agent.coefficient.log_value.shape == (1, 1, 1)
+    assert isinstance(agent, OffPolicyAlgorithm) and isinstance(agent.policy, SACPolicy)
