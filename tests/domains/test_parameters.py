@@ -154,6 +154,25 @@ def test_registered_with_gymnasium(domain_id):
     assert gym.make("capbench/pybullet-ant-v0").spec.id == "capbench/pybullet-ant-v0"
 
 
+def test_gymnasiums_module_form_makes_a_domain_in_a_fresh_interpreter():
+    """``gym.make("domains:capbench/...")`` imports ``domains`` itself (README, docs/domains.md); the bare id
+    needs ``domains`` imported first, and says so as gymnasium does."""
+    import subprocess
+    import sys
+
+    code = (
+        "import gymnasium as gym\n"
+        "try:\n    gym.make('capbench/pybullet-double-pendulum-v0')\n"
+        "except gym.error.NamespaceNotFound:\n    print('bare id: not found')\n"
+        "env = gym.make('domains:capbench/pybullet-double-pendulum-v0', split='extreme')\n"
+        "obs, info = env.reset(seed=0)\n"
+        "import domains\n"
+        "print(env.spec.id, obs.shape, domains.splits('pybullet/double_pendulum')['extreme'].contains(info['params']))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True).stdout
+    assert out.splitlines()[-2:] == ["bare id: not found", "capbench/pybullet-double-pendulum-v0 (9,) True"]
+
+
 def test_a_parameter_that_does_not_take_effect_raises():
     domain = domains.get("pybullet/ant")
     broken = tuple(
