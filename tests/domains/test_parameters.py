@@ -167,7 +167,8 @@ def test_gymnasiums_module_form_makes_a_domain_in_a_fresh_interpreter():
         "env = gym.make('domains:capbench/pybullet-double-pendulum-v0', split='extreme')\n"
         "obs, info = env.reset(seed=0)\n"
         "import domains\n"
-        "print(env.spec.id, obs.shape, domains.splits('pybullet/double_pendulum')['extreme'].contains(info['params']))\n"
+        "extreme = domains.splits('pybullet/double_pendulum')['extreme']\n"
+        "print(env.spec.id, obs.shape, extreme.contains(info['params']))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True).stdout
     assert out.splitlines()[-2:] == ["bare id: not found", "capbench/pybullet-double-pendulum-v0 (9,) True"]
