@@ -119,7 +119,7 @@ def compare(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
         for domain in sorted(set(a["scores"][mode]) & set(b["scores"][mode])):
             for agent in sorted(set(a["scores"][mode][domain]) & set(b["scores"][mode][domain])):
                 mine, theirs = a["scores"][mode][domain][agent], b["scores"][mode][domain][agent]
-                for split in [s for s in ("train", "random", "extreme") if s in mine and s in theirs]:
+                for split in _common_splits(mine, theirs):
                     est = claims.paired_interval(theirs[split], mine[split], claims.mean_difference)
                     common = sorted(set(mine[split]) & set(theirs[split]))
                     rows.append(
@@ -181,7 +181,45 @@ def compare(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
                 ],
             }
         )
-    return {"a": a["label"], "b": b["label"], "rows": rows, "failures": failures, "claims": verdicts}
+    return {
+        "a": a["label"],
+        "b": b["label"],
+        "rows": rows,
+        "unpaired": unpaired(a["scores"], b["scores"]),
+        "failures": failures,
+        "claims": verdicts,
+    }
+
+
+def unpaired(a: dict[str, Any], b: dict[str, Any]) -> list[dict[str, Any]]:
+    """What one side has and the other lacks, so nothing drops out of a comparison unsaid: at the first level
+    that differs (a mode, a domain, an agent, a split, seeds), ``{"mode", "domain", "agent", "split", "seeds",
+    "only_in"}`` with the levels below it ``None`` (``"seeds"`` lists seeds of a split that only one side has)."""
+    found: list[dict[str, Any]] = []
+    levels = ("mode", "domain", "agent", "split")
+
+    def walk(x: dict[str, Any], y: dict[str, Any], path: tuple[str, ...]) -> None:
+        if len(path) == len(levels):  # {seed: value} on both sides
+            for side, mine, theirs in (("A", x, y), ("B", y, x)):
+                if extra := sorted(set(mine) - set(theirs)):
+                    found.append({**dict(zip(levels, path, strict=True)), "seeds": extra, "only_in": side})
+            return
+        for key in sorted(set(x) | set(y)):
+            if key in x and key in y:
+                walk(x[key], y[key], (*path, key))
+                continue
+            row = dict.fromkeys(levels) | dict(zip(levels, (*path, key), strict=False))
+            found.append({**row, "seeds": None, "only_in": "A" if key in x else "B"})
+
+    walk(a, b, ())
+    return found
+
+
+def _common_splits(mine: dict[str, Any], theirs: dict[str, Any]) -> list[str]:
+    """The splits both sides have: the paper's three in their order, then a suite's own, by name."""
+    common = set(mine) & set(theirs)
+    paper = [s for s in ("train", "random", "extreme") if s in common]
+    return paper + sorted(common - set(paper))
 
 
 def _interval(claim: dict[str, Any]) -> str:
@@ -212,6 +250,14 @@ def markdown(result: dict[str, Any]) -> str:
         )
     differ = sum(r["verdict"] == "differ" for r in result["rows"])
     lines += ["", f"{differ} of {len(result['rows'])} cells differ at 95%.", ""]
+    if result.get("unpaired"):
+        lines += ["Not compared, since only one side has it:", "", "| only in | what |", "|---|---|"]
+        for u in result["unpaired"]:
+            what = " / ".join(str(u[k]) for k in ("mode", "domain", "agent", "split") if u[k] is not None)
+            if u["seeds"] is not None:
+                what += f": seeds {', '.join(map(str, u['seeds']))}"
+            lines.append(f"| {u['only_in']} | {what} |")
+        lines.append("")
     if result["failures"]:
         lines += [
             f"Seeds that failed to learn (train return below {FAILED:g} of the agent's median):",

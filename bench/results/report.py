@@ -378,8 +378,16 @@ def _stochastic_lines(
         "The same draws with actions sampled from each policy, the noise seeded from the draw (the same for "
         "every agent): the authors' CLAC always sampled at test time, their SAC took its mean action.",
     ]
+    same = scoring.acts_deterministically(data["episodes"])
     for domain, agents in sampled.items():
         lines += _score_table(f"{domain} (stochastic)", agents)
+        if same.get(domain):
+            lines += [
+                "",
+                f"{', '.join(same[domain])}: the stochastic episodes are the deterministic ones, episode for "
+                "episode (a deterministic policy, such as TD3's, samples nothing), so these rows repeat that "
+                "agent's deterministic scores.",
+            ]
         if domain in sampled_paired:
             lines += [
                 "",

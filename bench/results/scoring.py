@@ -165,6 +165,26 @@ def seed_scores(episodes: Iterable[dict[str, Any]]) -> dict[str, dict[str, dict[
     return {d: {a: dict(s) for a, s in v.items()} for d, v in out.items()}
 
 
+def acts_deterministically(episodes_by_mode: dict[str, list[dict[str, Any]]]) -> dict[str, list[str]]:
+    """``{domain: [agent]}``: the agents whose stochastic episodes are their deterministic ones, episode for
+    episode (every seed, split and draw: the same return and length), as a deterministic policy's are (TD3's
+    ``predict`` ignores ``deterministic``). Their stochastic scores say nothing new, and the report says so."""
+
+    def by_agent(rows: list[dict[str, Any]]) -> dict[tuple[str, str], dict[tuple, tuple]]:
+        out: dict[tuple[str, str], dict[tuple, tuple]] = defaultdict(dict)
+        for r in rows:
+            out[r["domain"], r["agent"]][r["seed"], r["split"], r["idx"]] = (r["return"], r["length"])
+        return out
+
+    deterministic = by_agent(episodes_by_mode.get("deterministic", []))
+    stochastic = by_agent(episodes_by_mode.get("stochastic", []))
+    found: dict[str, list[str]] = defaultdict(list)
+    for (domain, agent), rows in sorted(stochastic.items()):
+        if rows and deterministic.get((domain, agent)) == rows:
+            found[domain].append(agent)
+    return dict(found)
+
+
 def summarise(per_seed: dict[int, float], train_mean: float | None) -> dict[str, float]:
     x = np.array([per_seed[s] for s in sorted(per_seed)], dtype=float)
     low, high = bootstrap_ci(x)

@@ -61,6 +61,18 @@ def boards(tmp_path, submitted):
     return shutil.copytree(submitted, tmp_path / "leaderboards")
 
 
+def test_the_report_says_a_deterministic_agents_stochastic_scores_repeat_its_deterministic_ones(run_dir):
+    """TD3 samples nothing: its stochastic episodes equal its deterministic ones, and the report says so,
+    only of it (CLAC and SAC sample from their policies)."""
+    from bench.results import report, scoring
+
+    same = scoring.acts_deterministically(report.load(run_dir)["episodes"])
+    assert same == {d: ["examples.td3_agent:make_agent"] for d in ("nchain", "pybullet/double_pendulum")}
+    stochastic = (run_dir / "report.md").read_text().split("## Scores, stochastic evaluation")[1]
+    note = "examples.td3_agent:make_agent: the stochastic episodes are the deterministic ones, episode for episode"
+    assert stochastic.count(note) == 2
+
+
 def test_submitted_entries_verify(boards):
     result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
     assert result.returncode == 0, result.stderr
@@ -974,6 +986,31 @@ def test_compare_finds_a_paired_difference_and_failed_seeds():
     assert {r["verdict"] for r in failing["rows"]} == {"same"}  # one seed's collapse: the interval holds 0
     same = compare.compare(side(0.0), side(0.0))
     assert all(r["verdict"] == "same" for r in same["rows"])
+
+
+def test_compare_lists_what_only_one_side_has():
+    """An agent, a split or seeds that one side lacks are named, not silently left out of the comparison."""
+    from bench.boards import compare
+
+    seeds = {s: 100.0 + s for s in range(4)}
+    a = {"deterministic": {"nchain": {"sac": {"train": seeds, "wide": seeds}, "clac": {"train": seeds}}}}
+    b = {
+        "deterministic": {"nchain": {"sac": {"train": {**seeds, 4: 1.0}}, "td3": {"train": seeds}}},
+        "stochastic": {"nchain": {"sac": {"train": seeds}}},
+    }
+    result = compare.compare(*({"label": n, "scores": x, "claims": []} for n, x in (("A", a), ("B", b))))
+    assert {(r["agent"], r["split"]) for r in result["rows"]} == {("sac", "train")}
+    none = dict.fromkeys(("domain", "agent", "split", "seeds"))
+    assert result["unpaired"] == [
+        {**none, "mode": "deterministic", "domain": "nchain", "agent": "clac", "only_in": "A"},
+        {"mode": "deterministic", "domain": "nchain", "agent": "sac", "split": "train", "seeds": [4], "only_in": "B"},
+        {**none, "mode": "deterministic", "domain": "nchain", "agent": "sac", "split": "wide", "only_in": "A"},
+        {**none, "mode": "deterministic", "domain": "nchain", "agent": "td3", "only_in": "B"},
+        {**none, "mode": "stochastic", "only_in": "B"},
+    ]
+    text = compare.markdown(result)
+    assert "| A | deterministic / nchain / clac |" in text and "| B | stochastic |" in text
+    assert "| B | deterministic / nchain / sac / train: seeds 4 |" in text
 
 
 def test_compare_judges_the_claims_of_both_sides_with_the_same_intervals():
