@@ -176,14 +176,19 @@ def _split_list(value: str | None, option: str) -> list[str] | None:
 @app.command("suites")
 def suites_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")] = False,
+    examples: Annotated[
+        bool, typer.Option("--examples", help="The example suites instead, with the file each one is.")
+    ] = False,
 ) -> None:
-    """The suites shipped with capbench: their domains, agents, budgets and seeds."""
-    from bench.plan.suite import list_suites, load_suite
+    """The suites shipped with capbench: their domains, agents, budgets and seeds (--examples: the examples)."""
+    from bench.plan.suite import example_suites, list_suites, load_suite
 
     described = {}
-    for name in list_suites():
+    names = {f"examples/suites/{n}.toml": str(p) for n, p in example_suites().items()} if examples else None
+    for name in names or list_suites():
         suite = load_suite(name)
         described[name] = {
+            **({"file": names[name]} if names else {}),
             "description": suite.description,
             "agents": list(suite.agents),
             "domains": {
@@ -199,9 +204,14 @@ def suites_command(
     if as_json:
         typer.echo(strict_json(described))
         return
-    table = Table(title="suites (bench run --suite NAME, or a path to your own TOML)", title_justify="left")
+    title = (
+        "example suites (bench run --suite examples/suites/NAME.toml, from any folder; copy one to make your own)"
+        if examples
+        else "suites (bench run --suite NAME, or a path to your own TOML; bench suites --examples)"
+    )
+    table = Table(title=title, title_justify="left")
     for column in ("suite", "domains: steps x seeds", "agents", "description"):
-        table.add_column(column)
+        table.add_column(column, overflow="fold")  # a narrow terminal wraps a name, never clips it
     for name, d in described.items():
         plan = "\n".join(f"{dom}: {p['steps']:,} x {p['seeds']}" for dom, p in d["domains"].items())
         table.add_row(name, plan, ", ".join(d["agents"]), d["description"])
@@ -366,7 +376,10 @@ def report_command(
 def sweep_command(
     run_dir: Annotated[
         Path,
-        typer.Argument(help="A finished run directory (its policies/ are swept), or a leaderboard entry's .json."),
+        typer.Argument(
+            help="A finished run directory (its policies/ are swept), or a leaderboard entry: its .json or BOARD/NAME "
+            "(quick/sac: ./leaderboards, then the boards capbench ships)."
+        ),
     ],
     param: Annotated[
         list[str],
@@ -384,13 +397,13 @@ def sweep_command(
     """Evaluate a run's final policies over a grid of factors, no training: one parameter at a time (the
     others nominal) or two on a grid (--grid), in the run's evaluation modes; resumable, results in the
     run's store; then rewrite report.md with the curves, heatmaps and breaking points."""
-    from bench.boards import submission
+    from bench.boards import schema, submission
     from bench.results import report, sweep
 
     _check_workers(workers)
     axes = [sweep.parse_axis(p) for p in param]
-    if run_dir.suffix == ".json":  # a board's entry: swept through a run directory made from it
-        run_dir = submission.materialise(run_dir, out)
+    if not run_dir.is_dir():  # a board's entry: swept through a run directory made from it
+        run_dir = submission.materialise(schema.find_entry(run_dir), out)
         _console(stderr=True).print(f"sweeping the entry as {run_dir}", soft_wrap=True)
     summary = sweep.sweep(run_dir, axes, grid=grid, episodes=episodes, workers=workers)
     report.write_report(run_dir)
@@ -405,15 +418,19 @@ def sweep_command(
 
 @app.command("reevaluate")
 def reevaluate_command(
-    entries: Annotated[list[Path], typer.Argument(help="Leaderboard entry files (.json) that carry their policies.")],
+    entries: Annotated[
+        list[Path],
+        typer.Argument(help="Leaderboard entries that carry their policies: .json files, or BOARD/NAME (paper/sac)."),
+    ],
     out: Annotated[Path, typer.Option("--out", help="The parent folder of the run directories made.")] = Path("runs"),
     workers: Annotated[int, typer.Option("--workers", help="Worker processes.")] = 1,
 ) -> None:
     """Evaluate entries' kept policies anew under their suite's current protocol version (no training): one
     resumable run directory per entry, which `bench submit` turns into a new entry."""
-    from bench.boards import reevaluate
+    from bench.boards import reevaluate, schema
 
     console = _console(stderr=True)
+    entries = [schema.find_entry(e) for e in entries]  # every name checked before any work starts
 
     def progress(done: int, total: int, episodes: int, elapsed: float, ran: int) -> None:
         left = (total - done) * elapsed / ran if ran else 0.0
@@ -436,7 +453,11 @@ def reevaluate_command(
 @app.command("compare")
 def compare_command(
     a: Annotated[
-        str, typer.Argument(help="A run directory, or a board folder (leaderboards/<suite>#trainer,precision).")
+        str,
+        typer.Argument(
+            help="A run directory, a board (its folder or name, optionally #trainer,precision), or one entry "
+            "(BOARD/NAME or its .json)."
+        ),
     ],
     b: Annotated[str, typer.Argument(help="The other side, of the same protocol.")],
     as_json: Annotated[bool, typer.Option("--json", help="Print the comparison as JSON.")] = False,
@@ -446,7 +467,8 @@ def compare_command(
 
     result = compare.compare(compare.load_side(a), compare.load_side(b))
     if not result["rows"]:
-        raise ValueError(f"{a!r} and {b!r} have no domain, agent and split in common to compare")
+        only = "; ".join(f"only in {u['only_in']}: {compare.unpaired_text(u)}" for u in result["unpaired"][:6])
+        raise ValueError(f"{a!r} (A) and {b!r} (B) have no domain, agent and split in common to compare ({only})")
     typer.echo(strict_json(result) if as_json else compare.markdown(result))
 
 

@@ -101,6 +101,28 @@ def test_the_wheel_carries_the_suites_boards_and_example_agent(installed):
     assert {"paper", "cross-sim", "dm-control", "quick", "smoke"} <= set(json.loads(suites.stdout))
 
 
+def test_shipped_entries_and_example_suites_are_named_from_an_empty_directory(installed):
+    """``quick/sac`` names a shipped board's entry and ``examples/suites/<name>.toml`` a shipped example suite
+    outside a checkout; what is missing is called missing."""
+    bin_dir, purelib, empty, env = installed
+    examples = json.loads(_run(bin_dir / "bench", "suites", "--examples", "--json", cwd=empty, env=env).stdout)
+    wide = examples["examples/suites/wide-training.toml"]
+    assert wide["file"].startswith(str(purelib)) and "pybullet/double_pendulum" in wide["domains"]
+    splits = _run(bin_dir / "bench", "domains", "--suite", "examples/suites/wide-training.toml", cwd=empty, env=env)
+    assert "wide" in splits.stdout and "heavy" in splits.stdout
+    same = _run(bin_dir / "bench", "compare", "quick/sac", "quick/sac", "--json", cwd=empty, env=env)
+    rows = json.loads(same.stdout)["rows"]
+    assert rows and all(r["difference"] == 0 and r["verdict"] == "same" for r in rows)
+    for argv, says in (
+        (["sweep", "quick/nope", "--param", "force=1"], "has no entry 'nope'; its entries: clac, mirl, sac"),
+        (["compare", "quick/sac", "nope/sac"], "no board 'nope'"),
+        (["run", "--suite", "examples/suites/nope.toml", "--dry-run"], "'examples/suites/nope.toml' does not exist"),
+    ):
+        missing = subprocess.run([bin_dir / "bench", *argv], capture_output=True, text=True, cwd=empty, env=env)
+        assert missing.returncode == 2 and says in " ".join(missing.stderr.split()), missing.stderr
+    assert list(empty.iterdir()) == []
+
+
 def test_the_shipped_boards_verify_and_show_from_an_empty_directory_without_being_written(installed):
     bin_dir, purelib, empty, env = installed
     shipped = purelib / "bench" / "leaderboards" / "quick"

@@ -1,7 +1,8 @@
 """Two results of the same protocol side by side, seed by seed: ``bench compare A B``.
 
-A and B are each a run directory, or a board folder with the entries of one trainer and precision
-(``leaderboards/paper#population,bf16``). Seed k of A and seed k of B share their initial weights,
+A and B are each a run directory, a board (its folder or its name, ``./leaderboards`` then the shipped
+boards) with the entries of one trainer and precision (``leaderboards/paper#population,bf16``), or one
+entry (``quick/sac``, or its ``.json``). Seed k of A and seed k of B share their initial weights,
 warm-up actions, minibatch stream and draws (docs/fidelity.md, "Common random numbers"), so the
 comparison is **paired**: per domain, agent, evaluation mode and split, the mean over common seeds
 of ``B - A`` with a 95% percentile bootstrap interval over seed indices (:func:`bench.results.claims.paired_interval`).
@@ -53,17 +54,29 @@ def load_side(spec: str) -> dict[str, Any]:
         return {"label": spec, "scores": scores, "claims": found, "claims_over_seeds": over_seeds}
     if path.is_dir() and any(path.glob("*.json")):
         return _board_side(path, group, spec)
+    if not path.exists() and (board := schema.find_board(path_text)) is not None:  # a board by its name: paper
+        return _board_side(board, group, spec)
+    if not path.is_dir() and (path.suffix == ".json" or "/" in path_text):  # one entry: quick/sac, or its file
+        if group:
+            raise ValueError(f"{spec!r}: '#trainer,precision' selects entries of a board; this names one entry")
+        entry = schema.find_entry(path_text)
+        return _board_side(entry.parent, "", spec, only=entry.stem)
     raise ValueError(
-        f"{spec!r} is neither a run directory (with results.sqlite) nor a board folder of entries "
-        "(leaderboards/<suite>, optionally #trainer,precision)"
+        f"{spec!r} is neither a run directory (with results.sqlite), a board (leaderboards/<suite> or its name, "
+        "optionally #trainer,precision) nor an entry (BOARD/NAME or its .json)"
     )
 
 
-def _board_side(folder: Path, group: str, spec: str) -> dict[str, Any]:
-
+def _board_side(folder: Path, group: str, spec: str, only: str | None = None) -> dict[str, Any]:
+    """A board's verified entries (of one trainer and precision with ``group``; the one entry ``only``)."""
     entries, problems = verification.checked_entries(
         folder.name, schema.official_resolved(folder.name), *checks.read_board(folder.parent, folder.name)
     )
+    if only is not None:
+        if only not in entries:
+            why = "; ".join(problems.get(only, ["no such entry"]))
+            raise ValueError(f"{spec!r}: entry {only!r} of board {folder.name!r} ({folder}) does not hold: {why}")
+        entries = {only: entries[only]}
     if group:
         trainer, _, precision = group.partition(",")
         entries = {n: e for n, e in entries.items() if (e.trainer, e.precision) == (trainer, precision)}
@@ -215,6 +228,12 @@ def unpaired(a: dict[str, Any], b: dict[str, Any]) -> list[dict[str, Any]]:
     return found
 
 
+def unpaired_text(u: dict[str, Any]) -> str:
+    """One row of :func:`unpaired` as words: ``deterministic / nchain / sac / train: seeds 4``."""
+    what = " / ".join(str(u[k]) for k in ("mode", "domain", "agent", "split") if u[k] is not None)
+    return what + (f": seeds {', '.join(map(str, u['seeds']))}" if u["seeds"] is not None else "")
+
+
 def _common_splits(mine: dict[str, Any], theirs: dict[str, Any]) -> list[str]:
     """The splits both sides have: the paper's three in their order, then a suite's own, by name."""
     common = set(mine) & set(theirs)
@@ -252,11 +271,7 @@ def markdown(result: dict[str, Any]) -> str:
     lines += ["", f"{differ} of {len(result['rows'])} cells differ at 95%.", ""]
     if result.get("unpaired"):
         lines += ["Not compared, since only one side has it:", "", "| only in | what |", "|---|---|"]
-        for u in result["unpaired"]:
-            what = " / ".join(str(u[k]) for k in ("mode", "domain", "agent", "split") if u[k] is not None)
-            if u["seeds"] is not None:
-                what += f": seeds {', '.join(map(str, u['seeds']))}"
-            lines.append(f"| {u['only_in']} | {what} |")
+        lines += [f"| {u['only_in']} | {unpaired_text(u)} |" for u in result["unpaired"]]
         lines.append("")
     if result["failures"]:
         lines += [

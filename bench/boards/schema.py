@@ -400,5 +400,46 @@ def default_boards() -> tuple[Path, bool]:
     return shipped, False
 
 
+def board_roots() -> list[Path]:
+    """Where a board named by its name is looked for: ``./leaderboards`` (a checkout, or your own), then the
+    boards capbench ships."""
+    return [p for p in (Path("leaderboards"), shipped_boards()) if p is not None and p.is_dir()]
+
+
+def find_board(name: str) -> Path | None:
+    """The folder of the board ``name`` (``paper``) in :func:`board_roots`' order, or ``None``."""
+    if not safefs.PLAIN.match(name) or set(name) == {"."}:
+        return None
+    return next((root / name for root in board_roots() if (root / name).is_dir()), None)
+
+
+def find_entry(spec: str | Path) -> Path:
+    """An entry file, from its path or from ``BOARD/NAME`` (``quick/sac``: ``./leaderboards/quick/sac.json`` if
+    there, else the board capbench ships). ``ValueError`` saying what is missing otherwise."""
+    path = Path(spec)
+    if path.is_file() and not path.is_symlink():
+        return path
+    if path.suffix == ".json" or path.exists():
+        kind = "is not a file" if path.exists() else "does not exist"
+        raise ValueError(f"{str(path)!r} {kind}: name a leaderboard entry by its path or as BOARD/NAME (quick/sac)")
+    board, _, name = str(spec).partition("/")
+    if not all(safefs.PLAIN.match(x) and set(x) != {"."} for x in (board, name)):
+        raise ValueError(f"{str(spec)!r} is neither an entry file (.json) nor an entry named as BOARD/NAME (quick/sac)")
+    folder = find_board(board)
+    if folder is not None and (folder / f"{name}.json").is_file():
+        return folder / f"{name}.json"
+    looked = ", ".join(str(r) for r in board_roots()) or "nowhere: no ./leaderboards here and none shipped"
+    if folder is None:
+        known = sorted({b.name for r in board_roots() for b in r.iterdir() if b.is_dir()})
+        raise ValueError(
+            f"{str(spec)!r}: there is no run directory or file by that path, and no board {board!r} "
+            f"(looked in {looked}; boards: {', '.join(known) or 'none'})"
+        )
+    names = sorted(p.stem for p in folder.glob("*.json"))
+    raise ValueError(
+        f"{str(spec)!r}: board {board!r} ({folder}) has no entry {name!r}; its entries: {', '.join(names)}"
+    )
+
+
 #: in a run directory made by ``bench reevaluate``: the entry whose policies it evaluated (its training summary)
 SOURCE_ENTRY = "source-entry.json"

@@ -195,14 +195,43 @@ def extended(data: dict[str, Any], source: str, suite_path: Path | None) -> dict
     return merged
 
 
+#: where a checkout keeps the example suites, and the path the README and docs name them by
+EXAMPLES_FOLDER = ("examples", "suites")
+
+
+def example_suites() -> dict[str, Path]:
+    """The example suites capbench ships (``examples/suites/*.toml``; in a wheel inside ``bench.examples``), by name."""
+    folder = resources.files("bench.examples") / "suites"
+    if not folder.is_dir():
+        return {}
+    files = sorted((p for p in folder.iterdir() if p.name.endswith(".toml")), key=str)
+    return {p.name[: -len(".toml")]: Path(str(p)) for p in files}
+
+
+def suite_file(name_or_path: str) -> Path:
+    """The TOML file a suite path names: the path itself, or, for ``examples/suites/<name>.toml`` where no such
+    file is (outside a checkout), the copy capbench ships. ``ValueError`` saying it is missing otherwise."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    shipped = example_suites()
+    if tuple(path.parts[-3:-1]) == EXAMPLES_FOLDER and path.stem in shipped and not path.exists():
+        return shipped[path.stem]
+    where = "" if path.is_absolute() else f" (in {Path.cwd()})"
+    kind = "is not a file" if path.exists() else "does not exist"
+    examples = ", ".join(f"examples/suites/{n}.toml" for n in shipped)
+    raise ValueError(
+        f"suite file {str(path)!r} {kind}{where}; name a shipped suite ({', '.join(list_suites())}), an example "
+        f"({examples}; `bench suites --examples`) or a TOML file that is there"
+    )
+
+
 def suite_text(name_or_path: str) -> tuple[str, str]:
-    """``(source, text)`` of a shipped suite name or a path to a TOML file."""
+    """``(source, text)`` of a shipped suite name or a path to a TOML file (the source: the file read)."""
     if name_or_path in list_suites():
         return f"suite {name_or_path!r}", (resources.files("bench.suites") / f"{name_or_path}.toml").read_text()
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise ValueError(f"suite file {str(path)!r} does not exist")
+    if Path(name_or_path).suffix == ".toml" or Path(name_or_path).exists():
+        path = suite_file(name_or_path)
         return str(path), path.read_text()
     raise ValueError(f"unknown suite {name_or_path!r}; known: {', '.join(list_suites())} (or a path to a .toml file)")
 
@@ -265,7 +294,7 @@ def load_suite(name_or_path: str) -> SuiteModel:
     except tomllib.TOMLDecodeError as err:
         raise ValueError(f"{source} is not valid TOML: {err}") from None
     shipped = name_or_path in list_suites()
-    data = extended(data, source, None if shipped else Path(name_or_path))
+    data = extended(data, source, None if shipped else Path(source))
     if version is not None:
         data = at_version(data, version, source)
     try:
