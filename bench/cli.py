@@ -254,6 +254,14 @@ def run_command(
         int | None,
         typer.Option("--members-per-job", help="Population trainer: at most N seeds per population (default: all)."),
     ] = None,
+    eval_episodes: Annotated[
+        int | None,
+        typer.Option(
+            "--eval-episodes",
+            help="Draws per split for every domain instead of the suite's (a shorter try-out; part of the run's "
+            "identity, so not the suite's protocol).",
+        ),
+    ] = None,
     dry_run: Annotated[
         bool,
         typer.Option("--dry-run", help="Print the jobs, steps, memory and estimated wall time; train nothing."),
@@ -276,6 +284,7 @@ def run_command(
         precision=precision,
         device=device,
         members_per_job=members_per_job,
+        eval_episodes=eval_episodes,
     )
     if dry_run:
         _dry_run(plan, workers, out)

@@ -394,8 +394,12 @@ def resolve(
     precision: str = DEFAULT_PRECISION,
     device: str = "cpu",
     members_per_job: int | None = None,
+    eval_episodes: int | None = None,
 ) -> Plan:
     """Apply the command line's overrides and expand the suite into its jobs.
+
+    ``eval_episodes``: the draws per split of every domain instead of the suite's (a try-out's shorter
+    evaluation); like ``scale`` it is part of the run's identity, so such a run is not the suite's protocol.
 
     ``trainer``: ``"population"`` (a RegularisedSAC agent's seeds trained together, :mod:`algos.population`),
     ``"sb3"`` (one SB3 process per job), or ``None``: population for the agents that build a RegularisedSAC
@@ -404,7 +408,7 @@ def resolve(
     ``members_per_job`` enter the run's identity (its results differ from the per-job path's at the level of
     floating point).
     """
-    _check_overrides(scale, trace, seeds)
+    _check_overrides(scale, trace, seeds, eval_episodes)
     traced = suite.trace if trace is None else trace
     chosen_domains, chosen_agents = _chosen(suite, domain_ids, agents)
 
@@ -422,6 +426,8 @@ def resolve(
         revision = domains.get(domain_id).revision
         if revision != 1:  # likewise: a revised task (domains.Domain.revision) makes new runs and entries
             dumped["revision"] = revision
+        if eval_episodes is not None:
+            dumped["eval_episodes"] = eval_episodes
         resolved_domains[domain_id] = {**dumped, "steps": steps, "seeds": n_seeds}
         all_ranges.update(used_ranges(suite, plan))
     resolved = {
@@ -462,8 +468,16 @@ def resolve(
     return Plan(suite.name, suite.description, scale, resolved, tuple(jobs), device=device)
 
 
-def _check_overrides(scale: float, trace: int | None, seeds: int | None) -> None:
-    """The command line's ``--scale``, ``--trace`` and ``--seeds`` within their ranges."""
+#: the most draws per split ``--eval-episodes`` takes (the paper-protocol boards use 500)
+MAX_EVAL_EPISODES = 100_000
+
+
+def _check_overrides(scale: float, trace: int | None, seeds: int | None, eval_episodes: int | None = None) -> None:
+    """The command line's ``--scale``, ``--trace``, ``--seeds`` and ``--eval-episodes`` within their ranges."""
+    if eval_episodes is not None and not 1 <= eval_episodes <= MAX_EVAL_EPISODES:
+        raise ValueError(
+            f"--eval-episodes must be between 1 and {MAX_EVAL_EPISODES:,} draws per split; got {eval_episodes}"
+        )
     if not (math.isfinite(scale) and scale > 0):
         raise ValueError(f"--scale must be a finite positive number; got {scale}")
     if trace is not None and trace < 0:

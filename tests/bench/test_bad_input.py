@@ -185,6 +185,7 @@ def test_a_setting_only_the_per_job_trainer_has_runs_there(tmp_path):
         (["--domains", " "], ["--domains ' ' names nothing"]),
         (["--scale", "nan"], ["--scale must be a finite positive number; got nan"]),
         (["--workers", "0"], ["--workers must be at least 1; got 0"]),
+        (["--eval-episodes", "0"], ["--eval-episodes must be between 1 and 100,000 draws per split; got 0"]),
         (["--job-timeout", "0"], ["--job-timeout must be a positive number of seconds"]),
         (
             ["--agents", "tests.bench.odd_agents:make_agent,tests.bench.odd_agents:Make_agent"],

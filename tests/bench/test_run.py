@@ -276,17 +276,17 @@ def test_a_failing_job_is_recorded_and_the_others_go_on(tmp_path):
 
 
 def test_the_dm_control_suite_runs_end_to_end_at_smoke_size(tmp_path):
-    """The shipped dm-control suite, scaled (--scale), with its draws per split cut to 2 so that CI can run it."""
+    """The shipped dm-control suite, scaled (--scale), with its draws per split cut to 2 (--eval-episodes) so that
+    CI can run it."""
     from importlib import resources
 
     text = (resources.files("bench.suites") / "dm-control.toml").read_text()
-    text = text.replace("eval_episodes = 100", "eval_episodes = 2").replace("eval_episodes = 50", "eval_episodes = 2")
     text = text.replace('name = "dm-control"', 'name = "dm-control-smoke"')
     assert 'extends = "paper-agents"' in text  # its own eval_modes wins over the part's (CI time)
     text = text.replace('extends = "paper-agents"', 'extends = "paper-agents"\neval_modes = ["deterministic"]')
     suite = tmp_path / "dm-control-smoke.toml"
     suite.write_text(text)
-    args = ["--suite", str(suite), "--scale", "0.0003", "--seeds", "1", "--agents", "clac,sac"]
+    args = ["--suite", str(suite), "--scale", "0.0003", "--seeds", "1", "--agents", "clac,sac", "--eval-episodes", "2"]
     result = bench("run", *args, "--out", str(tmp_path / "runs"), "--trace", "1")
     assert result.returncode == 0, result.stderr
     (run_dir,) = (tmp_path / "runs").iterdir()
@@ -301,7 +301,9 @@ def test_the_dm_control_suite_runs_end_to_end_at_smoke_size(tmp_path):
             assert all(0.0 <= s["mean"] <= 1000.0 for s in splits.values())  # dm_control: reward in [0, 1] x 1000
     with sqlite3.connect(run_dir / "results.sqlite") as db:
         lengths = {n for (n,) in db.execute("SELECT length FROM episodes")}
+        draws = {n for (n,) in db.execute("SELECT count(*) FROM episodes GROUP BY job_id, split")}
         steps = dict(db.execute("SELECT domain, max(steps) FROM jobs GROUP BY domain"))
+    assert draws == {2}  # --eval-episodes 2 on every domain and split (the suite says 100 and 50)
     assert lengths == {1000}  # the suite's time limit, never an early end
     assert steps == {"dmc/ant": 300, "dmc/double_pendulum": 15}
     from bench.worker import traces

@@ -47,3 +47,12 @@ def test_a_part_beside_the_suite_and_bad_parts(tmp_path):
     (tmp_path / "c.toml").write_text(f'name = "c"\nextends = "part.toml"\n{body}')
     with pytest.raises(ValueError, match="may not set domains; a suite says those"):
         load_suite(str(tmp_path / "c.toml"))
+
+
+def test_eval_episodes_sets_every_domains_draws_and_is_part_of_the_runs_identity():
+    """``--eval-episodes N``: N draws per split on every domain, in a run of its own (never the suite's protocol)."""
+    suite = load_suite("smoke")
+    full, short = resolve(suite), resolve(suite, eval_episodes=1)
+    assert {j.eval_episodes for j in short.jobs} == {1} and {j.eval_episodes for j in full.jobs} == {2}
+    assert short.hash != full.hash and short.dirname != full.dirname
+    assert [j.job_id for j in short.jobs] == [j.job_id for j in full.jobs]
