@@ -56,3 +56,6 @@ def test_eval_episodes_sets_every_domains_draws_and_is_part_of_the_runs_identity
     assert {j.eval_episodes for j in short.jobs} == {1} and {j.eval_episodes for j in full.jobs} == {2}
     assert short.hash != full.hash and short.dirname != full.dirname
     assert [j.job_id for j in short.jobs] == [j.job_id for j in full.jobs]
+    from bench.boards.schema import suite_hash
+
+    assert suite_hash(short.resolved) != suite_hash(full.resolved)  # what `bench submit` checks: not the protocol
