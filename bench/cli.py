@@ -6,6 +6,7 @@ import json
 import math
 import sqlite3
 import sys
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -609,8 +610,19 @@ def leaderboard_verify(
     from bench.boards import schema, verification
 
     boards, _ = _read_boards(boards)
-    result = verification.verify(boards, suite, None if full else sample, sample_seed, strict)
     console = _console(stderr=True)
+    started = time.monotonic()
+
+    def on_entry(name: str, i: int, n: int) -> None:
+        console.print(
+            f"{time.strftime('%H:%M:%S')} re-running {name} from its policies ({i} of {n}; "
+            f"{time.monotonic() - started:.0f} s so far)",
+            soft_wrap=True,
+            markup=False,
+            highlight=False,
+        )
+
+    result = verification.verify(boards, suite, None if full else sample, sample_seed, strict, on_entry)
     for name, count in result.rerun.items():
         worst = result.worst.get(name, 0.0)
         bits = (

@@ -9,7 +9,7 @@ import hashlib
 import json
 import random
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -345,11 +345,13 @@ def verify(
     sample: int | None = DEFAULT_SAMPLE,
     sample_seed: int | None = None,
     strict: bool = False,
+    on_entry: Callable[[str, int, int], None] | None = None,
 ) -> Verification:
     """Check every entry of a board: the data checks, then ``sample`` re-run draws per (domain, mode, split)
     of each seed from the entry's policies (``None``: all of them). The draws are chosen at random from
     ``sample_seed`` (a fresh one when ``None``; the result says which, to repeat a check). ``strict``: every
-    re-run return must be the stored one even on another CPU kind than the entry's (:class:`Rerun`)."""
+    re-run return must be the stored one even on another CPU kind than the entry's (:class:`Rerun`).
+    ``on_entry(name, i, n)`` is called before the i-th of the n entries with policies is re-run (progress)."""
     if sample is not None and sample < 1:
         raise ValueError(f"--sample must be at least 1 draw per split; got {sample}")
     seed = random.SystemRandom().randrange(2**32) if sample_seed is None else sample_seed
@@ -358,10 +360,13 @@ def verify(
     folder = board_dir(root, suite)
     unverified, reran, skipped, worst, differed = {}, {}, {}, {}, {}
     changed: dict[str, Rerun] = {}
+    with_policies = [n for n, e in sorted(entries.items()) if carries_policies(e)]
     for name, entry in sorted(entries.items()):
         if not carries_policies(entry):
             unverified[name] = trust_note(entry)
             continue
+        if on_entry is not None:
+            on_entry(name, with_policies.index(name) + 1, len(with_policies))
         result = rerun(folder, entry, sample, random.Random(f"{seed}/{name}"), strict)
         if result.problems:
             problems[name] = result.problems

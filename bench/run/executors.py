@@ -94,9 +94,15 @@ def _start_watch(driver: int) -> None:
     threading.Thread(target=_watch, args=(driver,), daemon=True, name="capbench-watch-driver").start()
 
 
+#: seconds between the ``(None, None)`` an executor yields while no job finishes, for the driver's live lines
+TICK_S = 2.0
+
+
 def local(
     jobs: Sequence[Job | PopulationJob], run_dir: str, workers: int, job_timeout: float | None = None
-) -> Iterator[tuple[str, Outcome]]:
+) -> Iterator[tuple[str, Outcome] | tuple[None, None]]:
+    """Each job's ``(job_id, outcome)`` as it finishes, on a pool of ``workers`` processes; ``(None, None)`` every
+    :data:`TICK_S` seconds in which none does."""
     # spawn, not fork: PyBullet clients and torch threads do not survive a fork cleanly
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(
@@ -104,7 +110,9 @@ def local(
     ) as pool:
         pending = {pool.submit(run_job_safely, job.to_dict(), run_dir, job_timeout): job.job_id for job in jobs}
         while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            done, _ = wait(pending, timeout=TICK_S, return_when=FIRST_COMPLETED)
+            if not done:
+                yield None, None
             for future in done:
                 job_id = pending.pop(future)
                 try:
@@ -154,7 +162,8 @@ def ray(
     workers: int,
     address: str | None = None,
     job_timeout: float | None = None,
-) -> Iterator[tuple[str, Outcome]]:
+) -> Iterator[tuple[str, Outcome] | tuple[None, None]]:
+    """As :func:`local`, on a Ray cluster (one started here unless ``address`` names one)."""
     try:
         import ray as ray_lib
     except ImportError:
@@ -175,7 +184,9 @@ def ray(
         task = ray_lib.remote(num_cpus=1, max_retries=RAY_RETRIES)(run_job_safely)
         pending = {task.remote(job.to_dict(), run_dir, job_timeout): job.job_id for job in jobs}
         while pending:
-            done, _ = ray_lib.wait(list(pending), num_returns=1)
+            done, _ = ray_lib.wait(list(pending), num_returns=1, timeout=TICK_S)
+            if not done:
+                yield None, None
             for ref in done:
                 job_id = pending.pop(ref)
                 try:

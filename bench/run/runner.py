@@ -21,7 +21,7 @@ import numpy as np
 import tomli_w
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 
 import domains
 from bench import safefs
@@ -30,6 +30,7 @@ from bench.plan.suite import check_plan
 from bench.run import carry, executors
 from bench.run.store import Store, StoreError
 from bench.worker import checkpoints
+from bench.worker import progress as live
 
 LOCK = ".lock"
 
@@ -204,10 +205,16 @@ def run(
                 highlight=False,
                 soft_wrap=True,
             )
+        live.clear(run_dir)  # what a killed earlier driver's workers left
         with progress:
             task = progress.add_task(f"{escape(plan.suite)} jobs", total=len(todo), rate="", eta="?")
+            units_shown: dict[str, TaskID] = {}
             by_id = {u.job_id: u for u in todo}
             for unit_id, unit_outcome in _outcomes(todo, run_dir, executor, n_workers, address, job_timeout):
+                if show:
+                    _show_units(progress, units_shown, run_dir)
+                if unit_id is None:  # a tick: no unit finished
+                    continue
                 unit = by_id[unit_id]
                 steps_done += _record(store, summary, status, unit, unit_outcome, console)
                 if all(j.job_id in summary.done or status.get(j.job_id) == "done" for j in members_of(unit)):
@@ -243,6 +250,25 @@ def _check_options(executor: str, workers: int | None, job_timeout: float | None
         raise ValueError(f"--workers must be at least 1; got {workers}")
     if job_timeout is not None and not (math.isfinite(job_timeout) and job_timeout > 0):
         raise ValueError(f"--job-timeout must be a positive number of seconds; got {job_timeout}")
+
+
+def _show_units(progress: Progress, shown: dict[str, TaskID], run_dir: Path) -> None:
+    """One line per running unit under the run's bar: what its worker last reported (:mod:`bench.worker.progress`)."""
+    snapshots = live.read(run_dir)
+    for unit_id, snap in snapshots.items():
+        fields = {
+            "description": f"  {escape(unit_id)} {escape(str(snap['phase']))}",
+            "total": int(snap["total"]),
+            "completed": int(snap["done"]),
+            "rate": f"{float(snap['rate']):.1f} {escape(str(snap['what']))}/s",
+            "eta": escape(live.describe(snap).rpartition("about ")[2].removesuffix(" left") or "?"),
+        }
+        if unit_id in shown:
+            progress.update(shown[unit_id], **fields)
+        else:
+            shown[unit_id] = progress.add_task(**fields)
+    for unit_id in [u for u in shown if u not in snapshots]:
+        progress.remove_task(shown.pop(unit_id))
 
 
 def _progress(console: Console, show: bool) -> Progress:

@@ -17,7 +17,7 @@ import torch as th
 
 import domains
 from bench.plan.job import Job
-from bench.worker import traces
+from bench.worker import progress, traces
 from domains.splits import stream_seed
 
 MAX_EVAL_STEPS = 1000  # docs/paper.md 4: one episode of at most 1000 steps per draw
@@ -145,6 +145,7 @@ def evaluate_draws(
                     tracers[k].start(idx, env, info)
             hooks = TraceHooks(tracers, traced, models, envs) if any(traced) else None
             totals, lengths, errors = lockstep(envs, obs, act, deterministic, hooks)
+            progress.advance(len(jobs))
             for k, (_, info) in enumerate(started):
                 if traced[k]:
                     tracers[k].end()
@@ -223,6 +224,7 @@ def evaluate_batched(
                     )
                     for k, rows in zip(range(lo, hi), found, strict=True):
                         episodes[k] += [{"mode": mode, **rows[i]} for i in keep]
+                    progress.advance((hi - lo) * len(keep))
             if run_dir is not None and deterministic and any(j.trace for j in jobs):
                 _trace_chunks(jobs, grid, stack, manifest, layout, split, models, run_dir, episodes, th)
     finally:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -36,6 +35,7 @@ from algos import policy as policies_data
 from algos.base import NonFiniteError
 from bench.plan.job import Job, PopulationJob
 from bench.worker import checkpoints, policies, traces, trainers
+from bench.worker import progress as live
 from bench.worker.evaluation import eval_envs, evaluate_draws, evaluate_stack, worker_torch
 from bench.worker.trainers import Trainer, chunk_seed, set_block
 
@@ -90,11 +90,7 @@ def _resume_point(
     return 0, None, False
 
 
-def _log(unit_id: str, message: str) -> None:
-    """A line on the worker's stderr when it is a log file, not a terminal (there the driver draws a
-    progress bar): a background run's sign of life between units, which can take hours each."""
-    if not sys.stderr.isatty():
-        print(f"{time.strftime('%H:%M:%S')} {unit_id}: {message}", file=sys.stderr, flush=True)
+_log = live.log  # a background run's sign of life between units, which can take hours each
 
 
 def _log_checkpoint(unit_id: str, chunk: int, chunks: int, timesteps: int, started: float, before: float) -> None:
@@ -140,6 +136,7 @@ def train(
         curves[k].append([timestep, episode_return, length])
 
     def on_step(timestep: int) -> None:
+        live.at(timestep)
         if first_job.trace and (not samples[0] or timestep - samples[0][-1][0] >= every):
             logs = trainer.logs()
             if logs[0]:
@@ -152,7 +149,10 @@ def train(
     for chunk in range(first, first_job.chunks):
         steps = per_chunk if chunk < first_job.chunks - 1 else first_job.steps - per_chunk * (first_job.chunks - 1)
         trainer.start_chunk(chunk)
-        with _block_warmup(trainer, first_job, chunk):
+        with (
+            _block_warmup(trainer, first_job, chunk),
+            live.stage(run_dir, unit.job_id, "training", first_job.steps, "steps", trainer.num_timesteps),
+        ):
             trainer.learn(steps, on_episode, on_step)
         for job, curve in zip(jobs, curves, strict=True):
             _check_curve(curve, job)
@@ -245,7 +245,8 @@ def _run(unit: Job | PopulationJob, run_dir: str) -> list[dict[str, Any]]:
     trainer, curves, train_wall = train(unit, Path(run_dir), notes)
     _log(unit.job_id, "trained; evaluating")
     start = time.perf_counter()
-    evaluated = evaluate(trainer, Path(run_dir), notes)
+    with live.stage(Path(run_dir), unit.job_id, "evaluating", _episodes(trainer.jobs), "episodes"):
+        evaluated = evaluate(trainer, Path(run_dir), notes)
     wall = (train_wall + time.perf_counter() - start) / len(trainer.jobs)
     return [
         {
@@ -258,6 +259,11 @@ def _run(unit: Job | PopulationJob, run_dir: str) -> list[dict[str, Any]]:
         }
         for k, (job, curve, episodes) in enumerate(zip(trainer.jobs, curves, evaluated, strict=True))
     ]
+
+
+def _episodes(jobs: tuple[Job, ...]) -> int:
+    """How many episodes evaluating ``jobs`` runs: one per member, mode, split and draw."""
+    return sum(len(j.eval_modes) * len(j.splits) * j.eval_episodes for j in jobs)
 
 
 def run_job(job_data: dict[str, Any], run_dir: str) -> dict[str, Any]:

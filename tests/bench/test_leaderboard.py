@@ -77,6 +77,8 @@ def test_submitted_entries_verify(boards):
     result = cli("leaderboard", "verify", "smoke", "--boards", str(boards))
     assert result.returncode == 0, result.stderr
     assert "3 entries verified" in result.stderr
+    for i, name in enumerate(("clac", "sac", "td3-example"), 1):  # a line as each re-run starts: its progress
+        assert f"re-running {name} from its policies ({i} of 3;" in result.stderr
     entry = json.loads((boards / "smoke" / "td3-example.json").read_text())
     assert entry["agent"] == {"name": "examples.td3_agent:make_agent", "source": "import-path", "config": {}}
     assert entry["machine"] == "test machine" and entry["budget"] == {"nchain": 200, "pybullet/double_pendulum": 200}
