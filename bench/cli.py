@@ -267,6 +267,13 @@ def run_command(
         bool,
         typer.Option("--dry-run", help="Print the jobs, steps, memory and estimated wall time; train nothing."),
     ] = False,
+    recalibrate: Annotated[
+        bool,
+        typer.Option(
+            "--recalibrate",
+            help="With --dry-run: measure this machine's speeds again instead of using its cached ones.",
+        ),
+    ] = False,
 ) -> None:
     """Train and evaluate every agent on every split of a suite; resume it if it ran before."""
     from bench.plan.suite import load_suite, resolve
@@ -288,7 +295,7 @@ def run_command(
         eval_episodes=eval_episodes,
     )
     if dry_run:
-        _dry_run(plan, workers, out)
+        _dry_run(plan, workers, out, recalibrate)
         return
     console = _console(stderr=True)
     if plan.training["precision"] == "bf16" and plan.device == "cpu":
@@ -308,13 +315,13 @@ def run_command(
         raise typer.Exit(1)
 
 
-def _dry_run(plan: Plan, workers: int | None, out: Path) -> None:
+def _dry_run(plan: Plan, workers: int | None, out: Path, recalibrate: bool = False) -> None:
     """``--dry-run``: the plan checked as a run would check it, then its jobs, memory and estimated time."""
     from bench.plan.suite import check_plan
     from bench.run import estimate
 
     check_plan(plan)  # the estimate is of a run that would start: the same checks first
-    estimate.print_estimate(plan, workers, _console(), out)
+    estimate.print_estimate(plan, workers, _console(), out, recalibrate)
 
 
 def _emulated_bf16_note(console: Console) -> None:

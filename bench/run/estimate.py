@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import hashlib
+import json
 import multiprocessing
 import os
 import sqlite3
@@ -37,13 +39,16 @@ from rich.console import Console
 from rich.table import Table
 
 import domains
-from bench.plan.job import PRECISIONS, Job, Plan, PopulationJob
+from bench import safefs
+from bench.plan.job import DEFAULT_PRECISION, PRECISIONS, Job, Plan, PopulationJob, versions
 from bench.run import runner
-from bench.worker import checkpoints
+from bench.worker import checkpoints, policies
 from bench.worker.evaluation import MAX_EVAL_STEPS, worker_torch
 
-CALIBRATION_STEPS = 60  # measured steps after the warm-up
+CALIBRATION_STEPS = 60  # measured steps after the warm-up, at most
+CALIBRATION_S = 3.0  # and at most about this many seconds of them (an emulated bf16 population steps slowly)
 CALIBRATION_MEMBERS = 8
+STEPS_PER_CALL = 5  # the measured stretch is learned this many steps at a time, to stop near CALIBRATION_S
 
 
 def _small_buffer(job: Job) -> dict[str, Any]:
@@ -53,6 +58,16 @@ def _small_buffer(job: Job) -> dict[str, Any]:
     return kwargs
 
 
+def _timed(learn: Any, per_step: int) -> float:
+    """Steps per second of ``learn(n)`` over at most :data:`CALIBRATION_STEPS` steps or :data:`CALIBRATION_S`
+    seconds, whichever comes first (``per_step``: member steps per step)."""
+    steps, start = 0, time.perf_counter()
+    while steps < CALIBRATION_STEPS and time.perf_counter() - start < CALIBRATION_S:
+        learn(STEPS_PER_CALL)
+        steps += STEPS_PER_CALL
+    return per_step * steps / (time.perf_counter() - start)
+
+
 def _measure_sb3(job: Job, barrier: Any = None) -> float:
     import algos
 
@@ -60,9 +75,7 @@ def _measure_sb3(job: Job, barrier: Any = None) -> float:
     agent = algos.make(job.agent, env, seed=0, **_small_buffer(job))
     agent.learn(int(getattr(agent, "learning_starts", 100)) + 2)
     _together(barrier)
-    start = time.perf_counter()
-    agent.learn(CALIBRATION_STEPS, reset_num_timesteps=False)
-    return CALIBRATION_STEPS / (time.perf_counter() - start)
+    return _timed(lambda n: agent.learn(n, reset_num_timesteps=False), 1)
 
 
 def _measure_population(job: Job, members: int, precision: str, device: str, barrier: Any = None) -> float:
@@ -74,9 +87,7 @@ def _measure_population(job: Job, members: int, precision: str, device: str, bar
     population = Population(models, precision=precision, device=device)
     population.learn(envs, population.learning_starts + 2)
     _together(barrier)
-    start = time.perf_counter()
-    population.learn(envs, CALIBRATION_STEPS)
-    return members * CALIBRATION_STEPS / (time.perf_counter() - start)
+    return _timed(lambda n: population.learn(envs, n), members)
 
 
 def _together(barrier: Any) -> None:
@@ -85,20 +96,101 @@ def _together(barrier: Any) -> None:
         barrier.wait()
 
 
-def calibrate(plan: Plan, workers: int = 1) -> dict[str, dict[str, float]]:
-    """``{domain: {"sb3": steps/s, "population fp32": member-steps/s, "population bf16": ...}}`` measured now,
-    per process, with ``workers`` processes measuring at once (the median of theirs)."""
-    if workers <= 1:
-        return _calibrate(plan)
+def measured_precisions(plan: Plan) -> tuple[str, ...]:
+    """The population precisions a dry run measures: the run's own, and the other one unless it is bf16 on a CPU
+    that emulates it (slow to measure, and never the faster choice there: the table says "emulated")."""
+    from algos.population import native_bf16
 
-    ctx = multiprocessing.get_context("spawn")  # as the local executor starts its workers
-    # a barrier reaches a process only as it starts (initargs), never through the task queue
-    with ctx.Pool(workers, initializer=_share_barrier, initargs=(ctx.Barrier(workers),)) as pool:
-        measured = pool.map(_calibrate_shared, [plan] * workers, chunksize=1)
-    return {
-        domain: {key: statistics.median(m[domain][key] for m in measured) for key in rates}
-        for domain, rates in measured[0].items()
+    emulated = plan.device == "cpu" and native_bf16() is False
+    chosen = plan.training.get("precision", DEFAULT_PRECISION)
+    return tuple(p for p in PRECISIONS if p == chosen or not (p == "bf16" and emulated))
+
+
+def calibrate(plan: Plan, workers: int = 1, cache: Path | None = None) -> dict[str, dict[str, float]]:
+    """``{domain: {"sb3": steps/s, "population fp32": member-steps/s, "population bf16": ...}}`` per process, with
+    ``workers`` processes measuring at once (the median of theirs): from ``cache`` where this machine measured the
+    same settings on the same versions before (:func:`calibration_key`), else measured now (and cached)."""
+    key = calibration_key(plan, workers)
+    saved = _read_cache(cache)
+    if key in saved:
+        return saved[key]["rates"]
+    if workers <= 1:
+        rates = _calibrate(plan)
+    else:
+        ctx = multiprocessing.get_context("spawn")  # as the local executor starts its workers
+        # a barrier reaches a process only as it starts (initargs), never through the task queue
+        with ctx.Pool(workers, initializer=_share_barrier, initargs=(ctx.Barrier(workers),)) as pool:
+            measured = pool.map(_calibrate_shared, [plan] * workers, chunksize=1)
+        rates = {
+            domain: {k: statistics.median(m[domain][k] for m in measured) for k in domain_rates}
+            for domain, domain_rates in measured[0].items()
+        }
+    if cache is not None:
+        saved[key] = {"measured": time.strftime("%Y-%m-%d %H:%M"), "rates": rates}
+        _write_cache(cache, saved)
+    return rates
+
+
+def calibration_key(plan: Plan, workers: int) -> str:
+    """What a calibration's speeds depend on: this machine (its CPU kind and cores), the versions of what trains,
+    and per domain the measured agent's settings, members, precisions and device, and the workers measuring."""
+    from algos.registry import trains_as_population
+
+    parts: dict[str, Any] = {
+        "cpu": [_cpu_model(), policies.cpu_kind()],
+        "cores": os.cpu_count(),
+        "versions": versions(),
+        "workers": workers,
+        "device": plan.device,
+        "precisions": measured_precisions(plan),
+        "seconds": CALIBRATION_S,
     }
+    for job in plan.jobs:
+        if job.domain not in parts:
+            same = [j for j in plan.jobs if j.domain == job.domain]
+            reference = next((j for j in same if trains_as_population(j.agent)), job)
+            members = min(CALIBRATION_MEMBERS, sum(1 for j in same if j.agent == reference.agent))
+            parts[job.domain] = [reference.agent, _small_buffer(reference), members]
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
+    """The CPU's model name as Linux reports it (``AMD EPYC``, ``Intel(R) Xeon(R) ...``); ``""`` where unknown."""
+    try:
+        text = Path(cpuinfo).read_text()
+    except OSError:
+        return ""
+    return next((line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith("model name")), "")
+
+
+def cached(plan: Plan, workers: int, cache: Path | None) -> str | None:
+    """When this machine measured ``plan``'s speeds with ``workers`` (the cache's date), or ``None``."""
+    entry = _read_cache(cache).get(calibration_key(plan, workers))
+    return None if entry is None else str(entry.get("measured", "earlier"))
+
+
+def cache_file() -> Path:
+    """Where this machine's calibrations are kept: ``$XDG_CACHE_HOME/capbench/calibration.json`` (``~/.cache``)."""
+    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(root) / "capbench" / "calibration.json"
+
+
+def _read_cache(cache: Path | None) -> dict[str, Any]:
+    if cache is None:
+        return {}
+    try:
+        saved = json.loads(cache.read_text())
+    except (OSError, ValueError):  # none yet, or damaged: measure again
+        return {}
+    return saved if isinstance(saved, dict) else {}
+
+
+def _write_cache(cache: Path, saved: dict[str, Any]) -> None:
+    try:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        safefs.write_text(cache, json.dumps(saved, indent=1, sort_keys=True))
+    except (OSError, safefs.UnsafePath):  # a read-only home: the dry run still prints its figures
+        pass
 
 
 _BARRIER: list[Any] = [None]
@@ -127,7 +219,7 @@ def _calibrate(plan: Plan, barrier: Any = None) -> dict[str, dict[str, float]]:
         rates[job.domain] = {"sb3": _measure_sb3(reference, barrier)}
         if builtin is not None:
             members = min(CALIBRATION_MEMBERS, max(sum(1 for j in same if j.agent == builtin.agent), 1))
-            for precision in PRECISIONS:
+            for precision in measured_precisions(plan):
                 try:
                     rates[job.domain][f"population {precision}"] = _measure_population(
                         builtin, members, precision, plan.device, barrier
@@ -256,11 +348,13 @@ def estimate(
     workers: int | None = None,
     rates: dict[str, dict[str, float]] | None = None,
     done: Progress | None = None,
+    cache: Path | None = None,
 ) -> dict[str, Any]:
     """The dry run's figures: per domain its jobs, steps and buffer memory, and each trainer's wall time;
-    with ``done`` (:func:`progress`), also ``"left"``: what the chosen trainer has still to train, and how long."""
+    with ``done`` (:func:`progress`), also ``"left"``: what the chosen trainer has still to train, and how long.
+    The speeds are ``rates``, or :func:`calibrate`'s (from ``cache`` when it holds them)."""
     workers = workers or os.cpu_count() or 1
-    rates = calibrate(plan, workers) if rates is None else rates
+    rates = calibrate(plan, workers, cache) if rates is None else rates
     units = plan.units()
     by_domain: dict[str, Any] = {}
     for job in plan.jobs:
@@ -270,7 +364,8 @@ def estimate(
     for domain, row in by_domain.items():
         row["memory"] = sum(runner.unit_memory(u) for u in units if runner.members_of(u)[0].domain == domain)
     chosen = _chosen(plan)
-    trainers = {t: makespan(_durations(_units_for(plan, t), t, rates), workers) for t in TRAINER_ROWS}
+    measured = {t for row in rates.values() for t in row}  # a precision not measured here has no wall time
+    trainers = {t: makespan(_durations(_units_for(plan, t), t, rates), workers) for t in TRAINER_ROWS if t in measured}
     figures = {"workers": workers, "domains": by_domain, "wall_s": trainers, "chosen": chosen, "units": len(units)}
     if done is not None:
         left = _durations(units, chosen, rates, done.trained)
@@ -374,18 +469,45 @@ def load_note(load: float, cores: int, measured_with: int) -> str | None:
     )
 
 
-def print_estimate(plan: Plan, workers: int | None, console: Console, out: Path | None = None) -> dict[str, Any]:
-    """Measure, estimate and print the dry run; with ``out``, also what is left of the run already there."""
+def print_estimate(
+    plan: Plan, workers: int | None, console: Console, out: Path | None = None, recalibrate: bool = False
+) -> dict[str, Any]:
+    """Measure (or read this machine's cached speeds), estimate and print the dry run; with ``out``, also what is
+    left of the run already there. ``recalibrate``: measure again even where the cache holds the speeds."""
     done = progress(plan, out) if out is not None else None
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0  # before our own processes add to it
-    console.print(
-        f"measuring this machine's training speed for {plan.suite} (one agent per domain, a few seconds each, "
-        f"{workers or os.cpu_count() or 1} processes at once as the run's workers would)"
-    )
-    figures = estimate(plan, workers, done=done)
+    n = workers or os.cpu_count() or 1
+    cache = cache_file()
+    when = None if recalibrate else cached(plan, n, cache)
+    if when is not None:
+        console.print(
+            f"this machine's training speeds for {plan.suite}'s settings, measured {when} with {n} processes "
+            f"(cached in {cache}; --recalibrate measures again)",
+            soft_wrap=True,
+        )
+    else:
+        domains_n = len({j.domain for j in plan.jobs})
+        timed = domains_n * (1 + len(measured_precisions(plan))) * CALIBRATION_S
+        console.print(
+            f"measuring this machine's training speed for {plan.suite}: per domain one agent per job and as a "
+            f"population ({', '.join(measured_precisions(plan))}), each after its warm-up for at most "
+            f"{CALIBRATION_S:g} s ({timed:.0f} s of timed steps in all), {n} processes at once as the run's workers "
+            "would",
+            soft_wrap=True,
+        )
+    figures = estimate(plan, workers, done=done, cache=None if recalibrate else cache)
+    if recalibrate:  # measured afresh: keep it for the next dry run
+        saved = _read_cache(cache)
+        saved[calibration_key(plan, n)] = {
+            "measured": time.strftime("%Y-%m-%d %H:%M"),
+            "rates": {d: row["rates"] for d, row in figures["domains"].items()},
+        }
+        _write_cache(cache, saved)
+    figures["cached"] = when
     table = Table(title=f"{plan.suite} (dry run: nothing trained, no run directory written)", title_justify="left")
     for column in ("domain", "jobs", "steps", "replay memory", "sb3 steps/s", "population fp32", "population bf16"):
         table.add_column(column, justify="left" if column == "domain" else "right")
+    emulated = "bf16" not in measured_precisions(plan)
     for domain, row in figures["domains"].items():
         r = row["rates"]
         table.add_row(
@@ -395,20 +517,29 @@ def print_estimate(plan: Plan, workers: int | None, console: Console, out: Path 
             f"{row['memory'] / 2**30:.2f} GiB",
             f"{r['sb3']:.0f}",
             f"{r['population fp32']:.0f}" if "population fp32" in r else "-",
-            f"{r['population bf16']:.0f}" if "population bf16" in r else "-",
+            f"{r['population bf16']:.0f}" if "population bf16" in r else ("emulated" if emulated else "-"),
         )
     console.print(table)
     console.print(
-        f"steps/s: member env steps per second of whole training per worker, measured now with "
-        f"{figures['workers']} at once"
+        f"steps/s: member env steps per second of whole training per worker, measured "
+        f"{'now' if when is None else when} with {figures['workers']} at once"
+        + (
+            "; population bf16 not measured: this CPU emulates bf16 (no AMX-BF16 or AVX512-BF16), where it trains "
+            "slower than fp32 (--precision bf16 measures it)"
+            if emulated
+            else ""
+        ),
+        soft_wrap=True,
     )
     total = sum(row["steps"] for row in figures["domains"].values())
     console.print(
         f"{len(plan.jobs)} jobs in {figures['units']} units, {total:,} training steps, {figures['workers']} workers"
     )
-    for trainer, seconds in figures["wall_s"].items():
+    for trainer in TRAINER_ROWS:
         mark = "  <- this run" if trainer == figures["chosen"] else ""
-        console.print(f"estimated wall time, {trainer}: {_hours(seconds)}{mark}")
+        seconds = figures["wall_s"].get(trainer)
+        wall = "not measured (bf16 is emulated on this CPU)" if seconds is None else _hours(seconds)
+        console.print(f"estimated wall time, {trainer}: {wall}{mark}", soft_wrap=True)
     figures["evaluation"] = evaluation(plan, figures["workers"])
     rows = figures["evaluation"]["domains"]
     console.print(
@@ -427,7 +558,7 @@ def print_estimate(plan: Plan, workers: int | None, console: Console, out: Path 
     left = figures.get("left")
     if left is not None:
         console.print(left_text(plan, left), soft_wrap=True)
-    if (left is None or left["running"] is None) and (
+    if (when is None and (left is None or left["running"] is None)) and (
         busy := load_note(load, os.cpu_count() or 1, figures["workers"])
     ) is not None:  # a run training in this directory is said above, with its PID
         console.print(busy, soft_wrap=True)

@@ -175,7 +175,7 @@ def check_dry_run_of_what_is_left(plan, unit, run_dir, out, monkeypatch):
         assert estimate.progress(plan, out).running == str(os.getpid())
     finally:
         lock.release()
-    monkeypatch.setattr(estimate, "calibrate", lambda plan, workers=1: RATES)
+    monkeypatch.setattr(estimate, "calibrate", lambda plan, workers=1, cache=None: RATES)
     result = cli("run", *ARGS, "--out", str(out), "--dry-run", "--workers", "1")
     text = " ".join(result.stdout.split())
     assert result.returncode == 0, result.stderr
@@ -231,7 +231,7 @@ def test_a_run_that_cannot_fit_is_refused_before_its_directory_exists(tmp_path, 
 
 
 def test_dry_run_prints_the_estimate_and_trains_nothing(tmp_path):
-    result = cli("run", "--suite", "smoke", "--out", str(tmp_path), "--dry-run", "--workers", "2")
+    result = cli("run", "--suite", "smoke", "--out", str(tmp_path), "--dry-run", "--workers", "2", "--recalibrate")
     text = " ".join(result.stdout.split())
     assert result.returncode == 0, result.stderr
     for words in (
@@ -246,6 +246,41 @@ def test_dry_run_prints_the_estimate_and_trains_nothing(tmp_path):
     episodes = sum(j.eval_episodes * len(j.splits) * len(j.eval_modes) for j in plan.jobs)
     assert f"evaluation: {episodes:,} episodes, at most {episodes * 1000:,} environment steps; at most" in text
     assert not list(tmp_path.iterdir())
+
+
+def test_a_second_dry_run_reads_this_machines_cached_speeds_and_recalibrate_measures_again(tmp_path, monkeypatch):
+    """Calibrated speeds are kept per machine, versions and settings: the same dry run again measures nothing."""
+    from bench.run import estimate
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    args = ["run", "--suite", "smoke", "--domains", "nchain", "--out", str(tmp_path / "runs"), "--dry-run"]
+    first = cli(*args, "--workers", "1")
+    assert first.returncode == 0 and "measured now with 1 at once" in " ".join(first.stdout.split())
+    assert (tmp_path / "cache" / "capbench" / "calibration.json").is_file()
+    measured: list = []
+    real = estimate._calibrate
+    with monkeypatch.context() as patch:
+        patch.setattr(estimate, "_calibrate", lambda *a, **k: measured.append(a) or real(*a, **k))
+        again = cli(*args, "--workers", "1")
+        text = " ".join(again.stdout.split())
+        assert again.returncode == 0 and measured == [] and "--recalibrate measures again" in text
+        wall = re.compile(r"estimated wall time, population fp32: [^<]*")
+        assert wall.search(text).group() == wall.search(" ".join(first.stdout.split())).group()  # the same speeds
+        assert cli(*args, "--workers", "1", "--recalibrate").returncode == 0 and len(measured) == 1
+        assert cli(*args, "--workers", "1", "--scale", "2").returncode == 0 and len(measured) == 1  # same settings
+        assert cli(*args, "--workers", "1", "--precision", "bf16").returncode == 0 and len(measured) == 2  # not
+
+
+def test_a_cpu_that_emulates_bf16_measures_it_only_for_a_bf16_run(monkeypatch):
+    import algos.population
+    from bench.run import estimate
+
+    monkeypatch.setattr(algos.population, "native_bf16", lambda *a: False)
+    smoke = load_suite("smoke")
+    assert estimate.measured_precisions(resolve(smoke)) == ("fp32",)
+    assert estimate.measured_precisions(resolve(smoke, precision="bf16")) == ("fp32", "bf16")
+    monkeypatch.setattr(algos.population, "native_bf16", lambda *a: True)
+    assert estimate.measured_precisions(resolve(smoke)) == ("fp32", "bf16")
 
 
 def test_members_evaluated_together_score_as_each_exported_model_alone(tmp_path):
