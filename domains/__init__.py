@@ -11,7 +11,7 @@ Every domain is also a gymnasium id: ``gymnasium.make("capbench/pybullet-ant-v0"
 """
 
 from domains.domain import Domain
-from domains.env import ParametrisedEnv, describe, make
+from domains.env import ObservedParams, ParametrisedEnv, describe, make, observed_names
 from domains.parameters import FACTOR_RANGE, Parameter
 from domains.registry import (
     DomainUnavailable,
@@ -38,6 +38,7 @@ __all__ = [
     "SPLIT_NAMES",
     "Domain",
     "DomainUnavailable",
+    "ObservedParams",
     "Parameter",
     "ParametrisedEnv",
     "Requirement",
@@ -49,6 +50,7 @@ __all__ = [
     "gym_id",
     "list_domains",
     "make",
+    "observed_names",
     "parse_ranges",
     "register",
     "split_of",

@@ -117,11 +117,56 @@ class ParametrisedEnv(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.params, self.physics = params, physics
 
 
+def observed_names(domain_id: str) -> list[str]:
+    """The parameters ``observe_params=True`` appends to the observation, in this order: the domain's factor
+    parameters as it declares them (``bench domains ID`` lists them)."""
+    return [p.name for p in get(domain_id).parameters if p.kind == "factor"]
+
+
+class ObservedParams(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+    """The observation with each factor parameter's factor in force appended (:func:`observed_names` order):
+    the engine's value read back after the episode's draw over its nominal, so the agent sees the physics it
+    acts in (CARL's "context visible"). Constant within an episode; 1.0 for a parameter at its nominal."""
+
+    def __init__(self, env: ParametrisedEnv) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.ObservationWrapper.__init__(self, env)
+        self.names = observed_names(env.domain.id)
+        space = env.observation_space
+        if not self.names:
+            raise ValueError(f"{env.domain.id!r} has no factor parameters to observe (observe_params)")
+        if not isinstance(space, gym.spaces.Box) or len(space.shape) != 1:
+            raise ValueError(f"observe_params needs a flat Box observation; {env.domain.id!r} has {space}")
+        n = len(self.names)
+        self.observation_space = gym.spaces.Box(
+            np.concatenate([space.low, np.zeros(n)]).astype(space.dtype),
+            np.concatenate([space.high, np.full(n, np.inf)]).astype(space.dtype),
+            dtype=space.dtype,
+        )
+        self.factors = np.ones(n, dtype=space.dtype)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
+        obs, info = self.env.reset(seed=seed, options=options)
+        wrapped: ParametrisedEnv = self.env  # type: ignore[assignment]
+        nominal = wrapped._nominal or {}
+        factors = []
+        for name in self.names:
+            got, base = np.asarray(wrapped.physics[name], dtype=float), np.asarray(nominal[name], dtype=float)
+            shown = base != 0  # a zero nominal (a massless site) has no factor; every other element has the same
+            factors.append(float(np.mean(got[shown] / base[shown])) if shown.any() else 1.0)
+        self.factors = np.asarray(factors, dtype=self.observation_space.dtype)
+        return self.observation(obs), info
+
+    def observation(self, observation: Any) -> np.ndarray:
+        return np.concatenate([np.asarray(observation).reshape(-1), self.factors]).astype(self.observation_space.dtype)
+
+
 def make(
     domain_id: str,
     split: str | Split | None = None,
     params: Mapping[str, Any] | None = None,
     seed: int | None = None,
+    observe_params: bool = False,
     **env_kwargs: Any,
 ) -> gym.Env:
     """Build a domain's environment.
@@ -129,7 +174,8 @@ def make(
     With ``split`` (a name, or a :class:`Split` a suite defines), every reset draws new factors from it with
     the env's seeded
     generator; with ``params``, those factors are fixed (unnamed ones nominal, and they
-    win over a split's draw). ``seed`` seeds the first reset and the spaces.
+    win over a split's draw). ``seed`` seeds the first reset and the spaces. ``observe_params``: the
+    observation ends with each factor parameter's factor in force (:class:`ObservedParams`).
     """
     domain = get(domain_id)
     if (why := unavailable(domain_id)) is not None:
@@ -145,6 +191,8 @@ def make(
     except ValueError:
         raw.close()
         raise
+    if observe_params:
+        env = ObservedParams(env)
     if seed is not None:
         env.action_space.seed(seed)
         env.observation_space.seed(seed)

@@ -55,9 +55,21 @@ class Job:
     # and noise stream ("split": each split's draws their own, the protocol-1 design)
     eval_pairing: str = "split"
     eval_batch: int = 1  # draws of a split each policy steps through together (one [members, draws] forward)
+    observe_params: bool = False  # the factors in force appended to the observation (domains.ObservedParams)
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        data = asdict(self)
+        if not self.observe_params:  # added later: a job without it stores (and hashes) as before
+            del data["observe_params"]
+        return data
+
+    def make_env(self, split: str | None = None, seed: int | None = None) -> Any:
+        """This job's environment (seeded with the job's seed unless ``seed`` says), drawing from ``split``
+        (a name of :meth:`split_of`; none: nominal), observing the factors in force where the job does."""
+        chosen = None if split is None else self.split_of(split)
+        return domains.make(
+            self.domain, split=chosen, seed=self.seed if seed is None else seed, observe_params=self.observe_params
+        )
 
     def split_of(self, name: str) -> Any:
         """The :class:`domains.Split` named ``name`` for this job: one its suite defines, or the domain's."""

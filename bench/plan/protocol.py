@@ -57,6 +57,11 @@ class DomainProtocol:
     def block_warmup(self) -> bool:
         return bool(self.data.get("block_warmup", False))
 
+    @property
+    def observe_params(self) -> bool:
+        """Whether the agents see the factors in force at the end of the observation (context visible)."""
+        return bool(self.data.get("observe_params", False))
+
 
 @dataclass(frozen=True)
 class Protocol:
@@ -136,4 +141,5 @@ class Protocol:
             split_ranges=copy.deepcopy(self.ranges_for(domain)),
             eval_pairing=self.eval_pairing,
             eval_batch=self.eval_batch,
+            observe_params=plan.observe_params,
         )

@@ -58,6 +58,11 @@ class DomainPlanModel(BaseModel):
         description="N-chain: start every block with learning_starts uniform-random steps and no updates, "
         "as the authors' scripts do by calling learn() anew for each block",
     )
+    observe_params: bool | None = Field(
+        default=None,
+        description="append each factor parameter's factor in force to the observation, in training and "
+        "evaluation (context visible); unset: the suite's observe_params",
+    )
 
     @field_validator("splits")
     @classmethod
@@ -104,6 +109,11 @@ class SuiteModel(BaseModel):
         '([earlier.1] eval_episodes = ..., [earlier.1.domains."x"] ...); load one as NAME@VERSION',
     )
     value_network: bool = False
+    observe_params: bool = Field(
+        default=False,
+        description="every domain's agents see the factors in force appended to the observation (a domain's own "
+        "observe_params wins); part of the run's identity",
+    )
     trace: int = Field(default=0, ge=0)
     agent_defaults: dict[str, Any] = Field(default_factory=dict)
     agents: dict[str, dict[str, Any]]
@@ -422,7 +432,10 @@ def resolve(
         # leaderboard entries of suites that do not use it keep their hashes
         later = {"block_warmup"} if not plan.block_warmup else set()
         later |= {"train"} if plan.train == "train" else set()
+        later.add("observe_params")  # entered below only when on
         dumped = plan.model_dump(exclude=later)
+        if plan.observe_params if plan.observe_params is not None else suite.observe_params:
+            dumped["observe_params"] = True
         revision = domains.get(domain_id).revision
         if revision != 1:  # likewise: a revised task (domains.Domain.revision) makes new runs and entries
             dumped["revision"] = revision

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+import domains
 from bench import safefs
 from bench.plan.job import MODES
 from bench.results import breaking, claims, effects, scoring, sweep_report
@@ -300,6 +301,15 @@ def _run_lines(data: dict[str, Any]) -> list[str]:
             f"| {domain} | {plan['steps']:,} | {plan['seeds']} | {plan['eval_episodes']} | {splits} | {trains_on} |"
         )
     lines.append("")
+    visible = [d for d, plan in resolved["domains"].items() if plan.get("observe_params")]
+    if visible:
+        shown = "; ".join(f"{d}: {', '.join(domains.observed_names(d))}" for d in visible)
+        lines += [
+            "**Context visible** (`observe_params`): the agents observe the factors in force, appended to the "
+            f"observation in training and evaluation ({shown}). Such a run measures acting on known physics, "
+            "not inferring it, and is not comparable with a run that hides them.",
+            "",
+        ]
     if resolved.get("split_ranges"):
         lines += ["Splits the suite defines (factors of each engine's nominal; parameters not named stay nominal):", ""]
         for name, ranges in resolved["split_ranges"].items():

@@ -243,11 +243,11 @@ def run_task(
     eval_jobs = {j.seed: j for j in policies.eval_jobs(protocol, domain, seeds)}
     envs, chains = [], {}
     for _, seed, _ in pairs:
-        env = domains.make(domain, seed=seed)
+        env = eval_jobs[seed].make_env()
         if domain == "nchain":  # evaluated on the chain of the job's final block, as the run evaluated it
             if seed not in chains:
                 job = eval_jobs[seed]
-                trained = domains.make(domain, seed=seed)
+                trained = job.make_env()
                 jobs.set_block(trained, job, job.chunks - 1)
                 chains[seed] = trained.unwrapped.base_hidden_values.copy()
                 trained.close()

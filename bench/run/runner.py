@@ -366,6 +366,8 @@ def unit_memory(unit: Job | PopulationJob) -> int:
 
     jobs = members_of(unit)
     obs_dim, act_dim = _space_dims(jobs[0].domain)
+    if jobs[0].observe_params:  # the factors in force, appended
+        obs_dim += len(domains.observed_names(jobs[0].domain))
     size = int(jobs[0].agent_kwargs.get("buffer_size", 1_000_000))
     return buffer_bytes(len(jobs), size, obs_dim, act_dim, steps=jobs[0].steps)
 

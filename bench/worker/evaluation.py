@@ -98,7 +98,7 @@ def stack_actor(stack: Any, envs: list) -> Callable[[list, bool], list[np.ndarra
 def eval_envs(jobs: tuple[Job, ...], train_envs: list) -> list:
     """One evaluation environment per job; on the N-chain, with the chain it was trained on in the final block."""
 
-    envs = [domains.make(j.domain, seed=j.seed) for j in jobs]
+    envs = [j.make_env() for j in jobs]
     if jobs[0].domain == "nchain":
         for env, train_env in zip(envs, train_envs, strict=True):
             env.unwrapped.base_hidden_values = train_env.unwrapped.base_hidden_values.copy()

@@ -177,7 +177,7 @@ def group_episodes(
     train_envs = []
     try:
         for job in jobs:  # the N-chain is evaluated on the chain of the job's final block
-            env = domains.make(domain, split="train", seed=job.seed)
+            env = job.make_env("train")
             train_envs.append(env)
             if job.blocks > 1:
                 set_block(env, job, job.chunks - 1)
@@ -219,7 +219,7 @@ def trace_one(
         raise ValueError(f"{job_id} keeps no policy (policies/{job_id}.npz), so its episodes cannot be traced again")
     (job,) = eval_jobs(protocol, domain, [seed])
     mode, split, idx = episode["mode"], episode["split"], int(episode["idx"])
-    train_env = domains.make(domain, split=job.split_of(job.train), seed=seed)
+    train_env = job.make_env(job.train, seed=seed)
     if job.blocks > 1:
         set_block(train_env, job, job.chunks - 1)
     path = Path(run_dir) / "traces" / f"{job_id}-{split}-{mode}-{idx}.rrd"

@@ -20,7 +20,6 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import algos
-import domains
 from algos import policy
 from algos.base import silent_logger
 from algos.population import Population
@@ -262,9 +261,9 @@ def builder(unit: Job | PopulationJob) -> Callable[[], Trainer]:
     the environments are made once and shared by every build."""
 
     if isinstance(unit, PopulationJob):
-        envs = [domains.make(j.domain, split=j.split_of(j.train), seed=j.seed) for j in unit.jobs]
+        envs = [j.make_env(j.train) for j in unit.jobs]
         return lambda: PopulationTrainer(unit, envs)
 
-    env = domains.make(unit.domain, split=unit.split_of(unit.train), seed=unit.seed)
+    env = unit.make_env(unit.train)
     venv = DummyVecEnv([lambda: Monitor(env)])
     return lambda: SB3Trainer(unit, env, venv)

@@ -231,3 +231,29 @@ def test_a_mass_factor_scales_mass_and_inertia_together_in_every_engine(domain_i
     assert nominal.shape == (4,) and (nominal > 0).all()  # [mass, Ixx, Iyy, Izz], read from the engine
     _, info = domains.make(domain_id, params={name: 0.9}).reset(seed=0)
     np.testing.assert_allclose(info["physics"][name], 0.9 * nominal, rtol=1e-9)
+
+
+@pytest.mark.parametrize("domain_id", [*ROBOTS, "nchain"])
+def test_observed_params_are_the_factors_read_back_from_the_engine(domain_id):
+    """``observe_params=True``: the observation ends with each factor parameter's factor in force, the engine's
+    value read back over its nominal, the same at every step of the episode, and new at the next reset."""
+    env = domains.make(domain_id, split="extreme", seed=3, observe_params=True)
+    hidden = domains.make(domain_id, split="extreme", seed=3)
+    names = domains.observed_names(domain_id)
+    assert names == [p.name for p in domains.get(domain_id).parameters if p.kind == "factor"]
+    nominal = domains.make(domain_id, seed=0)
+    _, base = nominal.reset(seed=0)
+    for _ in range(2):
+        obs, info = env.reset()
+        plain, _ = hidden.reset()
+        read_back = []
+        for name in names:
+            got, ref = np.asarray(info["physics"][name], float), np.asarray(base["physics"][name], float)
+            read_back.append(np.mean(got[ref != 0] / ref[ref != 0]))
+        np.testing.assert_allclose(obs[-len(names) :], read_back, rtol=1e-6)
+        np.testing.assert_allclose(obs[-len(names) :], [info["params"][n] for n in names], rtol=1e-6)
+        np.testing.assert_array_equal(obs[: -len(names)], np.asarray(plain).reshape(-1).astype(obs.dtype))
+        assert env.observation_space.contains(obs)
+        stepped, *_ = env.step(env.action_space.sample())
+        np.testing.assert_array_equal(stepped[-len(names) :], obs[-len(names) :])
+    check_env(domains.make(domain_id, split="random", seed=0, observe_params=True), skip_render_check=True)
