@@ -1,1 +1,74 @@
-"""capbench harness: suites, jobs, results, scores, reports, leaderboards, traces."""
+"""capbench harness: suites, jobs, results, scores, reports, leaderboards, traces.
+
+The Python API is two functions, what ``bench run`` and ``bench report --json`` do (docs/harness.md,
+"From Python"); everything they need is imported when they are called, so ``import bench`` stays light::
+
+    import bench
+
+    summary = bench.run_suite("smoke", domains=["nchain"], agents=["clac", "sac"], seeds=1, out="runs")
+    scores = bench.report(summary.run_dir)["scores"]["deterministic"]["nchain"]["clac"]["extreme"]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from bench.run.runner import RunSummary
+
+__all__ = ["report", "run_suite"]
+
+
+def run_suite(
+    suite: str = "quick",
+    *,
+    out: str | Path = "runs",
+    scale: float = 1.0,
+    seeds: int | None = None,
+    agents: Sequence[str] | None = None,
+    domains: Sequence[str] | None = None,
+    eval_episodes: int | None = None,
+    trace: int | None = None,
+    trainer: str | None = None,
+    precision: str = "fp32",
+    device: str = "cpu",
+    members_per_job: int | None = None,
+    executor: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    job_timeout: float | None = None,
+) -> RunSummary:
+    """Train and evaluate every agent of ``suite`` (a shipped name or a TOML path) on every split, as ``bench run``
+    does with the same options, resuming a run that started before; then write its ``report.md`` and figures.
+    Returns its summary: ``run_dir``, the job ids ``done`` now, ``skipped`` (done before) and ``failed`` (with
+    their errors). A bad option raises ``ValueError`` naming it, before any work."""
+    from bench.plan.suite import load_suite, resolve
+    from bench.results import report as reports
+    from bench.run import runner
+
+    plan = resolve(
+        load_suite(str(suite)),
+        scale=scale,
+        seeds=seeds,
+        agents=None if agents is None else list(agents),
+        domain_ids=None if domains is None else list(domains),
+        trace=trace,
+        trainer=trainer,
+        precision=precision,
+        device=device,
+        members_per_job=members_per_job,
+        eval_episodes=eval_episodes,
+    )
+    summary = runner.run(plan, Path(out), executor=executor, workers=workers, address=address, job_timeout=job_timeout)
+    reports.write_report(summary.run_dir)
+    return summary
+
+
+def report(run_dir: str | Path) -> dict[str, Any]:
+    """Write a run's ``report.md`` and figures and return its scores, as ``bench report RUN --json`` prints them:
+    ``{"schema": 2, "scores": {mode: {domain: {agent: {split: {"mean", "std", "iqm", ...}}}}}, ...}``."""
+    from bench.results import report as reports
+
+    return reports.write_report(Path(run_dir))
