@@ -389,7 +389,8 @@ def test_modules_in_the_working_directory_never_shadow_capbench_in_the_workers(t
 @pytest.mark.parametrize(
     "args, says",
     [
-        (["missing.json"], ["'missing.json' is not a leaderboard entry file"]),
+        (["missing.json"], ["'missing.json' does not exist", "name a leaderboard entry by its path or as BOARD/NAME"]),
+        (["paper/nope"], ["board 'paper'", "has no entry 'nope'; its entries: clac, clac-fp32"]),
         (["leaderboards/paper/sac.json"], ["a schema-1 entry", "only an entry with its policies is re-run"]),
         (["leaderboards/paper/sac-fp32.json", "--workers", "0"], ["--workers must be at least 1; got 0"]),
     ],
