@@ -219,6 +219,22 @@ def suites_command(
     _console().print(table)
 
 
+EvalEpisodesOption = Annotated[
+    int | None,
+    typer.Option(
+        "--eval-episodes",
+        help="Draws per split for every domain instead of the suite's (a shorter try-out; part of the run's "
+        "identity, so not the suite's protocol).",
+    ),
+]
+RecalibrateOption = Annotated[
+    bool,
+    typer.Option(
+        "--recalibrate", help="With --dry-run: measure this machine's speeds again instead of using its cached ones."
+    ),
+]
+
+
 @app.command("run")
 def run_command(
     suite: Annotated[
@@ -255,25 +271,12 @@ def run_command(
         int | None,
         typer.Option("--members-per-job", help="Population trainer: at most N seeds per population (default: all)."),
     ] = None,
-    eval_episodes: Annotated[
-        int | None,
-        typer.Option(
-            "--eval-episodes",
-            help="Draws per split for every domain instead of the suite's (a shorter try-out; part of the run's "
-            "identity, so not the suite's protocol).",
-        ),
-    ] = None,
+    eval_episodes: EvalEpisodesOption = None,
     dry_run: Annotated[
         bool,
         typer.Option("--dry-run", help="Print the jobs, steps, memory and estimated wall time; train nothing."),
     ] = False,
-    recalibrate: Annotated[
-        bool,
-        typer.Option(
-            "--recalibrate",
-            help="With --dry-run: measure this machine's speeds again instead of using its cached ones.",
-        ),
-    ] = False,
+    recalibrate: RecalibrateOption = False,
 ) -> None:
     """Train and evaluate every agent on every split of a suite; resume it if it ran before."""
     from bench.plan.suite import load_suite, resolve
@@ -299,7 +302,7 @@ def run_command(
         return
     console = _console(stderr=True)
     if plan.training["precision"] == "bf16" and plan.device == "cpu":
-        _emulated_bf16_note(console)
+        runner.emulated_bf16_note(console)
     try:
         summary = runner.run(
             plan, out, executor=executor, workers=workers, address=address, console=console, job_timeout=job_timeout
@@ -322,20 +325,6 @@ def _dry_run(plan: Plan, workers: int | None, out: Path, recalibrate: bool = Fal
 
     check_plan(plan)  # the estimate is of a run that would start: the same checks first
     estimate.print_estimate(plan, workers, _console(), out, recalibrate)
-
-
-def _emulated_bf16_note(console: Console) -> None:
-    """A note before a bf16 run on a CPU that emulates bf16 (it trains slower than fp32 there)."""
-    from algos.population import native_bf16
-
-    if native_bf16() is False:
-        console.print(
-            Text("note:", style="yellow"),
-            "this CPU has no native bf16 units (neither AMX-BF16 nor AVX512-BF16 among its flags): bf16 matrix "
-            "products are emulated and usually train slower than --precision fp32 (`bench run --dry-run` "
-            "measures both here).",
-            soft_wrap=True,
-        )
 
 
 def _print_summary(suite: str, summary: RunSummary, console: Console) -> None:

@@ -425,23 +425,7 @@ def resolve(
     resolved_domains: dict[str, Any] = {}
     all_ranges: dict[str, dict[str, list[list[float]]]] = {}
     for domain_id, plan in chosen_domains.items():
-        blocks = plan.blocks
-        steps = max(blocks, round(plan.steps * scale / blocks) * blocks)
-        n_seeds = seeds if seeds is not None else (plan.seeds or suite.seeds)
-        # a key added after the first landing enters the identity only when set, so the runs and
-        # leaderboard entries of suites that do not use it keep their hashes
-        later = {"block_warmup"} if not plan.block_warmup else set()
-        later |= {"train"} if plan.train == "train" else set()
-        later.add("observe_params")  # entered below only when on
-        dumped = plan.model_dump(exclude=later)
-        if plan.observe_params if plan.observe_params is not None else suite.observe_params:
-            dumped["observe_params"] = True
-        revision = domains.get(domain_id).revision
-        if revision != 1:  # likewise: a revised task (domains.Domain.revision) makes new runs and entries
-            dumped["revision"] = revision
-        if eval_episodes is not None:
-            dumped["eval_episodes"] = eval_episodes
-        resolved_domains[domain_id] = {**dumped, "steps": steps, "seeds": n_seeds}
+        resolved_domains[domain_id] = _resolved_domain(suite, domain_id, plan, scale, seeds, eval_episodes)
         all_ranges.update(used_ranges(suite, plan))
     resolved = {
         "suite": suite.name,
@@ -479,6 +463,34 @@ def resolve(
     if training is not None:  # absent on the per-job path, so its runs keep the hashes they always had
         resolved["training"] = training
     return Plan(suite.name, suite.description, scale, resolved, tuple(jobs), device=device)
+
+
+def _resolved_domain(
+    suite: SuiteModel,
+    domain_id: str,
+    plan: DomainPlanModel,
+    scale: float,
+    seeds: int | None,
+    eval_episodes: int | None,
+) -> dict[str, Any]:
+    """One domain's part of the resolved suite: its table with the command line's overrides applied."""
+    blocks = plan.blocks
+    steps = max(blocks, round(plan.steps * scale / blocks) * blocks)
+    n_seeds = seeds if seeds is not None else (plan.seeds or suite.seeds)
+    # a key added after the first landing enters the identity only when set, so the runs and
+    # leaderboard entries of suites that do not use it keep their hashes
+    later = {"block_warmup"} if not plan.block_warmup else set()
+    later |= {"train"} if plan.train == "train" else set()
+    later.add("observe_params")  # entered below only when on
+    dumped = plan.model_dump(exclude=later)
+    if plan.observe_params if plan.observe_params is not None else suite.observe_params:
+        dumped["observe_params"] = True
+    revision = domains.get(domain_id).revision
+    if revision != 1:  # likewise: a revised task (domains.Domain.revision) makes new runs and entries
+        dumped["revision"] = revision
+    if eval_episodes is not None:
+        dumped["eval_episodes"] = eval_episodes
+    return {**dumped, "steps": steps, "seeds": n_seeds}
 
 
 #: the most draws per split ``--eval-episodes`` takes (the paper-protocol boards use 500)

@@ -469,6 +469,22 @@ def load_note(load: float, cores: int, measured_with: int) -> str | None:
     )
 
 
+def _announcement(plan: Plan, workers: int, when: str | None, cache: Path) -> str:
+    """The dry run's first line: the cached speeds it uses (``when`` they were measured), or what it measures."""
+    if when is not None:
+        return (
+            f"this machine's training speeds for {plan.suite}'s settings, measured {when} with {workers} processes "
+            f"(cached in {cache}; --recalibrate measures again)"
+        )
+    timed = len({j.domain for j in plan.jobs}) * (1 + len(measured_precisions(plan))) * CALIBRATION_S
+    return (
+        f"measuring this machine's training speed for {plan.suite}: per domain one agent per job and as a "
+        f"population ({', '.join(measured_precisions(plan))}), each after its warm-up for at most "
+        f"{CALIBRATION_S:g} s ({timed:.0f} s of timed steps in all), {workers} processes at once as the run's "
+        "workers would"
+    )
+
+
 def print_estimate(
     plan: Plan, workers: int | None, console: Console, out: Path | None = None, recalibrate: bool = False
 ) -> dict[str, Any]:
@@ -479,22 +495,7 @@ def print_estimate(
     n = workers or os.cpu_count() or 1
     cache = cache_file()
     when = None if recalibrate else cached(plan, n, cache)
-    if when is not None:
-        console.print(
-            f"this machine's training speeds for {plan.suite}'s settings, measured {when} with {n} processes "
-            f"(cached in {cache}; --recalibrate measures again)",
-            soft_wrap=True,
-        )
-    else:
-        domains_n = len({j.domain for j in plan.jobs})
-        timed = domains_n * (1 + len(measured_precisions(plan))) * CALIBRATION_S
-        console.print(
-            f"measuring this machine's training speed for {plan.suite}: per domain one agent per job and as a "
-            f"population ({', '.join(measured_precisions(plan))}), each after its warm-up for at most "
-            f"{CALIBRATION_S:g} s ({timed:.0f} s of timed steps in all), {n} processes at once as the run's workers "
-            "would",
-            soft_wrap=True,
-        )
+    console.print(_announcement(plan, n, when, cache), soft_wrap=True)
     figures = estimate(plan, workers, done=done, cache=None if recalibrate else cache)
     if recalibrate:  # measured afresh: keep it for the next dry run
         saved = _read_cache(cache)

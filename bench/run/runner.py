@@ -22,6 +22,7 @@ import tomli_w
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
+from rich.text import Text
 
 import domains
 from bench import safefs
@@ -225,17 +226,7 @@ def run(
                 eta = f"{remaining / rate / 60:.0f} min" if rate > 0 else "?"
                 progress.update(task, advance=1, rate=f"{rate:.0f} steps/s", eta=eta)
                 if not show:
-                    mark = (
-                        "done"
-                        if unit_outcome["ok"] and not any(j.job_id in summary.failed for j in members_of(unit))
-                        else "FAILED"
-                    )
-                    finished = sum(1 for u in todo if _settled(u, summary))
-                    console.print(
-                        f"{time.strftime('%H:%M:%S')} [{finished}/{len(todo)}] {unit_id} {mark}",
-                        markup=False,
-                        highlight=False,
-                    )
+                    _log_settled(console, unit, unit_outcome, summary, todo)
     finally:
         store.close()
         lock.release()
@@ -250,6 +241,17 @@ def _check_options(executor: str, workers: int | None, job_timeout: float | None
         raise ValueError(f"--workers must be at least 1; got {workers}")
     if job_timeout is not None and not (math.isfinite(job_timeout) and job_timeout > 0):
         raise ValueError(f"--job-timeout must be a positive number of seconds; got {job_timeout}")
+
+
+def _log_settled(console: Console, unit: Any, outcome: dict[str, Any], summary: RunSummary, todo: list) -> None:
+    """A log's line as a unit finishes: ``HH:MM:SS [i/n] <unit> done`` (or ``FAILED``)."""
+    ok = outcome["ok"] and not any(j.job_id in summary.failed for j in members_of(unit))
+    finished = sum(1 for u in todo if _settled(u, summary))
+    console.print(
+        f"{time.strftime('%H:%M:%S')} [{finished}/{len(todo)}] {unit.job_id} {'done' if ok else 'FAILED'}",
+        markup=False,
+        highlight=False,
+    )
 
 
 def _show_units(progress: Progress, shown: dict[str, TaskID], run_dir: Path) -> None:
@@ -403,3 +405,17 @@ def _store_result(store: Store, outcome: dict[str, Any]) -> dict[str, Any]:
     except Exception as err:  # malformed data from a worker (a duplicate row, a NaN) fails its job only
         return {"ok": False, "error": f"the job's result could not be stored: {type(err).__name__}: {err}"}
     return outcome
+
+
+def emulated_bf16_note(console: Console) -> None:
+    """A note before a bf16 run on a CPU that emulates bf16 (it trains slower than fp32 there)."""
+    from algos.population import native_bf16  # torch: not at this module's head (docs/architecture.md)
+
+    if native_bf16() is False:
+        console.print(
+            Text("note:", style="yellow"),
+            "this CPU has no native bf16 units (neither AMX-BF16 nor AVX512-BF16 among its flags): bf16 matrix "
+            "products are emulated and usually train slower than --precision fp32 (`bench run --dry-run` "
+            "measures both here).",
+            soft_wrap=True,
+        )
