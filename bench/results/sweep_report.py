@@ -53,9 +53,50 @@ def markdown(found: dict[str, Any], mode: str = "deterministic") -> list[str]:
                     lines.append(f"| {agent} | {param} | {curve['nominal']:.1f} | {shown[0]} | {shown[1]} |")
             lines += under_floor_lines(c for cell in agents.values() for c in cell.get("1d", {}).values())
         lines += kept_table(domain, agents, params)
-        grids = sorted({g for cell in agents.values() for g in cell.get("2d", {})})
-        if grids:
-            lines += ["", f"2-D grids of {domain}: " + "; ".join(g.replace(",", " x ") for g in grids) + "."]
+        for agent, cell in agents.items():
+            for g in cell.get("2d", {}).values():
+                lines += grid_table(domain, agent, g)
+    return lines
+
+
+def grid_values(g: dict[str, Any]) -> tuple[list[float], list[float], np.ndarray]:
+    """A 2-D grid's factors of its first and second parameter and its mean returns, ``z[second][first]``."""
+    p, q = g["params"]
+    xs = sorted({pt["factors"][p] for pt in g["points"]})
+    ys = sorted({pt["factors"][q] for pt in g["points"]})
+    z = np.full((len(ys), len(xs)), np.nan)
+    for pt in g["points"]:
+        z[ys.index(pt["factors"][q]), xs.index(pt["factors"][p])] = pt["mean"]
+    return xs, ys, z
+
+
+def grid_line(xs: list[float], ys: list[float], z: np.ndarray) -> float | None:
+    """The return a 2-D grid breaks below: :data:`FRACTION` of its own (1.0, 1.0) point, if it has one."""
+    if 1.0 not in xs or 1.0 not in ys or not math.isfinite(z[ys.index(1.0), xs.index(1.0)]):
+        return None
+    return threshold(float(z[ys.index(1.0), xs.index(1.0)]), FRACTION)
+
+
+def grid_table(domain: str, agent: str, g: dict[str, Any]) -> list[str]:
+    """A 2-D grid's mean returns as a table (rows: the second parameter; columns: the first), each cell under
+    the breaking line (:func:`grid_line`) marked ``*``: the breaking contour, read off the table."""
+    p, q = g["params"]
+    xs, ys, z = grid_values(g)
+    line = grid_line(xs, ys, z)
+    below = "" if line is None else f"; `*`: below {FRACTION:g} of the (1, 1) point's return, {line:.1f}"
+    lines = [
+        "",
+        f"### {domain} / {agent}: {p} x {q} (mean return across seeds{below})",
+        "",
+        f"| {q} \\ {p} | " + " | ".join(f"{x:g}" for x in xs) + " |",
+        "|---" * (len(xs) + 1) + "|",
+    ]
+    for i, y in enumerate(ys):
+        cells = []
+        for v in z[i]:
+            mark = "*" if line is not None and math.isfinite(v) and v < line else ""
+            cells.append("n/a" if not math.isfinite(v) else f"{v:.1f}{mark}")
+        lines.append(f"| {y:g} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -165,70 +206,97 @@ def _edges(values: Sequence[float]) -> np.ndarray:
 
 def figures(found: dict[str, Any], out_dir: Path, save: Callable[[Any, Any, Path], Path]) -> list[Path]:
     """1-D: return against factor per agent with its 95% CI band, one figure per (domain, parameter);
-    2-D: a heatmap of the mean return per agent. Deterministic evaluation (the report's main mode)."""
+    2-D: a heatmap of the mean return per agent, each cell's value written on it and the breaking contour
+    drawn. In every evaluation mode the sweep has: the deterministic figures as ``<domain>-sweep-...png``,
+    the others with the mode after the domain (``<domain>-stochastic-sweep-...png``)."""
+    written = []
+    for mode, by_domain in found.items():
+        for domain, agents in by_domain.items():
+            slug = domain.replace("/", "-") + ("" if mode == "deterministic" else f"-{mode}")
+            written += _curve_figures(domain, agents, mode, slug, out_dir, save)
+            written += _grid_figures(domain, agents, mode, slug, out_dir, save)
+    return written
+
+
+def _curve_figures(
+    domain: str, agents: dict[str, Any], mode: str, slug: str, out_dir: Path, save: Callable[[Any, Any, Path], Path]
+) -> list[Path]:
     import matplotlib.pyplot as plt
 
     written = []
-    for domain, agents in found.get("deterministic", {}).items():
-        slug = domain.replace("/", "-")
-        params = sorted({p for cell in agents.values() for p in cell.get("1d", {})})
-        for param in params:
-            fig, ax = plt.subplots(figsize=(6, 4))
-            for agent, cell in agents.items():
-                curve = cell.get("1d", {}).get(param)
-                if curve is None:
-                    continue
-                x = [p["factor"] for p in curve["points"]]
-                (line,) = ax.plot(x, [p["mean"] for p in curve["points"]], marker="o", markersize=3, label=agent)
-                ax.fill_between(
-                    x,
-                    [p["ci_low"] for p in curve["points"]],
-                    [p["ci_high"] for p in curve["points"]],
-                    alpha=0.2,
-                    color=line.get_color(),
-                )
-                if "breaking" in curve:  # the line a breaking point crosses, and where it does within the grid
-                    ax.axhline(
-                        threshold(curve["nominal"], curve["fraction"]),
-                        color=line.get_color(),
-                        linestyle="--",
-                        linewidth=0.8,
-                    )
-                    for side in ("below", "above"):
-                        at = curve["breaking"][side]["factor"]
-                        if math.isfinite(at):
-                            ax.axvline(at, color=line.get_color(), linestyle=":", linewidth=1.0)
-            floor = floor_under(c["1d"][param] for c in agents.values() if param in c.get("1d", {}))
-            if floor is not None:  # a line under it (under_floor): show what a trivial policy scores
-                ax.axhline(
-                    floor_level(floor),
-                    color="#444",
-                    linestyle="-.",
-                    linewidth=0.8,
-                    label="floor: a trivial policy (‡)",
-                )
-            ax.axvline(1.0, color="#888", linewidth=0.8)
-            ax.set_xlabel(f"{param} (factor of nominal)")
-            ax.set_ylabel("mean return across seeds (95% CI)")
-            ax.set_title(
-                f"{domain}: sweep over {param}, deterministic evaluation\n"
-                "(dashed: the line each agent breaks below; dotted: where it does)",
-                fontsize=10,
-            )
-            written.append(save(fig, ax, out_dir / f"{slug}-sweep-{param}.png"))
+    params = sorted({p for cell in agents.values() for p in cell.get("1d", {})})
+    for param in params:
+        fig, ax = plt.subplots(figsize=(6, 4))
         for agent, cell in agents.items():
-            for name, g in cell.get("2d", {}).items():
-                p, q = g["params"]
-                xs = sorted({pt["factors"][p] for pt in g["points"]})
-                ys = sorted({pt["factors"][q] for pt in g["points"]})
-                z = np.full((len(ys), len(xs)), np.nan)
-                for pt in g["points"]:
-                    z[ys.index(pt["factors"][q]), xs.index(pt["factors"][p])] = pt["mean"]
-                fig, ax = plt.subplots(figsize=(5, 4))
-                image = ax.pcolormesh(_edges(xs), _edges(ys), z)  # each cell centred on its grid point
-                fig.colorbar(image, ax=ax, label="mean return across seeds")
-                ax.set_xlabel(f"{p} (factor)")
-                ax.set_ylabel(f"{q} (factor)")
-                ax.set_title(f"{domain} / {agent}: {p} x {q}")
-                written.append(save(fig, ax, out_dir / f"{slug}-sweep-{name.replace(',', '-')}-{agent}.png"))
+            curve = cell.get("1d", {}).get(param)
+            if curve is None:
+                continue
+            x = [p["factor"] for p in curve["points"]]
+            (line,) = ax.plot(x, [p["mean"] for p in curve["points"]], marker="o", markersize=3, label=agent)
+            ax.fill_between(
+                x,
+                [p["ci_low"] for p in curve["points"]],
+                [p["ci_high"] for p in curve["points"]],
+                alpha=0.2,
+                color=line.get_color(),
+            )
+            if "breaking" in curve:  # the line a breaking point crosses, and where it does within the grid
+                ax.axhline(
+                    threshold(curve["nominal"], curve["fraction"]),
+                    color=line.get_color(),
+                    linestyle="--",
+                    linewidth=0.8,
+                )
+                for side in ("below", "above"):
+                    at = curve["breaking"][side]["factor"]
+                    if math.isfinite(at):
+                        ax.axvline(at, color=line.get_color(), linestyle=":", linewidth=1.0)
+        floor = floor_under(c["1d"][param] for c in agents.values() if param in c.get("1d", {}))
+        if floor is not None:  # a line under it (under_floor): show what a trivial policy scores
+            ax.axhline(
+                floor_level(floor),
+                color="#444",
+                linestyle="-.",
+                linewidth=0.8,
+                label="floor: a trivial policy (‡)",
+            )
+        ax.axvline(1.0, color="#888", linewidth=0.8)
+        ax.set_xlabel(f"{param} (factor of nominal)")
+        ax.set_ylabel("mean return across seeds (95% CI)")
+        ax.set_title(
+            f"{domain}: sweep over {param}, {mode} evaluation\n"
+            "(dashed: the line each agent breaks below; dotted: where it does)",
+            fontsize=10,
+        )
+        written.append(save(fig, ax, out_dir / f"{slug}-sweep-{param}.png"))
+    return written
+
+
+def _grid_figures(
+    domain: str, agents: dict[str, Any], mode: str, slug: str, out_dir: Path, save: Callable[[Any, Any, Path], Path]
+) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    written = []
+    for agent, cell in agents.items():
+        for name, g in cell.get("2d", {}).items():
+            p, q = g["params"]
+            xs, ys, z = grid_values(g)
+            fig, ax = plt.subplots(figsize=(6.5, 5))
+            image = ax.pcolormesh(_edges(xs), _edges(ys), z)  # each cell centred on its grid point
+            fig.colorbar(image, ax=ax, label="mean return across seeds")
+            for i, y in enumerate(ys):
+                for j, x in enumerate(xs):
+                    if math.isfinite(z[i, j]):
+                        ax.text(x, y, f"{z[i, j]:.0f}", ha="center", va="center", fontsize=7, color="white")
+            line = grid_line(xs, ys, z)
+            if line is not None and len(xs) > 1 and len(ys) > 1 and np.nanmin(z) < line < np.nanmax(z):
+                ax.contour(xs, ys, z, levels=[line], colors="red", linewidths=1.2)  # the breaking contour
+            ax.set_xticks(xs)
+            ax.set_yticks(ys)
+            ax.set_xlabel(f"{p} (factor)")
+            ax.set_ylabel(f"{q} (factor)")
+            contour = "" if line is None else f"\n(red: {FRACTION:g} of the (1, 1) point's return, {line:.0f})"
+            ax.set_title(f"{domain} / {agent}: {p} x {q}, {mode}{contour}", fontsize=10)
+            written.append(save(fig, ax, out_dir / f"{slug}-sweep-{name.replace(',', '-')}-{agent}.png"))
     return written

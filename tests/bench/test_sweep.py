@@ -73,6 +73,9 @@ def test_a_1d_and_a_2d_sweep_give_curves_heatmaps_breaking_points_and_json(fresh
     figures = {p.name for p in (fresh / "figures").iterdir()}
     assert {"pybullet-double_pendulum-sweep-gravity.png", "pybullet-double_pendulum-sweep-force.png"} <= figures
     assert "pybullet-double_pendulum-sweep-gravity-pole2_mass-sac.png" in figures
+    # every evaluation mode the sweep ran is drawn: the stochastic curves and heatmaps too
+    assert {"pybullet-double_pendulum-stochastic-sweep-gravity.png"} <= figures
+    assert "pybullet-double_pendulum-stochastic-sweep-gravity-pole2_mass-sac.png" in figures
     assert all("kept" in p for p in gravity["points"]) and gravity["points"][1]["kept"] == 1.0  # its own nominal
     versus = gravity["points"][0]["versus"]  # sac against clac, on the same seeds and starts
     assert versus["agent"] == "clac" and versus["n_seeds"] == 2 and versus["ci_low"] <= versus["ci_high"]
@@ -85,6 +88,15 @@ def test_a_1d_and_a_2d_sweep_give_curves_heatmaps_breaking_points_and_json(fresh
     assert "| parameter | factor | clac | sac | sac - clac |" in md
     sampled = md.split("## Sweeps (stochastic evaluation)")  # the sampled actions' breaking points too
     assert len(sampled) == 2 and "| sac | gravity |" in sampled[1]
+    # a 2-D grid's numbers as a table, rows the second parameter, its cells under the breaking line marked
+    section = sampled[0].split("### pybullet/double_pendulum / sac: gravity x pole2_mass (mean return across seeds")[1]
+    rows = [line for line in section.split("\n### ")[0].splitlines() if line.startswith("|")]
+    assert rows[0] == "| pole2_mass \\ gravity | 0.9 | 1.1 |" and [r.split(" | ")[0] for r in rows[2:]] == [
+        "| 0.9",
+        "| 1.1",
+    ]
+    means = {(pt["factors"]["gravity"], pt["factors"]["pole2_mass"]): pt["mean"] for pt in grid["points"]}
+    assert rows[2].split(" | ")[1].rstrip("*") == f"{means[(0.9, 0.9)]:.1f}"
     csv_path = tmp_path / "sweep.csv"
     assert cli("report", str(fresh), "--sweep-csv", str(csv_path)).returncode == 0
     lines = csv_path.read_text().splitlines()
