@@ -70,7 +70,8 @@ class CLAC(RegularisedSAC):
     :param target_capacity: the capacity C in nats for an automatic beta (required then)
     :param marginal_lr: the marginal's rate ``alpha_m`` (the authors' ``learning_rate_phi``, 2e-3)
     :param value_network: see :class:`~algos.base.RegularisedSAC`
-    :param kwargs: every other stable-baselines3 ``SAC`` parameter
+    :param kwargs: every other parameter of :class:`~algos.base.RegularisedSAC` (SB3 SAC's but ``ent_coef`` and
+        ``target_entropy``, which are SAC's alpha: CLAC refuses them)
     """
 
     def __init__(
