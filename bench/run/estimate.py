@@ -106,13 +106,16 @@ def measured_precisions(plan: Plan) -> tuple[str, ...]:
     return tuple(p for p in PRECISIONS if p == chosen or not (p == "bf16" and emulated))
 
 
-def calibrate(plan: Plan, workers: int = 1, cache: Path | None = None) -> dict[str, dict[str, float]]:
+def calibrate(
+    plan: Plan, workers: int = 1, cache: Path | None = None, refresh: bool = False
+) -> dict[str, dict[str, float]]:
     """``{domain: {"sb3": steps/s, "population fp32": member-steps/s, "population bf16": ...}}`` per process, with
     ``workers`` processes measuring at once (the median of theirs): from ``cache`` where this machine measured the
-    same settings on the same versions before (:func:`calibration_key`), else measured now (and cached)."""
+    same settings on the same versions before (:func:`calibration_key`), else measured now (and cached there);
+    ``refresh``: measured now even so, replacing the cached speeds."""
     key = calibration_key(plan, workers)
     saved = _read_cache(cache)
-    if key in saved:
+    if key in saved and not refresh:
         return saved[key]["rates"]
     if workers <= 1:
         rates = _calibrate(plan)
@@ -349,12 +352,13 @@ def estimate(
     rates: dict[str, dict[str, float]] | None = None,
     done: Progress | None = None,
     cache: Path | None = None,
+    refresh: bool = False,
 ) -> dict[str, Any]:
     """The dry run's figures: per domain its jobs, steps and buffer memory, and each trainer's wall time;
     with ``done`` (:func:`progress`), also ``"left"``: what the chosen trainer has still to train, and how long.
-    The speeds are ``rates``, or :func:`calibrate`'s (from ``cache`` when it holds them)."""
+    The speeds are ``rates``, or :func:`calibrate`'s (from ``cache`` when it holds them and not ``refresh``)."""
     workers = workers or os.cpu_count() or 1
-    rates = calibrate(plan, workers, cache) if rates is None else rates
+    rates = calibrate(plan, workers, cache, refresh) if rates is None else rates
     units = plan.units()
     by_domain: dict[str, Any] = {}
     for job in plan.jobs:
@@ -496,14 +500,7 @@ def print_estimate(
     cache = cache_file()
     when = None if recalibrate else cached(plan, n, cache)
     console.print(_announcement(plan, n, when, cache), soft_wrap=True)
-    figures = estimate(plan, workers, done=done, cache=None if recalibrate else cache)
-    if recalibrate:  # measured afresh: keep it for the next dry run
-        saved = _read_cache(cache)
-        saved[calibration_key(plan, n)] = {
-            "measured": time.strftime("%Y-%m-%d %H:%M"),
-            "rates": {d: row["rates"] for d, row in figures["domains"].items()},
-        }
-        _write_cache(cache, saved)
+    figures = estimate(plan, workers, done=done, cache=cache, refresh=recalibrate)
     figures["cached"] = when
     table = Table(title=f"{plan.suite} (dry run: nothing trained, no run directory written)", title_justify="left")
     for column in ("domain", "jobs", "steps", "replay memory", "sb3 steps/s", "population fp32", "population bf16"):

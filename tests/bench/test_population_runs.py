@@ -175,7 +175,7 @@ def check_dry_run_of_what_is_left(plan, unit, run_dir, out, monkeypatch):
         assert estimate.progress(plan, out).running == str(os.getpid())
     finally:
         lock.release()
-    monkeypatch.setattr(estimate, "calibrate", lambda plan, workers=1, cache=None: RATES)
+    monkeypatch.setattr(estimate, "calibrate", lambda plan, workers=1, cache=None, refresh=False: RATES)
     result = cli("run", *ARGS, "--out", str(out), "--dry-run", "--workers", "1")
     text = " ".join(result.stdout.split())
     assert result.returncode == 0, result.stderr
