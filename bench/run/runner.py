@@ -263,7 +263,7 @@ def _show_units(progress: Progress, shown: dict[str, TaskID], run_dir: Path) -> 
             "total": int(snap["total"]),
             "completed": int(snap["done"]),
             "rate": f"{float(snap['rate']):.1f} {escape(str(snap['what']))}/s",
-            "eta": escape(live.describe(snap).rpartition("about ")[2].removesuffix(" left") or "?"),
+            "eta": escape(live.time_left(snap) or "?"),
         }
         if unit_id in shown:
             progress.update(shown[unit_id], **fields)

@@ -133,12 +133,18 @@ def read(run_dir: Path) -> dict[str, dict[str, Any]]:
     return found
 
 
+def time_left(snapshot: dict[str, Any]) -> str | None:
+    """``4 min`` (``45 s`` under a minute and a half) at the snapshot's rate; ``None`` before it has one."""
+    rate = float(snapshot["rate"])
+    if rate <= 0:
+        return None
+    left = (int(snapshot["total"]) - int(snapshot["done"])) / rate
+    return f"{left / 60:.0f} min" if left >= 90 else f"{left:.0f} s"
+
+
 def describe(snapshot: dict[str, Any]) -> str:
     """``evaluating: 120/600 episodes, 2.1/s, about 4 min left``."""
-    done, total, rate = int(snapshot["done"]), int(snapshot["total"]), float(snapshot["rate"])
-    text = f"{snapshot['phase']}: {done:,}/{total:,} {snapshot['what']}"
-    if rate > 0:
-        left = (total - done) / rate
-        when = f"{left / 60:.0f} min" if left >= 90 else f"{left:.0f} s"
-        text += f", {rate:.1f}/s, about {when} left"
+    text = f"{snapshot['phase']}: {int(snapshot['done']):,}/{int(snapshot['total']):,} {snapshot['what']}"
+    if (left := time_left(snapshot)) is not None:
+        text += f", {float(snapshot['rate']):.1f}/s, about {left} left"
     return text
