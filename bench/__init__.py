@@ -1,6 +1,7 @@
 """capbench harness: suites, jobs, results, scores, reports, leaderboards, traces.
 
-The Python API is two functions, what ``bench run`` and ``bench report --json`` do (docs/harness.md,
+The Python API is two functions, what ``bench run`` and ``bench report --json`` do (and :func:`run_plan`,
+the step after resolving a suite that both ``bench run`` and :func:`run_suite` take) (docs/harness.md,
 "From Python"); everything they need is imported when they are called, so ``import bench`` stays light::
 
     import bench
@@ -16,9 +17,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from rich.console import Console
+
+    from bench.plan.job import Plan
     from bench.run.runner import RunSummary
 
-__all__ = ["report", "run_suite"]
+__all__ = ["report", "run_plan", "run_suite"]
 
 
 def run_suite(
@@ -45,8 +49,6 @@ def run_suite(
     Returns its summary: ``run_dir``, the job ids ``done`` now, ``skipped`` (done before) and ``failed`` (with
     their errors). A bad option raises ``ValueError`` naming it, before any work."""
     from bench.plan.suite import load_suite, resolve
-    from bench.results import report as reports
-    from bench.run import runner
 
     plan = resolve(
         load_suite(str(suite)),
@@ -61,8 +63,43 @@ def run_suite(
         members_per_job=members_per_job,
         eval_episodes=eval_episodes,
     )
-    summary = runner.run(plan, Path(out), executor=executor, workers=workers, address=address, job_timeout=job_timeout)
-    reports.write_report(summary.run_dir)
+    return run_plan(plan, out, executor=executor, workers=workers, address=address, job_timeout=job_timeout)
+
+
+def run_plan(
+    plan: Plan,
+    out: str | Path,
+    *,
+    executor: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    job_timeout: float | None = None,
+    console: Console | None = None,
+) -> RunSummary:
+    """Run (or resume) a resolved plan under ``out`` and write its report: what :func:`run_suite` and ``bench run``
+    do once the suite is resolved. A file that cannot be written (a full disk, a vanished folder) is a
+    ``ValueError`` saying that every finished job is kept and the same call continues."""
+    import sqlite3
+
+    from bench.results import report as reports
+    from bench.run import runner
+
+    try:
+        summary = runner.run(
+            plan,
+            Path(out),
+            executor=executor,
+            workers=workers,
+            address=address,
+            console=console,
+            job_timeout=job_timeout,
+        )
+        reports.write_report(summary.run_dir)
+    except (OSError, sqlite3.OperationalError) as err:
+        raise ValueError(
+            f"could not write the run's files under {str(out)!r}: {err}. Every job already stored is kept; "
+            "free space (or fix the folder) and rerun the same command to continue."
+        ) from None
     return summary
 
 

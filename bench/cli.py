@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import sqlite3
 import sys
 import time
 from pathlib import Path
@@ -279,8 +278,8 @@ def run_command(
     recalibrate: RecalibrateOption = False,
 ) -> None:
     """Train and evaluate every agent on every split of a suite; resume it if it ran before."""
+    import bench
     from bench.plan.suite import load_suite, resolve
-    from bench.results import report
     from bench.run import runner
 
     _check_workers(workers)  # before anything else: --dry-run once took --workers 0
@@ -303,16 +302,9 @@ def run_command(
     console = _console(stderr=True)
     if plan.training["precision"] == "bf16" and plan.device == "cpu":
         runner.emulated_bf16_note(console)
-    try:
-        summary = runner.run(
-            plan, out, executor=executor, workers=workers, address=address, console=console, job_timeout=job_timeout
-        )
-        report.write_report(summary.run_dir)
-    except (OSError, sqlite3.OperationalError) as err:  # a full disk, a vanished folder
-        raise ValueError(
-            f"could not write the run's files under {str(out)!r}: {err}. Every job already stored is kept; "
-            "free space (or fix the folder) and rerun the same command to continue."
-        ) from None
+    summary = bench.run_plan(
+        plan, out, executor=executor, workers=workers, address=address, job_timeout=job_timeout, console=console
+    )
     _print_summary(plan.suite, summary, console)
     if summary.failed:
         raise typer.Exit(1)
