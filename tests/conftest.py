@@ -9,11 +9,17 @@
   Python 3.13 dm_control does not install (docs/install.md), so every test parametrised by a
   ``domain_id`` of a dmc/* domain is skipped with the domain's own message; the domain's
   declaration (parameters, splits) is still tested there.
+- A finished run that several tests read (the smoke suite, or a variant of it) is built once for the whole
+  test run, across pytest-xdist's workers, and each module gets its own copy (:func:`shared_run`).
 """
 
+import fcntl
+import json
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 
@@ -66,3 +72,35 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             why = domains.unavailable(domain_id)
             if why is not None and "declaration" not in item.keywords:
                 item.add_marker(pytest.mark.skip(reason=why))
+
+
+def _shared_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A folder every process of this test run sees: pytest-xdist gives each worker ``<base>/popen-gwN``."""
+    base = tmp_path_factory.getbasetemp()
+    return (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shared-runs"
+
+
+@pytest.fixture(scope="session")
+def shared_run(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str, Callable[[Path], Path]], Path]:
+    """``shared_run(name, build)``: the run folder ``build(out)`` made under ``out``, built once for the whole test
+    run (every xdist worker, every module that asks; a lock file makes the others wait for the first), then
+    copied into a folder of the caller's own, which it may change. A module-scoped fixture of a module whose tests
+    xdist spreads over two workers is otherwise set up once per worker, and again whenever a worker comes back to
+    the module; a run of the smoke suite takes 10-25 s. A failed build leaves nothing: the next caller tries again."""
+    root = _shared_root(tmp_path_factory)
+    root.mkdir(parents=True, exist_ok=True)
+
+    def get(name: str, build: Callable[[Path], Path]) -> Path:
+        folder = root / name
+        with open(root / f"{name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+            if not (folder / "built.json").exists():
+                shutil.rmtree(folder, ignore_errors=True)
+                made = build(folder / "out")
+                (folder / "built.json").write_text(json.dumps({"run": made.relative_to(folder / "out").as_posix()}))
+        run = folder / "out" / json.loads((folder / "built.json").read_text())["run"]
+        own = tmp_path_factory.mktemp(name) / run.name
+        shutil.copytree(run, own, symlinks=True)
+        return own
+
+    return get

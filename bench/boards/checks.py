@@ -35,6 +35,7 @@ from bench.boards.schema import (
     suite_hash,
     summarise,
 )
+from bench.plan.protocol import Protocol
 from bench.results import breaking, claims, scoring
 from bench.worker import policies
 
@@ -352,7 +353,7 @@ def _schema2_problems(entry: Entry) -> list[str]:
     try:
         own_hash = suite_hash(protocol)
         plans = protocol["domains"]
-        modes = list(protocol.get("eval_modes", ["deterministic"]))
+        modes = list(Protocol(protocol).eval_modes)
         for d, plan in plans.items():
             if not isinstance(plan["eval_episodes"], int) or not isinstance(plan["splits"], list):
                 raise TypeError(f"{d}: eval_episodes and splits")

@@ -29,6 +29,7 @@ from typing import Any
 from bench import safefs
 from bench.boards import checks, schema
 from bench.plan.job import Plan, versions
+from bench.plan.protocol import Protocol
 from bench.plan.suite import job_id_of
 from bench.run.store import Store
 from bench.worker import evaluation, policies
@@ -76,7 +77,7 @@ def plan_of(entry: Any) -> Plan:
 def tasks_of(plan: Plan, groups: dict[str, list[list[int]]]) -> list[Task]:
 
     resolved = plan.resolved
-    width = int(resolved.get("eval_batch", 1))
+    width = Protocol(resolved).eval_batch
     out = []
     for domain, domain_groups in groups.items():
         spec = resolved["domains"][domain]
@@ -84,7 +85,7 @@ def tasks_of(plan: Plan, groups: dict[str, list[list[int]]]) -> list[Task]:
         per_task = max(1, TASK_DRAWS // width)
         stretches = [tuple(i for c in layout[n : n + per_task] for i in c) for n in range(0, len(layout), per_task)]
         for seeds in domain_groups:
-            for mode in resolved.get("eval_modes", ["deterministic"]):
+            for mode in Protocol(resolved).eval_modes:
                 for split in spec["splits"]:
                     out += [Task(domain, tuple(seeds), mode, split, draws) for draws in stretches]
     return out
@@ -188,7 +189,7 @@ def _store(run_dir: Path, plan: Plan, entry: Any, archive: dict, tasks: list[Tas
             found = json.loads((run_dir / "reeval" / f"{task.name}.json").read_text())
             for seed, episodes in found.items():
                 rows.setdefault((task.domain, int(seed)), []).extend(episodes)
-        order = {m: n for n, m in enumerate(plan.resolved.get("eval_modes", ["deterministic"]))}
+        order = {m: n for n, m in enumerate(Protocol(plan.resolved).eval_modes)}
         jobs, results = [], []
         agent = entry.agent.name
         for domain, by_seed in archive.items():

@@ -16,6 +16,7 @@ is ranked as *unverified* and takes no part in the paper's claims.
 
 from __future__ import annotations
 
+import copy
 import functools
 import hashlib
 import json
@@ -28,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from bench import safefs
 from bench.plan.job import DEFAULT_PRECISION, MODES, Precision
+from bench.plan.protocol import Protocol
 from bench.plan.suite import list_suites, load_suite, resolve
 from bench.results import scoring
 from bench.worker import policies
@@ -252,6 +254,13 @@ def official_resolved(suite: str, version: int | None = None) -> dict[str, Any] 
     for a board of a suite capbench does not ship."""
     if suite not in list_suites():
         return None
+    return copy.deepcopy(_resolved_shipped(suite, version))  # the caller's to change
+
+
+@functools.cache
+def _resolved_shipped(suite: str, version: int | None) -> dict[str, Any]:
+    """A shipped suite resolved, once per process: a board's page asks for it about a hundred times, and each
+    resolve builds every job of the suite."""
     return resolve(load_suite(suite if version is None else f"{suite}@{version}")).resolved
 
 
@@ -307,15 +316,12 @@ EVALUATION_KEYS = ("eval_seed", "eval_modes", "checkpoints", "scale", "eval_pair
 def domain_protocol(resolved: dict[str, Any], domain: str) -> dict[str, Any]:
     """What decides one domain's results in a resolved suite, whichever suite it is: the domain's plan, the
     evaluation seed and modes, checkpoints, scale and the splits of its own it uses (not the suite's name)."""
+    protocol = Protocol(resolved)
     plan = resolved["domains"][domain]
-    names = set(plan.get("splits", [])) | {plan.get("train", "train")}
     return {
         "plan": plan,
-        **{
-            k: resolved.get(k)
-            for k in ("eval_seed", "eval_modes", "checkpoints", "scale", "eval_pairing", "eval_batch")
-        },
-        "split_ranges": {n: r for n, r in (resolved.get("split_ranges") or {}).items() if n in names},
+        **{k: resolved.get(k) for k in EVALUATION_KEYS},  # as written: two protocols compare as their JSON does
+        "split_ranges": protocol.ranges_for(domain),
     }
 
 

@@ -300,15 +300,26 @@ def _same_line(a: str, b: str, tolerance: float) -> bool:
     )
 
 
-def _printed_change(suite: str, held: dict[str, Entry], name: str, changes: Sequence[Changed]) -> str:
+def _printed_change(
+    suite: str,
+    held: dict[str, Entry],
+    name: str,
+    changes: Sequence[Changed],
+    pages: dict[frozenset[str], list[str]] | None = None,
+) -> str:
     """``""`` where the board prints the same with the entry's changed episodes at their re-run returns (every
-    word, verdict and rank, every number within :func:`print_tolerance`); otherwise what would change."""
+    word, verdict and rank, every number within :func:`print_tolerance`); otherwise what would change.
+    ``pages``: the boards already printed from the stored entries, by the names of the entries on them (a
+    board's page takes seconds to minutes; every entry that re-ran differently is compared with the same one)."""
     again = with_reruns(held[name], changes)
     if isinstance(again, str):
         return again
     tolerance = print_tolerance(held)
-    # near-ties ranked as ties: a number that moves by less than the tolerance cannot reorder entries
-    before, after = printed(suite, held, tolerance), printed(suite, {**held, name: again}, tolerance)
+    pages = {} if pages is None else pages
+    if (key := frozenset(held)) not in pages:
+        # near-ties ranked as ties: a number that moves by less than the tolerance cannot reorder entries
+        pages[key] = printed(suite, held, tolerance)
+    before, after = pages[key], printed(suite, {**held, name: again}, tolerance)
     moved = [(a, b) for a, b in zip(before, after, strict=False) if not _same_line(a, b, tolerance)]
     if len(before) != len(after) and not moved:
         moved = [(f"a page of {len(before)} lines", f"{len(after)} lines")]
@@ -377,8 +388,9 @@ def verify(
         if result.skipped:
             skipped[name] = result.skipped
     held = {n: e for n, e in entries.items() if n not in problems}
+    pages: dict[frozenset[str], list[str]] = {}
     for name, result in sorted(changed.items()):  # off their CPU kind: the numbers must print the same
-        if why := _printed_change(suite, held, name, result.changes):
+        if why := _printed_change(suite, held, name, result.changes, pages):
             problems[name] = [
                 f"{why}; {len(result.changes)} of {result.episodes} re-run episodes came out differently on this "
                 f"machine ({result.where}): {'; '.join(result.differed[:3])}"

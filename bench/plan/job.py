@@ -78,8 +78,8 @@ class Job:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Job:
-        modes = tuple(data.get("eval_modes", ("deterministic",)))
-        return cls(**{**data, "splits": tuple(data["splits"]), "eval_modes": modes})
+        tuples = {k: tuple(data[k]) for k in ("splits", "eval_modes") if k in data}  # JSON gives lists
+        return cls(**{**data, **tuples})
 
 
 @dataclass(frozen=True)

@@ -31,26 +31,38 @@ def crossing(factors: Sequence[float], means: Sequence[float], line: float, side
     which ``means`` first falls below ``line``, interpolated linearly between grid points; ``-inf``/``inf``
     when it never does within the grid. The walk starts at the grid point nearest 1.0 on that side, from
     the nominal return when that point is already below the line."""
+    return float(crossings(factors, np.asarray(means, float)[None, :], np.array([line], float), side)[0])
+
+
+def crossings(factors: Sequence[float], means: np.ndarray, lines: np.ndarray, side: str) -> np.ndarray:
+    """:func:`crossing` of each row of ``means`` (``[curves, points]``) with its line (``lines``, ``[curves]``),
+    computed for all rows at once (a breaking point's bootstrap walks 2,000 resampled curves per side), with
+    the same arithmetic as one walk, so each value is the one :func:`crossing` gives that row."""
     f = np.asarray(factors, float)
     m = np.asarray(means, float)
     order = np.argsort(f)
-    f, m = f[order], m[order]
+    f, m = f[order], m[:, order]
     if side == "below":
         keep = f <= 1.0
-        f, m = f[keep][::-1], m[keep][::-1]
+        f, m = f[keep][::-1], m[:, keep][:, ::-1]
         beyond = -math.inf
     else:
         keep = f >= 1.0
-        f, m = f[keep], m[keep]
+        f, m = f[keep], m[:, keep]
         beyond = math.inf
-    prev_f, prev_m = None, None
-    for x, y in zip(f, m, strict=True):
-        if y < line:
-            if prev_f is None:
-                return float(x)
-            return float(prev_f + (prev_m - line) / (prev_m - y) * (x - prev_f))
-        prev_f, prev_m = x, y
-    return beyond
+    out = np.full(m.shape[0], beyond)
+    if f.size == 0:
+        return out
+    line = np.asarray(lines, float)
+    below = m < line[:, None]
+    rows = np.flatnonzero(below.any(axis=1))  # the curves that cross within the grid
+    first = below[rows].argmax(axis=1)  # the first point under the line on each
+    at_start = first == 0  # already under at the point nearest nominal: that factor itself
+    out[rows[at_start]] = f[0]
+    rows, j = rows[~at_start], first[~at_start]
+    x, y, prev_f, prev_m = f[j], m[rows, j], f[j - 1], m[rows, j - 1]
+    out[rows] = prev_f + (prev_m - line[rows]) / (prev_m - y) * (x - prev_f)
+    return out
 
 
 def under_floor(nominal: float, fraction: float, floor: dict[str, float] | None) -> bool:
@@ -145,9 +157,8 @@ def breaking_point(
     out = {}
     for side in ("below", "above"):
         point = crossing(factors, center, threshold(base, fraction), side)
-        resampled = np.array(
-            [crossing(factors, c, threshold(b, fraction), side) for c, b in zip(curves, bases, strict=True)]
-        )
+        lines = np.array([threshold(b, fraction) for b in bases])
+        resampled = crossings(factors, np.asarray(curves, float), lines, side)
         alpha = (1.0 - scoring.CONFIDENCE) / 2.0
         # an order statistic, not an interpolation: a resample breaking beyond the grid stays -inf / inf
         low, high = (np.quantile(resampled, q, method="inverted_cdf") for q in (alpha, 1.0 - alpha))

@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 
 from bench.plan.job import MODES
+from bench.plan.protocol import DomainProtocol
 from bench.results import scoring
 from bench.results.analysis import NOT_JUDGED_DOMAINS
 from bench.results.reference import DRAWS, floor_level, floor_text, trivial_returns
@@ -254,7 +255,7 @@ def training_area(rows: list[dict], steps: int) -> float:
 
 def nchain_quantities(curves: list[dict], plan: dict[str, Any]) -> dict[str, dict[str, dict[int, float]]]:
     """``{quantity: {agent: {seed: value}}}`` of claim 1 from the N-chain's training curves."""
-    steps, blocks = plan["steps"], plan.get("blocks", 1)
+    steps, blocks = plan["steps"], DomainProtocol("nchain", plan).blocks
     start = steps - steps // blocks
     per: dict[str, dict[str, dict[int, float]]] = {"steps_to_within_5pct": {}, "final_block_reward_per_step": {}}
     for agent, seeds in _by(curves, "nchain").items():
@@ -557,7 +558,7 @@ def training_summary(
     ``training_area`` (claim 3) on the robots, the final block's recovery (claim 1) on the N-chain."""
     out: dict[str, dict[str, dict[str, float]]] = {}
     for domain, plan in resolved["domains"].items():
-        if domain == "nchain" and plan.get("blocks", 1) > 1:
+        if domain == "nchain" and DomainProtocol(domain, plan).blocks > 1:
             per = nchain_quantities(curves, plan)
             out[domain] = {q: {str(s): v for s, v in by.get(agent, {}).items()} for q, by in per.items()}
         elif is_robot(domain):
@@ -662,7 +663,7 @@ def claims(data: dict[str, Any], draws: bool = True) -> list[dict[str, Any]]:
     out = []
     for domain, plan in resolved["domains"].items():
         if domain == "nchain":
-            if plan.get("blocks", 1) > 1:
+            if DomainProtocol(domain, plan).blocks > 1:
                 out.append(nchain_claim(data["curves"], plan))
             continue
         if not is_robot(domain):

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 import domains
+from bench.plan.protocol import Protocol
 from bench.worker import evaluation, policies
 
 DRAWS = 10  # the first draws of the train split: the nominal physics, different starts
@@ -33,7 +34,7 @@ def trivial_returns(protocol: dict[str, Any], domain: str, draws: int = DRAWS) -
     split under a resolved suite's ``protocol``, memoised on what decides those episodes (a page asks for
     each domain several times)."""
     key = json.dumps(
-        [protocol["domains"][domain], protocol["eval_seed"], protocol.get("split_ranges"), domain, draws],
+        [protocol["domains"][domain], protocol["eval_seed"], Protocol(protocol).split_ranges, domain, draws],
         sort_keys=True,
     )
     if key not in _FLOORS:

@@ -15,6 +15,7 @@ import numpy as np
 import domains
 from bench import safefs
 from bench.plan.job import MODES
+from bench.plan.protocol import DomainProtocol, Protocol
 from bench.results import breaking, claims, effects, scoring, sweep_report
 from bench.run.store import open_store
 from domains.splits import union_text
@@ -126,7 +127,7 @@ def figures(data: dict[str, Any], run_dir: Path, swept: dict[str, Any] | None = 
 
     for domain, plan in resolved["domains"].items():
         agents = [a for a in resolved["agents"] if (domain, a) in curves_by or a in table.get(domain, {})]
-        steps, blocks = plan["steps"], plan.get("blocks", 1)
+        steps, blocks = plan["steps"], DomainProtocol(domain, plan).blocks
         final_block = domain == "nchain" and blocks > 1
         start = steps - steps // blocks if final_block else 0
         fig, ax = plt.subplots(figsize=(6, 4))
@@ -295,13 +296,13 @@ def _run_lines(data: dict[str, Any]) -> list[str]:
     lines.append("|---|---|---|---|---|---|")
     for domain, plan in resolved["domains"].items():
         splits = ", ".join(plan["splits"])
-        train = plan.get("train", "train")
+        train = DomainProtocol(domain, plan).train
         trains_on = "train (nominal)" if train == "train" else f"{train} (domain-randomised)"
         lines.append(
             f"| {domain} | {plan['steps']:,} | {plan['seeds']} | {plan['eval_episodes']} | {splits} | {trains_on} |"
         )
     lines.append("")
-    visible = [d for d, plan in resolved["domains"].items() if plan.get("observe_params")]
+    visible = [d for d in resolved["domains"] if Protocol(resolved).domain(d).observe_params]
     if visible:
         shown = "; ".join(f"{d}: {', '.join(domains.observed_names(d))}" for d in visible)
         lines += [
@@ -310,9 +311,9 @@ def _run_lines(data: dict[str, Any]) -> list[str]:
             "not inferring it, and is not comparable with a run that hides them.",
             "",
         ]
-    if resolved.get("split_ranges"):
+    if Protocol(resolved).split_ranges:
         lines += ["Splits the suite defines (factors of each engine's nominal; parameters not named stay nominal):", ""]
-        for name, ranges in resolved["split_ranges"].items():
+        for name, ranges in Protocol(resolved).split_ranges.items():
             shown = "; ".join(f"{param} {union_text(union)}" for param, union in ranges.items())
             lines.append(f"- **{name}**: {shown}")
         lines.append("")

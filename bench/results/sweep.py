@@ -46,6 +46,7 @@ import numpy as np
 
 import domains
 from bench import safefs
+from bench.plan.protocol import Protocol
 from bench.run import carry
 from bench.run.store import open_store
 from bench.worker import evaluation, jobs, policies
@@ -187,7 +188,7 @@ def plan_tasks(
     """The batches still to run: every (job, point, mode, episode) not in ``done``, grouped by domain, agent,
     mode and episode set, at most ``batch`` (job, point) pairs each. Points of one job that set the same physics
     and still need the same episodes (:func:`physics_key`) are evaluated once and stored under each key."""
-    modes = list(resolved.get("eval_modes", ["deterministic"]))
+    modes = list(Protocol(resolved).eval_modes)
     tasks = []
     by_cell: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for job in jobs:

@@ -30,18 +30,22 @@ def bench(*args):
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    """A finished smoke run with the example outside agent beside CLAC and SAC."""
-    out, tmp = tmp_path_factory.mktemp("runs"), tmp_path_factory.mktemp("tmpdir")
-    args = ["run", "--suite", "smoke", "--agents", "clac,sac,examples.td3_agent:make_agent", "--out", str(out)]
-    result = subprocess.run(
-        [*BENCH, *args], capture_output=True, text=True, timeout=600, env={**os.environ, "TMPDIR": str(tmp)}
-    )
-    assert result.returncode == 0, result.stderr
-    assert list(tmp.glob("SB3-*")) == []  # the plug-in's SB3 logger, left alone, makes a folder per learn()
-    assert re.search(r"nchain-\S*td3\S*-s1: checkpoint 2/2 at step 200, ", result.stderr)  # a per-job unit's log line
-    (path,) = out.iterdir()
-    return path
+def run_dir(shared_run, tmp_path_factory):
+    """A finished smoke run with the example outside agent beside CLAC and SAC (this module's copy of it)."""
+
+    def build(out):
+        tmp = tmp_path_factory.mktemp("tmpdir")
+        args = ["run", "--suite", "smoke", "--agents", "clac,sac,examples.td3_agent:make_agent", "--out", str(out)]
+        result = subprocess.run(
+            [*BENCH, *args], capture_output=True, text=True, timeout=600, env={**os.environ, "TMPDIR": str(tmp)}
+        )
+        assert result.returncode == 0, result.stderr
+        assert list(tmp.glob("SB3-*")) == []  # the plug-in's SB3 logger, left alone, makes a folder per learn()
+        assert re.search(r"nchain-\S*td3\S*-s1: checkpoint 2/2 at step 200, ", result.stderr)  # a per-job unit's log
+        (path,) = out.iterdir()
+        return path
+
+    return shared_run("smoke-with-td3", build)
 
 
 @pytest.fixture(scope="module")
@@ -291,19 +295,27 @@ def test_a_rerun_that_reorders_a_near_tie_does_not_leave_an_entry_out():
     against 9,355.35: rounding, within the board's print tolerance of 0.94 on the per-seed means it moves), and
     its train gap then sorted past that of sac-pybullet-fp32-paired, a protocol-2 entry the board never ranks
     it against, so ``show`` left it out. The orders ``verify`` compares are within each protocol version, and
-    entries whose values lie within the print tolerance are a tie; the same change, larger, still counts."""
+    entries whose values lie within the print tolerance are a tie; the same change, larger, still counts. The
+    board here is the PyBullet entries of cross-sim, both protocols (the other engines' entries are other tables:
+    rendering them too only takes time), printed from the stored entries once for both changes."""
     root = Path(__file__).resolve().parents[2] / "leaderboards"
     read, unreadable = checks.read_board(root, "cross-sim")
     held, problems = verification.checked_entries("cross-sim", schema.official_resolved("cross-sim"), read, unreadable)
     assert problems == {}
+    held = {n: e for n, e in held.items() if "-pybullet-" in n}
+    assert len(held) == 6 and {schema.entry_version(e) for e in held.values()} == {1, 2}
 
     def change(value):
         return verification.Changed(
             "episodes", "deterministic", "pybullet/double_pendulum", "train", 3, 1, value, 9355.345627608662
         )
 
-    assert verification._printed_change("cross-sim", held, "mirl-pybullet-fp32", [change(9356.671731822342)]) == ""
-    assert "would read" in verification._printed_change("cross-sim", held, "mirl-pybullet-fp32", [change(12000.0)])
+    pages: dict = {}
+    near = verification._printed_change("cross-sim", held, "mirl-pybullet-fp32", [change(9356.671731822342)], pages)
+    assert near == "" and len(pages) == 1
+    assert "would read" in verification._printed_change(
+        "cross-sim", held, "mirl-pybullet-fp32", [change(12000.0)], pages
+    )
 
 
 def test_the_committed_boards_verify():

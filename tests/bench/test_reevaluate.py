@@ -2,12 +2,13 @@
 submitted as a new entry that verify re-runs; the board then judges each protocol version's entries apart."""
 
 import copy
+import random
 import shutil
 from pathlib import Path
 
 import pytest
 
-from bench.boards import reevaluate, schema, submission, tables, verification
+from bench.boards import checks, reevaluate, schema, submission, tables, verification
 from bench.run.store import Store
 
 pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
@@ -75,16 +76,22 @@ def test_reevaluation_resumes_submits_and_verifies(tmp_path, small_current, monk
     old = schema.Entry.model_validate_json(entry_file.read_text())
     assert new.training == old.training  # claim 3's summary is the entry's: the policies' own training
     assert schema.entry_version(new) == 2 and schema.entry_version(old) == 1
-    checked = verification.verify(tmp_path / "boards", "cross-sim", sample=1, sample_seed=3)
-    assert checked.problems == {}, checked.problems
-    assert set(checked.rerun) == {"sac-mujoco-fp32", "clac-mujoco-fp32", "sac-mujoco-paired"}
+    # the board holds together (every entry's data checks); the new entry's policies re-run to its numbers (the
+    # shipped entries' re-runs are `bench leaderboard verify cross-sim`'s, not this test's: minutes of episodes)
+    read, unreadable = checks.read_board(tmp_path / "boards", "cross-sim")
+    entries, problems = verification.checked_entries(
+        "cross-sim", schema.official_resolved("cross-sim"), read, unreadable
+    )
+    assert problems == {} and set(entries) == {"sac-mujoco-fp32", "clac-mujoco-fp32", "sac-mujoco-paired"}
+    again = verification.rerun(board, entries["sac-mujoco-paired"], 1, random.Random(3))
+    assert again.problems == [] and again.episodes >= 20 * 3 * 2  # every seed, split and mode
 
     # the board's claims never mix the versions: the protocol-1 pair is a group, the lone protocol-2 SAC is not
-    groups = tables.paper_groups("cross-sim", checked.entries)
+    groups = tables.paper_groups("cross-sim", entries)
     assert [g.version for g in groups] == [1]
     assert "sac-mujoco-paired" not in groups[0].label
     # and its tables rank each version's entries apart, the current version first
-    view = tables.board("cross-sim", checked.entries, "extreme.iqm")
+    view = tables.board("cross-sim", entries, "extreme.iqm")
     rows = [(r.rank, r.name, r.checked) for r in view.tables["mujoco/double_pendulum"]]
     assert rows[0][:2] == (1, "sac-mujoco-paired") and rows[0][2].endswith("protocol 2 (paired draws)")
     assert sorted(r[0] for r in rows[1:]) == [1, 2]

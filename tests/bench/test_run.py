@@ -40,11 +40,13 @@ def report_json(run_dir):
 
 
 @pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("clean")
-    result = bench("run", "--suite", "smoke", "--out", str(out), "--workers", "2")
-    assert result.returncode == 0, result.stderr
-    run_dir = out / SMOKE.dirname
+def smoke_run(shared_run):
+    def build(out):
+        result = bench("run", "--suite", "smoke", "--out", str(out), "--workers", "2")
+        assert result.returncode == 0, result.stderr
+        return out / SMOKE.dirname
+
+    run_dir = shared_run("smoke", build)  # this module's own copy of the test run's one smoke run
     return run_dir, report_json(run_dir)
 
 

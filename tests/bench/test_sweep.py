@@ -16,12 +16,14 @@ pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in 
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("runs")
-    result = cli("run", "--suite", "smoke", "--agents", "sac,clac", "--out", str(out), "--workers", "2")
-    assert result.returncode == 0, result.stderr
-    (path,) = out.iterdir()
-    return path
+def run_dir(shared_run):
+    def build(out):
+        result = cli("run", "--suite", "smoke", "--agents", "sac,clac", "--out", str(out), "--workers", "2")
+        assert result.returncode == 0, result.stderr
+        (path,) = out.iterdir()
+        return path
+
+    return shared_run("smoke-sac-clac", build)
 
 
 @pytest.fixture

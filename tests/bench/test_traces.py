@@ -27,12 +27,15 @@ def bench(*args, **kwargs):
 
 
 @pytest.fixture(scope="module")
-def traced_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("traced")
-    result = bench("run", "--suite", "smoke", "--agents", "clac,sac", "--seeds", "1", "--trace", "1", "--out", str(out))
-    assert result.returncode == 0, result.stderr
-    (run_dir,) = out.iterdir()
-    return run_dir
+def traced_run(shared_run):
+    def build(out):
+        args = ["run", "--suite", "smoke", "--agents", "clac,sac", "--seeds", "1", "--trace", "1", "--out", str(out)]
+        result = bench(*args)
+        assert result.returncode == 0, result.stderr
+        (run_dir,) = out.iterdir()
+        return run_dir
+
+    return shared_run("smoke-traced", build)
 
 
 def stored_episodes(run_dir):
