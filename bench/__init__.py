@@ -43,6 +43,7 @@ def run_suite(
     workers: int | None = None,
     address: str | None = None,
     job_timeout: float | None = None,
+    log: Sequence[str] = (),
 ) -> RunSummary:
     """Train and evaluate every agent of ``suite`` (a shipped name or a TOML path) on every split, as ``bench run``
     does with the same options, resuming a run that started before; then write its ``report.md`` and figures.
@@ -63,7 +64,7 @@ def run_suite(
         members_per_job=members_per_job,
         eval_episodes=eval_episodes,
     )
-    return run_plan(plan, out, executor=executor, workers=workers, address=address, job_timeout=job_timeout)
+    return run_plan(plan, out, executor=executor, workers=workers, address=address, job_timeout=job_timeout, log=log)
 
 
 def run_plan(
@@ -75,6 +76,7 @@ def run_plan(
     address: str | None = None,
     job_timeout: float | None = None,
     console: Console | None = None,
+    log: Sequence[str] = (),
 ) -> RunSummary:
     """Run (or resume) a resolved plan under ``out`` and write its report: what :func:`run_suite` and ``bench run``
     do once the suite is resolved. A file that cannot be written (a full disk, a vanished folder) is a
@@ -93,6 +95,7 @@ def run_plan(
             address=address,
             console=console,
             job_timeout=job_timeout,
+            logs=log,
         )
         reports.write_report(summary.run_dir)
     except (OSError, sqlite3.OperationalError) as err:

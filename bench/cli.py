@@ -96,10 +96,12 @@ def domains_command(
     ] = None,
 ) -> None:
     """Every domain, its parameters (nominal read from the engine, the field it scales) and its splits."""
+    from bench.plan.suite import suite_splits
+
     ids = [domain_id] if domain_id is not None else domains.list_domains()
     trains_on: dict[str, str] = {}
     if suite is not None:
-        ids, trains_on, splits = _suite_splits(suite, domain_id)
+        ids, trains_on, splits = suite_splits(suite, domain_id)
     described = {d: domains.describe(d) for d in ids}
     if suite is not None:
         for d in ids:
@@ -138,29 +140,6 @@ def domains_command(
         if desc["unavailable"]:
             console.print(Text("unavailable here:", style="yellow"), desc["unavailable"], soft_wrap=True)
     console.print("Split values are factors of each engine's nominal (1.0 = as shipped).")
-
-
-def _suite_splits(
-    suite: str, domain_id: str | None
-) -> tuple[list[str], dict[str, str], dict[str, dict[str, dict[str, list[list[float]]]]]]:
-    """A suite's domains (or ``domain_id`` of them), the split each trains on, and the splits each evaluates on
-    and trains on as ``{domain: {split: {parameter: [[lo, hi], ...]}}}``, the suite's own splits among them."""
-    from bench.plan.suite import load_suite, used_ranges
-
-    model = load_suite(suite)
-    if domain_id is not None and domain_id not in model.domains:
-        raise ValueError(f"{domain_id!r} is not a domain of suite {suite!r}; it has: {', '.join(model.domains)}")
-    ids = [domain_id] if domain_id is not None else list(model.domains)
-    trains_on, splits = {}, {}
-    for d in ids:
-        plan = model.domains[d]
-        ranges = used_ranges(model, plan)
-        trains_on[d] = plan.train
-        names = dict.fromkeys([*plan.splits, plan.train])
-        factors = [p.name for p in domains.get(d).parameters if p.kind == "factor"]
-        nominal = {p: [[1.0, 1.0]] for p in factors}  # a parameter a split does not name stays nominal
-        splits[d] = {n: {**nominal, **domains.split_of(d, n, ranges).to_json()} for n in names}
-    return ids, trains_on, splits
 
 
 def _split_list(value: str | None, option: str) -> list[str] | None:
@@ -226,6 +205,14 @@ EvalEpisodesOption = Annotated[
         "identity, so not the suite's protocol).",
     ),
 ]
+LogOption = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--log",
+        help="Also write training to: tensorboard (event files under RUN/tensorboard; "
+        "pip install 'capbench[tensorboard]'). Not part of the run's identity.",
+    ),
+]
 RecalibrateOption = Annotated[
     bool,
     typer.Option(
@@ -271,6 +258,7 @@ def run_command(
         typer.Option("--members-per-job", help="Population trainer: at most N seeds per population (default: all)."),
     ] = None,
     eval_episodes: EvalEpisodesOption = None,
+    log: LogOption = None,
     dry_run: Annotated[
         bool,
         typer.Option("--dry-run", help="Print the jobs, steps, memory and estimated wall time; train nothing."),
@@ -297,13 +285,19 @@ def run_command(
         eval_episodes=eval_episodes,
     )
     if dry_run:
-        _dry_run(plan, workers, out, recalibrate)
-        return
+        return _dry_run(plan, workers, out, recalibrate)  # trains nothing
     console = _console(stderr=True)
     if plan.training["precision"] == "bf16" and plan.device == "cpu":
         runner.emulated_bf16_note(console)
     summary = bench.run_plan(
-        plan, out, executor=executor, workers=workers, address=address, job_timeout=job_timeout, console=console
+        plan,
+        out,
+        executor=executor,
+        workers=workers,
+        address=address,
+        job_timeout=job_timeout,
+        console=console,
+        log=log or (),
     )
     _print_summary(plan.suite, summary, console)
     if summary.failed:

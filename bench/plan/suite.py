@@ -387,6 +387,28 @@ def used_ranges(suite: SuiteModel, plan: DomainPlanModel) -> dict[str, dict[str,
 # --- resolving into jobs -------------------------------------------------------------------------
 
 
+def suite_splits(
+    suite: str, domain_id: str | None
+) -> tuple[list[str], dict[str, str], dict[str, dict[str, dict[str, list[list[float]]]]]]:
+    """A suite's domains (or ``domain_id`` of them), the split each trains on, and the splits each evaluates on
+    and trains on as ``{domain: {split: {parameter: [[lo, hi], ...]}}}``, the suite's own splits among them
+    (``bench domains --suite``)."""
+    model = load_suite(suite)
+    if domain_id is not None and domain_id not in model.domains:
+        raise ValueError(f"{domain_id!r} is not a domain of suite {suite!r}; it has: {', '.join(model.domains)}")
+    ids = [domain_id] if domain_id is not None else list(model.domains)
+    trains_on, splits = {}, {}
+    for d in ids:
+        plan = model.domains[d]
+        ranges = used_ranges(model, plan)
+        trains_on[d] = plan.train
+        names = dict.fromkeys([*plan.splits, plan.train])
+        factors = [p.name for p in domains.get(d).parameters if p.kind == "factor"]
+        nominal = {p: [[1.0, 1.0]] for p in factors}  # a parameter a split does not name stays nominal
+        splits[d] = {n: {**nominal, **domains.split_of(d, n, ranges).to_json()} for n in names}
+    return ids, trains_on, splits
+
+
 def job_id_of(domain_id: str, agent: str, seed: int) -> str:
     slug = re.sub(r"[^A-Za-z0-9]+", "-", f"{domain_id}-{agent}").strip("-").lower()
     return f"{slug}-s{seed}"

@@ -47,7 +47,9 @@ def _raise_timeout(signum: int, frame: Any) -> None:
     raise JobTimeout
 
 
-def run_job_safely(job_data: dict[str, Any], run_dir: str, job_timeout: float | None = None) -> Outcome:
+def run_job_safely(
+    job_data: dict[str, Any], run_dir: str, job_timeout: float | None = None, logs: Sequence[str] = ()
+) -> Outcome:
     """Run one job; any exception comes back as its traceback instead of killing the pool."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     try:  # the worker's imports (torch, SB3, the engines) are not the job's time
@@ -63,7 +65,7 @@ def run_job_safely(job_data: dict[str, Any], run_dir: str, job_timeout: float | 
         _hard_deadline[0] = deadline
     try:
         entry = run_population if "members" in job_data else run_job
-        return {"ok": True, "result": entry(job_data, run_dir)}
+        return {"ok": True, "result": entry(job_data, run_dir, logs)}
     except JobTimeout:
         return {
             "ok": False,
@@ -99,7 +101,11 @@ TICK_S = 2.0
 
 
 def local(
-    jobs: Sequence[Job | PopulationJob], run_dir: str, workers: int, job_timeout: float | None = None
+    jobs: Sequence[Job | PopulationJob],
+    run_dir: str,
+    workers: int,
+    job_timeout: float | None = None,
+    logs: Sequence[str] = (),
 ) -> Iterator[tuple[str, Outcome] | tuple[None, None]]:
     """Each job's ``(job_id, outcome)`` as it finishes, on a pool of ``workers`` processes; ``(None, None)`` every
     :data:`TICK_S` seconds in which none does."""
@@ -108,7 +114,7 @@ def local(
     with ProcessPoolExecutor(
         max_workers=workers, mp_context=ctx, initializer=_start_watch, initargs=(os.getpid(),)
     ) as pool:
-        pending = {pool.submit(run_job_safely, job.to_dict(), run_dir, job_timeout): job.job_id for job in jobs}
+        pending = {pool.submit(run_job_safely, job.to_dict(), run_dir, job_timeout, logs): job.job_id for job in jobs}
         while pending:
             done, _ = wait(pending, timeout=TICK_S, return_when=FIRST_COMPLETED)
             if not done:
@@ -162,6 +168,7 @@ def ray(
     workers: int,
     address: str | None = None,
     job_timeout: float | None = None,
+    logs: Sequence[str] = (),
 ) -> Iterator[tuple[str, Outcome] | tuple[None, None]]:
     """As :func:`local`, on a Ray cluster (one started here unless ``address`` names one)."""
     try:
@@ -182,7 +189,7 @@ def ray(
         # a node or worker lost mid-job (not an error of the job's own: run_job_safely returns those) is retried
         # on another node, where the job resumes from its last checkpoint in the run directory
         task = ray_lib.remote(num_cpus=1, max_retries=RAY_RETRIES)(run_job_safely)
-        pending = {task.remote(job.to_dict(), run_dir, job_timeout): job.job_id for job in jobs}
+        pending = {task.remote(job.to_dict(), run_dir, job_timeout, logs): job.job_id for job in jobs}
         while pending:
             done, _ = ray_lib.wait(list(pending), num_returns=1, timeout=TICK_S)
             if not done:

@@ -12,7 +12,7 @@ import fcntl
 import math
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +31,7 @@ from bench.plan.suite import check_plan
 from bench.run import carry, executors
 from bench.run.store import Store, StoreError
 from bench.worker import checkpoints
+from bench.worker import logs as training_logs
 from bench.worker import progress as live
 
 LOCK = ".lock"
@@ -151,12 +152,18 @@ def run_dir_of(plan: Plan, out: Path) -> Path:
 
 
 def _outcomes(
-    todo: list, run_dir: Path, executor: str, workers: int, address: str | None, job_timeout: float | None
+    todo: list,
+    run_dir: Path,
+    executor: str,
+    workers: int,
+    address: str | None,
+    job_timeout: float | None,
+    logs: tuple[str, ...],
 ) -> Iterator:
     if executor == "local":
-        return executors.local(todo, str(run_dir), workers, job_timeout)
+        return executors.local(todo, str(run_dir), workers, job_timeout, logs)
     if executor == "ray":
-        return executors.ray(todo, str(run_dir), workers, address, job_timeout)
+        return executors.ray(todo, str(run_dir), workers, address, job_timeout, logs)
     raise ValueError(f"unknown executor {executor!r}; known: {', '.join(executors.EXECUTORS)}")
 
 
@@ -169,13 +176,16 @@ def run(
     address: str | None = None,
     console: Console | None = None,
     job_timeout: float | None = None,
+    logs: Sequence[str] = (),
 ) -> RunSummary:
     """Run (or resume) every job of ``plan`` not yet done; store each result as it arrives.
 
     ``job_timeout`` (seconds, default none) ends a job that runs longer as a failure saying so;
-    its checkpoints are kept, so the next run continues it.
+    its checkpoints are kept, so the next run continues it. ``logs`` (``["tensorboard"]``): the workers write
+    their training to those loggers as well (:mod:`bench.worker.logs`); not part of the run's identity.
     """
     _check_options(executor, workers, job_timeout)
+    logs = training_logs.check(logs)
     workers = workers or os.cpu_count() or 1
     if executor == "ray":
         executors.check_ray_address(address)  # before the run directory exists; Ray itself retries for minutes
@@ -211,7 +221,7 @@ def run(
             task = progress.add_task(f"{escape(plan.suite)} jobs", total=len(todo), rate="", eta="?")
             units_shown: dict[str, TaskID] = {}
             by_id = {u.job_id: u for u in todo}
-            for unit_id, unit_outcome in _outcomes(todo, run_dir, executor, n_workers, address, job_timeout):
+            for unit_id, unit_outcome in _outcomes(todo, run_dir, executor, n_workers, address, job_timeout, logs):
                 if show:
                     _show_units(progress, units_shown, run_dir)
                 if unit_id is None:  # a tick: no unit finished

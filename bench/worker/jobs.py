@@ -23,7 +23,7 @@ import contextlib
 import dataclasses
 import math
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,7 @@ from bench.plan.job import Job, PopulationJob
 from bench.worker import checkpoints, policies, traces, trainers
 from bench.worker import progress as live
 from bench.worker.evaluation import eval_envs, evaluate_draws, evaluate_stack, worker_torch
+from bench.worker.logs import TrainingLog
 from bench.worker.trainers import Trainer, chunk_seed, set_block
 
 __all__ = ["chunk_seed", "evaluate", "evaluate_agent", "run_job", "run_population", "set_block", "train"]
@@ -100,7 +101,7 @@ def _log_checkpoint(unit_id: str, chunk: int, chunks: int, timesteps: int, start
 
 
 def train(
-    unit: Job | PopulationJob, run_dir: Path, notes: list[str] | None = None
+    unit: Job | PopulationJob, run_dir: Path, notes: list[str] | None = None, logs: Sequence[str] = ()
 ) -> tuple[Trainer, list[list[list[float]]], float]:
     """Train (or resume) a unit, one job or a population job, chunk by chunk; returns its trainer
     (:mod:`bench.worker.trainers`), each member's training curve and the wall time spent training it, over every
@@ -109,10 +110,9 @@ def train(
     Every chunk starts the same way whether or not the process resumed from a checkpoint: the chunk's
     seeds (:func:`chunk_seed`), its N-chain block, a new episode. After every chunk the trainer's state
     is checkpointed. What happened to damaged checkpoints (set aside, and where training resumed) is
-    appended to ``notes``. With tracing on (``job.trace > 0``) it also writes
-    ``traces/<job>-training.rrd`` per member: the curve and the agent's logged quantities, sampled at
-    most about MAX_TRAINING_POINTS times.
-    """
+    appended to ``notes``. With tracing on (``job.trace > 0``) it writes ``traces/<job>-training.rrd`` per
+    member (the curve and the agent's logged quantities, at most about MAX_TRAINING_POINTS samples); ``logs``
+    names loggers to write to as well (:mod:`bench.worker.logs`)."""
     notes = [] if notes is None else notes
     worker_torch()
     jobs = unit.jobs if isinstance(unit, PopulationJob) else (unit,)
@@ -132,16 +132,24 @@ def train(
         if (note := trainer.resume_note(progress)) is not None:
             notes.append(f"{unit.job_id}: {note}")
 
+    at = trainer.num_timesteps if progress is not None else 0
+    log = TrainingLog(logs, run_dir, [job.job_id for job in jobs], first_job.steps, at, curves)
+
     def on_episode(k: int, timestep: int, episode_return: float, length: int) -> None:
         curves[k].append([timestep, episode_return, length])
+        log.episode(k, timestep, episode_return, length)
 
     def on_step(timestep: int) -> None:
         live.at(timestep)
-        if first_job.trace and (not samples[0] or timestep - samples[0][-1][0] >= every):
-            logs = trainer.logs()
-            if logs[0]:
-                for k, values in enumerate(logs):
-                    samples[k].append([timestep, values])
+        traced = first_job.trace and (not samples[0] or timestep - samples[0][-1][0] >= every)
+        if not (traced or log.wants_train(timestep)):
+            return
+        quantities = trainer.logs()
+        if traced and quantities[0]:
+            for k, values in enumerate(quantities):
+                samples[k].append([timestep, values])
+        if log.wants_train(timestep):
+            log.train(timestep, quantities)
 
     before = float(progress.get("train_s", 0.0)) if progress is not None else 0.0  # the earlier sittings'
     start = time.perf_counter()
@@ -163,8 +171,10 @@ def train(
             "draws": trainers.DRAWS,
             "train_s": before + time.perf_counter() - start,
         }
+        log.flush()  # on disk before the checkpoint: a resumed job purges only what came after it
         checkpoints.save(root, chunk, trainer, progress)
         _log_checkpoint(unit.job_id, chunk, first_job.chunks, trainer.num_timesteps, start, before)
+    log.close()
     trainer.finish()
     for job, curve, sampled in zip(jobs, curves, samples, strict=True):
         if job.trace:
@@ -239,10 +249,10 @@ def evaluate_agent(
     return evaluate(_Trained(agent, job, train_env), run_dir, notes)[0]
 
 
-def _run(unit: Job | PopulationJob, run_dir: str) -> list[dict[str, Any]]:
+def _run(unit: Job | PopulationJob, run_dir: str, logs: Sequence[str] = ()) -> list[dict[str, Any]]:
     """Train and evaluate a unit; one result per member (its steps, wall time, curve, episodes, notes)."""
     notes: list[str] = []
-    trainer, curves, train_wall = train(unit, Path(run_dir), notes)
+    trainer, curves, train_wall = train(unit, Path(run_dir), notes, logs)
     _log(unit.job_id, "trained; evaluating")
     start = time.perf_counter()
     with live.stage(Path(run_dir), unit.job_id, "evaluating", _episodes(trainer.jobs), "episodes"):
@@ -266,13 +276,14 @@ def _episodes(jobs: tuple[Job, ...]) -> int:
     return sum(len(j.eval_modes) * len(j.splits) * j.eval_episodes for j in jobs)
 
 
-def run_job(job_data: dict[str, Any], run_dir: str) -> dict[str, Any]:
-    """The worker's entry point for one job (local pool or Ray): plain data in, plain data out."""
-    return _run(Job.from_dict(job_data), run_dir)[0]
+def run_job(job_data: dict[str, Any], run_dir: str, logs: Sequence[str] = ()) -> dict[str, Any]:
+    """The worker's entry point for one job (local pool or Ray): plain data in, plain data out. ``logs``: the
+    loggers the run writes training to as well (``--log``; not part of the job's identity)."""
+    return _run(Job.from_dict(job_data), run_dir, logs)[0]
 
 
-def run_population(data: dict[str, Any], run_dir: str) -> dict[str, Any]:
+def run_population(data: dict[str, Any], run_dir: str, logs: Sequence[str] = ()) -> dict[str, Any]:
     """A population job's entry point in a worker: one result per member, each as :func:`run_job` gives it."""
     pjob = PopulationJob.from_dict(data)
-    results = _run(pjob, run_dir)
+    results = _run(pjob, run_dir, logs)
     return {"job_id": pjob.job_id, "members": results, "steps": sum(r["steps"] for r in results)}

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.bench.inprocess import cli
+
 pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
 
 BENCH = [sys.executable, "-c", "from bench.cli import main; main()"]
@@ -30,7 +32,7 @@ def bench(*args, env=None, timeout=600):
 
 
 def scores(run_dir: Path) -> dict:
-    done = bench("report", str(run_dir), "--json")
+    done = cli("report", str(run_dir), "--json")
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout)["scores"]
 

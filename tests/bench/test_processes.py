@@ -14,6 +14,7 @@ import pytest
 
 from bench.plan.suite import load_suite, resolve
 from bench.run.runner import RunDirectoryLock
+from tests.bench.inprocess import cli
 
 pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
 
@@ -163,10 +164,10 @@ def test_episodes_with_non_finite_actions_are_kept_as_failed_and_never_scored(tm
     assert len(failed) == 3 * 2 * 2 and all("the agent's action at step 1 is [nan]" in r for _, r, _ in failed)
     assert {m for _, _, m in failed} == {"deterministic", "stochastic"}  # splits x draws x both modes
     assert dict(scored) == {"deterministic": 3 * 2, "stochastic": 3 * 2}  # SAC's episodes
-    scores = json.loads(bench("report", str(run_dir), "--json").stdout)["scores"]
+    scores = json.loads(cli("report", str(run_dir), "--json").stdout)["scores"]
     assert list(scores["deterministic"]["nchain"]) == list(scores["stochastic"]["nchain"]) == ["sac"]
     assert "Failed evaluation episodes (12; not scored" in (run_dir / "report.md").read_text()
-    refused = bench("submit", str(run_dir), "--name", "x", "--agent", agent, "--boards", str(tmp_path / "boards"))
+    refused = cli("submit", str(run_dir), "--name", "x", "--agent", agent, "--boards", str(tmp_path / "boards"))
     assert refused.returncode == 2 and "12 evaluation episodes of" in refused.stderr, refused.stderr
 
 

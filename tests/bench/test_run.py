@@ -15,6 +15,8 @@ import pytest
 import domains
 from bench.plan.suite import load_suite, resolve
 from bench.results import scoring
+from tests.bench import runs
+from tests.bench.inprocess import cli
 
 pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
 
@@ -32,7 +34,7 @@ def db_versions(run_dir):
 
 
 def report_json(run_dir):
-    result = bench("report", str(run_dir), "--json")
+    result = cli("report", str(run_dir), "--json")
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
     assert out["schema"] == 2
@@ -41,12 +43,8 @@ def report_json(run_dir):
 
 @pytest.fixture(scope="module")
 def smoke_run(shared_run):
-    def build(out):
-        result = bench("run", "--suite", "smoke", "--out", str(out), "--workers", "2")
-        assert result.returncode == 0, result.stderr
-        return out / SMOKE.dirname
-
-    run_dir = shared_run("smoke", build)  # this module's own copy of the test run's one smoke run
+    run_dir = shared_run("smoke", runs.smoke)  # this module's own copy of the test run's one smoke run
+    assert run_dir.name == SMOKE.dirname
     return run_dir, report_json(run_dir)
 
 
@@ -120,7 +118,7 @@ def test_the_run_directory_is_small_and_holds_no_pickles(smoke_run):
 
 def test_rerun_skips_finished_jobs(smoke_run):
     run_dir, scores = smoke_run
-    result = bench("run", "--suite", "smoke", "--out", str(run_dir.parent))
+    result = cli("run", "--suite", "smoke", "--out", str(run_dir.parent))
     assert result.returncode == 0, result.stderr
     assert f"0 jobs run, {len(SMOKE.jobs)} already done" in result.stderr
     assert report_json(run_dir) == scores
@@ -128,7 +126,7 @@ def test_rerun_skips_finished_jobs(smoke_run):
 
 def test_a_carried_run_is_its_finished_work_and_resumes_as_done(smoke_run, tmp_path):
     run_dir, scores = smoke_run
-    result = bench("carry", str(run_dir), str(tmp_path))
+    result = cli("carry", str(run_dir), str(tmp_path))
     assert result.returncode == 0, result.stderr
     carried = tmp_path / SMOKE.dirname
     assert f"carried {len(SMOKE.jobs)} of {len(SMOKE.jobs)} jobs" in result.stdout
@@ -153,34 +151,34 @@ def test_a_carried_run_is_its_finished_work_and_resumes_as_done(smoke_run, tmp_p
             with sqlite3.connect(copy / "results.sqlite") as db:
                 db.execute("UPDATE episodes SET episode_return = episode_return + 1 WHERE idx = 0")
         if damage == "policy":  # what writes to the store checks the copy first: a resumed run, and a sweep
-            refused = bench("run", "--suite", "smoke", "--out", str(copy.parent))
+            refused = cli("run", "--suite", "smoke", "--out", str(copy.parent))
         else:
-            refused = bench("sweep", str(copy), "--param", "force=0.9:1.1:2")
+            refused = cli("sweep", str(copy), "--param", "force=0.9:1.1:2")
         assert refused.returncode == 2, refused.stderr
         named = policies[0] if damage == "policy" else "results.sqlite"
         assert named.split("/")[-1] in refused.stderr and "carry the run again" in refused.stderr
         assert (copy / "carry.json").exists()  # refused: still a carried copy, nothing trained
-    resumed = bench("run", "--suite", "smoke", "--out", str(tmp_path))
+    resumed = cli("run", "--suite", "smoke", "--out", str(tmp_path))
     assert resumed.returncode == 0, resumed.stderr
     assert f"0 jobs run, {len(SMOKE.jobs)} already done" in resumed.stderr
     assert not (carried / "carry.json").exists() and (carried / "carried.json").exists()
     assert report_json(carried) == scores
 
     # Carrying again replaces the earlier copy of the same run; a folder of another run there is refused.
-    again = bench("carry", str(carried), str(tmp_path / "again"))
+    again = cli("carry", str(carried), str(tmp_path / "again"))
     assert again.returncode == 0, again.stderr
     other = tmp_path / "other" / SMOKE.dirname
     shutil.copytree(tmp_path / "again" / SMOKE.dirname, other)
     with sqlite3.connect(other / "results.sqlite") as db:
         db.execute("UPDATE runs SET run_hash = 'someoneelse'")
-    clash = bench("carry", str(run_dir), str(other.parent))
+    clash = cli("carry", str(run_dir), str(other.parent))
     assert clash.returncode == 2 and "is not a carried copy of this run" in clash.stderr
-    assert bench("carry", str(tmp_path / "nothing"), str(tmp_path)).returncode == 2
+    assert cli("carry", str(tmp_path / "nothing"), str(tmp_path)).returncode == 2
 
 
 def test_csv_export(smoke_run, tmp_path):
     run_dir, _ = smoke_run
-    assert bench("report", str(run_dir), "--csv", str(tmp_path / "e.csv")).returncode == 0
+    assert cli("report", str(run_dir), "--csv", str(tmp_path / "e.csv")).returncode == 0
     lines = (tmp_path / "e.csv").read_text().splitlines()
     assert lines[0].startswith("job_id,domain,agent,seed,split,idx,return,length,mode")
     assert len(lines) == 1 + len(SMOKE.jobs) * 3 * 2 * 2  # jobs x splits x draws x modes
@@ -190,7 +188,7 @@ def test_scores_csv_carries_every_cell_with_its_worst_case_and_cvar(smoke_run, t
     import csv
 
     run_dir, scores = smoke_run
-    assert bench("report", str(run_dir), "--scores-csv", str(tmp_path / "s.csv")).returncode == 0
+    assert cli("report", str(run_dir), "--scores-csv", str(tmp_path / "s.csv")).returncode == 0
     rows = list(csv.DictReader((tmp_path / "s.csv").open()))
     agents = {j.agent for j in SMOKE.jobs}
     assert len(rows) == 2 * 2 * len(agents) * 3  # modes x domains x agents x splits
@@ -271,7 +269,7 @@ def test_a_failing_job_is_recorded_and_the_others_go_on(tmp_path):
         (error,) = db.execute("SELECT error FROM jobs WHERE status = 'failed'").fetchone()
     assert sorted(status.values()) == ["done", "done", "done", "failed"]
     assert "Traceback" in error and "RuntimeError" in error
-    reported = bench("report", str(run_dir))  # a partial report is allowed, and says so first
+    reported = cli("report", str(run_dir))  # a partial report is allowed, and says so first
     says = "the run is unfinished: 1 of 4 jobs are not done (1 failed), so its scores and claims cover the finished"
     assert reported.returncode == 0 and says in " ".join(reported.stderr.split())
     assert says in (run_dir / "report.md").read_text().split("## Budget")[0]
