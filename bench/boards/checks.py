@@ -26,6 +26,7 @@ from bench.boards.schema import (
     Cell,
     Entry,
     board_dir,
+    context_visible,
     entry_version,
     official_for,
     ranked,
@@ -34,6 +35,7 @@ from bench.boards.schema import (
     source_of,
     suite_hash,
     summarise,
+    with_context,
 )
 from bench.plan.protocol import Protocol
 from bench.results import breaking, claims, scoring
@@ -293,7 +295,7 @@ def _official_problems(
     on ``suite``'s board (``official``): suite hash, scale, budgets, splits, seeds, domains, a built-in's config."""
     found: list[str] = []
     mine = [d for d in own["domains"] if d in results]
-    expected = suite_hash(restricted(own, mine))
+    expected = suite_hash(restricted(with_context(own, context_visible(entry.protocol)), mine))
     if entry.suite_hash != expected:
         which = "" if len(mine) == len(own["domains"]) else f" for its domains ({', '.join(mine) or 'none'})"
         found.append(f"suite hash {entry.suite_hash} is not the official {entry.suite!r} suite's{which}: {expected}")

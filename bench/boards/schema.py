@@ -276,18 +276,37 @@ def protocol_versions(suite: str) -> tuple[int, ...]:
     return (current.version, *sorted((int(v) for v in current.earlier), reverse=True))
 
 
-def version_of(suite_hash_: str, domains: Sequence[str], suite: str) -> int | None:
+def version_of(suite_hash_: str, domains: Sequence[str], suite: str, visible: Sequence[str] = ()) -> int | None:
     """Which of ``suite``'s protocol versions a run or entry of ``domains`` whose suite hash is ``suite_hash_`` ran:
-    the one whose official protocol, cut to those domains, hashes the same."""
+    the one whose official protocol, cut to those domains (with the context visible on ``visible``: the agents
+    observing the factors there, :func:`with_context`), hashes the same."""
     for version in protocol_versions(suite):
         official = official_resolved(suite, version)
         if (
             official is not None
             and all(d in official["domains"] for d in domains)
-            and suite_hash(restricted(official, domains)) == suite_hash_
+            and suite_hash(restricted(with_context(official, visible), domains)) == suite_hash_
         ):
             return version
     return None
+
+
+def context_visible(protocol: dict[str, Any] | None) -> list[str]:
+    """The domains a resolved suite (an entry's ``protocol``) trains and evaluates with the context visible: the
+    agents observe the factors in force (``observe_params``, docs/domains.md)."""
+    if not protocol:
+        return []
+    return [d for d in protocol.get("domains", {}) if Protocol(protocol).domain(d).observe_params]
+
+
+def with_context(official: dict[str, Any], visible: Sequence[str]) -> dict[str, Any]:
+    """``official`` with the context visible on the ``visible`` domains: the protocol a context-visible run of a
+    shipped suite matches. A board takes such entries beside the hidden-context ones, marked, and judges the
+    paper's claims of each kind apart (docs/submitting.md)."""
+    if not visible:
+        return official
+    plans = {d: {**p, "observe_params": True} if d in visible else p for d, p in official["domains"].items()}
+    return {**official, "domains": plans}
 
 
 def entry_version(entry: Entry) -> int | None:
@@ -295,7 +314,7 @@ def entry_version(entry: Entry) -> int | None:
     if entry.suite not in list_suites():
         return None
     domains = list(entry.protocol.get("domains", {})) or list(ranked(entry)[0])
-    return version_of(entry.suite_hash, domains, entry.suite)
+    return version_of(entry.suite_hash, domains, entry.suite, context_visible(entry.protocol))
 
 
 def official_for(entry: Entry, suite: str, official: dict[str, Any] | None) -> dict[str, Any] | None:

@@ -25,6 +25,7 @@ from bench.boards.schema import (
     PolicyArchive,
     board_dir,
     carries_policies,
+    context_visible,
     protocol_of,
     restricted,
     same_domains,
@@ -32,6 +33,7 @@ from bench.boards.schema import (
     suite_hash,
     summarise,
     trust_note,
+    with_context,
 )
 from bench.plan.job import DEFAULT_PRECISION, Job
 from bench.plan.protocol import Protocol
@@ -159,7 +161,7 @@ def _check_official(suite: str, official: dict[str, Any], resolved: dict[str, An
         have, need = resolved["domains"][domain].get("seeds", 0), official["domains"][domain]["seeds"]
         if have < need:
             raise ValueError(f"{domain}: the run has {have} seeds; the {suite!r} suite requires {need}")
-    expected = suite_hash(restricted(official, resolved["domains"]))
+    expected = suite_hash(restricted(with_context(official, context_visible(resolved)), resolved["domains"]))
     if suite_hash(resolved) != expected:
         raise ValueError(
             f"the run is not the official {suite!r} suite (its domains, budgets or evaluation differ: suite hash "

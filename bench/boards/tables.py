@@ -207,7 +207,9 @@ def board(
                     seeds=scores[next(iter(scores))].n_seeds,
                     values=tuple(cell_value(e, domain, split, stat) for split, stat in shown),
                     intervals=tuple(_ci(e, domain, split, stat) for split, stat in shown),
-                    checked=checked_label(e) + (f"; {protocol_label(version[name])}" if several else ""),
+                    checked=checked_label(e)
+                    + (f"; {protocol_label(version[name])}" if several else "")
+                    + (f"; {CONTEXT_VISIBLE}" if domain in schema.context_visible(e.protocol) else ""),
                     budget=e.budget.get(domain, 0),
                     trainer=e.trainer,
                     precision=e.precision,
@@ -507,11 +509,15 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
     groups: dict[tuple[int, str, str], dict[str, list[tuple[str, Entry]]]] = {}
     for name, e in sorted(entries.items()):
         if e.agent.name in (claims.REFERENCE, *claims.OTHERS) and carries_policies(e):
-            key = (entry_version(e) or 0, e.trainer, e.precision)  # claims never mix protocol versions
+            # claims never mix protocol versions, nor agents that saw the factors with agents that did not
+            visible = bool(schema.context_visible(e.protocol))
+            key = (entry_version(e) or 0, e.trainer, e.precision, visible)
             groups.setdefault(key, {}).setdefault(e.agent.name, []).append((name, e))
-    versions = {v for v, _, _ in groups}
+    versions = {v for v, _, _, _ in groups}
     out = []
-    for (version, trainer, precision), by_agent in sorted(groups.items(), key=lambda g: (-g[0][0], g[0][1:])):
+    for (version, trainer, precision, visible), by_agent in sorted(
+        groups.items(), key=lambda g: (-g[0][0], g[0][3], g[0][1:3])
+    ):
         per_domain: dict[str, dict[str, tuple[str, Entry]]] = {}
         used: dict[str, list[str]] = {a: [] for a in by_agent}
         lacking: dict[str, str] = {}  # a domain with entries but no claims: what it lacks
@@ -536,6 +542,7 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
             continue
         label = ", ".join(f"{' + '.join(names)} ({a})" for a, names in sorted(used.items()) if names)
         kind = f"{trainer}, {precision}" + (f", {protocol_label(version)}" if len(versions) > 1 else "")
+        kind += f", {CONTEXT_VISIBLE}" if visible else ""
         label += f"; {kind}"
         runs = sorted({e.trained_in for chosen in per_domain.values() for _, e in chosen.values()})
         if runs:  # the claims pair seed k of every agent within one training run (_one_run_choice)
@@ -560,6 +567,10 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
 def old_verdicts(found: list[dict[str, Any]]) -> dict[tuple[int, str, str], str]:
     """``{(claim, domain, mode): verdict}`` of the protocol-1 rules (:mod:`bench.results.claims`), beside the plan's."""
     return {(c["claim"], c["domain"], c.get("mode", "training")): c["verdict"] for c in found}
+
+
+#: how a board marks an entry (and a group of claims) whose agents observed the factors in force (observe_params)
+CONTEXT_VISIBLE = "context visible"
 
 
 def protocol_label(version: int) -> str:
