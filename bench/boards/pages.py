@@ -19,6 +19,7 @@ from bench.boards.tables import (
     check_metric,
     curves_of,
     domains_not_run,
+    floor_line,
     markdown,
     old_verdicts,
     parse_metric,
@@ -278,7 +279,10 @@ def _domain_html(view: Board, domain: str, rows: list[BoardRow]) -> list[str]:
             f"<td>{html.escape(row.checked)}</td>",
         ]
         out.append("<tr>" + "".join(cells) + "</tr>")
-    out.append("</tbody></table><p><small>Hover an entry's name for where it ran.</small></p>")
+    out.append("</tbody></table>")
+    if domain in view.floors:
+        out.append(f"<p>{html.escape(floor_line(view.floors[domain]))}</p>")
+    out.append("<p><small>Hover an entry's name for where it ran.</small></p>")
     splits = [split for split, stat in view.columns[domain] if stat == "iqm"]
     out.append(_points_svg([(row.name, view.entries[row.name]) for row in rows], domain, splits))
     for param, by_entry in sorted(view.sweeps.get(domain, {}).items()):

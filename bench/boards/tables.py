@@ -7,7 +7,7 @@ from __future__ import annotations
 import html
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from bench.boards import schema
@@ -23,6 +23,7 @@ from bench.boards.schema import (
     trust_note,
 )
 from bench.results import analysis, breaking, claims, sweep_report
+from bench.results.reference import DRAWS, floor_text
 from bench.results.report import PAPER_SUITES
 from domains import SPLIT_NAMES
 
@@ -174,6 +175,16 @@ class Board:
     left_out: tuple[tuple[str, str], ...]  # (entry, its problems)
     retention: tuple[tuple[str, str, list[str], list[list[str]]], ...] = ()  # board_retention's tables
     plan: tuple[tuple[str, dict[str, list[dict[str, Any]]]], ...] = ()  # board_plan's: (group, claims 2 and 3)
+    floors: dict[str, dict[str, float]] = field(default_factory=dict)  # {robot domain: floor}, beside its ranking
+
+
+def floor_line(floor: dict[str, float]) -> str:
+    """The line under a robot domain's ranking: what a trivial policy scores there (doing nothing scores 310 on
+    dm_control's quadruped, so a rank 1 at 394 is read against it)."""
+    return (
+        f"Floor: {floor_text(floor)} on the train split's first {DRAWS} draws; a train score at or under "
+        "the better of them is no sign of learning."
+    )
 
 
 def board(
@@ -226,7 +237,9 @@ def board(
         for domain, agents in sweep_curves(name, e).get(mode, {}).items():
             for param, curve in agents.get(name, {}).get("1d", {}).items():
                 swept.setdefault(domain, {}).setdefault(param, {})[name] = curve
+    floors = {d: f for d, rows in tables.items() if rows for d, f in floors_of(entries[rows[0].name], [d]).items()}
     return Board(
+        floors=floors,
         suite=suite,
         by=by,
         entries=entries,
@@ -281,6 +294,8 @@ def markdown(view: Board) -> str:
                 + f" | {steps_text(row.budget)} | {row.trainer}, {row.precision} | {row.checked} | "
                 f"[{machines.index(row.machine) + 1}] |"
             )
+        if domain in view.floors:
+            lines += ["", floor_line(view.floors[domain])]
         lines += ["", "Ran on:", ""]
         lines += [f"{k}. {md(m)}" for k, m in enumerate(machines, 1)]
         lines += _sweep_table(view.sweeps.get(domain, {}))

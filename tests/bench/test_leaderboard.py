@@ -1,5 +1,6 @@
 """Leaderboards: submit, refuse, verify (a hand-edited score is caught), render, sort in a real browser."""
 
+import html as html_lib
 import json
 import os
 import random
@@ -239,6 +240,14 @@ def test_show_ranks_and_writes_markdown_and_html(boards):
     html = (boards / "smoke" / "index.html").read_text()
     assert "http" not in html.replace("http://www.w3.org/2000/svg", "")  # self-contained: nothing fetched
     assert html.count("<svg") == 2
+    # the floor under each robot domain's ranking, in both formats, from what trivial policies score there
+    floor = tables.floor_line(
+        claims.floors(schema.official_resolved("smoke"), ["pybullet/double_pendulum"])["pybullet/double_pendulum"]
+    )
+    assert floor.startswith("Floor: doing nothing (") and "uniform random actions (" in floor
+    pendulum, chain = readme.split("## pybullet/double_pendulum")[1], readme.split("## nchain")[1].split("## ")[0]
+    assert floor in pendulum.split("## ")[0] and "Floor:" not in chain  # the N-chain has no trivial-policy floor
+    assert tables.md(floor) in readme and html_lib.escape(floor) in html
     assert cli("leaderboard", "show", "smoke", "--by", "extreme.median", "--boards", str(boards)).returncode == 2
 
 
