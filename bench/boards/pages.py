@@ -288,6 +288,9 @@ def _domain_html(view: Board, domain: str, rows: list[BoardRow]) -> list[str]:
     for param, by_entry in sorted(view.sweeps.get(domain, {}).items()):
         out.append(f"<h3>{html.escape(domain)}: sweep over {html.escape(param)}</h3>")
         out.append(_sweep_svg(domain, param, by_entry))
+    for name, grid in view.grids.get(domain, ()):  # a 2-D sweep: its table of mean returns, the contour marked
+        table = sweep_report.grid_table(domain, name, grid)
+        out.append(markdown_html([f"#{line}" if line.startswith("### ") else line for line in table]))
     if rows_swept := sweep_rows(swept := view.sweeps.get(domain, {})):
         out.append(
             f"<p>{html.escape(SWEEP_NOTE)}.</p><table><tr><th>entry</th><th>parameter</th><th>swept</th>"

@@ -176,6 +176,7 @@ class Board:
     retention: tuple[tuple[str, str, list[str], list[list[str]]], ...] = ()  # board_retention's tables
     plan: tuple[tuple[str, dict[str, list[dict[str, Any]]]], ...] = ()  # board_plan's: (group, claims 2 and 3)
     floors: dict[str, dict[str, float]] = field(default_factory=dict)  # {robot domain: floor}, beside its ranking
+    grids: dict[str, tuple[tuple[str, dict[str, Any]], ...]] = field(default_factory=dict)  # {domain: (entry, 2-D)}
 
 
 def floor_line(floor: dict[str, float]) -> str:
@@ -230,6 +231,7 @@ def board(
         tables[domain] = tuple(rows)
         table_columns[domain] = shown
     swept: dict[str, dict[str, dict[str, Any]]] = {}
+    grids: dict[str, list[tuple[str, dict[str, Any]]]] = {}
     for name, e in sorted(entries.items()):
         if not e.sweeps:
             continue
@@ -237,9 +239,12 @@ def board(
         for domain, agents in sweep_curves(name, e).get(mode, {}).items():
             for param, curve in agents.get(name, {}).get("1d", {}).items():
                 swept.setdefault(domain, {}).setdefault(param, {})[name] = curve
+            two_d = sorted(agents.get(name, {}).get("2d", {}).items())
+            grids.setdefault(domain, []).extend((name, g) for _, g in two_d)
     floors = {d: f for d, rows in tables.items() if rows for d, f in floors_of(entries[rows[0].name], [d]).items()}
     return Board(
         floors=floors,
+        grids={d: tuple(found) for d, found in grids.items() if found},
         suite=suite,
         by=by,
         entries=entries,
@@ -299,6 +304,8 @@ def markdown(view: Board) -> str:
         lines += ["", "Ran on:", ""]
         lines += [f"{k}. {md(m)}" for k, m in enumerate(machines, 1)]
         lines += _sweep_table(view.sweeps.get(domain, {}))
+        for name, grid in view.grids.get(domain, ()):  # each entry's 2-D sweeps, as report.md has them
+            lines += sweep_report.grid_table(md(domain), md(name), grid)
         for label, _, header, kept in (r for r in view.retention if r[1] == domain):
             lines += sweep_report.kept_lines(md(domain), header, kept, f" (entries {md(label)})")
         traced = [(n, e) for n, e in view.entries.items() if e.traces.get(domain)]

@@ -287,8 +287,9 @@ def _grid_figures(
             fig.colorbar(image, ax=ax, label="mean return across seeds")
             for i, y in enumerate(ys):
                 for j, x in enumerate(xs):
-                    if math.isfinite(z[i, j]):
-                        ax.text(x, y, f"{z[i, j]:.0f}", ha="center", va="center", fontsize=7, color="white")
+                    if math.isfinite(z[i, j]):  # dark text on the colour map's bright end, light on its dark end
+                        colour = "black" if image.norm(z[i, j]) > 0.6 else "white"
+                        ax.text(x, y, f"{z[i, j]:.0f}", ha="center", va="center", fontsize=7, color=colour)
             line = grid_line(xs, ys, z)
             if line is not None and len(xs) > 1 and len(ys) > 1 and np.nanmin(z) < line < np.nanmax(z):
                 ax.contour(xs, ys, z, levels=[line], colors="red", linewidths=1.2)  # the breaking contour

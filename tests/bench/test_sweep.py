@@ -506,3 +506,52 @@ def test_json_output_writes_nan_and_infinities_as_null():
         "points": [{"kept": None, "n_seeds": 3}, {"kept": 1.0, "n_seeds": 3}],
         "range": [0.5, None],
     }
+
+
+def test_a_board_shows_an_entrys_2d_sweep_as_the_reports_table(fresh, tmp_path):
+    """A 2-D grid an entry carries is drawn on both pages as report.md has it: its mean returns, the cells under the
+    breaking line marked."""
+    grid = ["--param", "gravity=0.9,1.0", "--param", "pole2_mass=1.0,1.1", "--grid", "--episodes", "1"]
+    assert cli("sweep", str(fresh), *grid).returncode == 0
+    boards = tmp_path / "boards"
+    done = cli("submit", str(fresh), "--name", "sac", "--agent", "sac", "--boards", str(boards))
+    assert done.returncode == 0, done.stderr
+    assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
+    report = (fresh / "report.md").read_text().split("## Sweeps (stochastic evaluation)")[0]
+    title = "### pybullet/double_pendulum / sac: gravity x pole2_mass"
+    table = [line for line in report.split(title)[1].split("\n\n")[1].splitlines() if line.startswith("|")]
+    assert len(table) == 4  # header, rule, pole2_mass 1.0 and 1.1
+    readme = (boards / "smoke" / "README.md").read_text()
+    assert title in readme and all(line in readme for line in table)
+    page = (boards / "smoke" / "index.html").read_text()
+    assert "<h3>pybullet/double_pendulum / sac: gravity x pole2_mass" in page
+    first_value = table[2].split("|")[2].strip()  # gravity 0.9, pole2_mass 1.0
+    assert f"<td>{first_value}</td>" in page
+
+
+def test_a_heat_maps_values_are_dark_on_its_bright_cells_and_light_on_its_dark_ones(tmp_path):
+    """viridis runs from dark purple to bright yellow: white text is unreadable on the bright end."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    points = [
+        {"factors": {"gravity": g, "force": f}, "mean": mean}
+        for (g, f), mean in zip(
+            [(0.9, 0.9), (1.1, 0.9), (0.9, 1.1), (1.1, 1.1)], [0.0, 100.0, 900.0, 1000.0], strict=True
+        )
+    ]
+    found = {
+        "deterministic": {
+            "pybullet/double_pendulum": {
+                "sac": {"2d": {"gravity,force": {"params": ["gravity", "force"], "points": points}}}
+            }
+        }
+    }
+    colours = {}
+
+    def save(fig, ax, path):
+        colours.update({text.get_text(): text.get_color() for text in ax.texts})
+        return path
+
+    sweep_report.figures(found, tmp_path, save)
+    assert colours == {"0": "white", "100": "white", "900": "black", "1000": "black"}
