@@ -102,8 +102,8 @@ def _sweep_svg(domain: str, param: str, by_entry: dict[str, Any]) -> str:
 
 
 def markdown_html(lines: list[str]) -> str:
-    """The plain Markdown the analysis writes (headings, paragraphs with ``**bold**``, pipe tables) as HTML, every
-    text escaped: the page shows what the README shows."""
+    """The plain Markdown the analysis and a 2-D sweep's table write (headings, paragraphs with ``**bold**``, pipe
+    tables) as HTML, every text escaped: the page shows what the README shows."""
     out, table = [], []
 
     def inline(text: str) -> str:
@@ -124,8 +124,8 @@ def markdown_html(lines: list[str]) -> str:
             table.append(line)
             continue
         flush()
-        if line.startswith("#### "):
-            out.append(f"<h3>{inline(line[5:])}</h3>")
+        if line.startswith(("### ", "#### ")):  # a section's own heading, under the page's domain headings
+            out.append(f"<h3>{inline(line.lstrip('#').lstrip())}</h3>")
         elif line:
             out.append(f"<p>{inline(line)}</p>")
     flush()
@@ -290,7 +290,7 @@ def _domain_html(view: Board, domain: str, rows: list[BoardRow]) -> list[str]:
         out.append(_sweep_svg(domain, param, by_entry))
     for name, grid in view.grids.get(domain, ()):  # a 2-D sweep: its table of mean returns, the contour marked
         table = sweep_report.grid_table(domain, name, grid)
-        out.append(markdown_html([f"#{line}" if line.startswith("### ") else line for line in table]))
+        out.append(markdown_html(table))
     if rows_swept := sweep_rows(swept := view.sweeps.get(domain, {})):
         out.append(
             f"<p>{html.escape(SWEEP_NOTE)}.</p><table><tr><th>entry</th><th>parameter</th><th>swept</th>"

@@ -294,9 +294,7 @@ def version_of(suite_hash_: str, domains: Sequence[str], suite: str, visible: Se
 def context_visible(protocol: dict[str, Any] | None) -> list[str]:
     """The domains a resolved suite (an entry's ``protocol``) trains and evaluates with the context visible: the
     agents observe the factors in force (``observe_params``, docs/domains.md)."""
-    if not protocol:
-        return []
-    return [d for d in protocol.get("domains", {}) if Protocol(protocol).domain(d).observe_params]
+    return Protocol(protocol or {}).context_visible
 
 
 def with_context(official: dict[str, Any], visible: Sequence[str]) -> dict[str, Any]:

@@ -241,7 +241,10 @@ def board(
                 swept.setdefault(domain, {}).setdefault(param, {})[name] = curve
             two_d = sorted(agents.get(name, {}).get("2d", {}).items())
             grids.setdefault(domain, []).extend((name, g) for _, g in two_d)
-    floors = {d: f for d, rows in tables.items() if rows for d, f in floors_of(entries[rows[0].name], [d]).items()}
+    floors: dict[str, dict[str, float]] = {}  # under the protocol of the domain's first entry (the board's)
+    for domain, rows in tables.items():
+        if rows:
+            floors |= floors_of(entries[rows[0].name], [domain])  # none for the N-chain
     return Board(
         floors=floors,
         grids={d: tuple(found) for d, found in grids.items() if found},

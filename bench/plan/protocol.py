@@ -99,6 +99,12 @@ class Protocol:
     def domain(self, domain: str) -> DomainProtocol:
         return DomainProtocol(domain, self.data["domains"][domain])
 
+    @property
+    def context_visible(self) -> list[str]:
+        """The domains trained and evaluated with the context visible: the agents observe the factors in force
+        (``observe_params``, docs/domains.md). None for a protocol without domains (a schema-1 entry's ``{}``)."""
+        return [d for d in self.data.get("domains", {}) if self.domain(d).observe_params]
+
     def ranges_for(self, domain: str) -> Ranges:
         """The suite's own splits that ``domain`` uses (its evaluation splits and the split it trains on)."""
         plan = self.domain(domain)

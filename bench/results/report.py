@@ -292,17 +292,18 @@ def _run_lines(data: dict[str, Any]) -> list[str]:
             "Scaled budgets do not test the paper's claims."
         )
         lines.append("")
+    protocol = Protocol(resolved)
     lines.append("| domain | steps per job | seeds | draws per split | splits | trains on |")
     lines.append("|---|---|---|---|---|---|")
     for domain, plan in resolved["domains"].items():
         splits = ", ".join(plan["splits"])
-        train = DomainProtocol(domain, plan).train
+        train = protocol.domain(domain).train
         trains_on = "train (nominal)" if train == "train" else f"{train} (domain-randomised)"
         lines.append(
             f"| {domain} | {plan['steps']:,} | {plan['seeds']} | {plan['eval_episodes']} | {splits} | {trains_on} |"
         )
     lines.append("")
-    visible = [d for d in resolved["domains"] if Protocol(resolved).domain(d).observe_params]
+    visible = protocol.context_visible
     if visible:
         shown = "; ".join(f"{d}: {', '.join(domains.observed_names(d))}" for d in visible)
         lines += [
@@ -311,9 +312,9 @@ def _run_lines(data: dict[str, Any]) -> list[str]:
             "not inferring it, and is not comparable with a run that hides them.",
             "",
         ]
-    if Protocol(resolved).split_ranges:
+    if protocol.split_ranges:
         lines += ["Splits the suite defines (factors of each engine's nominal; parameters not named stay nominal):", ""]
-        for name, ranges in Protocol(resolved).split_ranges.items():
+        for name, ranges in protocol.split_ranges.items():
             shown = "; ".join(f"{param} {union_text(union)}" for param, union in ranges.items())
             lines.append(f"- **{name}**: {shown}")
         lines.append("")

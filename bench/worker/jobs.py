@@ -142,13 +142,14 @@ def train(
     def on_step(timestep: int) -> None:
         live.at(timestep)
         traced = first_job.trace and (not samples[0] or timestep - samples[0][-1][0] >= every)
-        if not (traced or log.wants_train(timestep)):
+        logged = log.wants_train(timestep)
+        if not (traced or logged):
             return
         quantities = trainer.logs()
         if traced and quantities[0]:
             for k, values in enumerate(quantities):
                 samples[k].append([timestep, values])
-        if log.wants_train(timestep):
+        if logged:
             log.train(timestep, quantities)
 
     before = float(progress.get("train_s", 0.0)) if progress is not None else 0.0  # the earlier sittings'
