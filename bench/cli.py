@@ -648,7 +648,13 @@ def leaderboard_verify(
 
 @app.command("trace")
 def trace_command(
-    run_dir: Annotated[Path, typer.Argument(help="A run directory.")],
+    run_dir: Annotated[
+        Path,
+        typer.Argument(
+            help="A run directory, or (with --worst or --compare) a leaderboard entry: its .json or BOARD/NAME, "
+            "whose policies are re-run through a run directory made from it under --out."
+        ),
+    ],
     job: Annotated[str | None, typer.Option("--job", help="A job id (see the list).")] = None,
     split: Annotated[
         str | None, typer.Option("--split", help="train, random, extreme (or 'train' for training).")
@@ -661,11 +667,33 @@ def trace_command(
     mode: Annotated[str, typer.Option("--mode", help="With --worst: deterministic or stochastic.")] = "deterministic",
     agent: Annotated[str | None, typer.Option("--agent", help="With --worst: only this agent's episodes.")] = None,
     domain: Annotated[str | None, typer.Option("--domain", help="With --worst: only this domain's episodes.")] = None,
+    compare: Annotated[
+        str | None,
+        typer.Option(
+            "--compare",
+            help="Two splits, e.g. train,extreme: one recording of one job's worst episodes on each, side by side "
+            "(--worst N of each, default 3; the job with the lowest episode on the second split unless --job).",
+        ),
+    ] = None,
+    out: Annotated[
+        Path, typer.Option("--out", help="For an entry: the parent folder of the run directory made from it.")
+    ] = Path("runs"),
 ) -> None:
     """List a run's rerun recordings, or open one (--job J --split S --open); --worst N finds the N lowest
-    evaluation episodes (of --split, --agent, --domain, --mode) and traces those not traced yet."""
+    evaluation episodes (of --split, --agent, --domain, --mode) and traces those not traced yet; --compare A,B
+    puts one job's worst episodes on two splits side by side in one recording."""
     from bench.results import report
 
+    if not run_dir.is_dir() and (compare is not None or worst is not None):  # an entry's policies, re-run
+        from bench.boards import schema, submission
+
+        run_dir = submission.materialise(schema.find_entry(run_dir), out)
+        _console(stderr=True).print(f"tracing the entry's episodes in {run_dir}", soft_wrap=True)
+    if compare is not None:
+        files = [_trace_compare(run_dir, compare, worst or 3, mode, agent, domain, job)]
+        if open_viewer:
+            _open(files)
+        return
     if worst is not None:
         files = _trace_worst(run_dir, worst, split, mode, agent, domain, job)
         if open_viewer:
@@ -752,6 +780,67 @@ def _trace_worst(
         table.add_row(e["job_id"], e["split"], str(e["idx"]), f"{e['return']:.2f}", factors, f"{path} {note}")
     _console().print(table)
     return files
+
+
+def _trace_compare(
+    run_dir: Path, compare: str, n: int, mode: str, agent: str | None, domain: str | None, job: str | None
+) -> Path:
+    """One recording, ``traces/<job>-compare-<A>-<B>-<mode>.rrd``, of one job's ``n`` lowest scored episodes on
+    each of two splits, re-run from its kept policy and stored draws, laid out side by side."""
+    from bench import safefs
+    from bench.results import report
+    from bench.worker import policies, traces
+
+    splits = [s.strip() for s in compare.split(",")]
+    if len(splits) != 2 or not all(splits) or splits[0] == splits[1]:
+        raise ValueError(f"--compare takes two different splits, e.g. train,extreme; got {compare!r}")
+    if mode not in MODES:
+        raise ValueError(f"--mode must be deterministic or stochastic; got {mode!r}")
+    safefs.check_tree(Path(run_dir), "run directory")  # the recording goes under its traces/: never through a link
+    data = report.load(run_dir)
+    rows = [
+        e
+        for e in data["episodes"][mode]
+        if (agent is None or e["agent"] == agent) and (domain is None or e["domain"] == domain)
+    ]
+    have = sorted({e["split"] for e in rows})
+    if missing := [s for s in splits if s not in have]:
+        raise ValueError(f"--compare: the run has no {mode} episode on {', '.join(missing)}; its splits: "
+                         f"{', '.join(have) or 'none'}")  # fmt: skip
+    if job is None:  # the job whose episode on the second split is the lowest of all
+        job = min((e for e in rows if e["split"] == splits[1]), key=lambda e: (e["return"], e["job_id"]))["job_id"]
+    mine = [e for e in rows if e["job_id"] == job]
+    if not mine:
+        jobs = sorted({e["job_id"] for e in rows})
+        raise ValueError(f"--compare: no {mode} episode of job {job!r}; its jobs: {', '.join(jobs)}")
+    path = Path(run_dir) / "traces" / f"{job}-compare-{splits[0]}-{splits[1]}-{mode}.rrd"
+    tracer = traces.EpisodeTrace(path, job, f"compare-{splits[0]}-{splits[1]}-{mode}", layout=False)
+    table = Table(title=f"{job}: its {n} lowest {mode} episodes on {' and '.join(splits)}", title_justify="left")
+    for column in ("split", "#", "draw", "return", "factors", "traced now"):
+        table.add_column(column)
+    titles: dict[str, list[str]] = {}
+    try:
+        for split in splits:
+            tracer.root = f"{split}/"
+            worst = sorted((e for e in mine if e["split"] == split), key=lambda e: (e["return"], e["idx"]))[:n]
+            for k, e in enumerate(worst):
+                _, again, _ = policies.trace_one(
+                    Path(run_dir), data["info"]["resolved"], job, e["seed"], e["domain"], {**e, "mode": mode},
+                    into=(tracer, k),
+                )  # fmt: skip
+                tracer.summary(k, {"return": e["return"], "draw": e["idx"]})
+                matches = again is not None and abs(again - e["return"]) <= 1e-6 * max(1.0, abs(e["return"]))
+                factors = ", ".join(f"{p} {v:.3g}" for p, v in e["params"].items() if isinstance(v, int | float))
+                table.add_row(split, str(k), str(e["idx"]), f"{e['return']:.2f}", factors,
+                              "the stored return" if matches else f"return {again}, not the stored one")  # fmt: skip
+                titles.setdefault(split, []).append(f"{split}: draw {e['idx']}, return {e['return']:.1f}")
+            tracer.returns([e["return"] for e in worst])
+        tracer.rec.send_blueprint(traces.compare_blueprint(titles, mine[0]["domain"]))
+    finally:
+        tracer.close()
+    _console().print(table)
+    _console().print(f"wrote {path}", soft_wrap=True)
+    return path
 
 
 def main() -> None:

@@ -11,7 +11,9 @@ from bench import safefs
 from bench.boards import schema
 from bench.boards.schema import DEFAULT_BY, SHOW_SAMPLE, Entry, board_dir, ranked
 from bench.boards.tables import (
+    NO_VERIFIED,
     SWEEP_NOTE,
+    TRUSTED_NOTE,
     Board,
     BoardRow,
     board,
@@ -225,8 +227,8 @@ def page(view: Board) -> str:
         "th[data-order=desc]::after{content:' \\25BC'}</style></head><body>",
         f"<h1>capbench leaderboard: {html.escape(suite)}</h1>",
         f"<p>Ranked by {html.escape(by)}; click a column header to sort. Intervals are 95% bootstrap CIs over "
-        "seeds. Charts: each seed's score as a dot, per split, with the IQM and its 95% CI as a bar (a bimodal "
-        "result shows as two clusters).</p>",
+        "seeds, printed to the leading digit of their Monte-Carlo error. Charts: each seed's score as a dot, per "
+        "split, with the IQM and its 95% CI as a bar (a bimodal result shows as two clusters).</p>",
     ]
     if not view.entries:
         out.append("<p>No entries yet.</p>")
@@ -242,7 +244,8 @@ def page(view: Board) -> str:
     if view.unverified:
         out.append(
             "<h2>Unverified entries</h2><p>No policies to re-run: their per-seed numbers are taken on trust; "
-            "they take no part in the paper's claims.</p><ul>"
+            "they are ranked in a table of their own under each domain's verified entries and take no part in "
+            "the paper's claims.</p><ul>"
         )
         out += [f"<li>{html.escape(n)}: {html.escape(why)}</li>" for n, why in view.unverified]
         out.append("</ul>")
@@ -254,15 +257,14 @@ def page(view: Board) -> str:
     return "\n".join(out)
 
 
-def _domain_html(view: Board, domain: str, rows: list[BoardRow]) -> list[str]:
-    """One domain's part of the page: its ranked table, the seeds' scores as dots, its sweeps and retention."""
-    out: list[str] = []
-    out.append(
-        f"<h2>{html.escape(domain)}</h2><table class='board' id='board-{html.escape(domain)}'><thead><tr>"
+def _table_html(view: Board, domain: str, rows: tuple[BoardRow, ...], suffix: str) -> list[str]:
+    """One of a domain's sortable ranked tables (its id ``board-<domain><suffix>``)."""
+    out = [
+        f"<table class='board' id='board-{html.escape(domain)}{suffix}'><thead><tr>"
         "<th>rank</th><th>entry</th><th>agent</th><th>seeds</th>"
         + "".join(f"<th>{s} {m}</th>" for s, m in view.columns[domain])
         + "<th>budget</th><th>trainer</th><th>checked</th></tr></thead><tbody>"
-    )
+    ]
     for row in rows:
         cells = [
             f"<td>{row.rank}</td>",
@@ -280,11 +282,21 @@ def _domain_html(view: Board, domain: str, rows: list[BoardRow]) -> list[str]:
         ]
         out.append("<tr>" + "".join(cells) + "</tr>")
     out.append("</tbody></table>")
+    return out
+
+
+def _domain_html(view: Board, domain: str, rows: tuple[BoardRow, ...]) -> list[str]:
+    """One domain's part of the page: its ranked table, the seeds' scores as dots, its sweeps and retention."""
+    out = [f"<h2>{html.escape(domain)}</h2>"]
+    out += _table_html(view, domain, rows, "") if rows else [f"<p>{html.escape(NO_VERIFIED)}</p>"]
+    if trusted := view.trusted.get(domain, ()):
+        out.append(f"<p>{html.escape(TRUSTED_NOTE)}</p>")
+        out += _table_html(view, domain, trusted, "-trusted")
     if domain in view.floors:
         out.append(f"<p>{html.escape(floor_line(view.floors[domain]))}</p>")
     out.append("<p><small>Hover an entry's name for where it ran.</small></p>")
     splits = [split for split, stat in view.columns[domain] if stat == "iqm"]
-    out.append(_points_svg([(row.name, view.entries[row.name]) for row in rows], domain, splits))
+    out.append(_points_svg([(row.name, view.entries[row.name]) for row in view.rows(domain)], domain, splits))
     for param, by_entry in sorted(view.sweeps.get(domain, {}).items()):
         out.append(f"<h3>{html.escape(domain)}: sweep over {html.escape(param)}</h3>")
         out.append(_sweep_svg(domain, param, by_entry))

@@ -10,6 +10,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from bench.boards import schema
 from bench.boards.checks import all_finite, floors_of, sweep_curves, sweep_inputs
 from bench.boards.schema import (
@@ -22,7 +24,7 @@ from bench.boards.schema import (
     ranked,
     trust_note,
 )
-from bench.results import analysis, breaking, claims, sweep_report
+from bench.results import analysis, breaking, claims, scoring, sweep_report
 from bench.results.reference import DRAWS, floor_text
 from bench.results.report import PAPER_SUITES
 from domains import SPLIT_NAMES
@@ -126,12 +128,36 @@ def cell_value(entry: Entry, domain: str, split: str, stat: str) -> float | None
 
 
 def _ci(entry: Entry, domain: str, split: str, stat: str) -> str:
-    """`` [low, high]``, the 95% interval of a :data:`WITH_CI` column; empty for the others or a missing value."""
+    """`` [low, high]``, the 95% interval of a :data:`WITH_CI` column, rounded to what its Monte-Carlo error
+    supports (:func:`interval_decimals`); empty for the others or a missing value."""
     cell = ranked(entry)[1].get(domain, {}).get(split)
     if cell is None or stat not in WITH_CI:
         return ""
     low, high = (getattr(cell, k) for k in WITH_CI[stat])
-    return "" if low is None or high is None else f" [{low:.1f}, {high:.1f}]"
+    if low is None or high is None:
+        return ""
+    decimals = interval_decimals(entry, domain, split, stat)
+    return f" [{scoring.rounded(low, decimals)}, {scoring.rounded(high, decimals)}]"
+
+
+def _seed_order(item: tuple[str, Any]) -> int:
+    return int(item[0])
+
+
+def interval_decimals(entry: Entry, domain: str, split: str, stat: str) -> int:
+    """The decimals a board prints a cell's interval at: those of its endpoints' Monte-Carlo standard error
+    (:func:`bench.results.scoring.interval_mc_error`, the bootstrap repeated over the entry's per-seed values:
+    its seeds' scores for the IQM, their worst returns or CVaR for those), at most one decimal as before."""
+    per_seed, _, mode = ranked(entry)
+    if stat == "iqm":
+        values = [float(v) for _, v in sorted(per_seed.get(domain, {}).get(split, {}).items(), key=_seed_order)]
+        statistic = scoring.iqm
+    else:
+        returns = entry.episodes.get(mode, {}).get(domain, {}).get(split, {})
+        tail = np.min if stat == "worst" else scoring.cvar
+        values = [float(tail(r)) for _, r in sorted(returns.items(), key=_seed_order) if r]
+        statistic = np.mean
+    return scoring.error_decimals(scoring.interval_mc_error(values, statistic), finest=1)
 
 
 def checked_label(entry: Entry) -> str:
@@ -166,7 +192,7 @@ class Board:
     suite: str
     by: str
     entries: dict[str, Entry]
-    tables: dict[str, tuple[BoardRow, ...]]  # {domain: rows, ranked}
+    tables: dict[str, tuple[BoardRow, ...]]  # {domain: the verified entries' rows, ranked}
     columns: dict[str, tuple[tuple[str, str], ...]]  # {domain: (split, statistic) of each value column}
     sweeps: dict[str, dict[str, dict[str, Any]]]  # {domain: {parameter: {entry: its 1-D curve}}}, ranked mode
     not_run: tuple[str, ...]
@@ -177,6 +203,12 @@ class Board:
     plan: tuple[tuple[str, dict[str, list[dict[str, Any]]]], ...] = ()  # board_plan's: (group, claims 2 and 3)
     floors: dict[str, dict[str, float]] = field(default_factory=dict)  # {robot domain: floor}, beside its ranking
     grids: dict[str, tuple[tuple[str, dict[str, Any]], ...]] = field(default_factory=dict)  # {domain: (entry, 2-D)}
+    #: {domain: the rows of entries taken on trust (no policies to re-run)}, ranked apart, under the verified ones
+    trusted: dict[str, tuple[BoardRow, ...]] = field(default_factory=dict)
+
+    def rows(self, domain: str) -> tuple[BoardRow, ...]:
+        """Every row of ``domain``: the verified table's, then those taken on trust."""
+        return self.tables.get(domain, ()) + self.trusted.get(domain, ())
 
 
 def floor_line(floor: dict[str, float]) -> str:
@@ -199,36 +231,17 @@ def board(
     plan: Sequence[tuple[str, dict[str, list[dict[str, Any]]]]] = (),
     ties: float = 0.0,
 ) -> Board:
-    tables, table_columns = {}, {}
+    tables, trusted, table_columns = {}, {}, {}
     version = {n: entry_version(e) or 0 for n, e in entries.items()}
     several = len(set(version.values())) > 1  # entries of several protocol versions: each version ranked apart
     for domain in domains_of(entries):
-        rows = []
         shown = columns(entries, domain)
-        # stable: by metric within each protocol version, the newest version first
-        order = sorted(ranking(entries, domain, by, ties), key=lambda item: -version[item[0]])
-        ranks: dict[int, int] = {}
-        for name, e in order:
-            rank = ranks[version[name]] = ranks.get(version[name], 0) + 1
-            scores = ranked(e)[1][domain]
-            rows.append(
-                BoardRow(
-                    rank=rank,
-                    name=name,
-                    agent=e.agent.name,
-                    seeds=scores[next(iter(scores))].n_seeds,
-                    values=tuple(cell_value(e, domain, split, stat) for split, stat in shown),
-                    intervals=tuple(_ci(e, domain, split, stat) for split, stat in shown),
-                    checked=checked_label(e)
-                    + (f"; {protocol_label(version[name])}" if several else "")
-                    + (f"; {CONTEXT_VISIBLE}" if domain in schema.context_visible(e.protocol) else ""),
-                    budget=e.budget.get(domain, 0),
-                    trainer=e.trainer,
-                    precision=e.precision,
-                    machine=e.machine,
-                )
-            )
-        tables[domain] = tuple(rows)
+        # verified entries and those taken on trust in tables of their own, each ranked by itself
+        for table, kept in ((tables, True), (trusted, False)):
+            subset = {n: e for n, e in entries.items() if carries_policies(e) == kept}
+            rows = _rows(subset, domain, by, ties, shown, version if several else None)
+            if rows or kept:
+                table[domain] = rows
         table_columns[domain] = shown
     swept: dict[str, dict[str, dict[str, Any]]] = {}
     grids: dict[str, list[tuple[str, dict[str, Any]]]] = {}
@@ -243,9 +256,10 @@ def board(
             grids.setdefault(domain, []).extend((name, g) for _, g in two_d)
     floors: dict[str, dict[str, float]] = {}  # under the protocol of the domain's first entry (the board's)
     for domain, rows in tables.items():
-        if rows:
-            floors |= floors_of(entries[rows[0].name], [domain])  # none for the N-chain
+        if first := (rows or trusted.get(domain, ())):
+            floors |= floors_of(entries[first[0].name], [domain])  # none for the N-chain
     return Board(
+        trusted=trusted,
         floors=floors,
         grids={d: tuple(found) for d, found in grids.items() if found},
         suite=suite,
@@ -263,11 +277,77 @@ def board(
     )
 
 
+def _rows(
+    entries: dict[str, Entry],
+    domain: str,
+    by: str,
+    ties: float,
+    shown: tuple[tuple[str, str], ...],
+    version: dict[str, int] | None,
+) -> tuple[BoardRow, ...]:
+    """``entries``' rows in ``domain``'s table, ranked by ``by``; with ``version`` (a board of several protocol
+    versions) each version ranked apart, the newest first."""
+    order = ranking(entries, domain, by, ties)
+    if version is not None:  # stable: by metric within each protocol version
+        order = sorted(order, key=lambda item: -version[item[0]])
+    rows, ranks = [], {}
+    for name, e in order:
+        key = version[name] if version is not None else 0
+        rank = ranks[key] = ranks.get(key, 0) + 1
+        scores = ranked(e)[1][domain]
+        rows.append(
+            BoardRow(
+                rank=rank,
+                name=name,
+                agent=e.agent.name,
+                seeds=scores[next(iter(scores))].n_seeds,
+                values=tuple(cell_value(e, domain, split, stat) for split, stat in shown),
+                intervals=tuple(_ci(e, domain, split, stat) for split, stat in shown),
+                checked=checked_label(e)
+                + (f"; {protocol_label(key)}" if version is not None else "")
+                + (f"; {CONTEXT_VISIBLE}" if domain in schema.context_visible(e.protocol) else ""),
+                budget=e.budget.get(domain, 0),
+                trainer=e.trainer,
+                precision=e.precision,
+                machine=e.machine,
+            )
+        )
+    return tuple(rows)
+
+
 def md(text: object) -> str:
     """User text in a Markdown table cell: HTML escaped, ``|`` and backticks escaped, one line."""
     escaped = html.escape(str(text), quote=False).replace("\\", "\\\\").replace("|", "\\|").replace("`", "\\`")
     escaped = escaped.replace("[", "\\[").replace("]", "\\]").replace("!", "\\!")  # no links or images
     return " ".join(escaped.split())
+
+
+#: the line a domain shows where every entry is taken on trust
+NO_VERIFIED = "No entry here carries policies to re-run: every one is taken on trust (below)."
+#: the line over a domain's second table
+TRUSTED_NOTE = (
+    "Taken on trust (no policies to re-run, so `bench leaderboard verify` cannot check their episodes; ranked "
+    "apart from the verified entries above, and no part of the paper's claims):"
+)
+
+
+def _table_lines(shown: tuple[tuple[str, str], ...], rows: tuple[BoardRow, ...], machines: list[str]) -> list[str]:
+    """A domain's ranked table in Markdown; ``machines`` numbers the footnotes of the ``ran on`` column."""
+    lines = [
+        "| rank | entry | agent | seeds | "
+        + " | ".join(f"{s} {m}" for s, m in shown)
+        + " | budget | trainer | checked | ran on |",
+        "|---" * (len(shown) + 8) + "|",
+    ]
+    for row in rows:
+        values = ["n/a" if v is None else f"{v:.2f}{ci}" for v, ci in zip(row.values, row.intervals, strict=True)]
+        lines.append(
+            f"| {row.rank} | {md(row.name)} | {md(row.agent)} | {row.seeds} | "
+            + " | ".join(values)
+            + f" | {steps_text(row.budget)} | {row.trainer}, {row.precision} | {row.checked} | "
+            f"[{machines.index(row.machine) + 1}] |"
+        )
+    return lines
 
 
 def markdown(view: Board) -> str:
@@ -278,30 +358,20 @@ def markdown(view: Board) -> str:
         "",
         f"Ranked by {view.by} (IQM over seeds with its 95% bootstrap CI; gap = train mean minus split mean; worst "
         "and CVaR 10% per seed (its lowest return, the mean of its lowest 10%), then their mean across seeds with a "
-        "95% bootstrap CI; n/a: an entry without episodes). Generated by `bench leaderboard show`; verify with "
+        "95% bootstrap CI; an interval is printed to the leading digit of its Monte-Carlo error, at most one decimal; "
+        "n/a: an entry without episodes). Generated by `bench leaderboard show`; verify with "
         "`bench leaderboard verify`.",
         "",
     ]
     if not view.entries:
         lines.append("No entries yet: this board starts empty until a run of the suite's domains is submitted.")
     for domain, rows in view.tables.items():
-        lines += [
-            f"## {md(domain)}",
-            "",
-            "| rank | entry | agent | seeds | "
-            + " | ".join(f"{s} {m}" for s, m in view.columns[domain])
-            + " | budget | trainer | checked | ran on |",
-            "|---" * (len(view.columns[domain]) + 8) + "|",
-        ]
-        machines = list(dict.fromkeys(row.machine for row in rows))
-        for row in rows:
-            values = ["n/a" if v is None else f"{v:.2f}{ci}" for v, ci in zip(row.values, row.intervals, strict=True)]
-            lines.append(
-                f"| {row.rank} | {md(row.name)} | {md(row.agent)} | {row.seeds} | "
-                + " | ".join(values)
-                + f" | {steps_text(row.budget)} | {row.trainer}, {row.precision} | {row.checked} | "
-                f"[{machines.index(row.machine) + 1}] |"
-            )
+        trusted = view.trusted.get(domain, ())
+        machines = list(dict.fromkeys(row.machine for row in rows + trusted))
+        lines += [f"## {md(domain)}", ""]
+        lines += _table_lines(view.columns[domain], rows, machines) if rows else [NO_VERIFIED]
+        if trusted:
+            lines += ["", TRUSTED_NOTE, "", *_table_lines(view.columns[domain], trusted, machines)]
         if domain in view.floors:
             lines += ["", floor_line(view.floors[domain])]
         lines += ["", "Ran on:", ""]
@@ -325,8 +395,9 @@ def markdown(view: Board) -> str:
             "## Unverified entries",
             "",
             "These entries carry no policies, so `bench leaderboard verify` cannot re-run their episodes: their "
-            "per-seed numbers are taken on trust. They are ranked, marked `on trust`, and take no part in the "
-            "paper's claims; a rerun of the suite and a new submission makes them verifiable.",
+            "per-seed numbers are taken on trust. They are ranked in a table of their own under each domain's verified "
+            "entries, marked `on trust`, and take no part in the paper's claims; a rerun of the suite and a new "
+            "submission makes them verifiable.",
             "",
         ]
         lines += [f"- {md(n)}: {md(why)}" for n, why in view.unverified]

@@ -545,6 +545,8 @@ def trace_listing(run_dir: Path) -> list[dict[str, Any]]:
         name = path.stem
         if (one := re.match(r"^(.+)-([A-Za-z0-9_]+)-(deterministic|stochastic)-(\d+)$", name)) is not None:
             job_id, split = one.group(1), f"{one.group(2)} ({one.group(3)} #{one.group(4)})"  # bench trace --worst's
+        elif two := re.match(r"^(.+)-compare-([A-Za-z0-9_]+)-([A-Za-z0-9_]+)-(deterministic|stochastic)$", name):
+            job_id, split = two.group(1), f"{two.group(2)} vs {two.group(3)} ({two.group(4)})"  # --compare's
         else:
             job_id, _, split = name.rpartition("-")
         out.append(

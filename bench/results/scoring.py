@@ -68,6 +68,37 @@ def bootstrap_ci(
     return float(np.quantile(values, alpha)), float(np.quantile(values, 1.0 - alpha))
 
 
+#: how many further bootstraps (generator seeds 1, 2, ...) estimate an interval's Monte-Carlo error
+MC_REPEATS = 20
+
+
+def interval_mc_error(
+    x: Sequence[float], statistic: Any = iqm, reps: int = BOOTSTRAP_REPS, repeats: int = MC_REPEATS
+) -> float:
+    """The Monte-Carlo standard error of :func:`bootstrap_ci`'s endpoints over ``x``: the larger of the low and
+    high endpoints' standard deviations (ddof 1) across ``repeats`` bootstraps with generator seeds 1 to
+    ``repeats`` (the reported interval is seed 0's). 0 for one value or values all equal."""
+    x = np.asarray(x, dtype=float)
+    if x.size < 2:
+        return 0.0
+    ends = np.array([bootstrap_ci(x, statistic, reps, seed=k) for k in range(1, repeats + 1)])
+    return float(ends.std(axis=0, ddof=1).max())
+
+
+def error_decimals(error: float, finest: int = 2) -> int:
+    """The decimals (negative: tens, hundreds, ...) at which a number with Monte-Carlo standard error ``error``
+    is printed: its last digit is the one of the error's leading digit, so no digit shown is noise alone; at
+    most ``finest`` decimals (an exact interval, error 0, gets ``finest``)."""
+    if not error > 0 or not math.isfinite(error):
+        return finest
+    return min(finest, -math.floor(math.log10(error)))
+
+
+def rounded(value: float, decimals: int) -> str:
+    """``value`` at ``decimals`` (:func:`error_decimals`): ``5781.7`` at -2 is ``5800``."""
+    return f"{round(value, decimals):.{max(decimals, 0)}f}"
+
+
 def two_way_resamples(
     n_seeds: int, draws: Sequence[int], reps: int = BOOTSTRAP_REPS, seed: int = 0
 ) -> tuple[np.ndarray, list[np.ndarray]]:

@@ -209,10 +209,17 @@ def _by_mode(seeds: list[int], episodes: list[list[dict[str, Any]]]) -> dict[str
 
 
 def trace_one(
-    run_dir: Path, protocol: dict[str, Any], job_id: str, seed: int, domain: str, episode: dict[str, Any]
+    run_dir: Path,
+    protocol: dict[str, Any],
+    job_id: str,
+    seed: int,
+    domain: str,
+    episode: dict[str, Any],
+    into: tuple[Any, int] | None = None,
 ) -> Any:
     """Re-run one stored evaluation episode (``{"mode", "split", "idx"}``) of a job from its kept policy and its
-    draw, traced to ``traces/<job>-<split>-<mode>-<idx>.rrd``; returns ``(path, return or None, length)``."""
+    draw, traced to ``traces/<job>-<split>-<mode>-<idx>.rrd``, or with ``into = (tracer, k)`` as episode ``k``
+    of that open recording (a comparison's; the caller closes it); returns ``(path, return or None, length)``."""
     worker_torch()
     policy = read(run_dir, job_id)
     if policy is None:
@@ -222,9 +229,10 @@ def trace_one(
     train_env = job.make_env(job.train, seed=seed)
     if job.blocks > 1:
         set_block(train_env, job, job.chunks - 1)
-    path = Path(run_dir) / "traces" / f"{job_id}-{split}-{mode}-{idx}.rrd"
+    own = into is None  # a recording of this episode alone, or a place in the caller's
+    path = Path(run_dir) / "traces" / f"{job_id}-{split}-{mode}-{idx}.rrd" if own else into[0].path
+    tracer, k = (traces.EpisodeTrace(path, job_id, f"{split}-{mode}-{idx}"), 0) if into is None else into
     if job.eval_batch > 1:  # protocol 2: the episode's chunk again, the recording on it alone (the stored episode)
-        tracer = traces.EpisodeTrace(path, job_id, f"{split}-{mode}-{idx}")
         try:
             (rows,) = evaluate_batched(
                 (job,),
@@ -232,10 +240,11 @@ def trace_one(
                 PolicyStack([policy]),
                 [None],
                 None,
-                tracers_at={(mode, split, idx): [_First(tracer)]},
+                tracers_at={(mode, split, idx): [_As(tracer, k)]},
             )
         finally:
-            tracer.close()
+            if own:
+                tracer.close()
             train_env.close()
         (found,) = rows
         return path, found["return"], found["length"]
@@ -249,25 +258,25 @@ def trace_one(
         deterministic = mode == "deterministic"
         if not deterministic:
             stack.seed_noise_all(noise)
-        tracer = traces.EpisodeTrace(path, job_id, f"{split}-{mode}-{idx}")
-        tracer.start(0, env, info)  # one episode per recording: the viewer's layout shows episode 0
+        tracer.start(k, env, info)  # alone: episode 0, the one the default layout shows
         hooks = TraceHooks([tracer], [True], [None], [env])
         totals, lengths, errors = lockstep([env], [obs], stack_actor(stack, [env]), deterministic, hooks)
         tracer.end()
-        tracer.close()
     finally:
+        if own:
+            tracer.close()
         env.close()
     return path, (None if errors[0] else totals[0]), lengths[0]
 
 
-class _First:
-    """A recording whose one episode is episode 0 (the viewer's layout shows episode 0), whatever draw it is."""
+class _As:
+    """A recording's episode ``k`` whatever draw it is (alone: 0, the one the viewer's layout shows)."""
 
-    def __init__(self, tracer: Any) -> None:
-        self.tracer = tracer
+    def __init__(self, tracer: Any, k: int) -> None:
+        self.tracer, self.k = tracer, k
 
     def start(self, _k: int, env: Any, info: dict[str, Any]) -> None:
-        self.tracer.start(0, env, info)
+        self.tracer.start(self.k, env, info)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.tracer, name)

@@ -1,7 +1,8 @@
 """Traces: evaluation episodes and training runs logged to rerun recordings (``.rrd``).
 
 An evaluation recording, ``traces/<job>-<split>.rrd``, holds the traced episodes of one job on
-one split, each under ``/episode/<k>/`` on the ``step`` timeline:
+one split, each under ``/episode/<k>/`` on the ``step`` timeline (a comparison, ``bench trace RUN --compare
+A,B``, holds two splits' episodes of one job in one recording, under ``/<split>/episode/<k>/``):
 
 - ``reward``, ``return``, ``action``; ``policy/mean``, ``policy/std`` (pre-tanh) for SAC-family
   agents; for CLAC and MIRL ``marginal/mean``, ``marginal/std``, ``information`` (at the action
@@ -74,8 +75,10 @@ class BulletScene:
                     continue
                 if kind == self.p.GEOM_SPHERE:
                     out[self.names[key]] = ("sphere", (dims[0],))
-                elif kind in (self.p.GEOM_CAPSULE, self.p.GEOM_CYLINDER):
+                elif kind == self.p.GEOM_CAPSULE:
                     out[self.names[key]] = ("capsule", (dims[0], dims[1]))  # length, radius; along local z
+                elif kind == self.p.GEOM_CYLINDER:
+                    out[self.names[key]] = ("cylinder", (dims[0], dims[1]))
                 elif kind == self.p.GEOM_BOX:
                     out[self.names[key]] = ("box", tuple(d / 2 for d in dims))
         return out
@@ -107,16 +110,30 @@ class MujocoScene:
         # as in PyBullet: the Ant's torso, the upper pole (gymnasium names it pole2, dm_control pole_2)
         self.torso = bodies.get("torso", bodies.get("pole2", bodies.get("pole_2")))
 
-    def shapes(self) -> dict[str, tuple[str, tuple[float, ...]]]:
-        out = {}
+    def shapes(self) -> dict[str, tuple[str, tuple[Any, ...]]]:
+        """Each geom's own shape: sphere, capsule, cylinder, box, ellipsoid (its radii), or its mesh's
+        vertices and faces in the geom's frame; a plane or height field as a thin box."""
+        kinds = self.mujoco.mjtGeom
+        out: dict[str, tuple[str, tuple[Any, ...]]] = {}
         for g in self.geoms:
-            kind, size = self.model.geom_type[g], self.model.geom_size[g]
-            if kind == self.mujoco.mjtGeom.mjGEOM_SPHERE:
-                out[self.names[g]] = ("sphere", (float(size[0]),))
-            elif kind in (self.mujoco.mjtGeom.mjGEOM_CAPSULE, self.mujoco.mjtGeom.mjGEOM_CYLINDER):
-                out[self.names[g]] = ("capsule", (2 * float(size[1]), float(size[0])))
+            # an int: `np.int32 in (enum, ...)` compares the enum first, and pybind11's enum says no
+            kind, size = int(self.model.geom_type[g]), self.model.geom_size[g]
+            name = self.names[g]
+            if kind == int(kinds.mjGEOM_SPHERE):
+                out[name] = ("sphere", (float(size[0]),))
+            elif kind == int(kinds.mjGEOM_ELLIPSOID):
+                out[name] = ("ellipsoid", tuple(float(s) for s in size))
+            elif kind == int(kinds.mjGEOM_CAPSULE):
+                out[name] = ("capsule", (2 * float(size[1]), float(size[0])))
+            elif kind == int(kinds.mjGEOM_CYLINDER):
+                out[name] = ("cylinder", (2 * float(size[1]), float(size[0])))
+            elif kind == int(kinds.mjGEOM_MESH) and (mesh := int(self.model.geom_dataid[g])) >= 0:
+                first, count = self.model.mesh_vertadr[mesh], self.model.mesh_vertnum[mesh]
+                face, faces = self.model.mesh_faceadr[mesh], self.model.mesh_facenum[mesh]
+                vertices = self.model.mesh_vert[first : first + count].copy()
+                out[name] = ("mesh", (vertices, self.model.mesh_face[face : face + faces].copy()))
             else:
-                out[self.names[g]] = ("box", tuple(float(s) for s in size))
+                out[name] = ("box", tuple(max(float(s), 0.005) for s in size[:3]))
         return out
 
     def poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -143,27 +160,42 @@ def scene_of(env: Any) -> Any:
 def _log_shapes(rec: Any, rr: Any, prefix: str, shapes: dict) -> None:
     for name, (kind, dims) in shapes.items():
         path = f"{prefix}/scene/bodies/{name}/shape"
-        if kind == "sphere":
-            rec.log(path, rr.Ellipsoids3D(half_sizes=[[dims[0]] * 3]), static=True)
+        solid = rr.components.FillMode.Solid
+        if kind in ("sphere", "ellipsoid"):
+            radii = [dims[0]] * 3 if kind == "sphere" else list(dims)
+            rec.log(path, rr.Ellipsoids3D(half_sizes=[radii], fill_mode=solid), static=True)
         elif kind == "capsule":
             length, radius = dims
             rec.log(
                 path, rr.Capsules3D(lengths=[length], radii=[radius], translations=[[0, 0, -length / 2]]), static=True
             )
+        elif kind == "cylinder":  # centred on its frame, along its z
+            length, radius = dims
+            rec.log(path, rr.Cylinders3D(lengths=[length], radii=[radius], fill_mode=solid), static=True)
+        elif kind == "mesh":
+            vertices, faces = dims
+            rec.log(path, rr.Mesh3D(vertex_positions=vertices, triangle_indices=faces), static=True)
         else:
-            rec.log(path, rr.Boxes3D(half_sizes=[list(dims)]), static=True)
+            rec.log(path, rr.Boxes3D(half_sizes=[list(dims)], fill_mode=solid), static=True)
 
 
 # --- evaluation episodes -------------------------------------------------------------------------
 
 
 class EpisodeTrace:
-    """One recording of a job's traced evaluation episodes on one split."""
+    """One recording of a job's traced evaluation episodes on one split; with ``layout=False`` the caller sends
+    the blueprint (a comparison's, :func:`compare_blueprint`) and may put episodes under several roots
+    (:meth:`start`'s ``root``)."""
 
-    def __init__(self, path: Path, job_id: str, split: str) -> None:
+    def __init__(self, path: Path, job_id: str, split: str, layout: bool = True) -> None:
         self.path = path
         self.rr = _rr()
         self.rec, rrb = _recording(path, f"{job_id}-{split}")
+        self.root = ""
+        if layout:
+            self._default_layout(rrb)
+
+    def _default_layout(self, rrb: Any) -> None:
         self.rec.send_blueprint(
             rrb.Blueprint(
                 rrb.Horizontal(
@@ -189,7 +221,7 @@ class EpisodeTrace:
         )
 
     def start(self, k: int, env: Any, info: dict[str, Any]) -> None:
-        rr, rec, prefix = self.rr, self.rec, f"episode/{k}"
+        rr, rec, prefix = self.rr, self.rec, f"{self.root}episode/{k}"
         self.prefix, self.total, self.path_points = prefix, 0.0, []
         self.scalars: dict[str, tuple[list, list]] = {}
         self.poses: dict[str, tuple[list, list, list]] = {}
@@ -202,9 +234,14 @@ class EpisodeTrace:
             rec.log(f"{prefix}/physics/{name}", rr.Scalars(np.atleast_1d(value)), static=True)
         self.scene = scene_of(env)
         if self.scene is not None:
+            # the ground around the robot, sized to it (the viewer frames the whole scene: a 20 m floor under a
+            # 1 m pendulum would leave it a speck); the Ant's walk may leave it, its torso path shows where
+            reach = max(float(np.abs(pos).max()) for pos, _ in self.scene.poses().values())
+            half = round(max(1.0, 2.0 * reach), 1)
+            rec.log(f"{prefix}/scene", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)  # both engines: z up
             rec.log(
                 f"{prefix}/scene/ground",
-                rr.Boxes3D(half_sizes=[[10, 10, 0.005]], centers=[[0, 0, -0.005]], colors=[[120, 120, 120]]),
+                rr.Boxes3D(half_sizes=[[half, half, 0.005]], centers=[[0, 0, -0.005]], colors=[[120, 120, 120]]),
                 static=True,
             )
             _log_shapes(rec, rr, prefix, self.scene.shapes())
@@ -285,9 +322,63 @@ class EpisodeTrace:
             rec.log(f"{self.prefix}/failure", rr.TextLog(reason, level=rr.TextLogLevel.ERROR))
             rec.reset_time()
 
+    def returns(self, values: list[float]) -> None:
+        """The final returns of the episodes under the current root, in their order, as a static bar chart."""
+        self.rec.log(f"{self.root}returns", self.rr.BarChart(np.asarray(values, dtype=float)), static=True)
+
+    def summary(self, k: int, values: dict[str, float]) -> None:
+        """Episode ``k``'s summary (its return, its draw) under ``<root>summary/`` on the ``episode`` timeline: with
+        that timeline chosen, the viewer plots them across the recording's episodes."""
+        rr, rec = self.rr, self.rec
+        rec.set_time("episode", sequence=k)
+        for name, value in values.items():
+            rec.log(f"{self.root}summary/{name}", rr.Scalars(float(value)))
+        rec.reset_time()
+
     def close(self) -> None:
         self.rec.flush()
         self.rec.disconnect()
+
+
+def _eye(domain: str, scene: str) -> Any:
+    """Where a comparison's 3D view looks from: beside a pendulum's rail, level with its poles; behind the Ant's
+    torso, following it; the viewer's own framing elsewhere (the N-chain's row of states)."""
+    import rerun.blueprint as rrb
+
+    if domain.endswith("double_pendulum"):
+        return rrb.EyeControls3D(position=[0.0, -3.2, 0.9], look_target=[0.0, 0.0, 0.6], eye_up=[0.0, 0.0, 1.0])
+    if domain.endswith("/ant"):
+        return rrb.EyeControls3D(
+            position=[-3.0, -3.0, 2.5], look_target=[0.0, 0.0, 0.5], eye_up=[0.0, 0.0, 1.0],
+            tracking_entity=f"{scene}/bodies/{'torso_geom' if domain.startswith('mujoco') else 'torso'}",
+        )  # fmt: skip
+    return None
+
+
+def compare_blueprint(shown: dict[str, list[str]], domain: str = "") -> Any:
+    """The layout of a comparison recording: ``{split: [a title per episode, worst first]}`` side by side, one
+    column per split. Each column opens on its worst episode's 3D scene (the others in tabs beside it), over
+    its episodes' returns along ``step`` and a bar chart of their final returns (``<split>/returns``)."""
+    import rerun.blueprint as rrb
+
+    columns = []
+    for split, titles in shown.items():
+        scenes = [
+            rrb.Spatial3DView(name=title, origin=(at := f"/{split}/episode/{k}/scene"), eye_controls=_eye(domain, at))
+            for k, title in enumerate(titles)
+        ]
+        returns = rrb.TimeSeriesView(
+            name=f"{split}: return along the episode",
+            origin=f"/{split}",
+            contents=[f"+ /{split}/episode/{k}/return" for k in range(len(titles))],
+        )
+        bars = rrb.BarChartView(name=f"{split}: the episodes' returns, worst first", origin=f"/{split}/returns")
+        columns.append(rrb.Vertical(rrb.Tabs(*scenes, active_tab=0), returns, bars, row_shares=[4, 2, 1], name=split))
+    return rrb.Blueprint(
+        rrb.Horizontal(*columns),
+        rrb.TimePanel(timeline="step"),
+        collapse_panels=False,
+    )
 
 
 def policy_stats(agent: Any, obs: Any) -> dict[str, Any]:
@@ -342,24 +433,35 @@ def write_training(path: Path, job_id: str, curve: list, samples: list) -> None:
 # --- reading back --------------------------------------------------------------------------------
 
 
+#: a recording's timelines and the key :func:`read` keeps each under
+TIMELINES = {"step": "steps", "episode": "episodes"}
+
+
 def read(path: Path) -> dict[str, dict[str, Any]]:
-    """``{entity_path: {"static": {component: value}, "steps": {step: {component: value}}}}`` of a recording."""
+    """``{entity_path: {"static": {component: value}, "steps": {step: {component: value}}}}`` of a recording;
+    an entity logged on the ``episode`` timeline (a comparison's summaries) has ``"episodes"`` beside them."""
     from rerun.chunk import RrdReader
 
     reader = RrdReader(str(path))
     (recording,) = reader.recordings()
-    out: dict[str, dict[str, Any]] = defaultdict(lambda: {"static": {}, "steps": defaultdict(dict)})
+    out: dict[str, dict[str, Any]] = defaultdict(
+        lambda: {"static": {}, "steps": defaultdict(dict), "episodes": defaultdict(dict)}
+    )
     for chunk in reader.stream(store=recording):
         batch = chunk.to_record_batch()
         names = [n for n in batch.schema.names if ":" in n and not n.startswith("rerun.")]
-        steps = batch.column("step").to_pylist() if "step" in batch.schema.names else None
+        timeline = next((t for t in TIMELINES if t in batch.schema.names), None)
+        times = batch.column(timeline).to_pylist() if timeline else None
         for name in names:
             values = batch.column(name).to_pylist()
             for i, value in enumerate(values):
                 if value is None:
                     continue
-                if steps is None:
+                if times is None:
                     out[chunk.entity_path]["static"][name] = value
                 else:
-                    out[chunk.entity_path]["steps"][steps[i]][name] = value
-    return {k: {"static": v["static"], "steps": dict(v["steps"])} for k, v in out.items()}
+                    out[chunk.entity_path][TIMELINES[timeline]][times[i]][name] = value
+    return {
+        k: {"static": v["static"], "steps": dict(v["steps"])} | ({"episodes": dict(e)} if (e := v["episodes"]) else {})
+        for k, v in out.items()
+    }

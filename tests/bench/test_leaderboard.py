@@ -372,6 +372,11 @@ def test_the_committed_boards_verify():
     readme = (root / "paper" / "README.md").read_text()
     assert readme.count("Not run: no entry has results") == 2  # the N-chain and Ant
     assert "## Unverified entries" in readme and readme.count("| on trust; protocol 1 (each split's own draws) |") == 3
+    view = tables.board("paper", paper, "extreme.iqm")  # the bf16 entries ranked apart from the verified ones
+    pendulum = "pybullet/double_pendulum"
+    assert [(r.rank, r.name) for r in view.trusted[pendulum]] == [(1, "sac"), (2, "clac"), (3, "mirl")]
+    assert all(schema.carries_policies(paper[r.name]) for r in view.tables[pendulum])
+    assert [r.rank for r in view.tables[pendulum]] == [1, 2, 3, 1, 2, 3]  # protocol 2's, then protocol 1's
     # the claims come from the verified fp32 entries only (docs/results.md keeps the bf16 record), one protocol at a
     # time: the paired re-evaluation (protocol 2) first, the protocol-1 record beside it; the same training run
     for name in paired:
@@ -880,8 +885,17 @@ def test_a_plug_in_entry_without_policies_is_unverified_and_takes_no_part_in_the
     assert cli("leaderboard", "show", "smoke", "--boards", str(boards)).returncode == 0
     readme = (boards / "smoke" / "README.md").read_text()
     row = next(line for line in readme.splitlines() if line.startswith("| ") and "| td3-example |" in line)
-    assert "| on trust |" in row
+    assert row.startswith("| 1 | td3-example |") and "| on trust |" in row  # ranked apart, not among the verified
+    sections = readme.split("\n## ")[1:]
+    ranked = [s for s in sections if "| rank |" in s]
+    assert ranked and all(tables.TRUSTED_NOTE in s for s in ranked)  # in every domain, its own table, under
+    for section in ranked:  # the verified entries'
+        verified, trusted = section.split(tables.TRUSTED_NOTE)
+        assert "| clac |" in verified and "| sac |" in verified and "| td3-example |" not in verified
+        assert "| 1 | td3-example |" in trusted and "| re-run |" not in trusted.split("Ran on:")[0]
     assert "## Unverified entries" in readme
+    page = (boards / "smoke" / "index.html").read_text()
+    assert page.count("<table class='board'") == 2 * len(ranked) and "-trusted'" in page
 
 
 def test_a_built_in_agents_entry_always_carries_its_policies(boards, run_dir, tmp_path):

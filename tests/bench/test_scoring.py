@@ -120,3 +120,28 @@ def test_the_vectorised_bootstrap_equals_the_one_resample_at_a_time():
     one_by_one = [stats.trim_mean(s, 0.25) for s in x[rng.integers(0, 17, size=(scoring.BOOTSTRAP_REPS, 17))]]
     expected = (np.quantile(one_by_one, 0.025), np.quantile(one_by_one, 0.975))
     assert scoring.bootstrap_ci(x) == pytest.approx(expected, rel=1e-12)
+
+
+def test_an_interval_is_printed_to_the_digits_its_monte_carlo_error_supports():
+    """The digit a board prints last is one the bootstrap's own noise does not change at random: printed at
+    the chosen decimals, intervals from 20 further generator seeds spread over a few units of the last digit;
+    one digit finer, they spread over tens of units (noise printed as data)."""
+    x = np.random.default_rng(3).normal(7000.0, 1200.0, size=20)  # the paper pendulum's scale: 20 seeds
+    error = scoring.interval_mc_error(x)
+    decimals = scoring.error_decimals(error, finest=1)
+    assert 10 <= error < 100 and decimals == -1  # tens
+    ends = np.array([scoring.bootstrap_ci(x, seed=k) for k in range(1, 21)])
+
+    def spread(at: int) -> float:  # of the printed low end, in units of its last digit
+        printed = np.array([float(scoring.rounded(v, at)) for v in ends[:, 0]])
+        return float((printed.max() - printed.min()) / 10.0**-at)
+
+    assert spread(decimals) <= 30 < spread(decimals + 1)
+    assert scoring.rounded(5781.7, -1) == "5780" and scoring.rounded(5781.7, -2) == "5800"
+    assert scoring.rounded(387.83, 1) == "387.8"
+    # a small, tight interval keeps its decimal; an exact one (two seeds: its percentiles are the values) too
+    tight = np.linspace(380, 390, 20)
+    assert scoring.error_decimals(scoring.interval_mc_error(tight), finest=1) == 1
+    assert scoring.interval_mc_error(tight[:2]) < 1e-9 and scoring.error_decimals(0.0, finest=1) == 1
+    assert scoring.interval_mc_error([5.0]) == 0.0
+    assert scoring.error_decimals(0.004) == 2  # never finer than asked

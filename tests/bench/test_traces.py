@@ -156,3 +156,94 @@ def test_tracing_is_off_by_default(tmp_path):
     (run_dir,) = tmp_path.iterdir()
     assert not (run_dir / "traces").exists()
     assert shutil.which(RERUN) or Path(RERUN).exists()
+
+
+def test_trace_compare_puts_one_jobs_worst_episodes_on_two_splits_side_by_side(traced_run, tmp_path):
+    """One recording of the job whose extreme episode is the lowest: its lowest train and extreme episodes,
+    re-run from the kept policy, each under its split, giving the stored returns, with the factors of its
+    draw, a bar chart of the returns, a summary on the `episode` timeline and a layout that shows both."""
+    from bench.results import report
+
+    run = tmp_path / "run"
+    shutil.copytree(traced_run, run)
+    result = bench("trace", str(run), "--compare", "train,extreme", "--domain", "pybullet/double_pendulum")
+    assert result.returncode == 0, result.stderr
+    rows = [e for e in report.load(run)["episodes"]["deterministic"] if e["domain"] == "pybullet/double_pendulum"]
+    job = min((e for e in rows if e["split"] == "extreme"), key=lambda e: e["return"])["job_id"]
+    path = run / "traces" / f"{job}-compare-train-extreme-deterministic.rrd"
+    assert path.is_file() and "the stored return" in result.stdout and "not the stored" not in result.stdout
+    verified = subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True, timeout=300)
+    assert verified.returncode == 0, verified.stderr
+    data = traces.read(path)
+    for split in ("train", "extreme"):
+        mine = sorted((e for e in rows if e["job_id"] == job and e["split"] == split), key=lambda e: e["return"])[:3]
+        assert mine
+        for k, e in enumerate(mine):  # worst first, each the stored episode of its draw
+            rewards = data[f"/{split}/episode/{k}/reward"]["steps"]
+            assert sum(v["Scalars:scalars"][0] for v in rewards.values()) == pytest.approx(e["return"], abs=1e-6)
+            for name, factor in e["params"].items():
+                assert data[f"/{split}/episode/{k}/params/{name}"]["static"]["Scalars:scalars"] == pytest.approx(
+                    np.atleast_1d(factor)
+                )
+            assert any(p.startswith(f"/{split}/episode/{k}/scene/bodies/") for p in data)
+            assert data[f"/{split}/summary/return"]["episodes"][k]["Scalars:scalars"] == pytest.approx([e["return"]])
+        (bars,) = data[f"/{split}/returns"]["static"]["BarChart:values"]  # a tensor: its shape and values
+        assert bars["buffer"] == pytest.approx([e["return"] for e in mine])
+    # the layout: one column per split, each opening on its worst episode's scene
+    scenes = [c for c in traces.compare_blueprint({"train": ["a", "b"], "extreme": ["c"]}).root_container.contents]
+    assert [c.name for c in scenes] == ["train", "extreme"]
+    listed = {t["file"]: t for t in report.trace_listing(run)}  # what `bench trace RUN` lists
+    shown = listed[f"traces/{path.name}"]
+    assert (shown["job_id"], shown["split"]) == (job, "train vs extreme (deterministic)")
+    for bad, says in ((["--compare", "train"], "two different splits"), (["--compare", "train,wide"], "no determ")):
+        refused = bench("trace", str(run), *bad)
+        assert refused.returncode == 2 and says in refused.stderr, refused.stderr
+
+
+def test_trace_compare_re_runs_a_shipped_entrys_policies(tmp_path):
+    """A board's entry by name: its policies re-run through a run directory made from it, as `bench sweep` does."""
+    result = bench("trace", "quick/sac", "--compare", "train,extreme", "--worst", "1", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    (made,) = tmp_path.glob("*/traces/*-compare-train-extreme-deterministic.rrd")
+    assert "the stored return" in result.stdout and "not the stored" not in result.stdout
+    assert {"/train/episode/0/reward", "/extreme/episode/0/reward"} <= set(traces.read(made))
+
+
+def test_a_recordings_shapes_are_the_models_own_geoms(tmp_path):
+    """Each body is drawn as its geom is: the MuJoCo pendulum's poles as capsules of the model's radius and
+    length (they were flat boxes once), and a mesh geom as its mesh (none of the shipped robots has one)."""
+    env = domains.make("mujoco/double_pendulum", split="train", seed=0)
+    _, info = env.reset(seed=0)
+    model = env.unwrapped.model
+    recording = traces.EpisodeTrace(tmp_path / "t.rrd", "job", "train")
+    recording.start(0, env, info)
+    recording.end()
+    recording.close()
+    data = traces.read(tmp_path / "t.rrd")
+    for name in ("cpole", "cpole2", "cart"):
+        shape = data[f"/episode/0/scene/bodies/{name}/shape"]["static"]
+        radius, half = model.geom(name).size[:2]
+        assert shape["Capsules3D:lengths"] == pytest.approx([2 * half]) and shape["Capsules3D:radii"] == pytest.approx(
+            [radius]
+        )
+    xml = """<mujoco><asset><mesh name="tetra" vertex="0 0 0  1 0 0  0 1 0  0 0 1"/></asset><worldbody>
+      <body name="b" pos="0 0 1"><freejoint/><geom name="piece" type="mesh" mesh="tetra"/></body>
+    </worldbody></mujoco>"""
+
+    class Engine:  # what MujocoScene reads of an environment: its model and data
+        def __init__(self):
+            self.model = mujoco.MjModel.from_xml_string(xml)
+            self.data = mujoco.MjData(self.model)
+            mujoco.mj_forward(self.model, self.data)
+
+    scene = traces.MujocoScene(Engine())
+    kind, (vertices, faces) = scene.shapes()["piece"]
+    assert kind == "mesh" and vertices.shape == (4, 3) and faces.shape == (4, 3)
+    rr = traces._rr()
+    rec = rr.RecordingStream("capbench", recording_id="mesh")
+    rec.save(str(tmp_path / "m.rrd"))
+    traces._log_shapes(rec, rr, "episode/0", scene.shapes())
+    rec.flush()
+    rec.disconnect()
+    mesh = traces.read(tmp_path / "m.rrd")["/episode/0/scene/bodies/piece/shape"]["static"]
+    assert np.asarray(mesh["Mesh3D:vertex_positions"]) == pytest.approx(vertices)
