@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from bench import safefs
-from bench.boards import schema
+from bench.boards import aggregates, schema
 from bench.boards.schema import DEFAULT_BY, SHOW_SAMPLE, Entry, board_dir, ranked
 from bench.boards.tables import (
     NO_VERIFIED,
@@ -128,6 +128,8 @@ def markdown_html(lines: list[str]) -> str:
         flush()
         if line.startswith(("### ", "#### ")):  # a section's own heading, under the page's domain headings
             out.append(f"<h3>{inline(line.lstrip('#').lstrip())}</h3>")
+        elif line.startswith("## "):  # a section of the page's own (the aggregates across domains)
+            out.append(f"<h2>{inline(line[3:])}</h2>")
         elif line:
             out.append(f"<p>{inline(line)}</p>")
     flush()
@@ -238,6 +240,8 @@ def page(view: Board) -> str:
         out.append(
             f"<h2>{html.escape(domain)}</h2><p>Not run: no entry has results for this domain of the suite yet.</p>"
         )
+    for found in view.aggregates:
+        out.append(markdown_html(aggregates.markdown(found)))
     plans = dict(view.plan)
     for group, found in view.found_claims:
         out += _claims_html(group, found, plans.get(group))

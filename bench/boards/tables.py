@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from bench.boards import schema
+from bench.boards import aggregates, schema
+from bench.boards.aggregates import entry_choice
 from bench.boards.checks import all_finite, floors_of, sweep_curves, sweep_inputs
 from bench.boards.schema import (
     DEFAULT_BY,
@@ -205,6 +206,8 @@ class Board:
     grids: dict[str, tuple[tuple[str, dict[str, Any]], ...]] = field(default_factory=dict)  # {domain: (entry, 2-D)}
     #: {domain: the rows of entries taken on trust (no policies to re-run)}, ranked apart, under the verified ones
     trusted: dict[str, tuple[BoardRow, ...]] = field(default_factory=dict)
+    #: each group's "across domains" section (:func:`bench.boards.aggregates.section`)
+    aggregates: tuple[dict[str, Any], ...] = ()
 
     def rows(self, domain: str) -> tuple[BoardRow, ...]:
         """Every row of ``domain``: the verified table's, then those taken on trust."""
@@ -230,6 +233,7 @@ def board(
     retention: Sequence[tuple[str, str, list[str], list[list[str]]]] = (),
     plan: Sequence[tuple[str, dict[str, list[dict[str, Any]]]]] = (),
     ties: float = 0.0,
+    aggregates: Sequence[dict[str, Any]] = (),
 ) -> Board:
     tables, trusted, table_columns = {}, {}, {}
     version = {n: entry_version(e) or 0 for n, e in entries.items()}
@@ -260,6 +264,7 @@ def board(
             floors |= floors_of(entries[first[0].name], [domain])  # none for the N-chain
     return Board(
         trusted=trusted,
+        aggregates=tuple(aggregates),
         floors=floors,
         grids={d: tuple(found) for d, found in grids.items() if found},
         suite=suite,
@@ -390,6 +395,8 @@ def markdown(view: Board) -> str:
         lines.append("")
     for domain in view.not_run:
         lines += [f"## {md(domain)}", "", "Not run: no entry has results for this domain of the suite yet.", ""]
+    for found in view.aggregates:
+        lines += aggregates.markdown(found, md)
     if view.unverified:
         lines += [
             "## Unverified entries",
@@ -468,41 +475,24 @@ def domains_not_run(official: dict[str, Any] | None, entries: dict[str, Entry]) 
     return [d for d in (official or {}).get("domains", {}) if d not in shown]
 
 
-def _seed_count(entry: Entry, domain: str) -> int:
-    return sum(len(seeds) for seeds in ranked(entry)[0].get(domain, {}).values())
-
-
-def _claims_choice(items: list[tuple[str, Entry]], domain: str) -> tuple[str, Entry] | None:
-    """Of one agent's entries in one (trainer, precision) group, the one the claims use on ``domain`` (``None``
-    where none has it).
-
-    The rule (docs/submitting.md), never the file order: of the entries with results on the domain, the most
-    seeds there, then the newest submission, then the first name in alphabetical order.
-    """
-    having = sorted((item for item in items if domain in ranked(item[1])[0]), key=lambda item: item[0])
-    having.sort(key=lambda item: item[1].submitted, reverse=True)  # stable: newest first among equal seeds
-    having.sort(key=lambda item: _seed_count(item[1], domain), reverse=True)
-    return having[0] if having else None
-
-
 def _one_run_choice(
     by_agent: dict[str, list[tuple[str, Entry]]], domain: str
 ) -> tuple[dict[str, tuple[str, Entry]], list[str]]:
-    """The entries the claims compare on ``domain``: CLAC's (:func:`_claims_choice`), and of each other agent the
+    """The entries the claims compare on ``domain``: CLAC's (:func:`entry_choice`), and of each other agent the
     choice among its entries from the run that trained CLAC's (seed k of every agent shares its initial weights
     and random streams only within one run: the comparison is paired by seed); with a note per agent that has
     entries on the domain but none from that run."""
-    reference = _claims_choice(by_agent.get(claims.REFERENCE, []), domain)
+    reference = entry_choice(by_agent.get(claims.REFERENCE, []), domain)
     if reference is None:
-        return {a: c for a, items in by_agent.items() if (c := _claims_choice(items, domain)) is not None}, []
+        return {a: c for a, items in by_agent.items() if (c := entry_choice(items, domain)) is not None}, []
     run = reference[1].trained_in
     chosen, notes = {claims.REFERENCE: reference}, []
     for agent, items in sorted(by_agent.items()):
         if agent == claims.REFERENCE:
             continue
-        if (c := _claims_choice([(n, e) for n, e in items if e.trained_in == run], domain)) is not None:
+        if (c := entry_choice([(n, e) for n, e in items if e.trained_in == run], domain)) is not None:
             chosen[agent] = c
-        elif _claims_choice(items, domain) is not None:
+        elif entry_choice(items, domain) is not None:
             notes.append(
                 f"{agent} not compared on {domain}: none of its entries is from run {run}, which trained "
                 f"{reference[0]} (the claims pair seed k across agents, so within one training run)"
@@ -575,7 +565,7 @@ def domain_claims(by_domain: dict[str, dict[str, Entry]], draws: bool = True) ->
 @dataclass(frozen=True)
 class PaperGroup:
     """One (trainer, precision) group of a paper board's built-in agents' entries that carry policies, with the
-    entries its claims use on each domain (:func:`_claims_choice`)."""
+    entries its claims use on each domain (:func:`entry_choice`)."""
 
     label: str  # the entries used per agent, the trainer and precision, and the entries not used
     chosen: dict[str, dict[str, tuple[str, Entry]]]  # {domain: {agent: (entry name, entry)}}
@@ -596,7 +586,7 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
     """On a paper suite's board, one :class:`PaperGroup` per (trainer, precision) that has an entry of CLAC and
     of at least one of SAC and MIRL on some domain (an unverified entry takes no part).
 
-    The entries are chosen domain by domain (:func:`_claims_choice`), so a board of per-engine entries (the
+    The entries are chosen domain by domain (:func:`entry_choice`), so a board of per-engine entries (the
     ``cross-sim`` board: one run per engine) is judged on every engine. The label names the entries used, and
     those not used on any domain.
     """
@@ -724,4 +714,7 @@ def board_extra(suite: str, entries: dict[str, Entry]) -> dict[str, Any]:
         "found_claims": board_claims(suite, entries),
         "retention": board_retention(suite, entries),
         "plan": board_plan(suite, entries),
+        "aggregates": tuple(
+            found for kind, chosen in aggregates.groups(entries) if (found := aggregates.section(kind, chosen))
+        ),
     }

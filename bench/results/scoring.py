@@ -152,6 +152,25 @@ def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> float:
     return float(((x > y) + 0.5 * (x == y)).mean())
 
 
+def aggregate_probability_of_improvement(
+    tasks: Sequence[tuple[Sequence[float], Sequence[float]]], reps: int = BOOTSTRAP_REPS, seed: int = 0
+) -> tuple[float, float, float]:
+    """rliable's probability of improvement across tasks, ``(estimate, low, high)``: per task
+    :func:`probability_of_improvement` of X's runs over Y's (all pairs), averaged over the tasks with equal
+    weight, with a 95% percentile interval from rliable's stratified bootstrap (each agent's runs resampled with
+    replacement within each task, independently; ``reps`` resamples)."""
+    rng = np.random.default_rng(seed)
+    estimate = float(np.mean([probability_of_improvement(x, y) for x, y in tasks]))
+    per_task = []
+    for x, y in tasks:
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        xs = x[rng.integers(0, x.size, size=(reps, x.size))][:, :, None]
+        ys = y[rng.integers(0, y.size, size=(reps, y.size))][:, None, :]
+        per_task.append(((xs > ys) + 0.5 * (xs == ys)).mean(axis=(1, 2)))
+    low, high = percentile_interval(np.mean(per_task, axis=0))
+    return estimate, float(low), float(high)
+
+
 def paired_probability_of_improvement(x: dict[int, float], y: dict[int, float]) -> float:
     """``P(X_s > Y_s) + P(X_s = Y_s) / 2`` over the seeds ``s`` both agents have."""
     common = sorted(set(x) & set(y))
