@@ -15,7 +15,7 @@ from rich.table import Table
 from rich.text import Text
 
 import domains
-from bench.plan.job import DEFAULT_PRECISION, MODES
+from bench.plan.job import DEFAULT_PRECISION
 from domains.splits import union_text
 
 if TYPE_CHECKING:  # the stages load when a command needs them (a start-up cost: see docs/architecture.md)
@@ -737,107 +737,33 @@ def _trace_worst(
     run_dir: Path, n: int, split: str | None, mode: str, agent: str | None, domain: str | None, job: str | None
 ) -> list[Path]:
     """The ``n`` lowest scored evaluation episodes that match, each with a recording (made now if missing)."""
-    from bench.results import report
-    from bench.worker import policies
+    from bench.results import review
 
-    if mode not in MODES:
-        raise ValueError(f"--mode must be deterministic or stochastic; got {mode!r}")
-    from bench import safefs
-
-    safefs.check_tree(Path(run_dir), "run directory")  # the recordings go under its traces/: never through a link
-    data = report.load(run_dir)
-    rows = data["episodes"][mode]
-    chosen = [
-        e
-        for e in rows
-        if (split is None or e["split"] == split)
-        and (agent is None or e["agent"] == agent)
-        and (domain is None or e["domain"] == domain)
-        and (job is None or e["job_id"] == job)
-    ]
-    if not chosen:
-        have = sorted({e["split"] for e in rows})
-        raise ValueError(
-            f"no {mode} evaluation episode matches (split {split!r}, agent {agent!r}, domain {domain!r}, job {job!r}); "
-            f"the run's splits: {', '.join(have) or 'none'}"
-        )
-    chosen.sort(key=lambda e: (e["return"], e["job_id"], e["split"], e["idx"]))
-    table = Table(title=f"the {min(n, len(chosen))} lowest {mode} episodes of {run_dir}", title_justify="left")
+    found = review.worst(run_dir, n, split, mode, agent, domain, job)
+    table = Table(title=f"the {len(found)} lowest {mode} episodes of {run_dir}", title_justify="left")
     for column in ("job", "split", "draw", "return", "factors", "recording"):
         table.add_column(column)
-    files = []
-    for e in chosen[:n]:
-        if e["trace"] and mode == "deterministic" and (Path(run_dir) / e["trace"]).is_file():
-            path, note = Path(run_dir) / e["trace"], "(the run's)"  # the run traced this draw already
-        else:
-            path, again, _ = policies.trace_one(
-                Path(run_dir), data["info"]["resolved"], e["job_id"], e["seed"], e["domain"], {**e, "mode": mode}
-            )
-            matches = again is not None and abs(again - e["return"]) <= 1e-6 * max(1.0, abs(e["return"]))
-            note = "(traced now)" if matches else f"(traced now: return {again}, not the stored {e['return']:.2f})"
-        files.append(path)
-        factors = ", ".join(f"{k} {v:.3g}" for k, v in e["params"].items() if isinstance(v, int | float))
-        table.add_row(e["job_id"], e["split"], str(e["idx"]), f"{e['return']:.2f}", factors, f"{path} {note}")
+    for r in found:
+        recording = f"{r['path']} {r['note']}"
+        table.add_row(r["job"], r["split"], str(r["draw"]), f"{r['return']:.2f}", r["factors"], recording)
     _console().print(table)
-    return files
+    return [r["path"] for r in found]
 
 
 def _trace_compare(
     run_dir: Path, compare: str, n: int, mode: str, agent: str | None, domain: str | None, job: str | None
 ) -> Path:
-    """One recording, ``traces/<job>-compare-<A>-<B>-<mode>.rrd``, of one job's ``n`` lowest scored episodes on
-    each of two splits, re-run from its kept policy and stored draws, laid out side by side."""
-    from bench import safefs
-    from bench.results import report
-    from bench.worker import policies, traces
+    """One job's worst episodes on two splits in one recording (:func:`bench.results.review.compare`)."""
+    from bench.results import review
 
-    splits = [s.strip() for s in compare.split(",")]
-    if len(splits) != 2 or not all(splits) or splits[0] == splits[1]:
-        raise ValueError(f"--compare takes two different splits, e.g. train,extreme; got {compare!r}")
-    if mode not in MODES:
-        raise ValueError(f"--mode must be deterministic or stochastic; got {mode!r}")
-    safefs.check_tree(Path(run_dir), "run directory")  # the recording goes under its traces/: never through a link
-    data = report.load(run_dir)
-    rows = [
-        e
-        for e in data["episodes"][mode]
-        if (agent is None or e["agent"] == agent) and (domain is None or e["domain"] == domain)
-    ]
-    have = sorted({e["split"] for e in rows})
-    if missing := [s for s in splits if s not in have]:
-        raise ValueError(f"--compare: the run has no {mode} episode on {', '.join(missing)}; its splits: "
-                         f"{', '.join(have) or 'none'}")  # fmt: skip
-    if job is None:  # the job whose episode on the second split is the lowest of all
-        job = min((e for e in rows if e["split"] == splits[1]), key=lambda e: (e["return"], e["job_id"]))["job_id"]
-    mine = [e for e in rows if e["job_id"] == job]
-    if not mine:
-        jobs = sorted({e["job_id"] for e in rows})
-        raise ValueError(f"--compare: no {mode} episode of job {job!r}; its jobs: {', '.join(jobs)}")
-    path = Path(run_dir) / "traces" / f"{job}-compare-{splits[0]}-{splits[1]}-{mode}.rrd"
-    tracer = traces.EpisodeTrace(path, job, f"compare-{splits[0]}-{splits[1]}-{mode}", layout=False)
-    table = Table(title=f"{job}: its {n} lowest {mode} episodes on {' and '.join(splits)}", title_justify="left")
+    path, job, found = review.compare(run_dir, compare, n, mode, agent, domain, job)
+    splits = " and ".join(dict.fromkeys(r["split"] for r in found))
+    table = Table(title=f"{job}: its {n} lowest {mode} episodes on {splits}", title_justify="left")
     for column in ("split", "#", "draw", "return", "factors", "traced now"):
         table.add_column(column)
-    titles: dict[str, list[str]] = {}
-    try:
-        for split in splits:
-            tracer.root = f"{split}/"
-            worst = sorted((e for e in mine if e["split"] == split), key=lambda e: (e["return"], e["idx"]))[:n]
-            for k, e in enumerate(worst):
-                _, again, _ = policies.trace_one(
-                    Path(run_dir), data["info"]["resolved"], job, e["seed"], e["domain"], {**e, "mode": mode},
-                    into=(tracer, k),
-                )  # fmt: skip
-                tracer.summary(k, {"return": e["return"], "draw": e["idx"]})
-                matches = again is not None and abs(again - e["return"]) <= 1e-6 * max(1.0, abs(e["return"]))
-                factors = ", ".join(f"{p} {v:.3g}" for p, v in e["params"].items() if isinstance(v, int | float))
-                table.add_row(split, str(k), str(e["idx"]), f"{e['return']:.2f}", factors,
-                              "the stored return" if matches else f"return {again}, not the stored one")  # fmt: skip
-                titles.setdefault(split, []).append(f"{split}: draw {e['idx']}, return {e['return']:.1f}")
-            tracer.returns([e["return"] for e in worst])
-        tracer.rec.send_blueprint(traces.compare_blueprint(titles, mine[0]["domain"]))
-    finally:
-        tracer.close()
+    for r in found:
+        again = "the stored return" if r["same"] else f"return {r['again']}, not the stored one"
+        table.add_row(r["split"], str(r["k"]), str(r["draw"]), f"{r['return']:.2f}", r["factors"], again)
     _console().print(table)
     _console().print(f"wrote {path}", soft_wrap=True)
     return path

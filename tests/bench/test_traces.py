@@ -14,6 +14,7 @@ import pytest
 
 import domains
 from bench.worker import traces
+from tests.bench.inprocess import cli
 
 pytestmark = pytest.mark.slow  # trains, runs `bench` or builds a wheel: not in the fast loop (`-m "not slow"`)
 
@@ -166,7 +167,7 @@ def test_trace_compare_puts_one_jobs_worst_episodes_on_two_splits_side_by_side(t
 
     run = tmp_path / "run"
     shutil.copytree(traced_run, run)
-    result = bench("trace", str(run), "--compare", "train,extreme", "--domain", "pybullet/double_pendulum")
+    result = cli("trace", str(run), "--compare", "train,extreme", "--domain", "pybullet/double_pendulum")
     assert result.returncode == 0, result.stderr
     rows = [e for e in report.load(run)["episodes"]["deterministic"] if e["domain"] == "pybullet/double_pendulum"]
     job = min((e for e in rows if e["split"] == "extreme"), key=lambda e: e["return"])["job_id"]
@@ -196,13 +197,13 @@ def test_trace_compare_puts_one_jobs_worst_episodes_on_two_splits_side_by_side(t
     shown = listed[f"traces/{path.name}"]
     assert (shown["job_id"], shown["split"]) == (job, "train vs extreme (deterministic)")
     for bad, says in ((["--compare", "train"], "two different splits"), (["--compare", "train,wide"], "no determ")):
-        refused = bench("trace", str(run), *bad)
+        refused = cli("trace", str(run), *bad)
         assert refused.returncode == 2 and says in refused.stderr, refused.stderr
 
 
 def test_trace_compare_re_runs_a_shipped_entrys_policies(tmp_path):
     """A board's entry by name: its policies re-run through a run directory made from it, as `bench sweep` does."""
-    result = bench("trace", "quick/sac", "--compare", "train,extreme", "--worst", "1", "--out", str(tmp_path))
+    result = cli("trace", "quick/sac", "--compare", "train,extreme", "--worst", "1", "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr
     (made,) = tmp_path.glob("*/traces/*-compare-train-extreme-deterministic.rrd")
     assert "the stored return" in result.stdout and "not the stored" not in result.stdout
