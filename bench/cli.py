@@ -657,7 +657,8 @@ def trace_command(
     ],
     job: Annotated[str | None, typer.Option("--job", help="A job id (see the list).")] = None,
     split: Annotated[
-        str | None, typer.Option("--split", help="train, random, extreme (or 'train' for training).")
+        str | None,
+        typer.Option("--split", help="train, random, extreme (a job's recording holding it), or training."),
     ] = None,
     open_viewer: Annotated[bool, typer.Option("--open", help="Open the recording in the rerun viewer.")] = False,
     worst: Annotated[
@@ -702,7 +703,9 @@ def trace_command(
     listing = report.trace_listing(run_dir)
     if not listing:
         raise ValueError(f"{str(run_dir)!r} has no traces; run it with `bench run ... --trace 1`")
-    chosen = [t for t in listing if (job is None or t["job_id"] == job) and (split is None or t["split"] == split)]
+    chosen = [t for t in listing if (job is None or t["job_id"] == job) and (split is None or split in t["splits"])]
+    if open_viewer and split is None:  # a job's evaluation recording, not its training one
+        chosen = [t for t in chosen if t["split"] != "training"]
     if (job or split) and not chosen:
         jobs = sorted({t["job_id"] for t in listing})
         raise ValueError(f"no trace for job {job!r} split {split!r}; jobs with traces: {', '.join(jobs)}")
@@ -716,7 +719,7 @@ def trace_command(
         _console().print(table)
         return
     if len(chosen) != 1:
-        raise ValueError("--open needs one recording: give --job and --split")
+        raise ValueError("--open needs one recording: give --job (and --split training for its training curve)")
     _open([Path(run_dir) / chosen[0]["file"]])
 
 

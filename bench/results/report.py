@@ -262,7 +262,8 @@ def markdown(
             "",
             "## Traces",
             "",
-            "rerun recordings (`bench trace RUN --job J --split S --open`, or `rerun FILE`):",
+            "rerun recordings (`bench trace RUN --job J --open`, or `rerun FILE`): a job's evaluation recording holds "
+            "its traced episodes of every split, side by side:",
             "",
         ]
         lines += [f"- [{t['job_id']} / {t['split']}]({t['file']})" for t in traces]
@@ -530,20 +531,31 @@ def export_sweep_csv(run_dir: Path, path: Path) -> None:
 
 
 def trace_listing(run_dir: Path) -> list[dict[str, Any]]:
-    """Every recording of a run: ``{"job_id", "split", "file", "bytes", "returns"}``.
+    """Every recording of a run: ``{"job_id", "split", "splits", "file", "bytes", "returns"}``.
 
-    ``split`` is ``training`` for a job's training recording; ``returns`` are its traced episodes' returns.
+    ``split`` is ``training`` for a job's training recording, the splits it holds for a job's evaluation recording
+    (``traces/<job>.rrd``; a run before 2026-12-23 kept one per split, ``<job>-<split>.rrd``); ``returns`` are
+    its traced episodes' returns.
     """
     run_dir = Path(run_dir)
     traced: dict[str, list[float]] = defaultdict(list)
+    held: dict[str, tuple[str, list[str]]] = {}  # a job's recording: its job and the splits it holds
     data = load(run_dir)
     for e in data["episodes"]["deterministic"]:
         if e["trace"]:
             traced[e["trace"]].append(e["return"])
+            _, holds = held.setdefault(e["trace"], (e["job_id"], []))
+            if e["split"] not in holds:
+                holds.append(e["split"])
     out = []
     for path in sorted((run_dir / "traces").glob("*.rrd")) if (run_dir / "traces").is_dir() else []:
         name = path.stem
-        if (one := re.match(r"^(.+)-([A-Za-z0-9_]+)-(deterministic|stochastic)-(\d+)$", name)) is not None:
+        splits = None
+        if (mine := held.get(f"traces/{path.name}")) is not None and name == mine[0]:  # a job's, every split
+            order = list(domains.SPLIT_NAMES)  # train, random, extreme first; a suite's own splits after them
+            splits = sorted(mine[1], key=lambda sp: (order.index(sp) if sp in order else len(order), sp))
+            job_id, split = mine[0], ", ".join(splits)
+        elif (one := re.match(r"^(.+)-([A-Za-z0-9_]+)-(deterministic|stochastic)-(\d+)$", name)) is not None:
             job_id, split = one.group(1), f"{one.group(2)} ({one.group(3)} #{one.group(4)})"  # bench trace --worst's
         elif two := re.match(r"^(.+)-compare-([A-Za-z0-9_]+)-([A-Za-z0-9_]+)-(deterministic|stochastic)$", name):
             job_id, split = two.group(1), f"{two.group(2)} vs {two.group(3)} ({two.group(4)})"  # --compare's
@@ -553,6 +565,7 @@ def trace_listing(run_dir: Path) -> list[dict[str, Any]]:
             {
                 "job_id": job_id,
                 "split": split,
+                "splits": splits if splits is not None else [split],  # what `bench trace --split` matches
                 "file": f"traces/{path.name}",
                 "bytes": path.stat().st_size,
                 "returns": traced.get(f"traces/{path.name}", []),

@@ -114,7 +114,7 @@ def compare(
                 tracer.summary(k, {"return": e["return"], "draw": e["idx"]})
                 out.append({"split": split, "k": k, "draw": e["idx"], "return": e["return"], "factors": _factors(e),
                             "again": again, "same": _same(again, e["return"])})  # fmt: skip
-                titles.setdefault(split, []).append(f"{split}: draw {e['idx']}, return {e['return']:.1f}")
+                titles.setdefault(split, []).append((k, f"{split}: draw {e['idx']}, return {e['return']:.1f}"))
             tracer.returns([e["return"] for e in chosen])
         tracer.rec.send_blueprint(traces.compare_blueprint(titles, mine[0]["domain"]))
     finally:

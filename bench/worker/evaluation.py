@@ -123,14 +123,14 @@ def evaluate_draws(
 
     first = jobs[0]
     episodes: list[list[dict[str, Any]]] = [[] for _ in jobs]
+    recordings, job_tracers = job_recordings(jobs, run_dir)
     for mode, split in [(m, sp) for m in first.eval_modes for sp in first.splits]:
         deterministic = mode == "deterministic"
         manifest = domains.eval_manifest(first.domain, first.split_of(split), first.eval_episodes, seed=first.eval_seed)
-        recordings = [f"traces/{j.job_id}-{split}.rrd" for j in jobs]
-        tracers = [
-            traces.EpisodeTrace(run_dir / r, j.job_id, split) if j.trace and run_dir and deterministic else None
-            for j, r in zip(jobs, recordings, strict=True)
-        ]
+        tracers = [t if deterministic else None for t in job_tracers]  # the deterministic episodes are traced
+        for tracer in tracers:
+            if tracer is not None:
+                tracer.on(split)
         for idx, draw in enumerate(manifest):
             if chosen is not None and (mode, split, idx) not in chosen:
                 continue
@@ -162,12 +162,23 @@ def evaluate_draws(
                         "error": errors[k],
                     }
                 )
-        for tracer in tracers:
-            if tracer is not None:
-                tracer.close()
+    for tracer in job_tracers:
+        if tracer is not None:
+            tracer.close()
     for env in envs:
         env.close()
     return episodes
+
+
+def job_recordings(jobs: tuple[Job, ...], run_dir: Path | None) -> tuple[list[str], list[Any]]:
+    """Each job's evaluation recording, ``traces/<job>.rrd`` (relative to the run), and its open
+    :class:`~bench.worker.traces.JobTrace` (``None`` for a job that traces nothing, or with no run directory)."""
+    recordings = [f"traces/{j.job_id}.rrd" for j in jobs]
+    tracers = [
+        traces.JobTrace(run_dir / r, j.job_id, j.domain) if j.trace and run_dir else None
+        for j, r in zip(jobs, recordings, strict=True)
+    ]
+    return recordings, tracers
 
 
 def draw_envs(jobs: tuple[Job, ...], train_envs: list, width: int) -> list[list[Any]]:
@@ -203,6 +214,7 @@ def evaluate_batched(
     width = first.eval_batch
     grid = draw_envs(jobs, train_envs, width)
     episodes: list[list[dict[str, Any]]] = [[] for _ in jobs]
+    recordings = job_recordings(jobs, run_dir) if run_dir is not None and tracers_at is None else ([], [])
     try:
         for mode, split in [(m, sp) for m in first.eval_modes for sp in first.splits]:
             deterministic = mode == "deterministic"
@@ -226,8 +238,11 @@ def evaluate_batched(
                         episodes[k] += [{"mode": mode, **rows[i]} for i in keep]
                     progress.advance((hi - lo) * len(keep))
             if run_dir is not None and deterministic and any(j.trace for j in jobs):
-                _trace_chunks(jobs, grid, stack, manifest, layout, split, models, run_dir, episodes, th)
+                _trace_chunks(jobs, grid, stack, manifest, layout, split, models, recordings, episodes, th)
     finally:
+        for tracer in recordings[1]:
+            if tracer is not None:
+                tracer.close()
         for row in grid:
             for env in row:
                 env.close()
@@ -298,46 +313,41 @@ def _trace_chunks(
     layout: list[range],
     split: str,
     models: list,
-    run_dir: Path,
+    opened: tuple[list[str], list[Any]],
     episodes: list[list[dict[str, Any]]],
     th: Any,
 ) -> None:
-    """Trace each job's first ``job.trace`` deterministic episodes of ``split`` (``traces/<job>-<split>.rrd``) by
-    re-running their chunks with the recordings on; the stored episodes are marked with their recording."""
-    recordings = [f"traces/{j.job_id}-{split}.rrd" for j in jobs]
-    tracers = [
-        traces.EpisodeTrace(run_dir / r, j.job_id, split) if j.trace else None
-        for j, r in zip(jobs, recordings, strict=True)
-    ]
-    try:
-        for idx in range(max(j.trace for j in jobs)):
-            chunk = next((c for c in layout if idx in c), None)
-            if chunk is None:
-                break
-            on = [t if j.trace > idx else None for t, j in zip(tracers, jobs, strict=True)]
-            for k, tracer in enumerate(on):
-                if tracer is not None:
-                    _run_chunk(
-                        jobs[0],
-                        [grid[k]],
-                        stack.members(k, k + 1),
-                        manifest,
-                        chunk,
-                        split,
-                        True,
-                        [models[k]],
-                        {idx: [tracer]},
-                        th,
-                    )
-            for k, tracer in enumerate(on):
-                if tracer is not None:
-                    for e in episodes[k]:
-                        if e["mode"] == "deterministic" and e["split"] == split and e["idx"] == idx:
-                            e["trace"] = recordings[k]
-    finally:
-        for tracer in tracers:
+    """Trace each job's first ``job.trace`` deterministic episodes of ``split`` into its recording (``opened``:
+    :func:`job_recordings`) by re-running their chunks with the recordings on; the stored episodes are marked
+    with their recording."""
+    recordings, tracers = opened
+    for tracer in tracers:
+        if tracer is not None:
+            tracer.on(split)
+    for idx in range(max(j.trace for j in jobs)):
+        chunk = next((c for c in layout if idx in c), None)
+        if chunk is None:
+            break
+        on = [t if j.trace > idx else None for t, j in zip(tracers, jobs, strict=True)]
+        for k, tracer in enumerate(on):
             if tracer is not None:
-                tracer.close()
+                _run_chunk(
+                    jobs[0],
+                    [grid[k]],
+                    stack.members(k, k + 1),
+                    manifest,
+                    chunk,
+                    split,
+                    True,
+                    [models[k]],
+                    {idx: [tracer]},
+                    th,
+                )
+        for k, tracer in enumerate(on):
+            if tracer is not None:
+                for e in episodes[k]:
+                    if e["mode"] == "deterministic" and e["split"] == split and e["idx"] == idx:
+                        e["trace"] = recordings[k]
 
 
 class TraceHooks:

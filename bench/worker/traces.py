@@ -1,15 +1,16 @@
 """Traces: evaluation episodes and training runs logged to rerun recordings (``.rrd``).
 
-An evaluation recording, ``traces/<job>-<split>.rrd``, holds the traced episodes of one job on
-one split, each under ``/episode/<k>/`` on the ``step`` timeline (a comparison, ``bench trace RUN --compare
-A,B``, holds two splits' episodes of one job in one recording, under ``/<split>/episode/<k>/``):
+A job's evaluation recording, ``traces/<job>.rrd``, holds its traced episodes of every split, each under
+``/<split>/episode/<draw>/`` on the ``step`` timeline (:class:`JobTrace`; a comparison, ``bench trace RUN
+--compare A,B``, holds two splits' worst episodes of one job the same way, and a single re-run episode is
+``/episode/0/``, :class:`EpisodeTrace`); in an episode:
 
 - ``reward``, ``return``, ``action``; ``policy/mean``, ``policy/std`` (pre-tanh) for SAC-family
   agents; for CLAC and MIRL ``marginal/mean``, ``marginal/std``, ``information`` (at the action
   taken) and ``beta``;
 - ``params/<name>`` (the factors) and ``physics/<name>`` (read back from the engine), static;
 - ``scene/``: the robot's links as posed bodies (``scene/bodies/<link>``: a ``Transform3D`` per
-  step and a static approximate shape), the ground and the torso's path; for the N-chain its row
+  step and a static shape, the geom's own), the ground and the torso's path; for the N-chain its row
   of states with their hidden values and the agent's position.
 
 A training recording, ``traces/<job>-training.rrd``, holds the learning curve and the agent's
@@ -340,6 +341,36 @@ class EpisodeTrace:
         self.rec.disconnect()
 
 
+class JobTrace(EpisodeTrace):
+    """A job's one evaluation recording, ``traces/<job>.rrd``: its traced episodes of every split, each split's
+    under ``/<split>/episode/<draw>/`` (choose the split with :meth:`on`), laid out side by side when it closes
+    (:func:`compare_blueprint`: a column per split, its first traced episode's scene open)."""
+
+    def __init__(self, path: Path, job_id: str, domain: str) -> None:
+        super().__init__(path, job_id, "evaluation", layout=False)
+        self.domain = domain
+        self.shown: dict[str, dict[int, str]] = {}
+
+    def on(self, split: str) -> None:
+        self.root, self.split = f"{split}/", split
+
+    def start(self, k: int, env: Any, info: dict[str, Any]) -> None:
+        super().start(k, env, info)
+        self.k = k
+
+    def end(self) -> None:
+        super().end()
+        ending = f"failed at step {self.failure[0]}" if self.failure else f"return {self.total:.1f}"
+        self.shown.setdefault(self.split, {})[self.k] = f"{self.split}: draw {self.k}, {ending}"
+
+    def close(self) -> None:
+        if self.shown:
+            self.rec.send_blueprint(
+                compare_blueprint({s: sorted(titles.items()) for s, titles in self.shown.items()}, self.domain)
+            )
+        super().close()
+
+
 def _eye(domain: str, scene: str) -> Any:
     """Where a comparison's 3D view looks from: beside a pendulum's rail, level with its poles; behind the Ant's
     torso, following it; the viewer's own framing elsewhere (the N-chain's row of states)."""
@@ -355,22 +386,23 @@ def _eye(domain: str, scene: str) -> Any:
     return None
 
 
-def compare_blueprint(shown: dict[str, list[str]], domain: str = "") -> Any:
-    """The layout of a comparison recording: ``{split: [a title per episode, worst first]}`` side by side, one
-    column per split. Each column opens on its worst episode's 3D scene (the others in tabs beside it), over
-    its episodes' returns along ``step`` and a bar chart of their final returns (``<split>/returns``)."""
+def compare_blueprint(shown: dict[str, list[tuple[int, str]]], domain: str = "") -> Any:
+    """The layout of a recording of several splits: ``{split: [(episode k, its title), ...]}`` side by side, one
+    column per split. Each column opens on its first episode's 3D scene (a comparison's worst; the others in
+    tabs beside it), over its episodes' returns along ``step`` and, where the recording has one, a bar chart
+    of their final returns (``<split>/returns``, a comparison's)."""
     import rerun.blueprint as rrb
 
     columns = []
     for split, titles in shown.items():
         scenes = [
             rrb.Spatial3DView(name=title, origin=(at := f"/{split}/episode/{k}/scene"), eye_controls=_eye(domain, at))
-            for k, title in enumerate(titles)
+            for k, title in titles
         ]
         returns = rrb.TimeSeriesView(
             name=f"{split}: return along the episode",
             origin=f"/{split}",
-            contents=[f"+ /{split}/episode/{k}/return" for k in range(len(titles))],
+            contents=[f"+ /{split}/episode/{k}/return" for k, _ in titles],
         )
         bars = rrb.BarChartView(name=f"{split}: the episodes' returns, worst first", origin=f"/{split}/returns")
         columns.append(rrb.Vertical(rrb.Tabs(*scenes, active_tab=0), returns, bars, row_shares=[4, 2, 1], name=split))
@@ -465,3 +497,22 @@ def read(path: Path) -> dict[str, dict[str, Any]]:
         k: {"static": v["static"], "steps": dict(v["steps"])} | ({"episodes": dict(e)} if (e := v["episodes"]) else {})
         for k, v in out.items()
     }
+
+
+def read_layout(path: Path) -> dict[str, Any]:
+    """A recording's blueprint read back: ``{"views": {view name: its origin}, "containers": [names]}``."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(path))
+    views: dict[str, str] = {}
+    containers: list[str] = []
+    for store in reader.blueprints():
+        for chunk in reader.stream(store=store):
+            batch = chunk.to_record_batch()
+            columns = {n.split(":")[-1]: batch.column(n).to_pylist() for n in batch.schema.names if ":" in n}
+            for i, name in enumerate(columns.get("display_name", [])):
+                if name and chunk.entity_path.startswith("/view/"):
+                    views[name[0]] = (columns.get("space_origin") or [[""]] * (i + 1))[i][0]
+                elif name and chunk.entity_path.startswith("/container/"):
+                    containers.append(name[0])
+    return {"views": views, "containers": containers}

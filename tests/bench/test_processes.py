@@ -154,10 +154,10 @@ def test_episodes_with_non_finite_actions_are_kept_as_failed_and_never_scored(tm
     # the failed episode's trace shows where it broke: the NaN action at step 1 and the reason
     from bench.worker import traces
 
-    data = traces.read(run_dir / "traces" / "nchain-tests-bench-odd-agents-nan-actions-s0-extreme.rrd")
-    (failure,) = data["/episode/0/failure"]["steps"].values()
+    data = traces.read(run_dir / "traces" / "nchain-tests-bench-odd-agents-nan-actions-s0.rrd")
+    (failure,) = data["/extreme/episode/0/failure"]["steps"].values()
     assert "the agent's action at step 1 is [nan]" in failure["TextLog:text"]
-    assert 1 in data["/episode/0/action"]["steps"]
+    assert 1 in data["/extreme/episode/0/action"]["steps"]
     with sqlite3.connect(run_dir / "results.sqlite") as db:
         failed = db.execute("SELECT split, reason, mode FROM failed_episodes").fetchall()
         scored = db.execute("SELECT mode, count(*) FROM episodes GROUP BY mode").fetchall()

@@ -308,5 +308,5 @@ def test_the_dm_control_suite_runs_end_to_end_at_smoke_size(tmp_path):
     assert steps == {"dmc/ant": 300, "dmc/double_pendulum": 15}
     from bench.worker import traces
 
-    data = traces.read(run_dir / "traces" / "dmc-ant-clac-s0-extreme.rrd")
-    assert any(k.startswith("/episode/0/scene/bodies/") for k in data)
+    data = traces.read(run_dir / "traces" / "dmc-ant-clac-s0.rrd")
+    assert any(k.startswith("/extreme/episode/0/scene/bodies/") for k in data)

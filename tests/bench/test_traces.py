@@ -48,7 +48,7 @@ def stored_episodes(run_dir):
 def test_recordings_exist_and_rerun_verifies_them(traced_run):
     files = sorted((traced_run / "traces").glob("*.rrd"))
     jobs = ["nchain-clac-s0", "nchain-sac-s0", "pybullet-double-pendulum-clac-s0", "pybullet-double-pendulum-sac-s0"]
-    expected = {f"{j}-{s}.rrd" for j in jobs for s in ("train", "random", "extreme", "training")}
+    expected = {f"{j}{s}.rrd" for j in jobs for s in ("", "-training")}  # one evaluation recording per job
     assert {f.name for f in files} == expected
     result = subprocess.run([RERUN, "rrd", "verify", *map(str, files)], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
@@ -59,7 +59,12 @@ def test_traced_episodes_hold_the_stored_rewards_and_factors(traced_run):
     assert len(traced) == 4 * 3  # one episode per job and split
     assert all(e["idx"] == 0 for e in traced)
     for e in traced:
-        data = traces.read(traced_run / e["trace"])
+        assert e["trace"] == f"traces/{e['job']}.rrd"  # the job's recording, its split under its own root
+        data = {
+            k.removeprefix(f"/{e['split']}"): v
+            for k, v in traces.read(traced_run / e["trace"]).items()
+            if k.startswith(f"/{e['split']}/")
+        }
         rewards = data["/episode/0/reward"]["steps"]
         total = sum(v["Scalars:scalars"][0] for v in rewards.values())
         assert total == pytest.approx(e["return"], abs=1e-6), e["trace"]
@@ -81,6 +86,29 @@ def test_traced_episodes_hold_the_stored_rewards_and_factors(traced_run):
             assert "/episode/0/scene/ground" in data and "/episode/0/scene/torso_path" in data
         else:
             assert "/episode/0/scene/states" in data and "/episode/0/scene/agent" in data
+
+
+def test_a_jobs_recording_holds_every_split_side_by_side(traced_run):
+    """One recording per job: train, random and extreme each under their own root, a column each in its layout
+    (the blueprint names them), each opening on the split's traced episode."""
+    path = traced_run / "traces" / "pybullet-double-pendulum-sac-s0.rrd"
+    data = traces.read(path)
+    roots = {k.split("/")[1] for k in data if k.count("/") > 2}
+    assert roots == {"train", "random", "extreme"}
+    layout = traces.read_layout(path)  # its blueprint, read back
+    assert sorted(layout["containers"]) == ["extreme", "random", "train"]  # a column each
+    for split in ("train", "random", "extreme"):
+        (scene,) = [name for name, origin in layout["views"].items() if origin == f"/{split}/episode/0/scene"]
+        assert scene.startswith(f"{split}: draw 0, return ")
+    listed = {t["file"]: t for t in report_listing(traced_run)}
+    shown = listed["traces/pybullet-double-pendulum-sac-s0.rrd"]
+    assert shown["job_id"] == "pybullet-double-pendulum-sac-s0" and shown["splits"] == ["train", "random", "extreme"]
+
+
+def report_listing(run_dir):
+    from bench.results import report
+
+    return report.trace_listing(run_dir)
 
 
 def test_training_recording_has_the_curve_and_the_agents_quantities(traced_run):
@@ -139,14 +167,16 @@ def test_bench_trace_lists_and_opens(traced_run):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     opened = bench("trace", str(traced_run), "--job", "nchain-sac-s0", "--split", "extreme", "--open", env=env)
     assert opened.returncode == 0, opened.stderr
-    assert "no display here" in opened.stdout and "nchain-sac-s0-extreme.rrd" in opened.stdout
+    assert "no display here" in opened.stdout and "traces/nchain-sac-s0.rrd" in opened.stdout  # it holds extreme
+    curve = bench("trace", str(traced_run), "--job", "nchain-sac-s0", "--split", "training", "--open", env=env)
+    assert curve.returncode == 0 and "nchain-sac-s0-training.rrd" in curve.stdout
     missing = bench("trace", str(traced_run), "--job", "nope", "--split", "extreme")
     assert missing.returncode == 2 and "no trace for job 'nope'" in missing.stderr
 
 
 def test_report_links_the_traces(traced_run):
     report = (traced_run / "report.md").read_text()
-    assert "## Traces" in report and "(traces/nchain-clac-s0-extreme.rrd)" in report
+    assert "## Traces" in report and "(traces/nchain-clac-s0.rrd)" in report
 
 
 def test_tracing_is_off_by_default(tmp_path):
@@ -190,9 +220,11 @@ def test_trace_compare_puts_one_jobs_worst_episodes_on_two_splits_side_by_side(t
             assert data[f"/{split}/summary/return"]["episodes"][k]["Scalars:scalars"] == pytest.approx([e["return"]])
         (bars,) = data[f"/{split}/returns"]["static"]["BarChart:values"]  # a tensor: its shape and values
         assert bars["buffer"] == pytest.approx([e["return"] for e in mine])
-    # the layout: one column per split, each opening on its worst episode's scene
-    scenes = [c for c in traces.compare_blueprint({"train": ["a", "b"], "extreme": ["c"]}).root_container.contents]
-    assert [c.name for c in scenes] == ["train", "extreme"]
+    # the layout, read back: one column per split, each with its episodes' scenes titled by draw and return
+    layout = traces.read_layout(path)
+    assert sorted(layout["containers"]) == ["extreme", "train"]
+    worst = min((e for e in rows if e["job_id"] == job and e["split"] == "extreme"), key=lambda e: e["return"])
+    assert layout["views"][f"extreme: draw {worst['idx']}, return {worst['return']:.1f}"] == "/extreme/episode/0/scene"
     listed = {t["file"]: t for t in report.trace_listing(run)}  # what `bench trace RUN` lists
     shown = listed[f"traces/{path.name}"]
     assert (shown["job_id"], shown["split"]) == (job, "train vs extreme (deterministic)")
