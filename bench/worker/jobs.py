@@ -154,9 +154,8 @@ def train(
 
     before = float(progress.get("train_s", 0.0)) if progress is not None else 0.0  # the earlier sittings'
     start = time.perf_counter()
-    per_chunk = first_job.steps // first_job.chunks
     for chunk in range(first, first_job.chunks):
-        steps = per_chunk if chunk < first_job.chunks - 1 else first_job.steps - per_chunk * (first_job.chunks - 1)
+        steps = _chunk_steps(first_job, chunk)
         trainer.start_chunk(chunk)
         with (
             _block_warmup(trainer, first_job, chunk),
@@ -181,6 +180,12 @@ def train(
         if job.trace:
             traces.write_training(run_dir / "traces" / f"{job.job_id}-training.rrd", job.job_id, curve, sampled)
     return trainer, curves, before + time.perf_counter() - start
+
+
+def _chunk_steps(job: Job, chunk: int) -> int:
+    """The environment steps of one chunk: an equal share, the last chunk taking the remainder."""
+    per_chunk = job.steps // job.chunks
+    return per_chunk if chunk < job.chunks - 1 else job.steps - per_chunk * (job.chunks - 1)
 
 
 def _progress_curves(progress: dict[str, Any], members: int) -> tuple[list, list]:

@@ -404,12 +404,22 @@ def test_the_committed_boards_verify():
     pybullet = ["clac-pybullet-fp32", "mirl-pybullet-fp32", "sac-pybullet-fp32"]
     pybullet += [f"{a}-pybullet-fp32-paired" for a in ("clac", "mirl", "sac")]
     mujoco_names = ["clac-mujoco-fp32", "mirl-mujoco-fp32", "sac-mujoco-fp32"]
+    mujoco_paired = [f"{a}-mujoco-fp32-paired" for a in ("clac", "mirl", "sac")]
     dmc_names = ["clac-dmc-fp32", "mirl-dmc-fp32", "sac-dmc-fp32"]
-    assert problems == {} and sorted(held) == sorted([*pybullet, *mujoco_names, *dmc_names])
+    assert problems == {} and sorted(held) == sorted([*pybullet, *mujoco_names, *mujoco_paired, *dmc_names])
     # the MuJoCo column's entries are their own run's (one run, so one entry's re-run checks that engine's
     # evaluation): one draw per mode and split of every seed of CLAC's re-run; SAC's and MIRL's pass the data checks
     mujoco = verification.rerun(root / "cross-sim", held["clac-mujoco-fp32"], 1, random.Random(0))
     assert mujoco.problems == [] and mujoco.episodes >= 20 * 3 * 2
+    # its protocol-2 re-evaluation (paired draws, 500 per split) re-runs to its numbers too, one draw per split
+    paired_mujoco = verification.rerun(root / "cross-sim", held["clac-mujoco-fp32-paired"], 1, random.Random(0))
+    assert paired_mujoco.problems == [] and paired_mujoco.episodes >= 20 * 3 * 2
+    for name in mujoco_paired:
+        protocol = held[name].protocol
+        assert (
+            protocol["eval_pairing"] == "start"
+            and protocol["domains"]["mujoco/double_pendulum"]["eval_episodes"] == 500
+        )
     for name in mujoco_names:  # 20 seeds, swept over the four factors, as the PyBullet column
         entry = held[name]
         assert entry.budget == {"mujoco/double_pendulum": 50_000}
@@ -418,6 +428,11 @@ def test_the_committed_boards_verify():
             json.dumps({p: 0.5}, separators=(",", ":")) for p in ("force", "gravity", "pole1_mass", "pole2_mass")
         }
     cross_readme = (root / "cross-sim" / "README.md").read_text()
+    # under the plan, protocol 2's primary comparison on MuJoCo: inconclusive (protocol 1's said contradicted, -157;
+    # docs/results.md)
+    assert "| **primary** sac - clac, extreme gap | deterministic | -6.7 | [-25.0, 6.45] |" in cross_readme
+    assert "| **primary** sac - clac, extreme gap | deterministic | -157 | [-231, -83] |" in cross_readme
+    assert "## Across domains: probability of improvement (population, fp32, protocol 2)" in cross_readme
     # MuJoCo's claims are judged beside PyBullet's, over the same comparisons (all three agents on both)
     assert "**Claim 2, mujoco/double_pendulum (deterministic evaluation): inconclusive.**" in cross_readme
     # dm_control, where no agent balances, is not judged in any claim, under either rule; the engines' labels are
