@@ -249,9 +249,15 @@ def test_dry_run_prints_the_estimate_and_trains_nothing(tmp_path):
 
 
 def test_a_second_dry_run_reads_this_machines_cached_speeds_and_recalibrate_measures_again(tmp_path, monkeypatch):
-    """Calibrated speeds are kept per machine, versions and settings: the same dry run again measures nothing."""
+    """Calibrated speeds are kept per machine, versions and settings: the same dry run again measures nothing.
+
+    As on a CPU that emulates bf16, where a bf16 run's calibration measures a precision an fp32 run's did not (on
+    a CPU with native bf16 both measure both, so their speeds are one cache entry:
+    test_a_cpu_that_emulates_bf16_measures_it_only_for_a_bf16_run)."""
+    import algos.population
     from bench.run import estimate
 
+    monkeypatch.setattr(algos.population, "native_bf16", lambda *a: False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     args = ["run", "--suite", "smoke", "--domains", "nchain", "--out", str(tmp_path / "runs"), "--dry-run"]
     first = cli(*args, "--workers", "1")
