@@ -140,7 +140,10 @@ def _wait_for_checkpoints(out: Path, count: int, process: subprocess.Popen, log:
         time.sleep(0.05)
 
 
-RAY = ["--suite", "smoke", "--agents", "sac", "--seeds", "2", "--domains", "pybullet/double_pendulum"]
+# 4,000 steps a job (--scale 20): long enough that both jobs are mid-training at once however the nodes' start-up
+# staggers them (at the smoke suite's 200 a job trained in under a second on a fast CPU and was done, its first
+# checkpoint folded into its last, before the other node's job had started)
+RAY = ["--suite", "smoke", "--agents", "sac", "--seeds", "2", "--domains", "pybullet/double_pendulum", "--scale", "20"]
 
 
 def test_a_ray_cluster_that_loses_a_node_mid_run_completes_to_the_local_numbers(ray_cluster, tmp_path):
