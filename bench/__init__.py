@@ -36,7 +36,7 @@ def run_suite(
     eval_episodes: int | None = None,
     trace: int | None = None,
     trainer: str | None = None,
-    precision: str = "fp32",
+    precision: str | None = None,
     device: str = "cpu",
     members_per_job: int | None = None,
     executor: str = "local",
@@ -48,7 +48,9 @@ def run_suite(
     """Train and evaluate every agent of ``suite`` (a shipped name or a TOML path) on every split, as ``bench run``
     does with the same options, resuming a run that started before; then write its ``report.md`` and figures.
     Returns its summary: ``run_dir``, the job ids ``done`` now, ``skipped`` (done before) and ``failed`` (with
-    their errors). A bad option raises ``ValueError`` naming it, before any work."""
+    their errors). ``precision`` ``None``: the population trainer's default (fp32). A bad option raises ``ValueError``
+    naming it, before any work."""
+    from bench.plan.job import DEFAULT_PRECISION
     from bench.plan.suite import load_suite, resolve
 
     plan = resolve(
@@ -59,7 +61,7 @@ def run_suite(
         domain_ids=None if domains is None else list(domains),
         trace=trace,
         trainer=trainer,
-        precision=precision,
+        precision=DEFAULT_PRECISION if precision is None else precision,
         device=device,
         members_per_job=members_per_job,
         eval_episodes=eval_episodes,
