@@ -49,6 +49,17 @@ def _recording(path: Path, recording_id: str) -> Any:
 # --- scenes: the engine's state as posed shapes ------------------------------------------------
 
 
+#: the mesh files rerun's ``Asset3D`` reads (a PyBullet mesh shape of another format is not drawn)
+MESH_FORMATS = (".obj", ".stl", ".glb", ".gltf")
+
+
+def mesh_file(name: bytes | str) -> str | None:
+    """A PyBullet visual shape's mesh file (``getVisualShapeData``'s ``meshAssetFileName``) if it exists and rerun
+    reads its format, else ``None``."""
+    path = Path(name.decode() if isinstance(name, bytes) else name)
+    return str(path) if path.suffix.lower() in MESH_FORMATS and path.is_file() else None
+
+
 class BulletScene:
     """PyBullet: every link of the robot's bodies at its centre-of-mass frame, shaped from its visual shape."""
 
@@ -82,6 +93,8 @@ class BulletScene:
                     out[self.names[key]] = ("cylinder", (dims[0], dims[1]))
                 elif kind == self.p.GEOM_BOX:
                     out[self.names[key]] = ("box", tuple(d / 2 for d in dims))
+                elif kind == self.p.GEOM_MESH and (file := mesh_file(shape[4])) is not None:
+                    out[self.names[key]] = ("asset", (file, tuple(dims)))  # its file, drawn at its scale
         return out
 
     def poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -176,6 +189,9 @@ def _log_shapes(rec: Any, rr: Any, prefix: str, shapes: dict) -> None:
         elif kind == "mesh":
             vertices, faces = dims
             rec.log(path, rr.Mesh3D(vertex_positions=vertices, triangle_indices=faces), static=True)
+        elif kind == "asset":  # a mesh file (PyBullet), its bytes kept in the recording, scaled as the model says
+            file, scale = dims
+            rec.log(path, rr.Asset3D(path=file), rr.Transform3D(scale=list(scale)), static=True)
         else:
             rec.log(path, rr.Boxes3D(half_sizes=[list(dims)], fill_mode=solid), static=True)
 

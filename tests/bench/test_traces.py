@@ -6,6 +6,7 @@ import shutil
 import sqlite3
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import mujoco
@@ -280,3 +281,33 @@ def test_a_recordings_shapes_are_the_models_own_geoms(tmp_path):
     rec.disconnect()
     mesh = traces.read(tmp_path / "m.rrd")["/episode/0/scene/bodies/piece/shape"]["static"]
     assert np.asarray(mesh["Mesh3D:vertex_positions"]) == pytest.approx(vertices)
+
+
+def test_a_pybullet_mesh_shape_is_drawn_from_its_file_at_its_scale(tmp_path):
+    """A PyBullet body whose visual shape is a mesh (pybullet_data's duck, an .obj at scale 0.05) is drawn as that
+    file, its bytes kept in the recording, scaled as the model says; none of the shipped robots has one."""
+    import pybullet
+    import pybullet_data
+    from pybullet_utils import bullet_client
+
+    client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+    try:
+        duck = client.loadURDF(str(Path(pybullet_data.getDataPath()) / "duck_vhacd.urdf"))
+        part = types.SimpleNamespace(bodies=[duck], bodyIndex=0)
+        robot = types.SimpleNamespace(parts={"duck": part}, robot_body=part)  # what the scene reads of a robot
+        scene = traces.BulletScene(types.SimpleNamespace(_p=client, robot=robot))
+        (name,) = scene.shapes()
+        kind, (file, scale) = scene.shapes()[name]
+    finally:
+        client.disconnect()
+    assert kind == "asset" and Path(file).name == "duck.obj" and scale == pytest.approx((0.05, 0.05, 0.05))
+    rr = traces._rr()
+    rec = rr.RecordingStream("capbench", recording_id="duck")
+    rec.save(str(tmp_path / "d.rrd"))
+    traces._log_shapes(rec, rr, "episode/0", {name: (kind, (file, scale))})
+    rec.flush()
+    rec.disconnect()
+    shape = traces.read(tmp_path / "d.rrd")[f"/episode/0/scene/bodies/{name}/shape"]["static"]
+    assert bytes(np.asarray(shape["Asset3D:blob"][0], dtype=np.uint8)) == Path(file).read_bytes()
+    assert np.asarray(shape["Transform3D:scale"]).ravel() == pytest.approx([0.05, 0.05, 0.05])
+    assert traces.mesh_file(b"/no/such/mesh.obj") is None and traces.mesh_file(file.replace(".obj", ".dae")) is None
