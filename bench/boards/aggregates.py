@@ -9,14 +9,18 @@ domain where neither has a competent seed (deterministic train mean at least
 a summary across domains, not one of the paper's claims: those are judged domain by domain
 (docs/analysis-plan.md).
 
-Performance profiles are left out: they need every domain's scores on one scale (rliable normalises by known
-random and human scores), and capbench has no defensible top of the scale on its domains.
+Performance profiles (rliable's run-score distributions) put every domain on one scale: a seed's mean return
+as a fraction of the domain's achievable return (:data:`bench.results.analysis.ACHIEVABLE`, the scale the
+competence rule uses), so they cover the domains that have one (not the N-chain or Ant), by the same
+leaving-out rule.
 """
 
 from __future__ import annotations
 
 from itertools import combinations
 from typing import Any
+
+import numpy as np
 
 from bench.boards import schema
 from bench.boards.schema import Entry, carries_policies, entry_version, ranked
@@ -99,19 +103,51 @@ def improvement_rows(chosen: dict[str, dict[str, tuple[str, Entry]]]) -> list[di
     return rows
 
 
+#: the thresholds (fractions of the achievable return) a profile is computed at, and those its table prints
+TAUS = tuple(round(0.01 * k, 2) for k in range(101))
+TABLE_TAUS = (0.5, 0.75, 0.9, 0.95, 0.99)
+
+
+def profiles(chosen: dict[str, dict[str, tuple[str, Entry]]]) -> dict[str, Any] | None:
+    """Each agent's performance profile per split over the domains with an achievable return where some agent
+    of the group has a competent seed: ``{"domains", "left_out", "agents": {agent: {split: (profile, low,
+    high)}}}`` at :data:`TAUS`; ``None`` with fewer than two such domains. An agent takes part only where it
+    has entries on all of them."""
+    scaled = [d for d in sorted(chosen) if d in analysis.ACHIEVABLE]
+    used = [d for d in scaled if any(_competent(e, d) for _, e in chosen[d].values())]
+    if len(used) < 2:
+        return None
+    out: dict[str, dict[str, Any]] = {}
+    for agent in _order({a for d in used for a in chosen[d]}):
+        if not all(agent in chosen[d] for d in used):
+            continue
+        splits = {}
+        for split in SPLITS:
+            per_domain = [ranked(chosen[d][agent][1])[0][d].get(split, {}) for d in used]
+            if all(per_domain):
+                pairs = zip(used, per_domain, strict=True)
+                tasks = [[v / analysis.ACHIEVABLE[d] for v in seeds.values()] for d, seeds in pairs]
+                splits[split] = scoring.performance_profile(tasks, TAUS)
+        if splits:
+            out[agent] = splits
+    return {"domains": used, "left_out": [d for d in scaled if d not in used], "agents": out} if out else None
+
+
 NOTE = (
     "P(X > Y): the chance that a seed of X scores above a seed of Y on the same domain (a tie counts half), "
     "over all pairs of their seeds, averaged over the domains with equal weight (rliable's probability of "
     "improvement); 0.5 is no difference. 95% stratified bootstrap interval (each agent's seeds resampled within "
     "each domain, 2,000 resamples). A domain where neither agent has a competent seed (deterministic train "
     "mean at least half the achievable return) is left out: no one learned there. A summary across domains, "
-    "not one of the paper's claims (those are judged per domain, docs/analysis-plan.md); performance profiles "
-    "are not drawn, for want of a common score scale across domains."
+    "not one of the paper's claims (those are judged per domain, docs/analysis-plan.md)."
 )
-
-
-def _cell(value: tuple[float, float, float] | None) -> str:
-    return "n/a" if value is None else f"{value[0]:.2f} [{value[1]:.2f}, {value[2]:.2f}]"
+PROFILE_NOTE = (
+    "Performance profiles: the fraction of an agent's seeds whose mean return exceeds a fraction tau of the "
+    "domain's achievable return (9,360 for the PyBullet and MuJoCo pendulums, 1,000 for dm_control's), "
+    "averaged over the domains with equal weight (rliable's run-score distribution), with a 95% stratified "
+    "bootstrap interval (each domain's seeds resampled within it, 2,000 resamples); the same domains are left "
+    "out as above."
+)
 
 
 def _cell(value: tuple[float, float, float] | None) -> str:
@@ -123,7 +159,32 @@ def section(kind: str, chosen: dict[str, dict[str, tuple[str, Entry]]]) -> dict[
     ``None`` where no pair of agents shares two domains someone learned on."""
     rows = improvement_rows(chosen)
     used = sorted({f"{n} ({a})" for found in chosen.values() for a, (n, _) in found.items()})
-    return {"kind": kind, "entries": used, "rows": rows} if rows else None
+    return {"kind": kind, "entries": used, "rows": rows, "profiles": profiles(chosen)} if rows else None
+
+
+def _profile_cell(profile: tuple[np.ndarray, np.ndarray, np.ndarray], tau: float) -> str:
+    k = TAUS.index(tau)
+    return f"{profile[0][k]:.2f} [{profile[1][k]:.2f}, {profile[2][k]:.2f}]"
+
+
+def profile_markdown(found: dict[str, Any], md: Any = str) -> list[str]:
+    """A section's performance-profile table (empty where it has none): a row per agent and split, a column
+    per threshold of :data:`TABLE_TAUS`."""
+    profile = found.get("profiles")
+    if profile is None:
+        return []
+    left = ", ".join(f"{d} (no one learned)" for d in profile["left_out"])
+    lines = [
+        f"{PROFILE_NOTE} Domains: {', '.join(profile['domains'])}" + (f"; left out: {left}." if left else "."),
+        "",
+        "| agent | split | " + " | ".join(f"above {tau:g}" for tau in TABLE_TAUS) + " |",
+        "|---" * (len(TABLE_TAUS) + 2) + "|",
+    ]
+    for agent, splits in profile["agents"].items():
+        for split, values in splits.items():
+            cells = " | ".join(_profile_cell(values, tau) for tau in TABLE_TAUS)
+            lines.append(f"| {md(agent)} | {split} | {cells} |")
+    return [*lines, ""]
 
 
 def markdown(found: dict[str, Any], md: Any = str) -> list[str]:
@@ -144,4 +205,4 @@ def markdown(found: dict[str, Any], md: Any = str) -> list[str]:
         lines.append(
             f"| {md(r['x'])} vs {md(r['y'])} | " + " | ".join(cells) + f" | {', '.join(r['domains'])} | {left} |"
         )
-    return [*lines, ""]
+    return [*lines, "", *profile_markdown(found, md)]

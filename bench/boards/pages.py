@@ -103,6 +103,48 @@ def _sweep_svg(domain: str, param: str, by_entry: dict[str, Any]) -> str:
     return "".join(parts)
 
 
+def _profile_svg(split: str, profile: dict[str, Any]) -> str:
+    """One split's performance profiles across domains: per agent the fraction of seeds above each fraction of the
+    achievable return, with its 95% band, inline SVG (:func:`bench.boards.aggregates.profiles`)."""
+    curves = {a: splits[split] for a, splits in profile["agents"].items() if split in splits}
+    if not curves:
+        return ""
+    taus = aggregates.TAUS
+    width, height, left, bottom = 420, 240, 56, 34
+
+    def x(v: float) -> float:
+        return left + (v - taus[0]) / (taus[-1] - taus[0]) * (width - left - 90)
+
+    def y(v: float) -> float:
+        return 10 + (1.0 - v) / 1.0 * (height - bottom - 10)
+
+    parts = [*_svg_open(width, height, f"performance profiles across domains, {split} split", y, 0.0, 1.0)]
+    for tick in (0.0, 0.25, 0.5, 0.75, 1.0):
+        parts.append(f'<text x="{x(tick) - 8:.1f}" y="{height - 18}" font-size="10">{tick:g}</text>')
+        parts.append(f'<line x1="{x(tick):.1f}" x2="{x(tick):.1f}" y1="10" y2="{height - bottom}" stroke="#eee"/>')
+    parts.append(
+        f'<text x="{left}" y="{height - 4}" font-size="11">{html.escape(split)}: share of seeds above tau of the '
+        "achievable return</text>"
+    )
+    for k, (agent, (estimate, low, high)) in enumerate(curves.items()):
+        colour = _PALETTE[k % len(_PALETTE)]
+        band = [(x(t), y(h)) for t, h in zip(taus, high, strict=True)]
+        band += [(x(t), y(lo)) for t, lo in zip(taus[::-1], low[::-1], strict=True)]
+        parts.append(
+            f'<polygon points="{" ".join(f"{a:.1f},{b:.1f}" for a, b in band)}" fill="{colour}" fill-opacity="0.15"/>'
+        )
+        line = " ".join(f"{x(t):.1f},{y(v):.1f}" for t, v in zip(taus, estimate, strict=True))
+        parts.append(
+            f'<polyline points="{line}" fill="none" stroke="{colour}" stroke-width="1.5"><title>{html.escape(agent)}'
+            "</title></polyline>"
+        )
+        parts.append(
+            f'<text x="{width - 84}" y="{21 + 14 * k}" font-size="11" fill="{colour}">{html.escape(agent)}</text>'
+        )
+    parts.append("</svg>")
+    return "".join(parts)
+
+
 def markdown_html(lines: list[str]) -> str:
     """The plain Markdown the analysis and a 2-D sweep's table write (headings, paragraphs with ``**bold**``, pipe
     tables) as HTML, every text escaped: the page shows what the README shows."""
@@ -242,6 +284,8 @@ def page(view: Board) -> str:
         )
     for found in view.aggregates:
         out.append(markdown_html(aggregates.markdown(found)))
+        if (profile := found.get("profiles")) is not None:
+            out.append("".join(_profile_svg(split, profile) for split in aggregates.SPLITS))
     plans = dict(view.plan)
     for group, found in view.found_claims:
         out += _claims_html(group, found, plans.get(group))

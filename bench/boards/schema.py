@@ -59,7 +59,9 @@ DEFAULT_BY = "extreme.iqm"  # what a board ranks by unless told otherwise
 DEFAULT_SAMPLE = 2  # draws per (domain, mode, split) that `verify` re-runs without --full
 SHOW_SAMPLE = 1  # ... and that `show` re-runs before it ranks an entry
 NAME = re.compile(r"^[a-z0-9][a-z0-9._-]{0,63}$")
-CPU_KIND = re.compile(r"^[A-Za-z0-9_]{0,32}$")  # torch's dispatch levels: DEFAULT, AVX2, AVX512, ZVECTOR, ...
+#: torch's dispatch level (DEFAULT, AVX2, AVX512, ZVECTOR, ...) and, since 2026-12-24, the CPU's vendor after a slash
+#: (``AVX512/AuthenticAMD``): :func:`bench.worker.policies.cpu_kind`
+CPU_KIND = re.compile(r"^[A-Za-z0-9_]{0,32}(/[A-Za-z0-9_]{1,32})?$")
 SEED_KEY = re.compile(r"^(0|[1-9][0-9]{0,8})$")
 MAX_SEEDS = 10_000  # per split: the paper's suites use 8-20
 MAX_ENTRY_BYTES = 8 * 1024 * 1024  # the committed entries are 6-9 KB; 10,000 seeds fit with room to spare

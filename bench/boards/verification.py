@@ -118,6 +118,15 @@ class Rerun:
         return False
 
 
+def to_the_bit(recorded: str, here: str) -> bool:
+    """Whether an entry whose policies were evaluated on CPU kind ``recorded`` must re-run to the bit on ``here``
+    (:func:`bench.worker.policies.cpu_kind`): on the same kind, vendor included, or where it records none. An
+    entry from before 2026-12-24 records the dispatch level alone (``AVX512``), which does not say how the
+    matrix libraries round (they pick other kernels on another vendor's CPU of that level), so it is compared
+    as made elsewhere on every machine."""
+    return recorded in ("", here)
+
+
 def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random, strict: bool = False) -> Rerun:
     """Re-run ``sample`` random draws of every (domain, mode, split) of each seed (``None``: every draw) from
     the entry's policies, grouped as the run evaluated them, and compare the returns with the stored ones:
@@ -126,7 +135,7 @@ def rerun(folder: Path, entry: Entry, sample: int | None, rng: random.Random, st
     from algos.policy import PolicyError
 
     here = policies.cpu_kind()
-    out = Rerun(strict=strict or entry.cpu in ("", here))  # an entry that records no CPU kind: to the bit
+    out = Rerun(strict=strict or to_the_bit(entry.cpu, here))
     if not out.strict:
         out.where = f"{here}; the entry was made on {entry.cpu}"
     try:

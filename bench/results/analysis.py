@@ -31,9 +31,11 @@ MC_REPLICATIONS = 20
 MC_MARGIN = 3.0  # a deciding bound within this many Monte-Carlo standard errors of its threshold decides nothing
 TWO_WAY_RESAMPLES = 4_000
 SIMILAR = (0.9, 1.1)
-#: a seed is competent when its deterministic train-split mean return is at least this (half the achievable
-#: return of a 1,000-step episode: 9.36 per balanced step on PyBullet and MuJoCo, at most 1 on dm_control)
-COMPETENT_AT = {"pybullet/double_pendulum": 4680.0, "mujoco/double_pendulum": 4680.0, "dmc/double_pendulum": 500.0}
+#: the achievable return of a 1,000-step episode: 9.36 per balanced step on PyBullet and MuJoCo, at most 1 on
+#: dm_control (the top of the scale performance profiles normalise by, docs/harness.md "Across domains")
+ACHIEVABLE = {"pybullet/double_pendulum": 9360.0, "mujoco/double_pendulum": 9360.0, "dmc/double_pendulum": 1000.0}
+#: a seed is competent when its deterministic train-split mean return is at least this: half the achievable return
+COMPETENT_AT = {domain: achievable / 2 for domain, achievable in ACHIEVABLE.items()}
 NOT_JUDGED_DOMAINS = {
     "dmc/double_pendulum": "not judged: at the paper's budget no agent balances dm_control's pendulum (no episode "
     "above 593 of 1,000 under protocol 1), so there is no performance to keep",

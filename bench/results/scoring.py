@@ -171,6 +171,28 @@ def aggregate_probability_of_improvement(
     return estimate, float(low), float(high)
 
 
+def performance_profile(
+    tasks: Sequence[Sequence[float]], taus: Sequence[float], reps: int = BOOTSTRAP_REPS, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """rliable's performance profile across tasks, ``(profile, low, high)`` at each threshold of ``taus``: per task
+    the fraction of its runs (normalised scores) above the threshold, averaged over the tasks with equal weight,
+    with a 95% percentile band from rliable's stratified bootstrap (each task's runs resampled with replacement
+    within it; ``reps`` resamples)."""
+    rng = np.random.default_rng(seed)
+    thresholds = np.asarray(taus, dtype=float)
+    runs = [np.asarray(scores, dtype=float) for scores in tasks]
+    profile = np.mean([(scores[:, None] > thresholds).mean(axis=0) for scores in runs], axis=0)
+    resampled = np.mean(
+        [
+            (scores[rng.integers(0, scores.size, size=(reps, scores.size))][:, :, None] > thresholds).mean(axis=1)
+            for scores in runs
+        ],
+        axis=0,
+    )  # [reps, taus]
+    low, high = percentile_interval(resampled)
+    return profile, np.asarray(low), np.asarray(high)
+
+
 def paired_probability_of_improvement(x: dict[int, float], y: dict[int, float]) -> float:
     """``P(X_s > Y_s) + P(X_s = Y_s) / 2`` over the seeds ``s`` both agents have."""
     common = sorted(set(x) & set(y))

@@ -14,6 +14,7 @@ run keeps no policies, and its entries are shown as unverified.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -46,12 +47,27 @@ def path_of(run_dir: Path, job_id: str) -> Path:
     return Path(run_dir) / FOLDER / f"{job_id}.npz"
 
 
-def cpu_kind() -> str:
-    """This machine's CPU kind as torch dispatches its kernels by it (``AVX512``, ``AVX2``, ``DEFAULT``...): with
-    the versions, what decides how the evaluation's fp32 arithmetic rounds."""
+def cpu_kind(cpuinfo: str = "/proc/cpuinfo") -> str:
+    """This machine's CPU kind: the level torch dispatches its kernels by (``AVX512``, ``AVX2``, ``DEFAULT``...)
+    and the CPU's vendor (``AVX512/AuthenticAMD``; the level alone where the vendor is unknown). With the
+    versions, what decides how the evaluation's fp32 arithmetic rounds: the level alone does not, since the
+    matrix libraries pick other kernels on other vendors (an entry made on an AVX512 Xeon re-ran one pendulum
+    episode 1.4e-4 off on an AVX512 EPYC)."""
     import torch
 
-    return str(torch.backends.cpu.get_cpu_capability())
+    level = str(torch.backends.cpu.get_cpu_capability())
+    vendor = cpu_vendor(cpuinfo)
+    return f"{level}/{vendor}" if vendor else level
+
+
+def cpu_vendor(cpuinfo: str = "/proc/cpuinfo") -> str:
+    """The CPU's vendor as Linux reports it (``GenuineIntel``, ``AuthenticAMD``); ``""`` where unknown."""
+    try:
+        text = Path(cpuinfo).read_text()
+    except OSError:
+        return ""
+    found = next((line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith("vendor_id")), "")
+    return found if re.fullmatch(r"[A-Za-z0-9_]{1,32}", found) else ""
 
 
 def write(run_dir: Path, job_id: str, policy: Policy, cpu: str | None = None) -> None:

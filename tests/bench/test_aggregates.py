@@ -1,4 +1,5 @@
-"""Aggregates across a board's domains: rliable's probability of improvement, and who takes part in it."""
+"""Aggregates across a board's domains: rliable's probability of improvement and performance profiles, and who takes
+part in them."""
 
 from pathlib import Path
 
@@ -7,7 +8,7 @@ import pytest
 from scipy import stats
 
 from bench.boards import aggregates, schema, tables
-from bench.results import scoring
+from bench.results import analysis, scoring
 
 BOARDS = Path(__file__).resolve().parents[2] / "leaderboards"
 
@@ -76,3 +77,48 @@ def test_no_aggregate_from_one_domain_nor_across_protocols(cross_sim):
     assert schema.entry_version(paired) != schema.entry_version(cross_sim["sac-pybullet-fp32"])
     found = aggregates.groups({**cross_sim, "sac-pybullet-fp32-paired": paired})
     assert len(found) == 1 and all("sac-pybullet-fp32-paired" not in str(c) for _, c in found)  # alone in its own
+
+
+def test_a_performance_profile_by_hand():
+    """Per task the fraction of runs above each threshold, then the mean over tasks; a task whose runs are all
+    alike has no bootstrap spread, so a band is as wide as the tasks that vary make it."""
+    tasks = [[0.2, 0.6, 1.0], [0.95, 0.95]]
+    profile, low, high = scoring.performance_profile(tasks, (0.0, 0.5, 0.9, 1.0))
+    assert profile == pytest.approx([1.0, (2 / 3 + 1) / 2, (1 / 3 + 1) / 2, 0.0])
+    assert np.all(low <= profile) and np.all(profile <= high) and low[0] == high[0] == 1.0 and high[3] == 0.0
+    assert low[1] < profile[1] < high[1]  # the first task's runs vary
+    steady = scoring.performance_profile([[0.95, 0.95], [0.3, 0.3]], (0.5,))
+    assert [float(v[0]) for v in steady] == [0.5, 0.5, 0.5]
+
+
+def test_profiles_cover_the_domains_with_an_achievable_return_that_someone_learned_on(cross_sim):
+    ((kind, chosen),) = aggregates.groups(cross_sim)
+    profile = aggregates.profiles(chosen)
+    assert profile["domains"] == ["mujoco/double_pendulum", "pybullet/double_pendulum"]
+    assert profile["left_out"] == ["dmc/double_pendulum"]  # no seed of any agent balances it
+    assert list(profile["agents"]) == ["clac", "mirl", "sac"]
+    estimate, low, high = profile["agents"]["clac"]["extreme"]
+    k = aggregates.TAUS.index(0.75)
+    by_hand = np.mean(
+        [
+            np.mean(
+                [
+                    v / analysis.ACHIEVABLE[d] > 0.75
+                    for v in schema.ranked(chosen[d]["clac"][1])[0][d]["extreme"].values()
+                ]
+            )
+            for d in profile["domains"]
+        ]
+    )
+    assert estimate[k] == pytest.approx(by_hand) and low[k] <= estimate[k] <= high[k]
+    assert list(estimate) == sorted(estimate, reverse=True)  # a profile never rises with the threshold
+    lines = aggregates.markdown(aggregates.section(kind, chosen), tables.md)
+    assert any(line.startswith("Performance profiles: the fraction of an agent's seeds") for line in lines)
+    row = next(line for line in lines if line.startswith("| clac | extreme |"))
+    assert f"{estimate[k]:.2f} [{low[k]:.2f}, {high[k]:.2f}]" in row
+    # no profile from one domain with a scale (the quick board's N-chain has none)
+    one = {n: e for n, e in cross_sim.items() if "dmc" not in n and "mujoco" not in n}
+    assert (
+        aggregates.groups(one) == []
+        and aggregates.profiles({d: chosen[d] for d in ["pybullet/double_pendulum"]}) is None
+    )

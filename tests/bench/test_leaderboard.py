@@ -433,6 +433,11 @@ def test_the_committed_boards_verify():
     assert "| **primary** sac - clac, extreme gap | deterministic | -6.7 | [-25.0, 6.45] |" in cross_readme
     assert "| **primary** sac - clac, extreme gap | deterministic | -157 | [-231, -83] |" in cross_readme
     assert "## Across domains: probability of improvement (population, fp32, protocol 2)" in cross_readme
+    # with each group's performance profiles over the two pendulums someone balances (dm_control's left out)
+    assert cross_readme.count("Performance profiles: the fraction of an agent's seeds") == 2
+    assert "Domains: mujoco/double_pendulum, pybullet/double_pendulum; left out: dmc/double_pendulum" in cross_readme
+    cross_page = (root / "cross-sim" / "index.html").read_text()
+    assert cross_page.count('aria-label="performance profiles across domains, ') == 2 * 3  # groups x splits
     # MuJoCo's claims are judged beside PyBullet's, over the same comparisons (all three agents on both)
     assert "**Claim 2, mujoco/double_pendulum (deterministic evaluation): inconclusive.**" in cross_readme
     # dm_control, where no agent balances, is not judged in any claim, under either rule; the engines' labels are
@@ -1331,3 +1336,30 @@ def test_submit_and_show_never_write_through_a_link_in_a_board(boards, run_dir, 
         result = cli(*args)
         assert "Traceback" not in result.stderr and result.returncode in (0, 1, 2), result.stderr
     assert {p: p.read_bytes() for p in outside.rglob("*") if p.is_file()} == before
+
+
+def test_the_cpu_kind_names_its_vendor_and_a_level_alone_is_compared_as_made_elsewhere(tmp_path):
+    """Seen on an AVX512 EPYC: mirl-fp32 of the paper board, made on an AVX512 Xeon, re-ran one pendulum episode
+    1.4e-4 off (9,356.67 against 9,355.35) and, compared to the bit since both said "AVX512", was left out of
+    the board. The kind now names the vendor; an entry that records the level alone is compared as made on
+    another CPU (its differing episodes must print the same board), and one recording nothing, to the bit."""
+    amd, intel, none = tmp_path / "amd", tmp_path / "intel", tmp_path / "none"
+    amd.write_text("processor\t: 0\nvendor_id\t: AuthenticAMD\nmodel name\t: AMD EPYC\n")
+    intel.write_text("processor\t: 0\nvendor_id\t: GenuineIntel\n")
+    none.write_text("processor\t: 0\n")
+    level = policies.cpu_kind(str(none))
+    assert policies.cpu_kind(str(amd)) == f"{level}/AuthenticAMD" and policies.cpu_kind(str(intel)).endswith(
+        "/GenuineIntel"
+    )
+    assert policies.cpu_kind(str(tmp_path / "missing")) == level and "/" not in level
+    for kind in (policies.cpu_kind(str(amd)), level, ""):
+        assert schema.CPU_KIND.match(kind)  # what an entry may record
+    assert not schema.CPU_KIND.match("AVX512/Genuine Intel") and not schema.CPU_KIND.match("AVX512//x")
+    here = policies.cpu_kind(str(amd))
+    assert verification.to_the_bit(here, here) and verification.to_the_bit("", here)
+    assert not verification.to_the_bit("AVX512", "AVX512/AuthenticAMD")  # a level alone says no vendor
+    assert not verification.to_the_bit("AVX512/GenuineIntel", "AVX512/AuthenticAMD")
+    paper, _ = checks.read_board(Path(__file__).resolve().parents[2] / "leaderboards", "paper")
+    assert paper["mirl-fp32"].cpu == "AVX512" and not verification.to_the_bit(
+        paper["mirl-fp32"].cpu, policies.cpu_kind()
+    )
