@@ -360,12 +360,13 @@ class EpisodeTrace:
 class JobTrace(EpisodeTrace):
     """A job's one evaluation recording, ``traces/<job>.rrd``: its traced episodes of every split, each split's
     under ``/<split>/episode/<draw>/`` (choose the split with :meth:`on`), laid out side by side when it closes
-    (:func:`compare_blueprint`: a column per split, its first traced episode's scene open)."""
+    (:func:`compare_blueprint`: a column per split, its worst traced episode's scene open, failed ones first
+    and then the lowest return, the others in tabs beside it in that order)."""
 
     def __init__(self, path: Path, job_id: str, domain: str) -> None:
         super().__init__(path, job_id, "evaluation", layout=False)
         self.domain = domain
-        self.shown: dict[str, dict[int, str]] = {}
+        self.shown: dict[str, dict[int, tuple[str, float]]] = {}  # split: {draw: (title, return; -inf failed)}
 
     def on(self, split: str) -> None:
         self.root, self.split = f"{split}/", split
@@ -377,13 +378,19 @@ class JobTrace(EpisodeTrace):
     def end(self) -> None:
         super().end()
         ending = f"failed at step {self.failure[0]}" if self.failure else f"return {self.total:.1f}"
-        self.shown.setdefault(self.split, {})[self.k] = f"{self.split}: draw {self.k}, {ending}"
+        worst = float("-inf") if self.failure else float(self.total)
+        self.shown.setdefault(self.split, {})[self.k] = (f"{self.split}: draw {self.k}, {ending}", worst)
+
+    def layout(self) -> dict[str, list[tuple[int, str]]]:
+        """Per split its traced episodes' ``(draw, title)``, worst first (failed, then by return; ties by draw)."""
+        return {
+            split: [(k, title) for k, (title, _) in sorted(shown.items(), key=lambda item: (item[1][1], item[0]))]
+            for split, shown in self.shown.items()
+        }
 
     def close(self) -> None:
         if self.shown:
-            self.rec.send_blueprint(
-                compare_blueprint({s: sorted(titles.items()) for s, titles in self.shown.items()}, self.domain)
-            )
+            self.rec.send_blueprint(compare_blueprint(self.layout(), self.domain))
         super().close()
 
 

@@ -311,3 +311,27 @@ def test_a_pybullet_mesh_shape_is_drawn_from_its_file_at_its_scale(tmp_path):
     assert bytes(np.asarray(shape["Asset3D:blob"][0], dtype=np.uint8)) == Path(file).read_bytes()
     assert np.asarray(shape["Transform3D:scale"]).ravel() == pytest.approx([0.05, 0.05, 0.05])
     assert traces.mesh_file(b"/no/such/mesh.obj") is None and traces.mesh_file(file.replace(".obj", ".dae")) is None
+
+
+def test_a_jobs_recording_opens_each_split_on_its_worst_episode(tmp_path):
+    """Three traced episodes of one split, rewarded 5, -2 and 1 per step, and one that fails: the layout lists the
+    failed one first, then by return (the -2 draw, the 1, the 5), each column's first tab being its open scene."""
+    env = domains.make("mujoco/double_pendulum", split="train", seed=0)
+    recording = traces.JobTrace(tmp_path / "job.rrd", "job", "mujoco/double_pendulum")
+    recording.on("extreme")
+    for k, reward in [(0, 5.0), (1, -2.0), (2, 1.0), (3, None)]:
+        _, info = env.reset(seed=k)
+        recording.start(k, env, info)
+        action = env.action_space.sample()
+        if reward is None:
+            recording.fail(1, action, "non-finite action", None)
+        else:
+            for t in range(1, 4):
+                env.step(action)
+                recording.step(t, env, action, reward, None)
+        recording.end()
+    assert [k for k, _ in recording.layout()["extreme"]] == [3, 1, 2, 0]
+    assert recording.layout()["extreme"][0][1] == "extreme: draw 3, failed at step 1"
+    recording.close()
+    views = traces.read_layout(tmp_path / "job.rrd")["views"]
+    assert views["extreme: draw 1, return -6.0"] == "/extreme/episode/1/scene"
