@@ -20,8 +20,6 @@ from __future__ import annotations
 from itertools import combinations
 from typing import Any
 
-import numpy as np
-
 from bench.boards import schema
 from bench.boards.schema import Entry, carries_policies, entry_version, ranked
 from bench.results import analysis, claims, scoring
@@ -162,11 +160,6 @@ def section(kind: str, chosen: dict[str, dict[str, tuple[str, Entry]]]) -> dict[
     return {"kind": kind, "entries": used, "rows": rows, "profiles": profiles(chosen)} if rows else None
 
 
-def _profile_cell(profile: tuple[np.ndarray, np.ndarray, np.ndarray], tau: float) -> str:
-    k = TAUS.index(tau)
-    return f"{profile[0][k]:.2f} [{profile[1][k]:.2f}, {profile[2][k]:.2f}]"
-
-
 def profile_markdown(found: dict[str, Any], md: Any = str) -> list[str]:
     """A section's performance-profile table (empty where it has none): a row per agent and split, a column
     per threshold of :data:`TABLE_TAUS`."""
@@ -182,7 +175,7 @@ def profile_markdown(found: dict[str, Any], md: Any = str) -> list[str]:
     ]
     for agent, splits in profile["agents"].items():
         for split, values in splits.items():
-            cells = " | ".join(_profile_cell(values, tau) for tau in TABLE_TAUS)
+            cells = " | ".join(_cell(tuple(v[TAUS.index(tau)] for v in values)) for tau in TABLE_TAUS)
             lines.append(f"| {md(agent)} | {split} | {cells} |")
     return [*lines, ""]
 

@@ -45,6 +45,23 @@ def _svg_open(width: int, height: int, label: str, y: Callable[[float], float], 
     ]
 
 
+def _curve(
+    k: int, name: str, xs: list[float], ys: list[float], band: tuple[list[float], list[float]], width: int
+) -> list[str]:
+    """An SVG chart's ``k``-th curve, in pixels: its 95% band (``(low, high)`` under ``xs``), its line with ``name``
+    as its title, and its legend entry at the right, in the board's ``k``-th colour."""
+    colour = _PALETTE[k % len(_PALETTE)]
+    low, high = band
+    outline = list(zip(xs, high, strict=True)) + list(zip(xs[::-1], low[::-1], strict=True))
+    line = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(xs, ys, strict=True))
+    return [
+        f'<polygon points="{" ".join(f"{a:.1f},{b:.1f}" for a, b in outline)}" fill="{colour}" fill-opacity="0.15"/>',
+        f'<polyline points="{line}" fill="none" stroke="{colour}" stroke-width="1.5"><title>{html.escape(name)}'
+        "</title></polyline>",
+        f'<text x="{width - 84}" y="{21 + 14 * k}" font-size="11" fill="{colour}">{html.escape(name)}</text>',
+    ]
+
+
 def _sweep_svg(domain: str, param: str, by_entry: dict[str, Any]) -> str:
     """One 1-D sweep: mean return against the factor per entry, with its 95% CI band, inline SVG; the domain's
     floor too where an entry's breaking line is under it (:func:`bench.results.breaking.under_floor`)."""
@@ -85,20 +102,10 @@ def _sweep_svg(domain: str, param: str, by_entry: dict[str, Any]) -> str:
             f"{breaking.UNDER_FLOOR_MARK}</text>"
         )
     for k, (name, curve) in enumerate(by_entry.items()):
-        colour = _PALETTE[k % len(_PALETTE)]
         pts = curve["points"]
-        band = [(x(p["factor"]), y(p["ci_high"])) for p in pts] + [(x(p["factor"]), y(p["ci_low"])) for p in pts[::-1]]
-        parts.append(
-            f'<polygon points="{" ".join(f"{a:.1f},{b:.1f}" for a, b in band)}" fill="{colour}" fill-opacity="0.15"/>'
-        )
-        line = " ".join(f"{x(p['factor']):.1f},{y(p['mean']):.1f}" for p in pts)
-        parts.append(
-            f'<polyline points="{line}" fill="none" stroke="{colour}" stroke-width="1.5"><title>{html.escape(name)}'
-            "</title></polyline>"
-        )
-        parts.append(
-            f'<text x="{width - 84}" y="{21 + 14 * k}" font-size="11" fill="{colour}">{html.escape(name)}</text>'
-        )
+        xs = [x(p["factor"]) for p in pts]
+        band = ([y(p["ci_low"]) for p in pts], [y(p["ci_high"]) for p in pts])
+        parts += _curve(k, name, xs, [y(p["mean"]) for p in pts], band, width)
     parts.append("</svg>")
     return "".join(parts)
 
@@ -116,7 +123,7 @@ def _profile_svg(split: str, profile: dict[str, Any]) -> str:
         return left + (v - taus[0]) / (taus[-1] - taus[0]) * (width - left - 90)
 
     def y(v: float) -> float:
-        return 10 + (1.0 - v) / 1.0 * (height - bottom - 10)
+        return 10 + (1.0 - v) * (height - bottom - 10)
 
     parts = [*_svg_open(width, height, f"performance profiles across domains, {split} split", y, 0.0, 1.0)]
     for tick in (0.0, 0.25, 0.5, 0.75, 1.0):
@@ -127,20 +134,8 @@ def _profile_svg(split: str, profile: dict[str, Any]) -> str:
         "achievable return</text>"
     )
     for k, (agent, (estimate, low, high)) in enumerate(curves.items()):
-        colour = _PALETTE[k % len(_PALETTE)]
-        band = [(x(t), y(h)) for t, h in zip(taus, high, strict=True)]
-        band += [(x(t), y(lo)) for t, lo in zip(taus[::-1], low[::-1], strict=True)]
-        parts.append(
-            f'<polygon points="{" ".join(f"{a:.1f},{b:.1f}" for a, b in band)}" fill="{colour}" fill-opacity="0.15"/>'
-        )
-        line = " ".join(f"{x(t):.1f},{y(v):.1f}" for t, v in zip(taus, estimate, strict=True))
-        parts.append(
-            f'<polyline points="{line}" fill="none" stroke="{colour}" stroke-width="1.5"><title>{html.escape(agent)}'
-            "</title></polyline>"
-        )
-        parts.append(
-            f'<text x="{width - 84}" y="{21 + 14 * k}" font-size="11" fill="{colour}">{html.escape(agent)}</text>'
-        )
+        band = ([y(v) for v in low], [y(v) for v in high])
+        parts += _curve(k, agent, [x(t) for t in taus], [y(v) for v in estimate], band, width)
     parts.append("</svg>")
     return "".join(parts)
 

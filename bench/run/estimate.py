@@ -140,7 +140,7 @@ def calibration_key(plan: Plan, workers: int) -> str:
     from algos.registry import trains_as_population
 
     parts: dict[str, Any] = {
-        "cpu": [_cpu_model(), policies.cpu_kind()],
+        "cpu": [policies.cpuinfo_field("model name"), policies.cpu_kind()],
         "cores": os.cpu_count(),
         "versions": versions(),
         "workers": workers,
@@ -155,15 +155,6 @@ def calibration_key(plan: Plan, workers: int) -> str:
             members = min(CALIBRATION_MEMBERS, sum(1 for j in same if j.agent == reference.agent))
             parts[job.domain] = [reference.agent, _small_buffer(reference), members]
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-def _cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
-    """The CPU's model name as Linux reports it (``AMD EPYC``, ``Intel(R) Xeon(R) ...``); ``""`` where unknown."""
-    try:
-        text = Path(cpuinfo).read_text()
-    except OSError:
-        return ""
-    return next((line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith("model name")), "")
 
 
 def cached(plan: Plan, workers: int, cache: Path | None) -> str | None:

@@ -56,18 +56,18 @@ def cpu_kind(cpuinfo: str = "/proc/cpuinfo") -> str:
     import torch
 
     level = str(torch.backends.cpu.get_cpu_capability())
-    vendor = cpu_vendor(cpuinfo)
-    return f"{level}/{vendor}" if vendor else level
+    vendor = cpuinfo_field("vendor_id", cpuinfo)  # GenuineIntel, AuthenticAMD
+    return f"{level}/{vendor}" if re.fullmatch(r"[A-Za-z0-9_]{1,32}", vendor) else level
 
 
-def cpu_vendor(cpuinfo: str = "/proc/cpuinfo") -> str:
-    """The CPU's vendor as Linux reports it (``GenuineIntel``, ``AuthenticAMD``); ``""`` where unknown."""
+def cpuinfo_field(name: str, cpuinfo: str = "/proc/cpuinfo") -> str:
+    """The first CPU's ``name`` field as Linux reports it (``vendor_id``: ``AuthenticAMD``; ``model name``:
+    ``AMD EPYC``); ``""`` where unknown."""
     try:
         text = Path(cpuinfo).read_text()
     except OSError:
         return ""
-    found = next((line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith("vendor_id")), "")
-    return found if re.fullmatch(r"[A-Za-z0-9_]{1,32}", found) else ""
+    return next((line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith(name)), "")
 
 
 def write(run_dir: Path, job_id: str, policy: Policy, cpu: str | None = None) -> None:
