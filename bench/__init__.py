@@ -31,6 +31,7 @@ def run_suite(
     out: str | Path = "runs",
     scale: float = 1.0,
     seeds: int | None = None,
+    first_seed: int = 0,
     agents: Sequence[str] | None = None,
     domains: Sequence[str] | None = None,
     eval_episodes: int | None = None,
@@ -65,6 +66,7 @@ def run_suite(
         device=device,
         members_per_job=members_per_job,
         eval_episodes=eval_episodes,
+        first_seed=first_seed,
     )
     return run_plan(plan, out, executor=executor, workers=workers, address=address, job_timeout=job_timeout, log=log)
 

@@ -228,6 +228,9 @@ def run_command(
     ] = "quick",
     scale: Annotated[float, typer.Option("--scale", help="Multiply every training budget.")] = 1.0,
     seeds: Annotated[int | None, typer.Option("--seeds", help="Seeds per domain (overrides the suite).")] = None,
+    first_seed: Annotated[
+        int, typer.Option("--first-seed", help="Number the seeds from N (more seeds of a protocol run before).")
+    ] = 0,
     agents: Annotated[str | None, typer.Option("--agents", help="Comma-separated agents, or module:callable.")] = None,
     domain_ids: Annotated[str | None, typer.Option("--domains", help="Comma-separated domains of the suite.")] = None,
     executor: Annotated[str, typer.Option("--executor", help="local (process pool) or ray.")] = "local",
@@ -283,6 +286,7 @@ def run_command(
         device=device,
         members_per_job=members_per_job,
         eval_episodes=eval_episodes,
+        first_seed=first_seed,
     )
     if dry_run:
         return _dry_run(plan, workers, out, recalibrate)  # trains nothing

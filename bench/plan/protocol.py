@@ -4,8 +4,8 @@ A run's resolved suite (``Plan.resolved``), an entry's ``protocol`` and a board'
 canonical JSON: its hash names run directories and suites, so it is kept as it is (:attr:`Protocol.data`,
 never rewritten) and :class:`Protocol` reads it through typed properties, with each key's default in one
 place. Keys added after the first landing (``eval_modes``, ``eval_pairing``, ``eval_batch``,
-``split_ranges``, a domain's ``train``, ``block_warmup`` and ``blocks``) are absent from the JSON when they
-have their default, so older runs and entries keep their hashes; this is where those defaults live.
+``split_ranges``, a domain's ``train``, ``block_warmup``, ``blocks`` and ``first_seed``) are absent from the JSON
+when they have their default, so older runs and entries keep their hashes; this is where those defaults live.
 
 :meth:`Protocol.job` is the one way to make a :class:`~bench.plan.job.Job`: the run's own jobs
 (:func:`bench.plan.suite.resolve`), the evaluation jobs of ``verify`` and ``bench reevaluate``
@@ -43,6 +43,16 @@ class DomainProtocol:
     @property
     def eval_episodes(self) -> int:
         return int(self.data["eval_episodes"])
+
+    @property
+    def first_seed(self) -> int:
+        """The first seed number (a run of more seeds of a protocol starts past 0: ``--first-seed``)."""
+        return int(self.data.get("first_seed", 0))
+
+    @property
+    def seed_numbers(self) -> range:
+        """The seeds the domain trains: ``seeds`` of them from :attr:`first_seed`."""
+        return range(self.first_seed, self.first_seed + int(self.data["seeds"]))
 
     @property
     def blocks(self) -> int:

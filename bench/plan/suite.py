@@ -427,8 +427,13 @@ def resolve(
     device: str = "cpu",
     members_per_job: int | None = None,
     eval_episodes: int | None = None,
+    first_seed: int = 0,
 ) -> Plan:
     """Apply the command line's overrides and expand the suite into its jobs.
+
+    ``first_seed``: the seeds of every domain are ``first_seed`` to ``first_seed + seeds - 1`` (more seeds of a
+    protocol that an earlier run trained from 0: seed k's initial weights and random streams are the same in
+    every run, so the new seeds pair with the old ones by seed). It enters the identity only when not 0.
 
     ``eval_episodes``: the draws per split of every domain instead of the suite's (a try-out's shorter
     evaluation); like ``scale`` it is part of the run's identity, so such a run is not the suite's protocol.
@@ -440,14 +445,14 @@ def resolve(
     ``members_per_job`` enter the run's identity (its results differ from the per-job path's at the level of
     floating point).
     """
-    _check_overrides(scale, trace, seeds, eval_episodes)
+    _check_overrides(scale, trace, seeds, eval_episodes, first_seed)
     traced = suite.trace if trace is None else trace
     chosen_domains, chosen_agents = _chosen(suite, domain_ids, agents)
 
     resolved_domains: dict[str, Any] = {}
     all_ranges: dict[str, dict[str, list[list[float]]]] = {}
     for domain_id, plan in chosen_domains.items():
-        resolved_domains[domain_id] = _resolved_domain(suite, domain_id, plan, scale, seeds, eval_episodes)
+        resolved_domains[domain_id] = _resolved_domain(suite, domain_id, plan, scale, seeds, eval_episodes, first_seed)
         all_ranges.update(used_ranges(suite, plan))
     resolved = {
         "suite": suite.name,
@@ -478,7 +483,7 @@ def resolve(
         )
         for domain_id, plan in chosen_domains.items()
         for agent, table in chosen_agents.items()
-        for seed in range(resolved_domains[domain_id]["seeds"])
+        for seed in Protocol(resolved).domain(domain_id).seed_numbers
     ]
     _check_job_ids(jobs)
     training = _training(list(chosen_agents), trainer, precision, device, members_per_job)
@@ -494,6 +499,7 @@ def _resolved_domain(
     scale: float,
     seeds: int | None,
     eval_episodes: int | None,
+    first_seed: int = 0,
 ) -> dict[str, Any]:
     """One domain's part of the resolved suite: its table with the command line's overrides applied."""
     blocks = plan.blocks
@@ -512,6 +518,8 @@ def _resolved_domain(
         dumped["revision"] = revision
     if eval_episodes is not None:
         dumped["eval_episodes"] = eval_episodes
+    if first_seed:  # likewise: a run of more seeds of a protocol (--first-seed)
+        dumped["first_seed"] = first_seed
     return {**dumped, "steps": steps, "seeds": n_seeds}
 
 
@@ -519,8 +527,11 @@ def _resolved_domain(
 MAX_EVAL_EPISODES = 100_000
 
 
-def _check_overrides(scale: float, trace: int | None, seeds: int | None, eval_episodes: int | None = None) -> None:
-    """The command line's ``--scale``, ``--trace``, ``--seeds`` and ``--eval-episodes`` within their ranges."""
+def _check_overrides(
+    scale: float, trace: int | None, seeds: int | None, eval_episodes: int | None = None, first_seed: int = 0
+) -> None:
+    """The command line's ``--scale``, ``--trace``, ``--seeds``, ``--eval-episodes`` and ``--first-seed`` within
+    their ranges."""
     if eval_episodes is not None and not 1 <= eval_episodes <= MAX_EVAL_EPISODES:
         raise ValueError(
             f"--eval-episodes must be between 1 and {MAX_EVAL_EPISODES:,} draws per split; got {eval_episodes}"
@@ -531,6 +542,8 @@ def _check_overrides(scale: float, trace: int | None, seeds: int | None, eval_ep
         raise ValueError(f"--trace must be 0 or more episodes per job and split; got {trace}")
     if seeds is not None and not 1 <= seeds <= MAX_SEEDS:
         raise ValueError(f"--seeds must be between 1 and {MAX_SEEDS}; got {seeds}")
+    if not 0 <= first_seed <= MAX_SEEDS:
+        raise ValueError(f"--first-seed must be between 0 and {MAX_SEEDS}; got {first_seed}")
 
 
 def _chosen(

@@ -300,9 +300,9 @@ def _run_lines(data: dict[str, Any]) -> list[str]:
         splits = ", ".join(plan["splits"])
         train = protocol.domain(domain).train
         trains_on = "train (nominal)" if train == "train" else f"{train} (domain-randomised)"
-        lines.append(
-            f"| {domain} | {plan['steps']:,} | {plan['seeds']} | {plan['eval_episodes']} | {splits} | {trains_on} |"
-        )
+        numbers = protocol.domain(domain).seed_numbers
+        seeds = f"{plan['seeds']} ({numbers[0]}-{numbers[-1]})" if numbers.start else str(plan["seeds"])
+        lines.append(f"| {domain} | {plan['steps']:,} | {seeds} | {plan['eval_episodes']} | {splits} | {trains_on} |")
     lines.append("")
     visible = protocol.context_visible
     if visible:

@@ -310,3 +310,36 @@ def test_the_dm_control_suite_runs_end_to_end_at_smoke_size(tmp_path):
 
     data = traces.read(run_dir / "traces" / "dmc-ant-clac-s0.rrd")
     assert any(k.startswith("/extreme/episode/0/scene/bodies/") for k in data)
+
+
+def _episode_returns(run_dir, seed):
+    with sqlite3.connect(run_dir / "results.sqlite") as db:
+        rows = db.execute(
+            "SELECT split, idx, mode, episode_return FROM episodes e JOIN jobs j ON e.job_id = j.job_id "
+            "WHERE j.seed = ? ORDER BY split, idx, mode",
+            (seed,),
+        ).fetchall()
+    assert rows
+    return rows
+
+
+@pytest.mark.parametrize("trainer", ["sb3", "population"])
+def test_first_seed_trains_seed_k_as_a_run_numbered_from_0_does(tmp_path, trainer):
+    """More seeds of a protocol (``--first-seed``) pair with an earlier run's by seed: seed 1 trained alone,
+    numbered from 1, is seed 1 of a run of seeds 0-1, episode for episode (on the population path as a
+    population of its own, members_per_job 1 on both sides)."""
+    common = ["--suite", "smoke", "--domains", "nchain", "--agents", "sac", "--trainer", trainer, "--workers", "1"]
+    if trainer == "population":
+        common += ["--members-per-job", "1"]
+    both, alone = tmp_path / "both", tmp_path / "alone"
+    assert cli("run", *common, "--seeds", "2", "--out", str(both)).returncode == 0
+    result = cli("run", *common, "--seeds", "1", "--first-seed", "1", "--out", str(alone))
+    assert result.returncode == 0, result.stderr
+    (both_dir,), (alone_dir,) = list(both.iterdir()), list(alone.iterdir())
+    assert both_dir.name != alone_dir.name  # --first-seed is part of the run's identity
+    assert "| nchain | 200 | 1 (1-1) |" in (alone_dir / "report.md").read_text()
+    with sqlite3.connect(alone_dir / "results.sqlite") as db:
+        assert [s for (s,) in db.execute("SELECT seed FROM jobs")] == [1]
+    assert _episode_returns(alone_dir, 1) == _episode_returns(both_dir, 1)
+    bad = cli("run", *common, "--first-seed", "-1", "--out", str(alone))
+    assert bad.returncode != 0 and "--first-seed must be between 0" in bad.stderr + bad.stdout
