@@ -25,17 +25,17 @@ from bench.boards.schema import (
     TOLERANCE,
     Cell,
     Entry,
+    as_run_of,
     board_dir,
-    context_visible,
     entry_version,
     official_for,
     ranked,
-    restricted,
     same_domains,
+    seed_problem,
+    seeds_of,
     source_of,
     suite_hash,
     summarise,
-    with_context,
 )
 from bench.plan.protocol import Protocol
 from bench.results import breaking, claims, scoring
@@ -295,7 +295,7 @@ def _official_problems(
     on ``suite``'s board (``official``): suite hash, scale, budgets, splits, seeds, domains, a built-in's config."""
     found: list[str] = []
     mine = [d for d in own["domains"] if d in results]
-    expected = suite_hash(restricted(with_context(own, context_visible(entry.protocol)), mine))
+    expected = suite_hash(as_run_of(own, entry.protocol, mine))
     if entry.suite_hash != expected:
         which = "" if len(mine) == len(own["domains"]) else f" for its domains ({', '.join(mine) or 'none'})"
         found.append(f"suite hash {entry.suite_hash} is not the official {entry.suite!r} suite's{which}: {expected}")
@@ -303,6 +303,9 @@ def _official_problems(
         found.append(f"it has results for none of the official {suite!r} suite's domains")
     if entry.overrides.get("scale") != 1.0:
         found.append(f"it was run at --scale {entry.overrides.get('scale')}; the board takes full budgets only")
+    mine_plans = entry.protocol.get("domains", {})
+    if why := seed_problem(seeds_of(entry.protocol), official, entry.extends):
+        found.append(why)
     for domain, plan in official["domains"].items():
         if domain not in results:  # a per-domain entry: that domain shows as "not run"
             continue
@@ -311,12 +314,18 @@ def _official_problems(
         splits = results[domain]
         if set(splits) != set(plan["splits"]):
             found.append(f"{domain}: splits {sorted(splits)}, the suite's are {sorted(plan['splits'])}")
-        seeds = {str(s) for s in range(plan["seeds"])}
+        own_seeds = Protocol(entry.protocol).domain(domain).seed_numbers if domain in mine_plans else None
+        numbers = own_seeds if own_seeds is not None else range(plan["seeds"])
+        seeds = {str(s) for s in numbers}
         for split, per_seed in splits.items():
             if set(per_seed) != seeds:
                 found.append(
                     f"{domain}/{split}: {len(per_seed)} seeds ({', '.join(sorted(per_seed)) or 'none'}); "
-                    f"the suite requires seeds 0-{plan['seeds'] - 1}"
+                    + (
+                        f"the suite requires seeds 0-{plan['seeds'] - 1}"
+                        if numbers == range(plan["seeds"])
+                        else f"its protocol's are {numbers[0]}-{numbers[-1]}"
+                    )
                 )
     for domain in set(results) - set(official["domains"]):
         found.append(f"{domain}: not a domain of the official {suite!r} suite")

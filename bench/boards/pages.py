@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from bench import safefs
-from bench.boards import aggregates, schema
+from bench.boards import aggregates, extensions, schema
 from bench.boards.schema import DEFAULT_BY, SHOW_SAMPLE, Entry, board_dir, ranked
 from bench.boards.tables import (
     NO_VERIFIED,
@@ -423,8 +423,9 @@ def render(
     folder = board_dir(root, suite)
     readme, index = folder / "README.md", folder / "index.html"
     if write:
-        extra = board_extra(suite, entries)
-        view = board(suite, entries, by, left_out, not_run=domains_not_run(official, entries), **extra)
+        shown = extensions.pooled(entries)  # an entry and its extensions (more seeds of it) as one
+        extra = board_extra(suite, shown)
+        view = board(suite, shown, by, left_out, not_run=domains_not_run(official, shown), **extra)
         safefs.write_text(readme, markdown(view))
         safefs.write_text(index, page(view))
     return entries, readme, index, left_out, checked.differed

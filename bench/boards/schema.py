@@ -147,6 +147,10 @@ class Entry(BaseModel):
     # the run that trained the policies, where it is not ``run_hash`` (a re-evaluation, bench.boards.reevaluate): the
     # claims pair seed k across agents only within one training run (:attr:`trained_in`)
     training_run: str = Field(default="", pattern=r"^[0-9a-f]{0,40}$")
+    # the entry of the same board this one adds seeds to (``bench submit --extends``): the same agent, trainer,
+    # precision and protocol, at seeds numbered past the suite's (``bench run --first-seed``); a board ranks and
+    # judges the two as one (bench.boards.extensions)
+    extends: str = Field(default="", pattern=r"^([a-z0-9][a-z0-9._-]{0,63})?$")
 
     @property
     def trained_in(self) -> str:
@@ -278,19 +282,74 @@ def protocol_versions(suite: str) -> tuple[int, ...]:
     return (current.version, *sorted((int(v) for v in current.earlier), reverse=True))
 
 
-def version_of(suite_hash_: str, domains: Sequence[str], suite: str, visible: Sequence[str] = ()) -> int | None:
+def version_of(
+    suite_hash_: str, domains: Sequence[str], suite: str, protocol: dict[str, Any] | None = None
+) -> int | None:
     """Which of ``suite``'s protocol versions a run or entry of ``domains`` whose suite hash is ``suite_hash_`` ran:
-    the one whose official protocol, cut to those domains (with the context visible on ``visible``: the agents
-    observing the factors there, :func:`with_context`), hashes the same."""
+    the one whose official protocol, as a run of ``protocol`` must match it (:func:`as_run_of`), hashes the same."""
     for version in protocol_versions(suite):
         official = official_resolved(suite, version)
         if (
             official is not None
             and all(d in official["domains"] for d in domains)
-            and suite_hash(restricted(with_context(official, visible), domains)) == suite_hash_
+            and suite_hash(as_run_of(official, protocol, domains)) == suite_hash_
         ):
             return version
     return None
+
+
+def as_run_of(official: dict[str, Any], protocol: dict[str, Any] | None, domains: Any) -> dict[str, Any]:
+    """The official suite as a run of ``protocol`` (a resolved suite: a run's, or an entry's) must match it on
+    ``domains``: cut to them, with the context visible where the run's agents observed the factors
+    (:func:`with_context`) and the run's own seeds (:func:`with_seeds`); whether those are enough seeds is
+    :func:`seed_problem`'s to say."""
+    return restricted(with_seeds(with_context(official, context_visible(protocol)), seeds_of(protocol)), domains)
+
+
+def seeds_of(protocol: dict[str, Any] | None) -> dict[str, tuple[int, int]]:
+    """``{domain: (seeds, first seed)}`` of a resolved suite (``{}`` for an entry without a protocol)."""
+    return {
+        d: (int(p["seeds"]), int(p.get("first_seed", 0)))
+        for d, p in (protocol or {}).get("domains", {}).items()
+        if "seeds" in p
+    }
+
+
+def with_seeds(official: dict[str, Any], seeds: dict[str, tuple[int, int]]) -> dict[str, Any]:
+    """``official`` with the domains of ``seeds`` (:func:`seeds_of`) trained at those seeds: the protocol a run of
+    other seeds of the suite matches (more seeds from 0, or ``--first-seed``: more seeds of an entry)."""
+    if not seeds:
+        return official
+    plans = {}
+    for d, p in official["domains"].items():
+        if d in seeds:
+            n, first = seeds[d]
+            p = {k: v for k, v in p.items() if k != "first_seed"} | {"seeds": n}
+            p |= {"first_seed": first} if first else {}
+        plans[d] = p
+    return {**official, "domains": plans}
+
+
+def seed_problem(seeds: dict[str, tuple[int, int]], official: dict[str, Any], extends: str) -> str:
+    """Why a run or entry with ``seeds`` (:func:`seeds_of`) is not enough seeds of ``official`` (``""``: it is):
+    at least the suite's seeds from 0, or, for an entry that ``extends`` another (more seeds of it), seeds
+    numbered from past the suite's (docs/submitting.md, "More seeds of an entry")."""
+    for domain, (n, first) in sorted(seeds.items()):
+        need = official["domains"].get(domain, {}).get("seeds")
+        if need is None:
+            continue
+        if first == 0 and extends:
+            return f"{domain}: an entry that extends another adds seeds past the suite's {need} (--first-seed)"
+        if first == 0 and n < need:
+            return f"{domain}: the run has {n} seeds; the {official.get('suite', 'official')!r} suite requires {need}"
+        if 0 < first < need:
+            return f"{domain}: its seeds start at {first}, inside the suite's 0-{need - 1} (--first-seed {need} or up)"
+        if first and not extends:
+            return (
+                f"{domain}: seeds {first}-{first + n - 1} are more seeds of an entry of seeds 0-{need - 1}: "
+                "submit them with --extends naming it"
+            )
+    return ""
 
 
 def context_visible(protocol: dict[str, Any] | None) -> list[str]:
@@ -314,7 +373,7 @@ def entry_version(entry: Entry) -> int | None:
     if entry.suite not in list_suites():
         return None
     domains = list(entry.protocol.get("domains", {})) or list(ranked(entry)[0])
-    return version_of(entry.suite_hash, domains, entry.suite, context_visible(entry.protocol))
+    return version_of(entry.suite_hash, domains, entry.suite, entry.protocol)
 
 
 def official_for(entry: Entry, suite: str, official: dict[str, Any] | None) -> dict[str, Any] | None:

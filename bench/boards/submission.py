@@ -15,7 +15,7 @@ from pydantic import ValidationError
 
 import domains
 from bench import safefs
-from bench.boards import schema
+from bench.boards import extensions, schema
 from bench.boards.checks import entry_problems, episode_returns, policies_of, read_policies, sweep_returns, traces_of
 from bench.boards.schema import (
     NAME,
@@ -23,17 +23,17 @@ from bench.boards.schema import (
     AgentInfo,
     Entry,
     PolicyArchive,
+    as_run_of,
     board_dir,
     carries_policies,
-    context_visible,
     protocol_of,
-    restricted,
     same_domains,
+    seed_problem,
+    seeds_of,
     source_of,
     suite_hash,
     summarise,
     trust_note,
-    with_context,
 )
 from bench.plan.job import DEFAULT_PRECISION, Job
 from bench.plan.protocol import Protocol
@@ -54,12 +54,16 @@ def submit(
     replace: bool = False,
     machine: str | None = None,
     board: str | None = None,
+    extends: str = "",
 ) -> Path:
     """Validate a finished run and write its entry; ``ValueError`` saying why if it cannot be one.
 
     ``board``: another official suite's board (default: the run's own suite's), which takes the run when each of
     its domains has there exactly the protocol it ran (:func:`same_domains`): the PyBullet pendulum of a
-    ``paper`` run on the ``cross-sim`` board beside the other engines. The entry keeps its own suite."""
+    ``paper`` run on the ``cross-sim`` board beside the other engines. The entry keeps its own suite.
+
+    ``extends``: the board's entry that a run of more seeds (``bench run --first-seed``) adds to; the two must
+    agree in all but their seeds (:func:`bench.boards.extensions.problems`)."""
     if not NAME.match(name):
         raise ValueError(f"entry name {name!r} must be lowercase letters, digits, '.', '_' or '-' (at most 64)")
     data = load(run_dir)
@@ -72,7 +76,7 @@ def submit(
     suite = info["suite"]
     official = schema.official_resolved(suite)
     if official is not None:
-        _check_official(suite, official, resolved)
+        _check_official(suite, official, resolved, extends)
     shown_on = suite if board is None else board
     target = _target(root, name, replace, suite, shown_on, official, resolved)
 
@@ -106,8 +110,11 @@ def submit(
         sweeps=sweep_returns(data.get("sweep_episodes", []), agent),
         cpu=cpu,
         training_run=_training_run(run_dir),
+        extends=extends,
     )
     problems = entry_problems(entry, shown_on, schema.official_resolved(shown_on) if shown_on != suite else official)
+    if extends:
+        problems += extensions.base_problems(name, entry, board_dir(root, shown_on))
     if problems:
         raise ValueError(f"the run cannot be an entry of the {shown_on!r} board: " + "; ".join(problems))
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -147,7 +154,7 @@ def _check_finished(data: dict[str, Any], mine: list[dict[str, Any]], agent: str
         )
 
 
-def _check_official(suite: str, official: dict[str, Any], resolved: dict[str, Any]) -> None:
+def _check_official(suite: str, official: dict[str, Any], resolved: dict[str, Any], extends: str = "") -> None:
     """A run on a shipped suite's board: full budget, the suite's domains and seeds, its protocol (suite hash)."""
     if resolved["scale"] != 1.0:
         raise ValueError(
@@ -157,11 +164,9 @@ def _check_official(suite: str, official: dict[str, Any], resolved: dict[str, An
     foreign = [d for d in resolved["domains"] if d not in official["domains"]]
     if foreign:
         raise ValueError(f"{', '.join(foreign)}: not a domain of the official {suite!r} suite")
-    for domain in resolved["domains"]:  # a run of some of the suite's domains is an entry for those
-        have, need = resolved["domains"][domain].get("seeds", 0), official["domains"][domain]["seeds"]
-        if have < need:
-            raise ValueError(f"{domain}: the run has {have} seeds; the {suite!r} suite requires {need}")
-    expected = suite_hash(restricted(with_context(official, context_visible(resolved)), resolved["domains"]))
+    if why := seed_problem(seeds_of(resolved), official, extends):
+        raise ValueError(why)
+    expected = suite_hash(as_run_of(official, resolved, resolved["domains"]))
     if suite_hash(resolved) != expected:
         raise ValueError(
             f"the run is not the official {suite!r} suite (its domains, budgets or evaluation differ: suite hash "

@@ -630,7 +630,10 @@ def paper_groups(suite: str, entries: dict[str, Entry]) -> list[PaperGroup]:
         kind = f"{trainer}, {precision}" + (f", {protocol_label(version)}" if len(versions) > 1 else "")
         kind += f", {CONTEXT_VISIBLE}" if visible else ""
         label += f"; {kind}"
-        runs = sorted({e.trained_in for chosen in per_domain.values() for _, e in chosen.values()})
+        # an entry pooled with its extensions trained in several runs (bench.boards.extensions): "run+run"
+        runs = sorted(
+            {r for chosen in per_domain.values() for _, e in chosen.values() for r in e.trained_in.split("+")}
+        )
         if runs:  # the claims pair seed k of every agent within one training run (_one_run_choice)
             label += f"; paired by seed within {'run' if len(runs) == 1 else 'runs'} {', '.join(runs)}"
         notes = []

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 import domains
-from bench.boards import schema
+from bench.boards import extensions, schema
 from bench.boards.checks import all_finite, entry_problems, read_board, read_policies
 from bench.boards.schema import (
     DEFAULT_BY,
@@ -257,6 +257,7 @@ def printed(suite: str, entries: dict[str, Entry], ties: float = 0.0) -> list[st
     table, interval, sweep, claim and verdict, at the board's own rounding), and each domain's order under
     every ranking metric ``--by`` can ask for, within each protocol version as the board ranks them. ``ties``:
     entries whose ranking values lie within it are one tie, in name order (:func:`tables.ranking`)."""
+    entries = extensions.pooled(entries)  # as the board shows them: an entry and its extensions as one
     view = board(suite, entries, DEFAULT_BY, None, not_run=(), ties=ties, **board_extra(suite, entries))
     lines = markdown(view).splitlines()
     version = {n: entry_version(e) or 0 for n, e in entries.items()}
@@ -377,6 +378,7 @@ def verify(
     seed = random.SystemRandom().randrange(2**32) if sample_seed is None else sample_seed
     official = schema.official_resolved(suite)
     entries, problems = checked_entries(suite, official, *read_board(root, suite))
+    _leave_off(entries, problems, extensions.left_off(entries))  # extensions that cannot add to their bases
     folder = board_dir(root, suite)
     unverified, reran, skipped, worst, differed = {}, {}, {}, {}, {}
     changed: dict[str, Rerun] = {}
@@ -409,7 +411,17 @@ def verify(
             del held[name], reran[name], worst[name]
         else:
             differed[name] = (result.where, result.differed)
+    for name in (orphans := extensions.left_off(held)):  # a base left off takes its extensions with it
+        for found in (reran, worst, differed):
+            found.pop(name, None)
+    _leave_off(held, problems, orphans)
     return Verification(problems, unverified, reran, sample, seed, skipped, held, worst, differed)
+
+
+def _leave_off(entries: dict[str, Entry], problems: dict[str, list[str]], found: dict[str, list[str]]) -> None:
+    for name, why in found.items():
+        problems[name] = why
+        entries.pop(name, None)
 
 
 def checked_entries(
