@@ -123,5 +123,7 @@ def _pool(base: Entry, extensions: list[Entry]) -> Entry:
     }
     runs = "+".join(dict.fromkeys([base.trained_in, *(e.trained_in for e in extensions)]))
     kinds = {base.cpu, *(e.cpu for e in extensions)}
+    machines = "; then ".join(dict.fromkeys([base.machine, *(e.machine for e in extensions)]))
     update = {"per_seed": per_seed, "episodes": episodes, "training": training, "sweeps": sweeps, "scores": scores}
-    return base.model_copy(update=update | {"training_run": runs, "cpu": kinds.pop() if len(kinds) == 1 else ""})
+    update |= {"training_run": runs, "cpu": kinds.pop() if len(kinds) == 1 else "", "machine": machines}
+    return base.model_copy(update=update)

@@ -424,7 +424,7 @@ def render(
     readme, index = folder / "README.md", folder / "index.html"
     if write:
         shown = extensions.pooled(entries)  # an entry and its extensions (more seeds of it) as one
-        extra = board_extra(suite, shown)
+        extra = board_extra(suite, shown, entries)
         view = board(suite, shown, by, left_out, not_run=domains_not_run(official, shown), **extra)
         safefs.write_text(readme, markdown(view))
         safefs.write_text(index, page(view))

@@ -711,12 +711,31 @@ def steps_text(n: int) -> str:
     return f"{n:,}"
 
 
-def board_extra(suite: str, entries: dict[str, Entry]) -> dict[str, Any]:
-    """What a board page shows beside its tables, computed once: the claims, retention and the plan's verdicts."""
+#: how a board labels the claims of entries that have extensions, judged on those entries' own seeds alone
+BEFORE_EXTRA_SEEDS = (
+    "; their own seeds, before the extra seeds (kept beside the verdict on the enlarged set: docs/analysis-plan.md, "
+    "section 9)"
+)
+
+
+def board_extra(suite: str, entries: dict[str, Entry], stored: dict[str, Entry] | None = None) -> dict[str, Any]:
+    """What a board page shows beside its tables, computed once: the claims, retention and the plan's verdicts.
+
+    ``stored``: the board's entries before :func:`bench.boards.extensions.pooled` made ``entries`` of them. Each
+    group of claims whose entries have extensions (more seeds) is judged on those entries' own seeds as well,
+    labelled :data:`BEFORE_EXTRA_SEEDS`: the plan keeps that verdict beside the one on all the seeds."""
+    found_claims, plan = board_claims(suite, entries), board_plan(suite, entries)
+    if stored is not None and (extended := {e.extends for e in stored.values() if e.extends}):
+        firsts = {n: e for n, e in stored.items() if not e.extends}
+        for g in paper_groups(suite, firsts):
+            if any(n in extended for by_agent in g.chosen.values() for n, _ in by_agent.values()):
+                label = g.label + BEFORE_EXTRA_SEEDS
+                found_claims.append((label, domain_claims(g.by_domain)))
+                plan.append((label, analysis.from_entries(g.by_domain)))
     return {
-        "found_claims": board_claims(suite, entries),
+        "found_claims": found_claims,
         "retention": board_retention(suite, entries),
-        "plan": board_plan(suite, entries),
+        "plan": plan,
         "aggregates": tuple(
             found for kind, chosen in aggregates.groups(entries) if (found := aggregates.section(kind, chosen))
         ),

@@ -257,8 +257,8 @@ def printed(suite: str, entries: dict[str, Entry], ties: float = 0.0) -> list[st
     table, interval, sweep, claim and verdict, at the board's own rounding), and each domain's order under
     every ranking metric ``--by`` can ask for, within each protocol version as the board ranks them. ``ties``:
     entries whose ranking values lie within it are one tie, in name order (:func:`tables.ranking`)."""
-    entries = extensions.pooled(entries)  # as the board shows them: an entry and its extensions as one
-    view = board(suite, entries, DEFAULT_BY, None, not_run=(), ties=ties, **board_extra(suite, entries))
+    stored, entries = entries, extensions.pooled(entries)  # as the board shows them: an entry and its extensions
+    view = board(suite, entries, DEFAULT_BY, None, not_run=(), ties=ties, **board_extra(suite, entries, stored))
     lines = markdown(view).splitlines()
     version = {n: entry_version(e) or 0 for n, e in entries.items()}
     by_version = {
@@ -301,13 +301,24 @@ def print_tolerance(entries: dict[str, Entry]) -> float:
 
 
 def _same_line(a: str, b: str, tolerance: float) -> bool:
-    """The same words (verdicts, names, ranks' order) and every number within ``tolerance``."""
+    """The same words (verdicts, names, ranks' order) and every number within ``tolerance`` of its value, as
+    far as the print can tell: two values ``tolerance`` apart print up to one step of their last printed digit
+    further apart (-135.46 and -135.54 print -135 and -136), so that step is allowed on top."""
     if _NUMBER.split(a) != _NUMBER.split(b):
         return False
     return all(
-        abs(float(x.replace(",", "")) - float(y.replace(",", ""))) <= tolerance
+        # (1 + 1e-9): 0.525 - 0.524 is 0.0010000000000000009 in binary
+        abs(float(x.replace(",", "")) - float(y.replace(",", ""))) <= (tolerance + max(_step(x), _step(y))) * (1 + 1e-9)
         for x, y in zip(_NUMBER.findall(a), _NUMBER.findall(b), strict=True)
     )
+
+
+def _step(printed: str) -> float:
+    """The rounding step of a printed number: one unit of its last digit (``-135``: 1; ``0.524``: 0.001;
+    ``1.6e-05``: 1e-06; ``9,360.2``: 0.1)."""
+    mantissa, _, exponent = printed.replace(",", "").lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    return 10.0 ** (int(exponent or 0) - decimals)
 
 
 def _printed_change(

@@ -82,6 +82,15 @@ def test_an_extension_verifies_alone_and_the_board_ranks_and_judges_it_with_its_
     claim2 = next(c for c in tables.board_claims("smoke", shown)[0][1] if c["claim"] == 2)
     rows = [row for row in claim2["comparisons"] if row["versus"] in AGENTS]
     assert rows and all(row["n_seeds"] == 4 for row in rows)  # seeds 0-3 of both, paired by seed
+    # and, kept beside (the plan's section 9), the claims on the first entries' own seeds
+    headings = [line for line in readme.splitlines() if line.startswith("## The paper's claims")]
+    first = checked.entries["sac"].run_hash
+    before_label = f"(entries clac (clac), sac (sac); population, fp32; paired by seed within run {first}; their own"
+    assert len(headings) == 2 and before_label + " seeds, before the extra seeds" in headings[1]
+    extra = tables.board_extra("smoke", shown, checked.entries)
+    (label, before), (_, pooled_plan) = extra["plan"][1], extra["plan"][0]
+    assert label.endswith(tables.BEFORE_EXTRA_SEEDS)
+    assert before != pooled_plan  # two seeds against four
 
 
 def test_what_cannot_extend_is_refused_at_submit_naming_why(board):

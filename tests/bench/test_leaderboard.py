@@ -406,7 +406,9 @@ def test_the_committed_boards_verify():
     mujoco_names = ["clac-mujoco-fp32", "mirl-mujoco-fp32", "sac-mujoco-fp32"]
     mujoco_paired = [f"{a}-mujoco-fp32-paired" for a in ("clac", "mirl", "sac")]
     dmc_names = ["clac-dmc-fp32", "mirl-dmc-fp32", "sac-dmc-fp32"]
-    assert problems == {} and sorted(held) == sorted([*pybullet, *mujoco_names, *mujoco_paired, *dmc_names])
+    dmc_paired = [f"{a}-dmc-fp32-paired" for a in ("clac", "mirl", "sac")]  # since 2026-12-24
+    everything = [*pybullet, *mujoco_names, *mujoco_paired, *dmc_names, *dmc_paired]
+    assert problems == {} and sorted(held) == sorted(everything)
     # the MuJoCo column's entries are their own run's (one run, so one entry's re-run checks that engine's
     # evaluation): one draw per mode and split of every seed of CLAC's re-run; SAC's and MIRL's pass the data checks
     mujoco = verification.rerun(root / "cross-sim", held["clac-mujoco-fp32"], 1, random.Random(0))
@@ -414,12 +416,11 @@ def test_the_committed_boards_verify():
     # its protocol-2 re-evaluation (paired draws, 500 per split) re-runs to its numbers too, one draw per split
     paired_mujoco = verification.rerun(root / "cross-sim", held["clac-mujoco-fp32-paired"], 1, random.Random(0))
     assert paired_mujoco.problems == [] and paired_mujoco.episodes >= 20 * 3 * 2
-    for name in mujoco_paired:
+    for name in [*mujoco_paired, *dmc_paired]:
         protocol = held[name].protocol
-        assert (
-            protocol["eval_pairing"] == "start"
-            and protocol["domains"]["mujoco/double_pendulum"]["eval_episodes"] == 500
-        )
+        (domain,) = protocol["domains"]
+        assert protocol["eval_pairing"] == "start" and protocol["domains"][domain]["eval_episodes"] == 500
+        assert held[name].trained_in == held[name.removesuffix("-paired")].run_hash  # the same policies
     for name in mujoco_names:  # 20 seeds, swept over the four factors, as the PyBullet column
         entry = held[name]
         assert entry.budget == {"mujoco/double_pendulum": 50_000}
@@ -448,6 +449,12 @@ def test_the_committed_boards_verify():
     )
     assert "| extreme gap (other - CLAC) | mirl | 5.83 [-2.38, 15.1] | 20 | not judged (at the paper's" in cross_readme
     assert "**Claim 2, dmc/double_pendulum (deterministic evaluation): not judged.**" in cross_readme
+    # dm_control's paired re-evaluation, on the board since 2026-12-24: not judged under the plan either (no seed
+    # competent), in each protocol's section, and left out of the profiles and the probability of improvement
+    assert cross_readme.count("**Claim 2, dmc/double_pendulum: not judged**") == 2
+    assert "Competent seeds (deterministic train mean at least 500): clac 0 of 20 (failure rate 100%" in cross_readme
+    assert "| 1 | clac-dmc-fp32-paired | clac | 20 | 390.08 [384.6, 395.1] |" in cross_readme
+    assert cross_readme.count("; left out: dmc/double_pendulum (no one learned)") == 2
     assert "**Claim 3, dmc/double_pendulum (training curves): not judged.**" in cross_readme
     assert "agree" not in cross_readme
     # the analysis plan's claims beside the protocol-1 rule's (docs/analysis-plan.md)
@@ -855,6 +862,20 @@ def test_printed_numbers_move_with_one_episode_and_not_with_a_swap(submitted):
         != clac.per_seed["deterministic"][domain]["extreme"][seed]
     )
     assert verification.printed("smoke", {**entries, "clac": moved}) != before
+
+
+def test_a_printed_number_may_round_to_its_neighbour_but_not_move_further():
+    """Off an entry's CPU kind a number may move by the tolerance and one step of its last printed digit: the
+    MuJoCo board's -135.52 re-ran to -135.50 and printed -135 for -136 (docs/submitting.md); two steps, or a
+    word, is a change."""
+    same = verification._same_line
+    line = "| mirl - clac, random gap | stochastic | 19 | [{}, 197] | 0.827 |"
+    assert same(line.format(-136), line.format(-135), 0.94)
+    assert not same(line.format(-137), line.format(-135), 0.94)
+    assert same("| 0.524 |", "| 0.525 |", 0.0) and not same("| 0.524 |", "| 0.526 |", 0.0)
+    assert same("| 9,360.2 |", "| 9,361.1 |", 0.94) and not same("| 9,360.2 |", "| 9,361.3 |", 0.94)
+    assert same("1.6e-05", "1.7e-05", 0.0) and not same("1.6e-05", "1.8e-05", 0.0)
+    assert not same("| supported |", "| inconclusive |", 0.94)
 
 
 def test_a_sampled_verify_states_its_draws_and_full_reruns_every_episode(boards):
