@@ -410,10 +410,11 @@ def render(
 ) -> tuple[dict[str, Entry], Path, Path, dict[str, list[str]], dict[str, tuple[str, list[str]]]]:
     """Write the board's README.md and index.html from the entries that verify (unless ``write`` is False).
 
-    Returns those entries, the two paths, ``{entry: [problems]}`` for each entry left out (an entry
-    that fails the data checks, or whose policies do not give its numbers on ``sample`` re-run draws per
-    (domain, mode, split), is never ranked, so it cannot push the others around), and the entries kept
-    with a few episodes that came out differently on this CPU kind (:attr:`Verification.differed`).
+    Returns those entries as the board shows them (an entry and its extensions as one), the two paths,
+    ``{entry: [problems]}`` for each entry left out (an entry that fails the data checks, or whose policies do
+    not give its numbers on ``sample`` re-run draws per (domain, mode, split), is never ranked, so it cannot
+    push the others around), and the entries kept with a few episodes that came out differently on this CPU
+    kind (:attr:`Verification.differed`).
     """
     parse_metric(by)
     checked = verify(root, suite, sample)
@@ -422,10 +423,10 @@ def render(
     official = schema.official_resolved(suite)
     folder = board_dir(root, suite)
     readme, index = folder / "README.md", folder / "index.html"
+    shown = extensions.pooled(entries)  # an entry and its extensions (more seeds of it) as one
     if write:
-        shown = extensions.pooled(entries)  # an entry and its extensions (more seeds of it) as one
         extra = board_extra(suite, shown, entries)
         view = board(suite, shown, by, left_out, not_run=domains_not_run(official, shown), **extra)
         safefs.write_text(readme, markdown(view))
         safefs.write_text(index, page(view))
-    return entries, readme, index, left_out, checked.differed
+    return shown, readme, index, left_out, checked.differed

@@ -6,7 +6,7 @@ import shutil
 
 import pytest
 
-from bench.boards import extensions, schema, tables, verification
+from bench.boards import extensions, pages, schema, tables, verification
 from tests.bench.inprocess import cli
 
 pytestmark = pytest.mark.slow  # trains: not in the fast loop
@@ -71,6 +71,8 @@ def test_an_extension_verifies_alone_and_the_board_ranks_and_judges_it_with_its_
     monkeypatch.setattr(tables, "PAPER_SUITES", ("smoke",))  # the claims, as a paper board has them
     result = cli("leaderboard", "show", "smoke", "--boards", str(root))
     assert result.returncode == 0, result.stderr
+    shown_by_show = pages.render(root, "smoke", write=False)[0]  # what `show` prints its ranking from
+    assert set(shown_by_show) == {"clac + clac-more", "sac + sac-more"}
     readme = (root / "smoke" / "README.md").read_text()
     assert "| sac + sac-more | sac | 4 |" in readme and "| sac | sac |" not in readme  # one row of 4 seeds
     heading = next(line for line in readme.splitlines() if line.startswith("## The paper's claims"))
