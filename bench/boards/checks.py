@@ -314,8 +314,8 @@ def _official_problems(
         splits = results[domain]
         if set(splits) != set(plan["splits"]):
             found.append(f"{domain}: splits {sorted(splits)}, the suite's are {sorted(plan['splits'])}")
-        own_seeds = Protocol(entry.protocol).domain(domain).seed_numbers if domain in mine_plans else None
-        numbers = own_seeds if own_seeds is not None else range(plan["seeds"])
+        # the entry's own seeds (more of them, or past the suite's: seed_problem judged those), else the suite's
+        numbers = Protocol(entry.protocol).domain(domain).seed_numbers if domain in mine_plans else range(plan["seeds"])
         seeds = {str(s) for s in numbers}
         for split, per_seed in splits.items():
             if set(per_seed) != seeds:

@@ -23,10 +23,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from bench.boards.schema import Cell, Entry, seeds_of, summarise
-
-#: the domain keys that two runs of more seeds of one protocol differ in
-SEED_KEYS = ("seeds", "first_seed")
+from bench.boards.schema import SEED_KEYS, Entry, seeds_of, summary_cells
 
 
 def _without_seeds(protocol: dict[str, Any]) -> dict[str, Any]:
@@ -105,10 +102,6 @@ def _merge(into: Any, more: Any) -> None:
             into[key] = copy.deepcopy(value)
 
 
-def _cells(per_seed: dict[str, dict[str, float]], returns: dict[str, Any] | None) -> dict[str, Cell]:
-    return {split: Cell(**cell) for split, cell in summarise(per_seed, returns).items()}
-
-
 def _pool(base: Entry, extensions: list[Entry]) -> Entry:
     per_seed, episodes = copy.deepcopy(base.per_seed), copy.deepcopy(base.episodes)
     training, sweeps = copy.deepcopy(base.training), copy.deepcopy(base.sweeps)
@@ -118,7 +111,7 @@ def _pool(base: Entry, extensions: list[Entry]) -> Entry:
         _merge(training, e.training)
         _merge(sweeps, e.sweeps)
     scores = {
-        mode: {d: _cells(by_split, episodes.get(mode, {}).get(d)) for d, by_split in by_domain.items()}
+        mode: {d: summary_cells(by_split, episodes.get(mode, {}).get(d)) for d, by_split in by_domain.items()}
         for mode, by_domain in per_seed.items()
     }
     runs = "+".join(dict.fromkeys([base.trained_in, *(e.trained_in for e in extensions)]))

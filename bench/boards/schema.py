@@ -315,6 +315,10 @@ def seeds_of(protocol: dict[str, Any] | None) -> dict[str, tuple[int, int]]:
     }
 
 
+#: the domain keys that two runs of more seeds of one protocol differ in
+SEED_KEYS = ("seeds", "first_seed")
+
+
 def with_seeds(official: dict[str, Any], seeds: dict[str, tuple[int, int]]) -> dict[str, Any]:
     """``official`` with the domains of ``seeds`` (:func:`seeds_of`) trained at those seeds: the protocol a run of
     other seeds of the suite matches (more seeds from 0, or ``--first-seed``: more seeds of an entry)."""
@@ -324,7 +328,7 @@ def with_seeds(official: dict[str, Any], seeds: dict[str, tuple[int, int]]) -> d
     for d, p in official["domains"].items():
         if d in seeds:
             n, first = seeds[d]
-            p = {k: v for k, v in p.items() if k != "first_seed"} | {"seeds": n}
+            p = {k: v for k, v in p.items() if k not in SEED_KEYS} | {"seeds": n}
             p |= {"first_seed": first} if first else {}
         plans[d] = p
     return {**official, "domains": plans}
@@ -441,6 +445,13 @@ def summarise(
         if split in out:
             out[split].update(scoring.tail_scores({int(s): v for s, v in by_seed.items()}))
     return out
+
+
+def summary_cells(
+    per_seed: dict[str, dict[str, float]], returns: dict[str, dict[str, list[float]]] | None = None
+) -> dict[str, Cell]:
+    """:func:`summarise` as an entry's ``scores`` keep it: one :class:`Cell` per split."""
+    return {split: Cell(**cell) for split, cell in summarise(per_seed, returns).items()}
 
 
 def source_of(agent: str) -> str:

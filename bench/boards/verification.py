@@ -23,13 +23,12 @@ from bench.boards.schema import (
     DEFAULT_BY,
     DEFAULT_SAMPLE,
     RETURN_TOLERANCE,
-    Cell,
     Entry,
     board_dir,
     carries_policies,
     entry_version,
     ranked,
-    summarise,
+    summary_cells,
     trust_note,
 )
 from bench.boards.tables import RANKABLE, board, board_extra, domains_of, markdown, ranking
@@ -247,8 +246,7 @@ def with_reruns(entry: Entry, changes: Sequence[Changed]) -> Entry | str:
         per_seed[c.mode][c.domain][c.at][str(c.seed)] = float(np.mean(returns))
         touched.add((c.mode, c.domain))
     for mode, domain in touched:
-        found = summarise(per_seed[mode][domain], episodes[mode][domain])
-        scores[mode] = {**scores[mode], domain: {split: Cell(**cell) for split, cell in found.items()}}
+        scores[mode] = {**scores[mode], domain: summary_cells(per_seed[mode][domain], episodes[mode][domain])}
     return entry.model_copy(update={"episodes": episodes, "sweeps": sweeps, "per_seed": per_seed, "scores": scores})
 
 

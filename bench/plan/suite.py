@@ -483,7 +483,7 @@ def resolve(
         )
         for domain_id, plan in chosen_domains.items()
         for agent, table in chosen_agents.items()
-        for seed in Protocol(resolved).domain(domain_id).seed_numbers
+        for seed in protocol.domain(domain_id).seed_numbers
     ]
     _check_job_ids(jobs)
     training = _training(list(chosen_agents), trainer, precision, device, members_per_job)
