@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from algos import policy as policy_data
-from bench.boards import checks, pages, schema, tables, verification
+from bench.boards import checks, extensions, pages, schema, tables, verification
 from bench.plan.suite import load_suite, resolve
 from bench.results import claims
 from bench.worker import policies
@@ -349,8 +349,10 @@ def test_the_committed_boards_verify():
     paper, problems = verification.checked_entries("paper", schema.official_resolved("paper"), read, unreadable)
     # and, since 2026-12-23, the fp32 entries' policies re-evaluated under protocol 2 (paired draws, 500 per split)
     paired = ["clac-fp32-paired", "mirl-fp32-paired", "sac-fp32-paired"]
+    # and, since 2026-12-24, the plan's extra seeds (20-59) of each, submitted as extensions of those entries
+    more = [f"{a}-fp32-paired-s20-59" for a in ("clac", "mirl", "sac")]
     assert problems == {} and sorted(paper) == sorted(
-        ["clac", "clac-fp32", "mirl", "mirl-fp32", "sac", "sac-fp32", *paired]
+        ["clac", "clac-fp32", "mirl", "mirl-fp32", "sac", "sac-fp32", *paired, *more]
     )
     again = verification.rerun(root / "paper", paper["clac-fp32"], 1, random.Random(0))
     assert again.problems == [] and again.episodes >= 20 * 3 * 2  # every seed, split and mode
@@ -361,10 +363,11 @@ def test_the_committed_boards_verify():
         assert schema.carries_policies(entry) == fp32 and entry.schema_version == (3 if fp32 else 1)
         assert sorted(entry.per_seed) == ["deterministic", "stochastic"]  # schema 1 read into the mode level
         for per_seed in (entry.seeds("deterministic"), entry.seeds("stochastic")):
+            n = 40 if name.endswith("-s20-59") else 20
             assert {split: len(seeds) for split, seeds in per_seed["pybullet/double_pendulum"].items()} == {
-                "train": 20,
-                "random": 20,
-                "extreme": 20,
+                "train": n,
+                "random": n,
+                "extreme": n,
             }
     assert set(paper["clac-fp32"].sweeps["deterministic"]["pybullet/double_pendulum"]) >= {
         json.dumps({p: 0.5}, separators=(",", ":")) for p in ("force", "gravity", "pole1_mass", "pole2_mass")
@@ -372,26 +375,52 @@ def test_the_committed_boards_verify():
     readme = (root / "paper" / "README.md").read_text()
     assert readme.count("Not run: no entry has results") == 2  # the N-chain and Ant
     assert "## Unverified entries" in readme and readme.count("| on trust; protocol 1 (each split's own draws) |") == 3
-    view = tables.board("paper", paper, "extreme.iqm")  # the bf16 entries ranked apart from the verified ones
+    # the bf16 entries ranked apart from the verified ones; each entry with its extension as one (60 seeds)
+    shown = extensions.pooled(paper)
+    view = tables.board("paper", shown, "extreme.iqm")
     pendulum = "pybullet/double_pendulum"
     assert [(r.rank, r.name) for r in view.trusted[pendulum]] == [(1, "sac"), (2, "clac"), (3, "mirl")]
-    assert all(schema.carries_policies(paper[r.name]) for r in view.tables[pendulum])
+    assert all(schema.carries_policies(shown[r.name]) for r in view.tables[pendulum])
     assert [r.rank for r in view.tables[pendulum]] == [1, 2, 3, 1, 2, 3]  # protocol 2's, then protocol 1's
+    assert [r.name for r in view.tables[pendulum]][:3] == [
+        f"{a}-fp32-paired + {a}-fp32-paired-s20-59" for a in ("sac", "clac", "mirl")
+    ]
     # the claims come from the verified fp32 entries only (docs/results.md keeps the bf16 record), one protocol at a
     # time: the paired re-evaluation (protocol 2) first, the protocol-1 record beside it; the same training run
     for name in paired:
         assert paper[name].protocol["eval_pairing"] == "start" and paper[name].trained_in == "0f1ed1d88c"
         assert paper[name].protocol["domains"]["pybullet/double_pendulum"]["eval_episodes"] == 500
-    assert (
-        "(entries clac-fp32-paired (clac), mirl-fp32-paired (mirl), sac-fp32-paired (sac); population, fp32, "
-        "protocol 2 (paired draws); paired by seed within run 0f1ed1d88c)" in readme
+    for name in more:  # 40 seeds numbered on from the base's 20, trained in a run of their own, the same protocol
+        entry, base = paper[name], paper[name.removesuffix("-s20-59")]
+        assert (entry.extends, entry.trained_in, entry.protocol["eval_pairing"]) == (base.name, "6ddc3f4232", "start")
+        domain = entry.protocol["domains"]["pybullet/double_pendulum"]
+        assert (domain["seeds"], domain["first_seed"], domain["eval_episodes"]) == (40, 20, 500)
+        assert sorted(map(int, entry.seeds("deterministic")["pybullet/double_pendulum"]["extreme"])) == [*range(20, 60)]
+    # an extension's policies are its own seeds' (20-59, numbered on from the base's): one draw per split re-runs
+    extended = verification.rerun(root / "paper", paper["sac-fp32-paired-s20-59"], 1, random.Random(0))
+    assert extended.problems == [] and extended.episodes >= 40 * 3 * 2
+    # protocol 2's claims on all 60 seeds, each entry pooled with its extension (seeds paired within each run)
+    pooled = (
+        "(entries clac-fp32-paired + clac-fp32-paired-s20-59 (clac), mirl-fp32-paired + mirl-fp32-paired-s20-59 "
+        "(mirl), sac-fp32-paired + sac-fp32-paired-s20-59 (sac); population, fp32, protocol 2 (paired draws); "
+        "paired by seed within runs 0f1ed1d88c, 6ddc3f4232)"
     )
+    before = (
+        "(entries clac-fp32-paired (clac), mirl-fp32-paired (mirl), sac-fp32-paired (sac); population, fp32, "
+        "protocol 2 (paired draws); paired by seed within run 0f1ed1d88c" + tables.BEFORE_EXTRA_SEEDS + ")"
+    )
+    assert pooled in readme and before in readme
     assert (
         "(entries clac-fp32 (clac), mirl-fp32 (mirl), sac-fp32 (sac); population, fp32, protocol 1 (each split's own "
         "draws); paired by seed within run 0f1ed1d88c)" in readme
     )
-    # under the plan, protocol 2's primary comparison on PyBullet: inconclusive, centred on zero (docs/results.md)
-    assert "| **primary** sac - clac, extreme gap | deterministic | -0.6 | [-21.4, 21.3] |" in readme
+    # under the plan, protocol 2's primary comparison on PyBullet: inconclusive, centred on zero, on all 60 seeds
+    # and, kept beside it, on the first 20 (docs/results.md)
+    sixty, twenty = readme.split(pooled)[1].split("\n## ")[0], readme.split(before)[1].split("\n## ")[0]
+    assert "| **primary** sac - clac, extreme gap | deterministic | -2.0 | [-17.3, 12.2] |" in sixty
+    assert "**Claim 2, pybullet/double_pendulum: inconclusive** (the primary comparison is inconclusive)." in sixty
+    assert "Training area CLAC / SAC 0.948 [0.881, 1.03] (BCa 95%, 60 seeds" in sixty
+    assert "| **primary** sac - clac, extreme gap | deterministic | -0.6 | [-21.4, 21.3] |" in twenty
     assert "| clac-fp32 | force | 0.5 to 1.5 | 0.56 [0.524, 0.617] |" in readme  # CLAC's breaking point
     # at half the force CLAC keeps 0.22 of its return, SAC 0.71 and MIRL 0.82: their differences with CLAC's, paired
     # by seed and start, exclude 0 (docs/results.md)
@@ -403,6 +432,7 @@ def test_the_committed_boards_verify():
     held, problems = verification.checked_entries("cross-sim", schema.official_resolved("cross-sim"), cross, unreadable)
     pybullet = ["clac-pybullet-fp32", "mirl-pybullet-fp32", "sac-pybullet-fp32"]
     pybullet += [f"{a}-pybullet-fp32-paired" for a in ("clac", "mirl", "sac")]
+    pybullet += [f"{a}-pybullet-fp32-paired-s20-59" for a in ("clac", "mirl", "sac")]  # since 2026-12-24
     mujoco_names = ["clac-mujoco-fp32", "mirl-mujoco-fp32", "sac-mujoco-fp32"]
     mujoco_paired = [f"{a}-mujoco-fp32-paired" for a in ("clac", "mirl", "sac")]
     dmc_names = ["clac-dmc-fp32", "mirl-dmc-fp32", "sac-dmc-fp32"]
@@ -433,6 +463,8 @@ def test_the_committed_boards_verify():
     # docs/results.md)
     assert "| **primary** sac - clac, extreme gap | deterministic | -6.7 | [-25.0, 6.45] |" in cross_readme
     assert "| **primary** sac - clac, extreme gap | deterministic | -157 | [-231, -83] |" in cross_readme
+    # its PyBullet column pools the extra seeds as the paper board does: the same 60-seed primary
+    assert "| **primary** sac - clac, extreme gap | deterministic | -2.0 | [-17.3, 12.2] |" in cross_readme
     assert "## Across domains: probability of improvement (population, fp32, protocol 2)" in cross_readme
     # with each group's performance profiles over the two pendulums someone balances (dm_control's left out)
     assert cross_readme.count("Performance profiles: the fraction of an agent's seeds") == 2
@@ -451,14 +483,16 @@ def test_the_committed_boards_verify():
     assert "**Claim 2, dmc/double_pendulum (deterministic evaluation): not judged.**" in cross_readme
     # dm_control's paired re-evaluation, on the board since 2026-12-24: not judged under the plan either (no seed
     # competent), in each protocol's section, and left out of the profiles and the probability of improvement
-    assert cross_readme.count("**Claim 2, dmc/double_pendulum: not judged**") == 2
+    # (three groups of claims: protocol 2 on all seeds, protocol 1, and protocol 2 before PyBullet's extra seeds)
+    assert cross_readme.count("**Claim 2, dmc/double_pendulum: not judged**") == 3
     assert "Competent seeds (deterministic train mean at least 500): clac 0 of 20 (failure rate 100%" in cross_readme
     assert "| 1 | clac-dmc-fp32-paired | clac | 20 | 390.08 [384.6, 395.1] |" in cross_readme
     assert cross_readme.count("; left out: dmc/double_pendulum (no one learned)") == 2
     assert "**Claim 3, dmc/double_pendulum (training curves): not judged.**" in cross_readme
     assert "agree" not in cross_readme
     # the analysis plan's claims beside the protocol-1 rule's (docs/analysis-plan.md)
-    plan = cross_readme.split("#### Under the analysis plan (docs/analysis-plan.md)")[-1]  # protocol 1's, three engines
+    protocol_1 = cross_readme.split("protocol 1 (each split's own draws); paired by seed within runs")[-1]  # 3 engines
+    plan = protocol_1.split("#### Under the analysis plan (docs/analysis-plan.md)")[1].split("\n## ")[0]
     assert "**Claim 2, dmc/double_pendulum: not judged**" in plan
     assert "| **primary** sac - clac, extreme gap | deterministic |" in plan
     assert "| claim | domain | mode | the protocol-1 rule | the analysis plan |" in plan
