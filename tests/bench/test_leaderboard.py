@@ -311,8 +311,8 @@ def test_a_rerun_that_reorders_a_near_tie_does_not_leave_an_entry_out():
     read, unreadable = checks.read_board(root, "cross-sim")
     held, problems = verification.checked_entries("cross-sim", schema.official_resolved("cross-sim"), read, unreadable)
     assert problems == {}
-    held = {n: e for n, e in held.items() if "-pybullet-" in n}
-    assert len(held) == 6 and {schema.entry_version(e) for e in held.values()} == {1, 2}
+    held = {n: e for n, e in held.items() if "-pybullet-" in n}  # and, since 2026-12-24, protocol 2's extra seeds
+    assert len(held) == 9 and {schema.entry_version(e) for e in held.values()} == {1, 2}
 
     def change(value):
         return verification.Changed(

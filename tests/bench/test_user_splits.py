@@ -214,8 +214,13 @@ def test_the_shipped_suites_keep_their_protocol_hashes():
             plan = resolve(load_suite(suite if version is None else f"{suite}@{version}"))
             assert "split_ranges" not in plan.resolved
             assert all("train" not in d for d in plan.resolved["domains"].values())
-            # an entry of some of the suite's domains hashes those
-            expected = schema.suite_hash(schema.restricted(plan.resolved, schema.ranked(entry)[0]))
+            # an entry of some of the suite's domains hashes those; an extension (more seeds of an entry: the
+            # plan's 40 extra PyBullet seeds, `bench run --seeds 40 --first-seed 20`) hashes its own seeds
+            domains = schema.ranked(entry)[0]
+            resolved = (
+                schema.with_seeds(plan.resolved, {d: (40, 20) for d in domains}) if entry.extends else plan.resolved
+            )
+            expected = schema.suite_hash(schema.restricted(resolved, domains))
             assert entry.suite_hash == expected, (suite, name)
     assert {("paper", 1), ("paper", 2)} <= versions
 
