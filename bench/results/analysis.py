@@ -289,11 +289,13 @@ def _claim_verdict(
         return NOT_JUDGED, f"fewer than half of {' and '.join(unable)}'s seeds are competent"
     against = [r for r in secondary if r.get("p_holm", 1.0) < FAMILY_ALPHA and (r["estimate"] or 0) < 0]
     if primary["verdict"] == CONTRADICTED or against:
-        named = ", ".join(f"{r['versus']} {r['split']} {r['mode']}" for r in against)
-        return (
-            CONTRADICTED,
-            "the primary comparison lies below 0" if not against else f"Holm-significant against: {named}",
-        )
+        # the reason names each ground that holds: the primary below 0, and the secondary ones against
+        reasons = ["the primary comparison lies below 0"] if primary["verdict"] == CONTRADICTED else []
+        if against:
+            reasons.append(
+                "Holm-significant against: " + ", ".join(f"{r['versus']} {r['split']} {r['mode']}" for r in against)
+            )
+        return CONTRADICTED, "; ".join(reasons)
     if primary["verdict"] == SUPPORTED:
         return SUPPORTED, "the primary comparison lies above 0 and no secondary one is Holm-significant against"
     return INCONCLUSIVE, f"the primary comparison is {primary['verdict']}"

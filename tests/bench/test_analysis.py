@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.boards import schema
+from bench.boards import extensions, schema
 from bench.results import analysis
 
 BOARDS = Path(__file__).resolve().parents[2] / "leaderboards"
@@ -37,6 +37,9 @@ def test_a_clear_effect_is_supported_and_its_opposite_contradicted():
     assert primary["bca"][0] > 0 and primary["estimate"] == pytest.approx(300, abs=30)
     against = analysis.claim2(_episodes(gap_sac=100, gap_clac=400), "mujoco/double_pendulum")
     assert against["verdict"] == analysis.CONTRADICTED
+    # the reason names the primary as well as the Holm-significant secondary ones (MIRL's gaps here are CLAC's)
+    assert against["why"].startswith("the primary comparison lies below 0; Holm-significant against: sac random")
+    assert "mirl" not in against["why"]
     null = analysis.claim2(_episodes(gap_sac=100, gap_clac=100), "mujoco/double_pendulum")
     assert null["verdict"] == analysis.INCONCLUSIVE
 
@@ -130,6 +133,32 @@ def test_the_committed_boards_claims_do_not_rest_on_the_bootstrap_seed(cross_sim
     assert first[0]["dmc/double_pendulum"] == analysis.NOT_JUDGED
     for seed in (1,):
         assert labels(seed) == first
+
+
+def test_the_60_seed_mujoco_verdict_does_not_rest_on_the_bootstrap_seed():
+    """The plan's verdict at 60 seeds on MuJoCo (each 20-seed protocol-2 entry pooled with its extension, as the
+    board does): contradicted, with the primary wholly below 0; every comparison's label holds over 20 bootstrap
+    seeds, and the whole claim over another."""
+    entries = {}
+    for agent in ("clac", "sac", "mirl"):
+        for name in (f"{agent}-mujoco-fp32-paired", f"{agent}-mujoco-fp32-paired-s20-59"):
+            entries[name] = schema.Entry.model_validate_json((BOARDS / "cross-sim" / f"{name}.json").read_text())
+    pooled = {e.agent.name: e for e in extensions.pooled(entries).values()}
+    domain = "mujoco/double_pendulum"
+    (claim,) = analysis.from_entries({domain: pooled})["claim2"]
+    assert claim["verdict"] == analysis.CONTRADICTED and claim["why"].startswith("the primary comparison lies below 0")
+    primary = next(r for r in claim["comparisons"] if r["primary"])
+    assert primary["n_seeds"] == 60 and primary["bca"][1] < 0
+    episodes = analysis.episodes_of(pooled, domain)
+    for row in claim["comparisons"]:
+        seeds = sorted(set(episodes[row["versus"]][row["mode"]]["train"]) & set(episodes["clac"][row["mode"]]["train"]))
+        per_seed = analysis.contrast(episodes, row["versus"], row["split"], row["mode"], seeds).mean(axis=1)
+        first = decided(analysis.verdict(row))
+        for seed in range(1, 20):
+            again = {**row, "bca": list(analysis.bca(per_seed, seed=seed))}
+            assert decided(analysis.verdict(again)) == first, (row["versus"], row["split"], row["mode"], seed)
+    (again,) = analysis.from_entries({domain: pooled}, seed=1)["claim2"]
+    assert again["verdict"] == claim["verdict"] and again["why"] == claim["why"]
 
 
 def test_the_page_says_how_many_seeds_would_decide_only_an_undecided_primary():

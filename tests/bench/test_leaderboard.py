@@ -435,9 +435,10 @@ def test_the_committed_boards_verify():
     pybullet += [f"{a}-pybullet-fp32-paired-s20-59" for a in ("clac", "mirl", "sac")]  # since 2026-12-24
     mujoco_names = ["clac-mujoco-fp32", "mirl-mujoco-fp32", "sac-mujoco-fp32"]
     mujoco_paired = [f"{a}-mujoco-fp32-paired" for a in ("clac", "mirl", "sac")]
+    mujoco_more = [f"{a}-mujoco-fp32-paired-s20-59" for a in ("clac", "mirl", "sac")]  # since 2026-12-25
     dmc_names = ["clac-dmc-fp32", "mirl-dmc-fp32", "sac-dmc-fp32"]
     dmc_paired = [f"{a}-dmc-fp32-paired" for a in ("clac", "mirl", "sac")]  # since 2026-12-24
-    everything = [*pybullet, *mujoco_names, *mujoco_paired, *dmc_names, *dmc_paired]
+    everything = [*pybullet, *mujoco_names, *mujoco_paired, *mujoco_more, *dmc_names, *dmc_paired]
     assert problems == {} and sorted(held) == sorted(everything)
     # the MuJoCo column's entries are their own run's (one run, so one entry's re-run checks that engine's
     # evaluation): one draw per mode and split of every seed of CLAC's re-run; SAC's and MIRL's pass the data checks
@@ -451,6 +452,9 @@ def test_the_committed_boards_verify():
         (domain,) = protocol["domains"]
         assert protocol["eval_pairing"] == "start" and protocol["domains"][domain]["eval_episodes"] == 500
         assert held[name].trained_in == held[name.removesuffix("-paired")].run_hash  # the same policies
+    for name in mujoco_more:  # the plan's 40 extra seeds of each 20-seed MuJoCo entry, one run, paired draws
+        assert held[name].extends == name.removesuffix("-s20-59") and held[name].protocol["eval_pairing"] == "start"
+        assert held[name].run_hash == held[mujoco_more[0]].run_hash
     for name in mujoco_names:  # 20 seeds, swept over the four factors, as the PyBullet column
         entry = held[name]
         assert entry.budget == {"mujoco/double_pendulum": 50_000}
@@ -462,6 +466,13 @@ def test_the_committed_boards_verify():
     # under the plan, protocol 2's primary comparison on MuJoCo: inconclusive (protocol 1's said contradicted, -157;
     # docs/results.md)
     assert "| **primary** sac - clac, extreme gap | deterministic | -6.7 | [-25.0, 6.45] |" in cross_readme
+    # at the plan's 60 seeds (the extensions pooled) it is contradicted: CLAC's extreme gap is the larger, and two
+    # secondary comparisons (MIRL's extreme gaps) are Holm-significant against the paper too (docs/results.md)
+    assert "| **primary** sac - clac, extreme gap | deterministic | -16.0 | [-27.3, -6.8] |" in cross_readme
+    assert (
+        "**Claim 2, mujoco/double_pendulum: contradicted** (the primary comparison lies below 0; Holm-significant "
+        "against: mirl extreme deterministic, mirl extreme stochastic)." in cross_readme
+    )
     assert "| **primary** sac - clac, extreme gap | deterministic | -157 | [-231, -83] |" in cross_readme
     # its PyBullet column pools the extra seeds as the paper board does: the same 60-seed primary
     assert "| **primary** sac - clac, extreme gap | deterministic | -2.0 | [-17.3, 12.2] |" in cross_readme
