@@ -87,12 +87,11 @@ def decided(label: str) -> str:
     return analysis.INCONCLUSIVE if label == analysis.AT_MARGIN else label
 
 
-def test_no_committed_verdict_turns_over_20_bootstrap_seeds(cross_sim):
-    """The plan's section 4: each comparison's BCa bounds drawn again with 20 bootstrap seeds give its label again
-    (the Monte-Carlo margin keeps a bound near 0 from deciding), and so do claim 3's."""
-    found = analysis.from_entries(cross_sim)
+def holds_over_bootstrap_seeds(by_domain, found) -> None:
+    """Each comparison's BCa bounds drawn again with 19 more bootstrap seeds give its label again (the Monte-Carlo
+    margin keeps a bound near 0 from deciding), and so do claim 3's, for ``found`` from ``by_domain``'s entries."""
     for claim in found["claim2"]:
-        episodes = analysis.episodes_of(cross_sim[claim["domain"]], claim["domain"])
+        episodes = analysis.episodes_of(by_domain[claim["domain"]], claim["domain"])
         for row in claim["comparisons"]:
             seeds = sorted(
                 set(episodes[row["versus"]][row["mode"]]["train"]) & set(episodes["clac"][row["mode"]]["train"])
@@ -103,7 +102,7 @@ def test_no_committed_verdict_turns_over_20_bootstrap_seeds(cross_sim):
                 again = {**row, "bca": list(analysis.bca(per_seed, seed=seed))}
                 assert decided(analysis.verdict(again)) == first, (claim["domain"], row["versus"], row["split"], seed)
     for claim in found["claim3"]:
-        entries = cross_sim[claim["domain"]]
+        entries = by_domain[claim["domain"]]
         area = {
             a: {int(k): v for k, v in entries[a].training[claim["domain"]]["training_area"].items()} for a in entries
         }
@@ -113,26 +112,31 @@ def test_no_committed_verdict_turns_over_20_bootstrap_seeds(cross_sim):
             )
 
 
+def labels(found):
+    """The whole pipeline's labels in ``found`` (Holm, competence, each claim's verdict and its reason)."""
+    claim2 = {
+        (c["domain"], r["versus"], r["split"], r["mode"]): decided(r.get("verdict", "-"))
+        for c in found["claim2"]
+        for r in c["comparisons"]
+    }
+    return (
+        {c["domain"]: (c["verdict"], c["why"]) for c in found["claim2"]},
+        claim2,
+        {c["domain"]: c["verdict"] for c in found["claim3"]},
+    )
+
+
+def test_no_committed_verdict_turns_over_20_bootstrap_seeds(cross_sim):
+    """The plan's section 4, on the committed protocol-1 entries."""
+    holds_over_bootstrap_seeds(cross_sim, analysis.from_entries(cross_sim))
+
+
 def test_the_committed_boards_claims_do_not_rest_on_the_bootstrap_seed(cross_sim):
     """The whole pipeline (Holm, competence, the claim's label) with another bootstrap seed: the same claims."""
-
-    def labels(seed):
-        found = analysis.from_entries(cross_sim, seed=seed)
-        claim2 = {
-            (c["domain"], r["versus"], r["split"], r["mode"]): decided(r.get("verdict", "-"))
-            for c in found["claim2"]
-            for r in c["comparisons"]
-        }
-        return (
-            {c["domain"]: c["verdict"] for c in found["claim2"]},
-            claim2,
-            {c["domain"]: c["verdict"] for c in found["claim3"]},
-        )
-
-    first = labels(0)
-    assert first[0]["dmc/double_pendulum"] == analysis.NOT_JUDGED
+    first = labels(analysis.from_entries(cross_sim))
+    assert first[0]["dmc/double_pendulum"][0] == analysis.NOT_JUDGED
     for seed in (1,):
-        assert labels(seed) == first
+        assert labels(analysis.from_entries(cross_sim, seed=seed)) == first
 
 
 def test_the_60_seed_mujoco_verdict_does_not_rest_on_the_bootstrap_seed():
@@ -143,22 +147,15 @@ def test_the_60_seed_mujoco_verdict_does_not_rest_on_the_bootstrap_seed():
     for agent in ("clac", "sac", "mirl"):
         for name in (f"{agent}-mujoco-fp32-paired", f"{agent}-mujoco-fp32-paired-s20-59"):
             entries[name] = schema.Entry.model_validate_json((BOARDS / "cross-sim" / f"{name}.json").read_text())
-    pooled = {e.agent.name: e for e in extensions.pooled(entries).values()}
     domain = "mujoco/double_pendulum"
-    (claim,) = analysis.from_entries({domain: pooled})["claim2"]
+    by_domain = {domain: {e.agent.name: e for e in extensions.pooled(entries).values()}}
+    found = analysis.from_entries(by_domain)
+    (claim,) = found["claim2"]
     assert claim["verdict"] == analysis.CONTRADICTED and claim["why"].startswith("the primary comparison lies below 0")
     primary = next(r for r in claim["comparisons"] if r["primary"])
     assert primary["n_seeds"] == 60 and primary["bca"][1] < 0
-    episodes = analysis.episodes_of(pooled, domain)
-    for row in claim["comparisons"]:
-        seeds = sorted(set(episodes[row["versus"]][row["mode"]]["train"]) & set(episodes["clac"][row["mode"]]["train"]))
-        per_seed = analysis.contrast(episodes, row["versus"], row["split"], row["mode"], seeds).mean(axis=1)
-        first = decided(analysis.verdict(row))
-        for seed in range(1, 20):
-            again = {**row, "bca": list(analysis.bca(per_seed, seed=seed))}
-            assert decided(analysis.verdict(again)) == first, (row["versus"], row["split"], row["mode"], seed)
-    (again,) = analysis.from_entries({domain: pooled}, seed=1)["claim2"]
-    assert again["verdict"] == claim["verdict"] and again["why"] == claim["why"]
+    holds_over_bootstrap_seeds(by_domain, found)
+    assert labels(analysis.from_entries(by_domain, seed=1)) == labels(found)
 
 
 def test_the_page_says_how_many_seeds_would_decide_only_an_undecided_primary():
